@@ -1,0 +1,79 @@
+cmake_minimum_required(VERSION 3.20)
+project(crowdskin VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(CROWDSKIN_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(CROWDSKIN_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CROWDSKIN_BUILD_BENCH "Build the Google Benchmark binary" ON)
+
+find_package(OpenCL REQUIRED)
+find_package(glm REQUIRED)
+find_package(TinyGLTF REQUIRED)
+if(CROWDSKIN_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
+if(CROWDSKIN_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+endif()
+
+set(CROWDSKIN_WARNINGS -Wall -Wextra -Wpedantic)
+if(CROWDSKIN_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# GLM: experimental extensions (gtx/dual_quaternion) and radians everywhere.
+set(CROWDSKIN_GLM_DEFS GLM_ENABLE_EXPERIMENTAL GLM_FORCE_RADIANS GLM_FORCE_CTOR_INIT)
+# OpenCL C++ bindings: exceptions on, the 1.2 API (the floor we support; PoCL 3.1 and NVIDIA report 3.0).
+set(CROWDSKIN_CL_DEFS CL_HPP_ENABLE_EXCEPTIONS CL_HPP_TARGET_OPENCL_VERSION=120
+    CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_TARGET_OPENCL_VERSION=120)
+
+add_library(crowdskin_core
+  host/ref/mesh.cpp
+  host/ref/lbs.cpp
+  host/ref/dlb.cpp
+  host/ref/qlb.cpp
+  host/ref/dib.cpp
+  host/ref/two_phase.cpp
+  host/cl/devices.cpp
+  host/cl/errors.cpp
+  host/demo/candy_wrapper.cpp
+  host/anim/two_phase_palette.cpp
+)
+target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}
+  CROWDSKIN_VERSION="${PROJECT_VERSION}")
+target_compile_options(crowdskin_core PRIVATE ${CROWDSKIN_WARNINGS})
+target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL)
+
+add_executable(crowdskin host/cli/main.cpp)
+target_compile_options(crowdskin PRIVATE ${CROWDSKIN_WARNINGS})
+target_link_libraries(crowdskin PRIVATE crowdskin_core)
+
+if(CROWDSKIN_BUILD_TESTS)
+  enable_testing()
+  file(GLOB_RECURSE CROWDSKIN_TEST_SOURCES CONFIGURE_DEPENDS tests/*_test.cpp)
+  add_executable(crowdskin_tests ${CROWDSKIN_TEST_SOURCES})
+  target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS})
+  target_compile_definitions(crowdskin_tests PRIVATE
+    CROWDSKIN_BINARY="$<TARGET_FILE:crowdskin>"
+    CROWDSKIN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  target_include_directories(crowdskin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
+  target_link_libraries(crowdskin_tests PRIVATE crowdskin_core GTest::gtest GTest::gtest_main)
+  add_dependencies(crowdskin_tests crowdskin)
+  include(GoogleTest)
+  gtest_discover_tests(crowdskin_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+if(CROWDSKIN_BUILD_BENCH)
+  file(GLOB CROWDSKIN_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
+  add_executable(crowdskin_bench ${CROWDSKIN_BENCH_SOURCES})
+  target_compile_options(crowdskin_bench PRIVATE ${CROWDSKIN_WARNINGS})
+  target_link_libraries(crowdskin_bench PRIVATE crowdskin_core benchmark::benchmark)
+endif()

@@ -1,0 +1,30 @@
+// Two-phase palettes (paper, Section 4.2) from a skeleton: rest relative matrices R_i (rigid), joint
+// transforms T_i (rigid) and local scale/shear matrices S_i that affect joint i only (they do not
+// propagate to the children; the children's bones are elongated instead: R'_k is R_k with its
+// translation scaled by S_parent(k)).
+//   A_i   = R_1 ... R_i                 (rest absolute)      C'_i  = F'_i A_i^-1   (phase one)
+//   A''_i = R'_1 ... R'_i               F'_i = A''_i S_i
+//   F''_i = R'_1 T_1 ... R'_i T_i                            C''_i = F''_i A''_i^-1 (rigid, phase two)
+#pragma once
+
+#include "dq/dq.h"
+
+#include <span>
+#include <string>
+#include <vector>
+
+namespace cs::anim {
+
+struct TwoPhasePalette {
+  std::vector<glm::dmat4> scale;          // C'_i
+  std::vector<dq::dualquatd> rigid;       // C''_i as unit dual quaternions (sign: scalar part >= 0)
+  std::vector<glm::dmat4> rigid_matrix;   // C''_i as matrices
+  std::vector<glm::dmat4> composed;       // C''_i C'_i: what LBS would blend for the same pose
+};
+
+// parents[i] < i for every non-root joint (parents first), -1 for roots. Throws std::invalid_argument
+// naming the joint when the order is wrong, the sizes differ, or R_i or T_i is not rigid.
+TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
+                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale);
+
+}  // namespace cs::anim

@@ -1,0 +1,143 @@
+#include "cl/devices.h"
+
+#include "cl/errors.h"
+
+#include <CL/opencl.hpp>
+
+#include <cstdio>
+#include <sstream>
+
+namespace cs::cl {
+namespace {
+
+std::string type_name(cl_device_type t) {
+  if (t & CL_DEVICE_TYPE_CPU) return "CPU";
+  if (t & CL_DEVICE_TYPE_GPU) return "GPU";
+  if (t & CL_DEVICE_TYPE_ACCELERATOR) return "ACCELERATOR";
+  if (t & CL_DEVICE_TYPE_CUSTOM) return "CUSTOM";
+  return "DEFAULT";
+}
+
+std::string trim(std::string s) {
+  while (!s.empty() && (s.back() == '\0' || s.back() == ' ')) s.pop_back();
+  return s;
+}
+
+std::string mib(std::uint64_t b) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.0f MiB", double(b) / (1024.0 * 1024.0));
+  return buf;
+}
+
+}  // namespace
+
+std::vector<DeviceInfo> list_devices() {
+  std::vector<::cl::Platform> platforms;
+  try {
+    ::cl::Platform::get(&platforms);
+  } catch (const ::cl::Error& e) {
+    if (e.err() == CL_PLATFORM_NOT_FOUND_KHR || e.err() == CL_INVALID_VALUE)
+      throw NoPlatform("no OpenCL platform found (" + error_name(e.err()) +
+                       "): install an ICD such as pocl-opencl-icd, or check OCL_ICD_VENDORS");
+    throw std::runtime_error(std::string("clGetPlatformIDs failed: ") + error_name(e.err()));
+  }
+  if (platforms.empty())
+    throw NoPlatform("no OpenCL platform found: install an ICD such as pocl-opencl-icd, or check OCL_ICD_VENDORS");
+  std::vector<DeviceInfo> out;
+  int global = 0;
+  for (std::size_t p = 0; p < platforms.size(); ++p) {
+    std::vector<::cl::Device> devices;
+    try {
+      platforms[p].getDevices(CL_DEVICE_TYPE_ALL, &devices);
+    } catch (const ::cl::Error& e) {
+      if (e.err() == CL_DEVICE_NOT_FOUND) continue;
+      throw std::runtime_error("clGetDeviceIDs failed on platform " + std::to_string(p) + ": " + error_name(e.err()));
+    }
+    for (std::size_t d = 0; d < devices.size(); ++d) {
+      const ::cl::Device& dev = devices[d];
+      DeviceInfo i;
+      i.platform_index = int(p);
+      i.device_index = int(d);
+      i.global_index = global++;
+      i.platform_name = trim(platforms[p].getInfo<CL_PLATFORM_NAME>());
+      i.platform_vendor = trim(platforms[p].getInfo<CL_PLATFORM_VENDOR>());
+      i.platform_version = trim(platforms[p].getInfo<CL_PLATFORM_VERSION>());
+      i.name = trim(dev.getInfo<CL_DEVICE_NAME>());
+      i.vendor = trim(dev.getInfo<CL_DEVICE_VENDOR>());
+      i.type = type_name(dev.getInfo<CL_DEVICE_TYPE>());
+      i.device_version = trim(dev.getInfo<CL_DEVICE_VERSION>());
+      i.driver_version = trim(dev.getInfo<CL_DRIVER_VERSION>());
+      i.opencl_c_version = trim(dev.getInfo<CL_DEVICE_OPENCL_C_VERSION>());
+      i.compute_units = dev.getInfo<CL_DEVICE_MAX_COMPUTE_UNITS>();
+      i.global_mem_bytes = dev.getInfo<CL_DEVICE_GLOBAL_MEM_SIZE>();
+      i.max_alloc_bytes = dev.getInfo<CL_DEVICE_MAX_MEM_ALLOC_SIZE>();
+      i.local_mem_bytes = dev.getInfo<CL_DEVICE_LOCAL_MEM_SIZE>();
+      i.max_clock_mhz = dev.getInfo<CL_DEVICE_MAX_CLOCK_FREQUENCY>();
+      i.max_work_group_size = dev.getInfo<CL_DEVICE_MAX_WORK_GROUP_SIZE>();
+      out.push_back(std::move(i));
+    }
+  }
+  return out;
+}
+
+std::string format_devices(const std::vector<DeviceInfo>& devices) {
+  std::ostringstream o;
+  int last_platform = -1;
+  for (const DeviceInfo& d : devices) {
+    if (d.platform_index != last_platform) {
+      o << "platform " << d.platform_index << ": " << d.platform_name << " (" << d.platform_vendor << ", "
+        << d.platform_version << ")\n";
+      last_platform = d.platform_index;
+    }
+    o << "  [" << d.global_index << "] " << d.name << "\n"
+      << "      type " << d.type << ", " << d.compute_units << " compute units, " << d.max_clock_mhz << " MHz\n"
+      << "      global memory " << mib(d.global_mem_bytes) << ", max allocation " << mib(d.max_alloc_bytes)
+      << ", local memory " << d.local_mem_bytes / 1024 << " KiB, max work-group " << d.max_work_group_size << "\n"
+      << "      " << d.device_version << "; " << d.opencl_c_version << "; driver " << d.driver_version << "\n";
+  }
+  if (devices.empty()) o << "no OpenCL devices\n";
+  return o.str();
+}
+
+std::string json_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '"': o += "\\\""; break;
+      case '\\': o += "\\\\"; break;
+      case '\n': o += "\\n"; break;
+      case '\t': o += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char b[8];
+          std::snprintf(b, sizeof b, "\\u%04x", c);
+          o += b;
+        } else {
+          o += c;
+        }
+    }
+  }
+  return o;
+}
+
+std::string devices_json(const std::vector<DeviceInfo>& devices) {
+  std::ostringstream o;
+  o << "[";
+  for (std::size_t k = 0; k < devices.size(); ++k) {
+    const DeviceInfo& d = devices[k];
+    o << (k ? ",\n " : "\n ") << "{\"index\": " << d.global_index << ", \"platform_index\": " << d.platform_index
+      << ", \"device_index\": " << d.device_index << ", \"platform\": \"" << json_escape(d.platform_name)
+      << "\", \"platform_vendor\": \"" << json_escape(d.platform_vendor) << "\", \"platform_version\": \""
+      << json_escape(d.platform_version) << "\", \"name\": \"" << json_escape(d.name) << "\", \"vendor\": \""
+      << json_escape(d.vendor) << "\", \"type\": \"" << d.type << "\", \"compute_units\": " << d.compute_units
+      << ", \"max_clock_mhz\": " << d.max_clock_mhz << ", \"global_mem_bytes\": " << d.global_mem_bytes
+      << ", \"max_alloc_bytes\": " << d.max_alloc_bytes << ", \"local_mem_bytes\": " << d.local_mem_bytes
+      << ", \"max_work_group_size\": " << d.max_work_group_size << ", \"device_version\": \""
+      << json_escape(d.device_version) << "\", \"opencl_c_version\": \"" << json_escape(d.opencl_c_version)
+      << "\", \"driver_version\": \"" << json_escape(d.driver_version) << "\"}";
+  }
+  o << (devices.empty() ? "]\n" : "\n]\n");
+  return o.str();
+}
+
+}  // namespace cs::cl
