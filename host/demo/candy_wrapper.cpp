@@ -64,4 +64,35 @@ RingStats ring_stats(const CandyWrapper& c, const std::vector<glm::dvec3>& posit
   return st;
 }
 
+std::vector<glm::uvec3> side_triangles(const CandyWrapper& c) {
+  std::vector<glm::uvec3> t;
+  for (int r = 0; r + 1 < c.rings; ++r)
+    for (int s = 0; s < c.segments; ++s) {
+      const int s1 = (s + 1) % c.segments;
+      const auto a = unsigned(c.vertex(r, s)), b = unsigned(c.vertex(r + 1, s)), d = unsigned(c.vertex(r, s1)),
+                 e = unsigned(c.vertex(r + 1, s1));
+      t.push_back({a, d, b});
+      t.push_back({b, d, e});
+    }
+  return t;
+}
+
+double enclosed_volume(const CandyWrapper& c, const std::vector<glm::dvec3>& positions) {
+  auto tet = [](const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& d) { return glm::dot(a, glm::cross(b, d)) / 6.0; };
+  double v = 0;
+  for (const auto& t : side_triangles(c)) v += tet(positions[t.x], positions[t.y], positions[t.z]);
+  for (int end = 0; end < 2; ++end) {
+    const int r = end == 0 ? 0 : c.rings - 1;
+    glm::dvec3 centre(0.0);
+    for (int s = 0; s < c.segments; ++s) centre += positions[c.vertex(r, s)];
+    centre /= double(c.segments);
+    for (int s = 0; s < c.segments; ++s) {
+      const glm::dvec3& a = positions[c.vertex(r, s)];
+      const glm::dvec3& b = positions[c.vertex(r, (s + 1) % c.segments)];
+      v += end == 0 ? tet(centre, b, a) : tet(centre, a, b);  // outward: -x at the start, +x at the end
+    }
+  }
+  return std::abs(v);
+}
+
 }  // namespace cs::demo

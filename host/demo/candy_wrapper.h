@@ -35,4 +35,11 @@ struct RingStats {
 };
 RingStats ring_stats(const CandyWrapper& c, const std::vector<glm::dvec3>& positions, int ring);
 
+// Triangles of the side surface (two per quad between neighbouring rings), outward-facing at rest.
+std::vector<glm::uvec3> side_triangles(const CandyWrapper& c);
+
+// Volume enclosed by the side surface closed with flat fans around the centroids of the end rings
+// (divergence theorem), for `positions` of the mesh deformed any way.
+double enclosed_volume(const CandyWrapper& c, const std::vector<glm::dvec3>& positions);
+
 }  // namespace cs::demo

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Installs the Debian packages crowdskin needs, only those that are missing (Debian 12, as root or
+# with sudo). Safe to run again.
+set -euo pipefail
+packages=(build-essential cmake pkg-config
+  pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
+  libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev
+  libgtest-dev libbenchmark-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "crowdskin setup: installing ${missing[*]}"
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+echo "crowdskin setup: all packages present"

@@ -1,0 +1,75 @@
+// The crowdskin command, run as a user would.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <string>
+#include <sys/wait.h>
+
+namespace {
+struct Run {
+  int code;
+  std::string out;
+};
+Run run(const std::string& args, const std::string& env = "") {
+  const std::string cmd = env + " " CROWDSKIN_BINARY " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int st = pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+}  // namespace
+
+TEST(Cli, HelpAndVersion) {
+  auto r = run("--help");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("devices [--json]"), std::string::npos);
+  r = run("--version");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_EQ(r.out.rfind("crowdskin ", 0), 0u) << r.out;
+}
+
+TEST(Cli, BadUsageExitsTwo) {
+  auto r = run("frobnicate");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("unknown command 'frobnicate'"), std::string::npos) << r.out;
+  r = run("devices --yaml");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("unknown option '--yaml'"), std::string::npos) << r.out;
+  r = run("");
+  EXPECT_EQ(r.code, 2);
+}
+
+TEST(Cli, NoPlatformExitsTwoWithAClearMessage) {
+  const auto r = run("devices", "OCL_ICD_VENDORS=/nonexistent-crowdskin-test");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("no OpenCL platform found"), std::string::npos) << r.out;
+}
+
+TEST(Cli, DevicesListsPoclAsJson) {
+  const auto r = run("devices --json");
+  if (r.code == 2 && r.out.find("no OpenCL platform") != std::string::npos)
+    GTEST_SKIP() << "no OpenCL platform on this machine: " << r.out;
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(r.out.front(), '[');
+  for (const char* key : {"\"type\": ", "\"compute_units\": ", "\"global_mem_bytes\": ", "\"opencl_c_version\": \"OpenCL C"})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key;
+}
+
+TEST(Cli, DemoShowsTheCandyWrapper) {
+  const auto r = run("demo");
+  ASSERT_EQ(r.code, 0) << r.out;
+  // At 180 degrees: LBS radius 0, DLB radius 1, QLB drifts by the joint's distance 3, DIB as DLB.
+  const auto at = r.out.find("180 deg");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  double v[8] = {};
+  ASSERT_EQ(std::sscanf(r.out.c_str() + at, "180 deg %lf / %lf %lf / %lf %lf / %lf %lf / %lf", &v[0], &v[1], &v[2], &v[3],
+                        &v[4], &v[5], &v[6], &v[7]),
+            8);
+  EXPECT_LT(v[0], 1e-6);
+  EXPECT_NEAR(v[2], 1.0, 1e-6);
+  EXPECT_NEAR(v[5], 3.0, 1e-6);
+  EXPECT_NEAR(v[6], 1.0, 1e-6);
+}
