@@ -73,6 +73,13 @@ template <class T> struct FromMatrix {
 // test failed and by how much. The sign returned has a non-negative scalar part.
 template <class T> FromMatrix<T> from_rigid_matrix(const Mat4<T>& m, T tolerance = T(1e-4));
 
+// The same for a 3x4 matrix (3 rows, 4 columns: GLM's mat<4, 3>), the last row taken as (0, 0, 0, 1).
+template <class T> inline FromMatrix<T> from_rigid_matrix(const glm::mat<4, 3, T, glm::defaultp>& m, T tolerance = T(1e-4)) {
+  Mat4<T> full(T(1));
+  for (int c = 0; c < 4; ++c) full[c] = Vec4<T>(m[c], c == 3 ? T(1) : T(0));
+  return from_rigid_matrix(full, tolerance);
+}
+
 // Rotation + translation as a 4x4 rigid matrix (works for non-unit input: it is normalised first).
 template <class T> Mat4<T> to_matrix(const DualQuat<T>& q);
 

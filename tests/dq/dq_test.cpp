@@ -59,6 +59,9 @@ TEST(DualQuat, MatrixRoundTripAndTranslationExtraction) {
     EXPECT_GE(got.dq->real.w, 0.0);
     EXPECT_LT(glm::length(dq::translation(*got.dq) - t), kTight);  // t = 2 qe q0* (Jia, Eq. 24)
     EXPECT_LT(test::mat_distance(dq::to_matrix(*got.dq), m), kTight);
+    const auto from3x4 = dq::from_rigid_matrix(glm::dmat4x3(m));
+    ASSERT_TRUE(from3x4.dq) << from3x4.error;
+    EXPECT_LT(test::dq_distance(*from3x4.dq, *got.dq), kTight);
     const glm::dvec3 v = rng.vec3(3);
     EXPECT_LT(glm::length(dq::transform_point(*got.dq, v) - glm::dvec3(m * glm::dvec4(v, 1))), kTight);
   }
