@@ -45,12 +45,18 @@ add_library(crowdskin_core
   host/cl/errors.cpp
   host/demo/candy_wrapper.cpp
   host/anim/two_phase_palette.cpp
+  host/anim/clip.cpp
+  host/anim/pose.cpp
+  host/asset/gltf_import.cpp
+  host/asset/gltf_export.cpp
+  host/ref/character_mesh.cpp
+  host/asset/generate.cpp
 )
 target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}
-  CROWDSKIN_VERSION="${PROJECT_VERSION}")
+  CROWDSKIN_VERSION="${PROJECT_VERSION}" CROWDSKIN_SOURCE_ASSETS="${CMAKE_CURRENT_SOURCE_DIR}/assets")
 target_compile_options(crowdskin_core PRIVATE ${CROWDSKIN_WARNINGS})
-target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL)
+target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL PRIVATE TinyGLTF::TinyGLTF)
 
 add_executable(crowdskin host/cli/main.cpp)
 target_compile_options(crowdskin PRIVATE ${CROWDSKIN_WARNINGS})

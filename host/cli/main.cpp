@@ -1,6 +1,9 @@
 // The crowdskin command.
 //
 // Exit codes: 0 success; 1 a check failed; 2 bad usage, bad input, or no OpenCL platform/device.
+#include "asset/generate.h"
+#include "asset/gltf_export.h"
+#include "asset/gltf_import.h"
 #include "cl/devices.h"
 #include "demo/candy_wrapper.h"
 #include "ref/skin.h"
@@ -27,6 +30,10 @@ const char* kUsage =
     "                     OpenCL C version); exit 2 when no platform is found\n"
     "  demo               the double-precision CPU reference on the candy-wrapper arm (paper,\n"
     "                     Fig. 4 and 6): middle-ring radius and drift per method, twist 0..180 deg\n"
+    "  inspect [MODEL]    load and validate a glTF model (default: the bundled crowd character) and\n"
+    "                     print its parts, joints, clips and the loader's warnings; exit 2 on errors\n"
+    "  gen-assets [--out DIR]  write the project's generated characters (.glb) to DIR (default:\n"
+    "                     the source tree's assets/)\n"
     "\n"
     "options:\n"
     "  -h, --help         this text\n"
@@ -81,6 +88,49 @@ int cmd_demo(const std::vector<std::string>& args) {
   return kExitOk;
 }
 
+int cmd_inspect(const std::vector<std::string>& args) {
+  std::string model = cs::asset::default_model_path();
+  for (const auto& a : args) {
+    if (!a.empty() && a[0] == '-') return usage_error("inspect: unknown option '" + a + "'");
+    model = a;
+  }
+  try {
+    const auto c = cs::asset::load_gltf(model);
+    std::printf("%s\n  %zu nodes, %zu palette joints in %zu skins, %zu parts, %zu vertices, %zu triangles, max %d influences%s\n",
+                model.c_str(), c.nodes.size(), c.joints.size(), c.skins.size(), c.parts.size(), c.mesh.vertex_count(),
+                c.indices.size() / 3, c.max_influences(), c.has_tangents() ? ", tangents" : "");
+    for (std::size_t i = 0; i < c.parts.size(); ++i) {
+      const auto& p = c.parts[i];
+      std::printf("  part %zu: node %d mesh %d primitive %d, %u vertices from %u, skin %d, %d influences (%s path)\n", i, p.node,
+                  p.mesh, p.primitive, p.vertex_count, p.vertex_offset, p.skin, p.max_influences, p.fits_fast_path() ? "4-influence" : "8-influence");
+    }
+    for (const auto& cl : c.clips)
+      std::printf("  clip '%s': %zu channels, keys %.4f..%.4f s\n", cl.name.c_str(), cl.channels.size(), cl.start, cl.end);
+    for (const auto& w : c.warnings) std::printf("  warning: %s\n", w.c_str());
+    return kExitOk;
+  } catch (const cs::asset::LoadError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  }
+}
+
+int cmd_gen_assets(const std::vector<std::string>& args) {
+  std::string out = cs::asset::assets_dir();
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--out" && i + 1 < args.size()) out = args[++i];
+    else return usage_error("gen-assets: unknown option '" + args[i] + "'");
+  }
+  for (const auto& g : cs::asset::generated_assets()) {
+    const std::string path = out + "/" + g.file;
+    const auto c = g.make();
+    cs::asset::save_gltf(c, path);
+    const auto back = cs::asset::load_gltf(path);  // every generated asset passes validation
+    std::printf("wrote %s: %zu vertices, %zu joints, max %d influences, %zu clips, %zu warnings\n", path.c_str(),
+                back.mesh.vertex_count(), back.joints.size(), back.max_influences(), back.clips.size(), back.warnings.size());
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -102,6 +152,8 @@ int main(int argc, char** argv) {
     }
     if (cmd == "devices") return cmd_devices(rest);
     if (cmd == "demo") return cmd_demo(rest);
+    if (cmd == "inspect") return cmd_inspect(rest);
+    if (cmd == "gen-assets") return cmd_gen_assets(rest);
     return usage_error("unknown command '" + cmd + "'");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crowdskin: %s\n", e.what());

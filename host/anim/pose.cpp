@@ -1,0 +1,149 @@
+#include "anim/pose.h"
+
+#include "anim/two_phase_palette.h"
+#include "dq/blend.h"
+
+#include <algorithm>
+#include <numeric>
+#include <stdexcept>
+
+namespace cs::anim {
+
+void local_to_model(const asset::Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model) {
+  for (std::size_t n = 0; n < c.nodes.size(); ++n) {
+    const glm::dmat4 l = locals[n].matrix();
+    const int p = c.nodes[n].parent;
+    model[n] = p >= 0 ? model[std::size_t(p)] * l : l;
+  }
+}
+
+void skinning_matrices(const asset::Character& c, std::span<const glm::dmat4> model, std::span<glm::dmat4> out) {
+  for (std::size_t j = 0; j < c.joints.size(); ++j) out[j] = model[std::size_t(c.joints[j].node)] * c.joints[j].inverse_bind;
+}
+
+namespace {
+
+// Splits an affine m = [R diag(d) | t] into (rigid [R | t], d).
+std::pair<glm::dmat4, glm::dvec3> split_scale(const glm::dmat4& m) {
+  glm::dvec3 d(glm::length(glm::dvec3(m[0])), glm::length(glm::dvec3(m[1])), glm::length(glm::dvec3(m[2])));
+  for (int k = 0; k < 3; ++k)
+    if (!(d[k] > 1e-12)) d[k] = 1.0;
+  const glm::dmat3 r{glm::dvec3(m[0]) / d.x, glm::dvec3(m[1]) / d.y, glm::dvec3(m[2]) / d.z};
+  const glm::dquat q = glm::normalize(glm::quat_cast(r));  // nearest rotation for the small residue
+  glm::dmat4 rigid(glm::mat3_cast(q));
+  rigid[3] = glm::dvec4(glm::dvec3(m[3]), 1.0);
+  return {rigid, d};
+}
+
+}  // namespace
+
+dq::dualquatd rigid_part(const glm::dmat4& m) {
+  const glm::dmat4 r = split_scale(m).first;
+  const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(r)));
+  return dq::from_rotation_translation(q, glm::dvec3(r[3]));
+}
+
+void write_lbs_palette(std::span<const glm::dmat4> skinning, float* out, std::size_t stride) {
+  for (std::size_t j = 0; j < skinning.size(); ++j) {
+    float* o = out + j * stride;
+    for (int r = 0; r < 3; ++r)
+      for (int col = 0; col < 4; ++col) o[r * 4 + col] = float(skinning[j][col][r]);
+  }
+}
+
+namespace {
+
+std::vector<int> palette_parents(const asset::Character& c) {
+  std::vector<int> p(c.joints.size());
+  for (std::size_t j = 0; j < c.joints.size(); ++j) p[j] = c.joints[j].parent;
+  return p;
+}
+
+void fix_signs(const asset::Character& c, std::span<dq::dualquatd> q, bool against_parent) {
+  if (against_parent) {
+    const auto parents = palette_parents(c);
+    if (!dq::sign_against_parent<double>(parents, q)) throw std::logic_error("palette parents form a cycle");
+  } else {
+    for (auto& x : q)
+      if (x.real.w < 0) x = -x;
+  }
+}
+
+void write_dq(const dq::dualquatd& q, float* o) {
+  const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
+  for (int k = 0; k < 8; ++k) o[k] = float(v[k]);
+}
+
+}  // namespace
+
+void write_dq_palette(const asset::Character& c, std::span<const glm::dmat4> skinning, bool sign_against_parent,
+                      float* out, std::size_t stride) {
+  std::vector<dq::dualquatd> q(skinning.size());
+  for (std::size_t j = 0; j < q.size(); ++j) q[j] = rigid_part(skinning[j]);
+  fix_signs(c, q, sign_against_parent);
+  for (std::size_t j = 0; j < q.size(); ++j) write_dq(q[j], out + j * stride);
+}
+
+TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt) {
+  const std::size_t n = c.joints.size();
+  if (!opt.proportion_scale.empty() && opt.proportion_scale.size() != n)
+    throw std::invalid_argument("proportion scales: " + std::to_string(opt.proportion_scale.size()) + " given for " +
+                                std::to_string(n) + " joints");
+  // Palette entries in node order, so parents come first.
+  std::vector<std::size_t> order(n);
+  std::iota(order.begin(), order.end(), std::size_t(0));
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return c.joints[a].node < c.joints[b].node; });
+  std::vector<std::size_t> rank(n);
+  for (std::size_t k = 0; k < n; ++k) rank[order[k]] = k;
+  std::vector<int> parents(n);
+  std::vector<glm::dmat4> rest(n), pose(n);
+  std::vector<glm::dmat3> scale(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const asset::Joint& jt = c.joints[order[k]];
+    const int p = jt.parent;
+    parents[k] = p >= 0 ? int(rank[std::size_t(p)]) : -1;
+    const glm::dmat4 bind = glm::inverse(jt.inverse_bind);  // A_j
+    const glm::dmat4 g = model[std::size_t(jt.node)];        // F_j
+    const glm::dmat4 rel_bind = p >= 0 ? c.joints[std::size_t(p)].inverse_bind * bind : bind;
+    const glm::dmat4 rel_pose = p >= 0 ? glm::inverse(model[std::size_t(c.joints[std::size_t(p)].node)]) * g : g;
+    const glm::dmat4 r = split_scale(rel_bind).first;  // R_j (rigid bind-pose bone)
+    const auto [pr, d] = split_scale(rel_pose);        // R_j T_j and the node's own scale
+    rest[k] = r;
+    pose[k] = split_scale(glm::inverse(r) * pr).first;  // T_j, re-orthonormalised against rounding
+    const glm::dmat3 s = opt.proportion_scale.empty() ? glm::dmat3(1.0) : opt.proportion_scale[order[k]];
+    scale[k] = glm::dmat3(glm::dvec3(d.x, 0, 0), glm::dvec3(0, d.y, 0), glm::dvec3(0, 0, d.z)) * s;
+  }
+  const TwoPhasePalette tp = two_phase_palette(parents, rest, pose, scale);
+  TwoPhase out;
+  out.scale.resize(n);
+  out.rigid.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    out.scale[order[k]] = tp.scale[k];
+    out.rigid[order[k]] = tp.rigid[k];
+  }
+  return out;
+}
+
+void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool sign_against_parent, float* out,
+                             std::size_t stride) {
+  std::vector<dq::dualquatd> q = tp.rigid;
+  fix_signs(c, q, sign_against_parent);
+  write_lbs_palette(tp.scale, out, stride);
+  for (std::size_t j = 0; j < q.size(); ++j) write_dq(q[j], out + j * stride + 12);
+}
+
+Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap) {
+  Pose p;
+  p.locals = asset::rest_locals(c);
+  if (clip >= 0) {
+    const Clip& cl = c.clips.at(std::size_t(clip));
+    sample_clip(cl, wrap_time(cl, t, wrap), p.locals);
+  }
+  p.model.resize(c.nodes.size());
+  local_to_model(c, p.locals, p.model);
+  p.skinning.resize(c.joints.size());
+  skinning_matrices(c, p.model, p.skinning);
+  return p;
+}
+
+}  // namespace cs::anim

@@ -1,0 +1,64 @@
+// From local poses to the palettes the kernels read.
+//
+// Model space: G_n = G_parent(n) * L_n, parents first. Skinning matrix C_j = G_node(j) * IBM_j
+// (glTF 2.0, Section 3.7.3.3; the skinned mesh node's own transform is ignored). Palettes are written
+// into caller-provided memory with a stride, so a scheduler can pack many instances in whatever
+// layout its kernels want.
+#pragma once
+
+#include "asset/character.h"
+#include "dq/dq.h"
+
+#include <cstddef>
+#include <span>
+#include <vector>
+
+namespace cs::anim {
+
+// Model-space transforms of every node. `locals` has one entry per node.
+void local_to_model(const asset::Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model);
+
+// C_j = G_node(j) * IBM_j for every palette entry.
+void skinning_matrices(const asset::Character& c, std::span<const glm::dmat4> model, std::span<glm::dmat4> out);
+
+// The rigid part of an affine matrix: rotation of its orthonormalised 3x3 (scale removed by column
+// norms), translation kept.
+dq::dualquatd rigid_part(const glm::dmat4& m);
+
+// Per-instance options for palette building.
+struct PaletteOptions {
+  // Per palette entry local scale/shear S_i for the two-phase method (paper, Section 4.2); empty
+  // means identity. It affects joint i only; its children's bones are elongated instead.
+  std::span<const glm::dmat3> proportion_scale;
+};
+
+// Strided float palettes. `stride` is in floats between consecutive joints.
+// LBS: C_j as 3 rows of 4 floats (row-major 3x4), 12 floats.
+void write_lbs_palette(std::span<const glm::dmat4> skinning, float* out, std::size_t stride);
+// DLB: unit dual quaternion of each C_j's rigid part as 8 floats (real xyzw, dual xyzw). With
+// `sign_against_parent` the signs are chosen against the parent joint (end of Section 4.1), else the
+// scalar part is made non-negative.
+void write_dq_palette(const asset::Character& c, std::span<const glm::dmat4> skinning, bool sign_against_parent,
+                      float* out, std::size_t stride);
+
+// Two-phase palettes for one pose: C'_j (scale/shear, 3x4 rows) and C''_j (rigid, dual quaternion),
+// from the bind pose (inverse of the IBMs), the posed model matrices and the proportion scales.
+// glTF node scale found in a joint's posed relative transform is treated as part of that joint's
+// local S_j (the paper's semantics: it does not propagate to the children).
+struct TwoPhase {
+  std::vector<glm::dmat4> scale;
+  std::vector<dq::dualquatd> rigid;
+};
+TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt = {});
+void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool sign_against_parent, float* out,
+                             std::size_t stride);  // 20 floats per joint: 12 (C' rows) + 8 (C'' dq)
+
+// Convenience: everything for one instance at one time.
+struct Pose {
+  std::vector<Trs> locals;
+  std::vector<glm::dmat4> model;     // per node
+  std::vector<glm::dmat4> skinning;  // per palette entry
+};
+Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap);
+
+}  // namespace cs::anim

@@ -1,0 +1,193 @@
+#include "asset/gltf_export.h"
+
+#include <tiny_gltf.h>
+
+#include <cstring>
+#include <filesystem>
+
+namespace cs::asset {
+namespace {
+
+namespace tg = tinygltf;
+
+// Appends typed data to the single buffer and creates a bufferView + accessor for it.
+class Builder {
+ public:
+  explicit Builder(tg::Model& m) : m_(m) {
+    m_.buffers.emplace_back();
+  }
+  template <class T>
+  int add(const std::vector<T>& data, int component_type, int type, std::size_t count, int target, bool normalized = false,
+          bool with_bounds = false, int ncomp = 0) {
+    std::vector<unsigned char>& buf = m_.buffers[0].data;
+    while (buf.size() % 4) buf.push_back(0);
+    tg::BufferView bv;
+    bv.buffer = 0;
+    bv.byteOffset = buf.size();
+    bv.byteLength = data.size() * sizeof(T);
+    bv.target = target;
+    const auto* p = reinterpret_cast<const unsigned char*>(data.data());
+    buf.insert(buf.end(), p, p + bv.byteLength);
+    m_.bufferViews.push_back(bv);
+    tg::Accessor a;
+    a.bufferView = int(m_.bufferViews.size()) - 1;
+    a.byteOffset = 0;
+    a.componentType = component_type;
+    a.type = type;
+    a.count = count;
+    a.normalized = normalized;
+    if (with_bounds && count > 0) {
+      a.minValues.assign(std::size_t(ncomp), std::numeric_limits<double>::infinity());
+      a.maxValues.assign(std::size_t(ncomp), -std::numeric_limits<double>::infinity());
+      for (std::size_t i = 0; i < count; ++i)
+        for (int c = 0; c < ncomp; ++c) {
+          const double v = double(data[i * std::size_t(ncomp) + std::size_t(c)]);
+          a.minValues[std::size_t(c)] = std::min(a.minValues[std::size_t(c)], v);
+          a.maxValues[std::size_t(c)] = std::max(a.maxValues[std::size_t(c)], v);
+        }
+    }
+    m_.accessors.push_back(a);
+    return int(m_.accessors.size()) - 1;
+  }
+
+ private:
+  tg::Model& m_;
+};
+
+}  // namespace
+
+void save_gltf(const Character& c, const std::string& path, Format format) {
+  const bool binary = format == Format::kGlb;
+  tg::Model m;
+  m.asset.version = "2.0";
+  m.asset.generator = "crowdskin";
+  Builder b(m);
+  for (const Node& n : c.nodes) {
+    tg::Node tn;
+    tn.name = n.name;
+    tn.translation = {n.rest.translation.x, n.rest.translation.y, n.rest.translation.z};
+    tn.rotation = {n.rest.rotation.x, n.rest.rotation.y, n.rest.rotation.z, n.rest.rotation.w};
+    tn.scale = {n.rest.scale.x, n.rest.scale.y, n.rest.scale.z};
+    m.nodes.push_back(tn);
+  }
+  tg::Scene scene;
+  for (std::size_t i = 0; i < c.nodes.size(); ++i) {
+    if (c.nodes[i].parent >= 0) m.nodes[std::size_t(c.nodes[i].parent)].children.push_back(int(i));
+    else scene.nodes.push_back(int(i));
+  }
+  std::vector<int> skin_out(c.skins.size(), -1);
+  for (std::size_t s = 0; s < c.skins.size(); ++s) {
+    const Skin& sk = c.skins[s];
+    if (sk.source < 0 && sk.joint_count == 1 && sk.name.rfind("rigid:", 0) == 0) continue;  // rigid attachment
+    tg::Skin ts;
+    ts.name = sk.name;
+    std::vector<float> ibm;
+    for (int k = 0; k < sk.joint_count; ++k) {
+      const Joint& j = c.joints[std::size_t(sk.palette_offset + k)];
+      ts.joints.push_back(j.node);
+      for (int col = 0; col < 4; ++col)
+        for (int r = 0; r < 4; ++r) ibm.push_back(float(j.inverse_bind[col][r]));
+    }
+    ts.inverseBindMatrices = b.add(ibm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_MAT4, std::size_t(sk.joint_count), 0);
+    skin_out[s] = int(m.skins.size());
+    m.skins.push_back(ts);
+  }
+  const RestMesh& rm = c.mesh;
+  for (std::size_t pi = 0; pi < c.parts.size(); ++pi) {
+    const Part& p = c.parts[pi];
+    const Skin& sk = c.skins[std::size_t(p.skin)];
+    tg::Primitive prim;
+    prim.mode = TINYGLTF_MODE_TRIANGLES;
+    std::vector<float> pos, nrm, tan;
+    std::vector<std::uint16_t> j0, j1;
+    std::vector<float> w0, w1;
+    const bool eight = p.max_influences > kFastPathInfluences;
+    for (std::uint32_t v = p.vertex_offset; v < p.vertex_offset + p.vertex_count; ++v) {
+      pos.insert(pos.end(), {rm.positions[v].x, rm.positions[v].y, rm.positions[v].z});
+      nrm.insert(nrm.end(), {rm.normals[v].x, rm.normals[v].y, rm.normals[v].z});
+      if (c.has_tangents()) tan.insert(tan.end(), {rm.tangents[v].x, rm.tangents[v].y, rm.tangents[v].z, rm.tangents[v].w});
+      for (int k = 0; k < kMaxInfluences; ++k) {
+        const bool used = k < rm.influence_count[v];
+        const std::uint16_t jid = used ? std::uint16_t(rm.joints[v][std::size_t(k)] - sk.palette_offset) : 0;
+        const float w = used ? rm.weights[v][std::size_t(k)] : 0.f;
+        if (k < 4) {
+          j0.push_back(jid);
+          w0.push_back(w);
+        } else if (eight) {
+          j1.push_back(jid);
+          w1.push_back(w);
+        }
+      }
+    }
+    const std::size_t n = p.vertex_count;
+    prim.attributes["POSITION"] = b.add(pos, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER, false, true, 3);
+    prim.attributes["NORMAL"] = b.add(nrm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    if (c.has_tangents()) prim.attributes["TANGENT"] = b.add(tan, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    if (skin_out[std::size_t(p.skin)] >= 0) {
+      prim.attributes["JOINTS_0"] = b.add(j0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+      prim.attributes["WEIGHTS_0"] = b.add(w0, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+      if (eight) {
+        prim.attributes["JOINTS_1"] = b.add(j1, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+        prim.attributes["WEIGHTS_1"] = b.add(w1, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+      }
+    }
+    std::vector<std::uint32_t> idx(c.indices.begin() + p.index_offset, c.indices.begin() + p.index_offset + p.index_count);
+    for (auto& i : idx) i -= p.vertex_offset;
+    if (!idx.empty()) prim.indices = b.add(idx, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, idx.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    tg::Mesh mesh;
+    mesh.name = "part " + std::to_string(pi);
+    mesh.primitives.push_back(prim);
+    m.meshes.push_back(mesh);
+    // A node per part holds the mesh (and the skin); it goes at the root, its transform is ignored.
+    tg::Node holder;
+    holder.name = mesh.name;
+    holder.mesh = int(m.meshes.size()) - 1;
+    if (skin_out[std::size_t(p.skin)] >= 0) {
+      holder.skin = skin_out[std::size_t(p.skin)];
+      m.nodes.push_back(holder);
+      scene.nodes.push_back(int(m.nodes.size()) - 1);
+    } else {
+      // Rigid attachment: the mesh goes on a child of the node it is attached to (identity local).
+      m.nodes.push_back(holder);
+      m.nodes[std::size_t(c.joints[std::size_t(sk.palette_offset)].node)].children.push_back(int(m.nodes.size()) - 1);
+    }
+  }
+  for (const anim::Clip& clip : c.clips) {
+    tg::Animation a;
+    a.name = clip.name;
+    for (const anim::Channel& ch : clip.channels) {
+      tg::AnimationSampler s;
+      s.input = b.add(ch.times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, ch.times.size(), 0, false, true, 1);
+      const std::size_t per = ch.interpolation == anim::Interpolation::kCubicSpline ? 3 : 1;
+      s.output = b.add(ch.values, TINYGLTF_COMPONENT_TYPE_FLOAT, ch.components() == 4 ? TINYGLTF_TYPE_VEC4 : TINYGLTF_TYPE_VEC3,
+                       ch.times.size() * per, 0);
+      s.interpolation = ch.interpolation == anim::Interpolation::kStep ? "STEP"
+                        : ch.interpolation == anim::Interpolation::kLinear ? "LINEAR" : "CUBICSPLINE";
+      a.samplers.push_back(s);
+      tg::AnimationChannel tc;
+      tc.sampler = int(a.samplers.size()) - 1;
+      tc.target_node = ch.node;
+      tc.target_path = ch.path == anim::Path::kTranslation ? "translation" : ch.path == anim::Path::kRotation ? "rotation" : "scale";
+      a.channels.push_back(tc);
+    }
+    m.animations.push_back(a);
+  }
+  m.scenes.push_back(scene);
+  m.defaultScene = 0;
+  const std::filesystem::path target(path);
+  std::error_code ec;
+  if (target.has_parent_path() && !std::filesystem::is_directory(target.parent_path(), ec))
+    throw SaveError(path + ": directory " + target.parent_path().string() + " does not exist");
+  const std::string tmp = path + ".tmp";
+  tg::TinyGLTF writer;
+  const bool embed = format != Format::kGltfSeparate;
+  if (!embed) m.buffers[0].uri = target.stem().string() + ".bin";
+  if (!writer.WriteGltfSceneToFile(&m, tmp, true, embed, !binary, binary)) {
+    std::filesystem::remove(tmp, ec);
+    throw SaveError(path + ": could not be written (disk full or not writable?)");
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw SaveError(path + ": could not be renamed into place: " + ec.message());
+}
+
+}  // namespace cs::asset

@@ -1,0 +1,27 @@
+// Export of a Character to glTF 2.0 (.glb, or .gltf with an embedded buffer), so generated assets are
+// real glTF files other tools open. Writes nodes (TRS), skins with inverse bind matrices, one mesh per
+// part (POSITION, NORMAL, TANGENT when present, JOINTS_0/WEIGHTS_0 and JOINTS_1/WEIGHTS_1 when a part
+// has more than 4 influences; unsigned short joints, float weights; uint32 indices) and the clips.
+// Rigid attachments (skins with source -1 and one joint) become mesh nodes without a skin.
+#pragma once
+
+#include "asset/character.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace cs::asset {
+
+struct SaveError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+enum class Format {
+  kGlb,           // one binary .glb
+  kGltfEmbedded,  // .gltf JSON with the buffer as a base64 data URI
+  kGltfSeparate,  // .gltf JSON plus <stem>.bin next to it
+};
+// Written to a temporary name and renamed into place. Throws SaveError.
+void save_gltf(const Character& c, const std::string& path, Format format = Format::kGlb);
+
+}  // namespace cs::asset

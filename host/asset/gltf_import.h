@@ -1,0 +1,41 @@
+// glTF 2.0 import (.gltf with external or embedded buffers, and .glb) with validation.
+//
+// Hard errors stop the load with a LoadError whose message names the file, the element and its
+// index, and the rule (glTF-Validator's code where it has one), e.g.
+//   "RiggedSimple.glb: mesh 0 primitive 0 JOINTS_0 (accessor 4) vertex 17 slot 2: joint index 9 out
+//    of range, skin 0 has 2 joints [ACCESSOR_JOINTS_INDEX_OOB]"
+// Soft problems are repaired and listed in Character::warnings with counts and where: weights not
+// summing to 1 within LoadOptions::weight_sum_tolerance (renormalised), non-unit rotations
+// (normalised), duplicate joints on a vertex (merged), more than 8 influences (the 8 heaviest kept).
+// Unsupported features are reported: morph targets and 'weights' channels (warning: skinned without
+// them), point and line primitives (warning: skinned, no triangles), sparse accessors and required
+// extensions other than KHR_mesh_quantization and KHR_materials_* / KHR_texture_* (error).
+//
+// What is loaded: every mesh node of the scene (the default scene, else scene 0). A node with a skin
+// becomes parts bound to that skin; a mesh node without a skin becomes parts rigidly attached to the
+// node (one palette entry with an identity inverse bind matrix), so the whole scene skins. The skinned
+// mesh node's own transform is ignored (glTF 3.7.3.2). Normals are computed area-weighted when absent.
+#pragma once
+
+#include "asset/character.h"
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace cs::asset {
+
+struct LoadError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct LoadOptions {
+  double weight_sum_tolerance = 1e-3;  // |sum w - 1| above this is repaired with a warning
+  double unit_quat_tolerance = 1e-3;   // | |q| - 1 | above this is repaired with a warning
+};
+
+// Throws LoadError.
+Character load_gltf(const std::string& path, const LoadOptions& options = {});
+
+}  // namespace cs::asset

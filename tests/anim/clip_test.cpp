@@ -1,0 +1,130 @@
+// Sampling: exact at key times, the known interpolants between them (glTF Appendix C), clamping and
+// looping. The expected values are computed here from the raw keys, independently of the sampler.
+#include "anim/clip.h"
+#include "anim/pose.h"
+#include "asset/gltf_import.h"
+
+#include "support/shared_assets.h"
+
+#include <gtest/gtest.h>
+
+using namespace cs;
+
+namespace {
+
+glm::dvec4 raw(const anim::Channel& ch, std::size_t k, int slot) {
+  const int c = ch.components();
+  const std::size_t per = ch.interpolation == anim::Interpolation::kCubicSpline ? 3 : 1;
+  const std::size_t at = (k * per + (per == 3 ? std::size_t(slot) : 0)) * std::size_t(c);
+  glm::dvec4 v(0.0);
+  for (int i = 0; i < c; ++i) v[i] = ch.values[at + std::size_t(i)];
+  return v;
+}
+
+glm::dvec4 expected(const anim::Channel& ch, std::size_t k, double u) {
+  const glm::dvec4 a = raw(ch, k, 1), b = raw(ch, k + 1, 1);
+  const bool rot = ch.path == anim::Path::kRotation;
+  switch (ch.interpolation) {
+    case anim::Interpolation::kStep: return a;
+    case anim::Interpolation::kLinear: {
+      if (!rot) return a * (1 - u) + b * u;
+      // C.4: a = acos(|vk . vk+1|), s = sign(vk . vk+1)
+      const double d = glm::dot(a, b), ang = std::acos(std::min(1.0, std::abs(d))), s = d < 0 ? -1.0 : 1.0;
+      if (ang < 1e-6) return glm::normalize(a * (1 - u) + b * (s * u));
+      return a * (std::sin(ang * (1 - u)) / std::sin(ang)) + b * (s * std::sin(ang * u) / std::sin(ang));
+    }
+    case anim::Interpolation::kCubicSpline: {
+      const double td = double(ch.times[k + 1]) - ch.times[k];
+      const double t2 = u * u, t3 = t2 * u;
+      glm::dvec4 v = (2 * t3 - 3 * t2 + 1) * a + td * (t3 - 2 * t2 + u) * raw(ch, k, 2) + (-2 * t3 + 3 * t2) * b +
+                     td * (t3 - t2) * raw(ch, k + 1, 0);
+      return rot ? glm::normalize(v) : v;
+    }
+  }
+  return a;
+}
+
+// Up to the sign for rotations (q and -q are the same rotation).
+double distance(const anim::Channel& ch, const glm::dvec4& a, const glm::dvec4& b) {
+  const double d = glm::length(a - b);
+  return ch.path == anim::Path::kRotation ? std::min(d, glm::length(a + b)) : d;
+}
+
+// Returns how many channels of each interpolation were checked.
+std::array<int, 3> check_clips(const asset::Character& c) {
+  std::array<int, 3> seen{};
+  for (const auto& clip : c.clips)
+    for (const auto& ch : clip.channels) {
+      ++seen[std::size_t(ch.interpolation)];
+      for (std::size_t k = 0; k < ch.times.size(); ++k) {
+        const glm::dvec4 at_key = anim::sample_channel(ch, ch.times[k]);
+        glm::dvec4 want = raw(ch, k, 1);
+        if (ch.path == anim::Path::kRotation) want = glm::normalize(want);
+        EXPECT_LT(distance(ch, at_key, want), 1e-12) << clip.name << " key " << k;  // the stored value, as is
+        if (k + 1 < ch.times.size())
+          for (double u : {0.1, 0.25, 0.5, 0.8}) {
+            const double t = ch.times[k] + u * (double(ch.times[k + 1]) - ch.times[k]);
+            EXPECT_LT(distance(ch, anim::sample_channel(ch, t), expected(ch, k, u)), 1e-6) << clip.name << " key " << k << " u " << u;
+          }
+      }
+      // Clamped outside the keys (3.11).
+      EXPECT_LT(distance(ch, anim::sample_channel(ch, ch.times.front() - 1.0), anim::sample_channel(ch, ch.times.front())), 1e-12);
+      EXPECT_LT(distance(ch, anim::sample_channel(ch, ch.times.back() + 5.0), anim::sample_channel(ch, ch.times.back())), 1e-12);
+    }
+  return seen;
+}
+
+}  // namespace
+
+TEST(Clip, InterpolationTestModel) {
+  CROWDSKIN_REQUIRE_SHARED_ASSETS();
+  const auto c = asset::load_gltf(test::shared("InterpolationTest/glTF-Binary/InterpolationTest.glb"));
+  const auto seen = check_clips(c);
+  EXPECT_EQ(seen[0], 3);  // STEP on T, R, S
+  EXPECT_EQ(seen[1], 3);  // LINEAR
+  EXPECT_EQ(seen[2], 3);  // CUBICSPLINE
+  for (const auto& clip : c.clips) {  // the clip names say which interpolation they use
+    const auto i = clip.channels.at(0).interpolation;
+    const auto want = clip.name.rfind("Step", 0) == 0     ? anim::Interpolation::kStep
+                      : clip.name.rfind("Linear", 0) == 0 ? anim::Interpolation::kLinear
+                                                          : anim::Interpolation::kCubicSpline;
+    EXPECT_EQ(i, want) << clip.name;
+  }
+}
+
+TEST(Clip, AssetGeneratorAnimationNode) {
+  CROWDSKIN_REQUIRE_SHARED_ASSETS();
+  std::array<int, 3> total{};
+  for (int k = 0; k <= 5; ++k) {
+    const auto c = asset::load_gltf(test::shared("AssetGenerator-Animation_Node/Animation_Node_0" + std::to_string(k) + ".gltf"));
+    const auto s = check_clips(c);
+    for (int i = 0; i < 3; ++i) total[std::size_t(i)] += s[std::size_t(i)];
+  }
+  EXPECT_GT(total[0], 0);
+  EXPECT_GT(total[1], 0);
+  EXPECT_GT(total[2], 0);
+}
+
+TEST(Clip, WrapClampAndLoop) {
+  anim::Clip clip;
+  clip.start = 0.5;
+  clip.end = 2.5;
+  EXPECT_EQ(anim::wrap_time(clip, -1.0, anim::Wrap::kClamp), 0.0);  // before the first key: t = 0 (holds key 0)
+  EXPECT_EQ(anim::wrap_time(clip, 9.0, anim::Wrap::kClamp), 2.5);
+  EXPECT_NEAR(anim::wrap_time(clip, 2.5, anim::Wrap::kLoop), 0.5, 1e-12);
+  EXPECT_NEAR(anim::wrap_time(clip, 3.0, anim::Wrap::kLoop), 1.0, 1e-12);
+  EXPECT_NEAR(anim::wrap_time(clip, -0.5, anim::Wrap::kLoop), 1.5, 1e-12);
+  EXPECT_EQ(anim::wrap_time(clip, std::nan(""), anim::Wrap::kLoop), 0.5);  // non-finite time: the start
+}
+
+// Slerp, not nlerp: keys 90 degrees apart about z, sampled at a quarter, give exactly 22.5 degrees
+// (nlerp would give 20.7).
+TEST(Clip, LinearRotationIsSlerp) {
+  anim::Channel ch;
+  ch.path = anim::Path::kRotation;
+  ch.times = {0.f, 1.f};
+  const double s = std::sqrt(0.5);
+  ch.values = {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, float(s), float(s)};  // 0 and 90 degrees (xyzw)
+  const glm::dvec4 q = anim::sample_channel(ch, 0.25);
+  EXPECT_NEAR(2 * std::atan2(q.z, q.w), glm::radians(22.5), 1e-6);
+}
