@@ -106,10 +106,12 @@ TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model,
     const glm::dmat4 g = model[std::size_t(jt.node)];        // F_j
     const glm::dmat4 rel_bind = p >= 0 ? c.joints[std::size_t(p)].inverse_bind * bind : bind;
     const glm::dmat4 rel_pose = p >= 0 ? glm::inverse(model[std::size_t(c.joints[std::size_t(p)].node)]) * g : g;
-    const glm::dmat4 r = split_scale(rel_bind).first;  // R_j (rigid bind-pose bone)
-    const auto [pr, d] = split_scale(rel_pose);        // R_j T_j and the node's own scale
+    const auto [r, d_bind] = split_scale(rel_bind);    // R_j (rigid bind-pose bone) and the bind's own scale
+    const auto [pr, d_pose] = split_scale(rel_pose);   // R_j T_j and the posed scale
     rest[k] = r;
     pose[k] = split_scale(glm::inverse(r) * pr).first;  // T_j, re-orthonormalised against rounding
+    // The bind pose's scale is already in the rest mesh; only the change from it is a local S_j.
+    const glm::dvec3 d = d_pose / d_bind;
     const glm::dmat3 s = opt.proportion_scale.empty() ? glm::dmat3(1.0) : opt.proportion_scale[order[k]];
     scale[k] = glm::dmat3(glm::dvec3(d.x, 0, 0), glm::dvec3(0, d.y, 0), glm::dvec3(0, 0, d.z)) * s;
   }

@@ -43,8 +43,10 @@ void write_dq_palette(const asset::Character& c, std::span<const glm::dmat4> ski
 
 // Two-phase palettes for one pose: C'_j (scale/shear, 3x4 rows) and C''_j (rigid, dual quaternion),
 // from the bind pose (inverse of the IBMs), the posed model matrices and the proportion scales.
-// glTF node scale found in a joint's posed relative transform is treated as part of that joint's
-// local S_j (the paper's semantics: it does not propagate to the children).
+// The bind pose is the rigid part of the IBM chain (its scale is already in the rest mesh). A change
+// of glTF node scale from the bind pose is treated as part of that joint's local S_j, the paper's
+// semantics: it elongates the children's bones but does not scale or shear the children, where glTF
+// (and so LBS of G_j IBM_j) propagates it. With unit or uniform scales the two agree.
 struct TwoPhase {
   std::vector<glm::dmat4> scale;
   std::vector<dq::dualquatd> rigid;

@@ -147,8 +147,15 @@ class Reader {
     const int csize = component_size(a.componentType);
     if (d.components == 0 || csize == 0) r_.fail(el, "unknown accessor type or component type");
     const std::size_t elem = std::size_t(csize) * std::size_t(d.components);
-    d.v.assign(d.count * std::size_t(d.components), 0.0);
-    if (a.bufferView >= 0) fill(a.bufferView, a.byteOffset, a.count, elem, csize, a, d, el);
+    if (a.bufferView >= 0) {
+      fill(a.bufferView, a.byteOffset, a.count, elem, csize, a, d, el);  // checks the bounds, then allocates
+    } else {
+      // No bufferView: all zeros (or sparse on zeros). Nothing bounds the count, so cap it.
+      constexpr std::size_t kMaxZeroElements = std::size_t(1) << 24;
+      if (d.count > kMaxZeroElements)
+        r_.fail(el, "has no bufferView and " + std::to_string(d.count) + " elements (more than " + std::to_string(kMaxZeroElements) + ")");
+      d.v.assign(d.count * std::size_t(d.components), 0.0);
+    }
     if (a.sparse.isSparse) {
       const int n = a.sparse.count;
       if (n < 0 || std::size_t(n) > d.count) r_.fail(el, "sparse count " + std::to_string(n) + " exceeds the accessor count");
@@ -183,8 +190,17 @@ class Reader {
     return d;
   }
 
-  void require(const Decoded& d, const std::string& what, int accessor, std::initializer_list<int> components,
+  // Checks an accessor's type and component type before its data is read.
+  void require(int accessor, const std::string& what, std::initializer_list<int> components,
                std::initializer_list<std::pair<int, bool>> types, const char* rule) const {
+    if (accessor < 0 || std::size_t(accessor) >= m_.accessors.size())
+      r_.fail(what, "accessor index " + std::to_string(accessor) + " out of range (file has " +
+                        std::to_string(m_.accessors.size()) + " accessors)");
+    const tg::Accessor& a = m_.accessors[std::size_t(accessor)];
+    Decoded d;
+    d.components = component_count(a.type);
+    d.component_type = a.componentType;
+    d.normalized = a.normalized;
     const bool comp_ok = std::find(components.begin(), components.end(), d.components) != components.end();
     bool type_ok = false;
     for (const auto& [t, norm] : types) type_ok |= (d.component_type == t && (t == TINYGLTF_COMPONENT_TYPE_FLOAT || d.normalized == norm));
@@ -221,6 +237,7 @@ class Reader {
                         " has " + std::to_string(bv.byteLength),
                 "ACCESSOR_TOTAL_OFFSET_ALIGNMENT / ACCESSOR_TOO_LONG");
     }
+    d.v.assign(count * std::size_t(d.components), 0.0);
     const std::uint8_t* base = buf.data.data() + bv.byteOffset + offset;
     for (std::size_t i = 0; i < count; ++i)
       for (int c = 0; c < d.components; ++c)
@@ -517,13 +534,13 @@ class Importer {
       rep_.warn(el, std::to_string(p.targets.size()) + " morph targets are not supported; skinned without them");
     const int pos_acc = attr("POSITION");
     if (pos_acc < 0) rep_.fail(el, "has no POSITION attribute");
-    const Decoded pos = rd_.read(pos_acc, el + " POSITION");
-    rd_.require(pos, el + " POSITION", pos_acc, {3},
+    rd_.require(pos_acc, el + " POSITION", {3},
                 {{TINYGLTF_COMPONENT_TYPE_FLOAT, false}, {TINYGLTF_COMPONENT_TYPE_BYTE, false}, {TINYGLTF_COMPONENT_TYPE_BYTE, true},
                  {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, true},
                  {TINYGLTF_COMPONENT_TYPE_SHORT, false}, {TINYGLTF_COMPONENT_TYPE_SHORT, true},
                  {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, true}},
                 "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
+    const Decoded pos = rd_.read(pos_acc, el + " POSITION");
     const std::size_t vc = pos.count;
     auto same_count = [&](const Decoded& d, const std::string& name) {
       if (d.count != vc)
@@ -545,10 +562,10 @@ class Importer {
     for (std::size_t v = 0; v < vc; ++v) rm.positions.emplace_back(pos.at(v, 0), pos.at(v, 1), pos.at(v, 2));
     const int nrm_acc = attr("NORMAL");
     if (nrm_acc >= 0) {
-      const Decoded nrm = rd_.read(nrm_acc, el + " NORMAL");
-      rd_.require(nrm, el + " NORMAL", nrm_acc, {3},
+      rd_.require(nrm_acc, el + " NORMAL", {3},
                   {{TINYGLTF_COMPONENT_TYPE_FLOAT, false}, {TINYGLTF_COMPONENT_TYPE_BYTE, true}, {TINYGLTF_COMPONENT_TYPE_SHORT, true}},
                   "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
+      const Decoded nrm = rd_.read(nrm_acc, el + " NORMAL");
       same_count(nrm, "NORMAL");
       for (std::size_t v = 0; v < vc; ++v) {
         glm::vec3 n(nrm.at(v, 0), nrm.at(v, 1), nrm.at(v, 2));
@@ -560,10 +577,10 @@ class Importer {
     }
     const int tan_acc = attr("TANGENT");
     if (tan_acc >= 0) {
-      const Decoded tan = rd_.read(tan_acc, el + " TANGENT");
-      rd_.require(tan, el + " TANGENT", tan_acc, {4},
+      rd_.require(tan_acc, el + " TANGENT", {4},
                   {{TINYGLTF_COMPONENT_TYPE_FLOAT, false}, {TINYGLTF_COMPONENT_TYPE_BYTE, true}, {TINYGLTF_COMPONENT_TYPE_SHORT, true}},
                   "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
+      const Decoded tan = rd_.read(tan_acc, el + " TANGENT");
       same_count(tan, "TANGENT");
       if (rm.tangents.size() < part.vertex_offset) rm.tangents.resize(part.vertex_offset, glm::vec4(1, 0, 0, 1));
       for (std::size_t v = 0; v < vc; ++v) rm.tangents.emplace_back(tan.at(v, 0), tan.at(v, 1), tan.at(v, 2), tan.at(v, 3) < 0 ? -1.f : 1.f);
@@ -605,12 +622,12 @@ class Importer {
           rep_.fail(el, "has " + (p.attributes.count(jn) ? jn : wn) + " without " + (p.attributes.count(jn) ? wn : jn),
                     "MESH_PRIMITIVE_JOINTS_WEIGHTS_MISMATCH");
         const int ja = p.attributes.at(jn), wa = p.attributes.at(wn);
-        const Decoded j = rd_.read(ja, el + " " + jn), w = rd_.read(wa, el + " " + wn);
-        rd_.require(j, el + " " + jn, ja, {4}, {{TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, false}},
+        rd_.require(ja, el + " " + jn, {4}, {{TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, false}},
                     "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
-        rd_.require(w, el + " " + wn, wa, {4},
+        rd_.require(wa, el + " " + wn, {4},
                     {{TINYGLTF_COMPONENT_TYPE_FLOAT, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, true}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, true}},
                     "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
+        const Decoded j = rd_.read(ja, el + " " + jn), w = rd_.read(wa, el + " " + wn);
         if (j.count != vc) rep_.fail(el + " " + jn, std::to_string(j.count) + " elements but POSITION has " + std::to_string(vc), "MESH_PRIMITIVE_UNEQUAL_ACCESSOR_COUNT");
         if (w.count != vc) rep_.fail(el + " " + wn, std::to_string(w.count) + " elements but POSITION has " + std::to_string(vc), "MESH_PRIMITIVE_UNEQUAL_ACCESSOR_COUNT");
         for (std::size_t v = 0; v < vc; ++v)
