@@ -34,7 +34,19 @@ set(CROWDSKIN_GLM_DEFS GLM_ENABLE_EXPERIMENTAL GLM_FORCE_RADIANS GLM_FORCE_CTOR_
 set(CROWDSKIN_CL_DEFS CL_HPP_ENABLE_EXCEPTIONS CL_HPP_TARGET_OPENCL_VERSION=120
     CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_TARGET_OPENCL_VERSION=120)
 
+# Kernels embedded into the library at build time; CROWDSKIN_KERNEL_DIR overrides them at run time.
+file(GLOB CROWDSKIN_KERNEL_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cl ${CMAKE_CURRENT_SOURCE_DIR}/kernels/abi.h)
+set(CROWDSKIN_EMBEDDED ${CMAKE_CURRENT_BINARY_DIR}/generated/kernels_embedded.cpp)
+add_custom_command(OUTPUT ${CROWDSKIN_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DKERNEL_DIR=${CMAKE_CURRENT_SOURCE_DIR}/kernels -DOUT=${CROWDSKIN_EMBEDDED}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
+  DEPENDS ${CROWDSKIN_KERNEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/embed_kernels.cmake
+  COMMENT "Embedding OpenCL kernels")
+
 add_library(crowdskin_core
+  ${CROWDSKIN_EMBEDDED}
+  host/cl/runtime.cpp
+  host/cl/skinner.cpp
   host/ref/mesh.cpp
   host/ref/lbs.cpp
   host/ref/dlb.cpp

@@ -1,0 +1,211 @@
+#include "cl/runtime.h"
+
+#include "cl/embedded.h"
+#include "cl/errors.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+
+namespace cs::cl {
+namespace {
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  return s;
+}
+
+std::string available(const std::vector<DeviceInfo>& all) {
+  std::string s;
+  for (const auto& d : all) s += "\n  [" + std::to_string(d.global_index) + "] " + d.name + " (" + d.platform_name + ", " + d.type + ")";
+  return s;
+}
+
+std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ull) {
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+std::filesystem::path cache_dir() {
+  namespace fs = std::filesystem;
+  if (const char* e = std::getenv("CROWDSKIN_CACHE_DIR"); e && *e) return e;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "crowdskin";
+  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache" / "crowdskin";
+  return {};
+}
+
+::cl::Device device_at(const DeviceInfo& info) {
+  std::vector<::cl::Platform> platforms;
+  ::cl::Platform::get(&platforms);
+  std::vector<::cl::Device> devices;
+  platforms.at(std::size_t(info.platform_index)).getDevices(CL_DEVICE_TYPE_ALL, &devices);
+  return devices.at(std::size_t(info.device_index));
+}
+
+}  // namespace
+
+DeviceInfo select_device(const std::string& selector_in) {
+  std::string selector = selector_in;
+  std::string source = "--device";
+  if (selector.empty()) {
+    if (const char* e = std::getenv("CROWDSKIN_DEVICE"); e && *e) {
+      selector = e;
+      source = "CROWDSKIN_DEVICE";
+    }
+  }
+  const auto all = list_devices();
+  if (all.empty()) throw NoDevice("no OpenCL device found on any platform");
+  if (selector.empty()) {
+    for (const auto& d : all)
+      if (d.type == "CPU") return d;
+    return all.front();
+  }
+  const bool numeric = std::all_of(selector.begin(), selector.end(), [](unsigned char c) { return std::isdigit(c); });
+  if (numeric) {
+    const long k = std::strtol(selector.c_str(), nullptr, 10);
+    for (const auto& d : all)
+      if (d.global_index == k) return d;
+  } else {
+    const std::string s = lower(selector);
+    for (const auto& d : all)
+      if (lower(d.name).find(s) != std::string::npos || lower(d.platform_name).find(s) != std::string::npos ||
+          lower(d.vendor).find(s) != std::string::npos)
+        return d;
+  }
+  throw NoDevice(source + " '" + selector + "' matches no OpenCL device; there are:" + available(all));
+}
+
+Runtime::Runtime(const std::string& selector) {
+  info_ = select_device(selector);
+  try {
+    device_ = device_at(info_);
+    context_ = ::cl::Context(device_);
+    queue_ = ::cl::CommandQueue(context_, device_, CL_QUEUE_PROFILING_ENABLE);
+  } catch (const ::cl::Error& e) {
+    fail(e, "creating the context and queue");
+  }
+}
+
+Runtime::Runtime(cl_context context, cl_command_queue queue) {
+  try {
+    context_ = ::cl::Context(context, true);
+    queue_ = ::cl::CommandQueue(queue, true);
+    device_ = queue_.getInfo<CL_QUEUE_DEVICE>();
+    profiling_ = (queue_.getInfo<CL_QUEUE_PROPERTIES>() & CL_QUEUE_PROFILING_ENABLE) != 0;
+    const std::string name = device_.getInfo<CL_DEVICE_NAME>();
+    for (const auto& d : list_devices())
+      if (d.name == name.c_str()) info_ = d;
+    if (info_.name.empty()) info_.name = name;
+  } catch (const ::cl::Error& e) {
+    fail(e, "adopting the caller's context and queue");
+  }
+}
+
+void Runtime::fail(const ::cl::Error& e, const std::string& what) const {
+  ClError err(what + " failed on " + info_.name + ": " + error_name(e.err()) + " (in " + e.what() + ")");
+  err.code = e.err();
+  throw err;
+}
+
+std::string Runtime::derived_options() const {
+  std::string o = "-cl-std=CL1.2";
+  try {
+    const cl_device_fp_config fp = device_.getInfo<CL_DEVICE_SINGLE_FP_CONFIG>();
+    if (!(fp & CL_FP_DENORM)) o += " -cl-denorms-are-zero";
+  } catch (const ::cl::Error&) {
+  }
+  if (info_.type == "CPU") o += " -DCS_DEVICE_CPU=1";
+  return o;
+}
+
+std::string kernel_source(const std::string& name, std::string* include_dir) {
+  if (const char* dir = std::getenv("CROWDSKIN_KERNEL_DIR"); dir && *dir) {
+    const std::string path = std::string(dir) + "/" + name + ".cl";
+    std::ifstream f(path);
+    if (!f) throw std::runtime_error("CROWDSKIN_KERNEL_DIR is set but " + path + " cannot be read");
+    if (include_dir) *include_dir = dir;
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }
+  const char* src = embedded_kernel(name);
+  if (!src) throw std::runtime_error("no kernel file kernels/" + name + ".cl is embedded");
+  return src;
+}
+
+::cl::Program Runtime::program(const std::string& name, const std::string& options) {
+  std::string include_dir;
+  const std::string src = kernel_source(name, &include_dir);
+  std::string opts = derived_options() + " " + options;
+  if (!include_dir.empty()) opts += " -I " + include_dir;
+  const std::string key_text = src + "\n" + opts + "\n" + info_.name + "\n" + info_.driver_version + "\n" + info_.platform_version;
+  const std::uint64_t key = fnv1a(key_text);
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(key));
+  const std::string mem_key = hex;
+  if (auto it = programs_.find(mem_key); it != programs_.end()) {
+    last_cached_ = true;
+    return it->second;
+  }
+  namespace fs = std::filesystem;
+  const fs::path dir = cache_dir();
+  const fs::path bin_path = dir.empty() ? fs::path() : dir / (name + "-" + mem_key + ".bin");
+  std::error_code ec;
+  if (!bin_path.empty() && fs::is_regular_file(bin_path, ec)) {
+    std::ifstream f(bin_path, std::ios::binary);
+    std::vector<unsigned char> bin((std::istreambuf_iterator<char>(f)), {});
+    try {
+      ::cl::Program::Binaries bins{bin};
+      ::cl::Program p(context_, {device_}, bins);
+      p.build({device_}, opts.c_str());
+      programs_[mem_key] = p;
+      last_cached_ = true;
+      return p;
+    } catch (const ::cl::Error&) {
+      fs::remove(bin_path, ec);  // stale or foreign binary: rebuild from source
+    }
+  }
+  ::cl::Program p(context_, src);
+  try {
+    p.build({device_}, opts.c_str());
+  } catch (const ::cl::BuildError& e) {
+    std::string log;
+    for (const auto& [dev, text] : e.getBuildLog()) log += text;
+    throw BuildError("building kernels/" + name + ".cl for " + info_.name + " failed (" + error_name(e.err()) +
+                     ") with options '" + opts + "'; build log:\n" + log);
+  } catch (const ::cl::Error& e) {
+    std::string log;
+    try {
+      log = p.getBuildInfo<CL_PROGRAM_BUILD_LOG>(device_);
+    } catch (const ::cl::Error&) {
+    }
+    throw BuildError("building kernels/" + name + ".cl for " + info_.name + " failed (" + error_name(e.err()) +
+                     ") with options '" + opts + "'; build log:\n" + log);
+  }
+  last_cached_ = false;
+  programs_[mem_key] = p;
+  if (!bin_path.empty()) {
+    try {
+      const auto bins = p.getInfo<CL_PROGRAM_BINARIES>();
+      if (!bins.empty() && !bins[0].empty()) {
+        fs::create_directories(dir, ec);
+        const fs::path tmp = bin_path.string() + ".tmp";
+        {
+          std::ofstream f(tmp, std::ios::binary);
+          f.write(reinterpret_cast<const char*>(bins[0].data()), std::streamsize(bins[0].size()));
+        }
+        fs::rename(tmp, bin_path, ec);
+      }
+    } catch (const ::cl::Error&) {
+      // no binary to cache: fine, PoCL keeps its own cache too
+    }
+  }
+  return p;
+}
+
+}  // namespace cs::cl

@@ -1,0 +1,245 @@
+#include "cl/skinner.h"
+
+#include "cl/errors.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace cs::cl {
+
+static_assert(sizeof(cs_skin_params) == 32, "cs_skin_params must match the OpenCL C struct");
+static_assert(offsetof(cs_skin_params, palette_stride) == 8, "cs_skin_params layout");
+static_assert(offsetof(cs_skin_params, stream_floats) == 16, "cs_skin_params layout");
+static_assert(CS_LANES == 16, "the kernels use float16 lanes");
+static_assert(CS_TWO_PHASE_FLOATS == CS_LBS_FLOATS + CS_DQ_FLOATS, "two-phase palette = scale rows + dq");
+
+const char* method_name(Method m) {
+  switch (m) {
+    case Method::kLbs: return "lbs";
+    case Method::kDlb: return "dlb";
+    case Method::kDlbPrecomputed: return "dlb-precomputed";
+    case Method::kDlbScale: return "dlb-scale";
+  }
+  return "?";
+}
+
+Method parse_method(const std::string& s) {
+  for (Method m : kAllMethods)
+    if (s == method_name(m)) return m;
+  throw std::invalid_argument("unknown method '" + s + "' (use lbs, dlb, dlb-precomputed, dlb-scale or all)");
+}
+
+std::uint32_t palette_components(Method m) {
+  switch (m) {
+    case Method::kLbs: return CS_LBS_FLOATS;
+    case Method::kDlbScale: return CS_TWO_PHASE_FLOATS;
+    default: return CS_DQ_FLOATS;
+  }
+}
+
+const char* layout_name(Layout l) { return l == Layout::kInstanceMajor ? "instance-major" : "vertex-major"; }
+
+std::uint32_t palette_stride(std::uint32_t instances) {
+  std::uint32_t s = std::max<std::uint32_t>(CS_LANES, (instances + CS_LANES - 1) / CS_LANES * CS_LANES);
+  if ((s * sizeof(float)) % 4096 == 0) s += CS_LANES;
+  return s;
+}
+
+void sort_by_magnitude(ref::Mesh& mesh) {
+  for (auto& in : mesh.influences) {
+    std::array<int, ref::kMaxInfluences> order{};
+    for (int k = 0; k < in.count; ++k) order[std::size_t(k)] = k;
+    std::stable_sort(order.begin(), order.begin() + in.count,
+                     [&](int a, int b) { return std::abs(in.weight[std::size_t(a)]) > std::abs(in.weight[std::size_t(b)]); });
+    ref::Influences s = in;
+    for (int k = 0; k < in.count; ++k) {
+      s.joint[std::size_t(k)] = in.joint[std::size_t(order[std::size_t(k)])];
+      s.weight[std::size_t(k)] = in.weight[std::size_t(order[std::size_t(k)])];
+    }
+    in = s;
+  }
+}
+
+RestData pack_rest(const ref::Mesh& mesh) {
+  RestData r;
+  r.vertex_count = std::uint32_t(mesh.vertex_count());
+  int most = 1;
+  for (const auto& in : mesh.influences) most = std::max(most, int(in.count));
+  r.slots = most <= 4 ? 4 : 8;
+  r.has_tangents = !mesh.tangents.empty();
+  r.geom.resize(std::size_t(r.vertex_count) * CS_GEOM_FLOATS);
+  r.joints.assign(std::size_t(r.vertex_count) * r.slots, 0);
+  r.weights.assign(std::size_t(r.vertex_count) * r.slots, 0.f);
+  if (r.has_tangents) r.tangents.resize(std::size_t(r.vertex_count) * 4);
+  for (std::size_t v = 0; v < mesh.vertex_count(); ++v) {
+    const auto& p = mesh.positions[v];
+    const glm::dvec3 n = mesh.normals.empty() ? glm::dvec3(0, 0, 1) : mesh.normals[v];
+    const float g[6] = {float(p.x), float(p.y), float(p.z), float(n.x), float(n.y), float(n.z)};
+    std::copy(g, g + 6, r.geom.begin() + std::ptrdiff_t(v * CS_GEOM_FLOATS));
+    if (r.has_tangents)
+      for (int k = 0; k < 4; ++k) r.tangents[v * 4 + std::size_t(k)] = float(mesh.tangents[v][k]);
+    const auto& in = mesh.influences[v];
+    for (int k = 0; k < in.count; ++k) {
+      if (k > 0 && std::abs(in.weight[std::size_t(k)]) > std::abs(in.weight[std::size_t(k - 1)]))
+        throw std::invalid_argument("vertex " + std::to_string(v) + ": influences are not sorted by |weight| (call sort_by_magnitude)");
+      r.joints[v * r.slots + std::size_t(k)] = in.joint[std::size_t(k)];
+      r.weights[v * r.slots + std::size_t(k)] = float(in.weight[std::size_t(k)]);
+    }
+  }
+  return r;
+}
+
+RestData pack_rest(const asset::Character& c) {
+  const asset::RestMesh& m = c.mesh;
+  RestData r;
+  r.vertex_count = std::uint32_t(m.vertex_count());
+  r.slots = c.max_influences() <= 4 ? 4 : 8;
+  r.has_tangents = c.has_tangents();
+  r.geom.resize(std::size_t(r.vertex_count) * CS_GEOM_FLOATS);
+  r.joints.assign(std::size_t(r.vertex_count) * r.slots, 0);
+  r.weights.assign(std::size_t(r.vertex_count) * r.slots, 0.f);
+  if (r.has_tangents) r.tangents.resize(std::size_t(r.vertex_count) * 4);
+  for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+    const float g[6] = {m.positions[v].x, m.positions[v].y, m.positions[v].z, m.normals[v].x, m.normals[v].y, m.normals[v].z};
+    std::copy(g, g + 6, r.geom.begin() + std::ptrdiff_t(v * CS_GEOM_FLOATS));
+    if (r.has_tangents)
+      for (int k = 0; k < 4; ++k) r.tangents[v * 4 + std::size_t(k)] = m.tangents[v][k];
+    for (int k = 0; k < m.influence_count[v]; ++k) {
+      r.joints[v * r.slots + std::size_t(k)] = m.joints[v][std::size_t(k)];
+      r.weights[v * r.slots + std::size_t(k)] = m.weights[v][std::size_t(k)];
+    }
+  }
+  return r;
+}
+
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride) {
+  if (instances.empty()) throw std::invalid_argument("pack_palettes: no instances");
+  if (stride < instances.size()) throw std::invalid_argument("pack_palettes: stride smaller than the instance count");
+  const bool need_m = method == Method::kLbs || method == Method::kDlbScale;
+  const bool need_q = method != Method::kLbs;
+  const std::size_t joints = need_m ? instances[0].matrices.size() : instances[0].dqs.size();
+  for (std::size_t i = 0; i < instances.size(); ++i)
+    if ((need_m && instances[i].matrices.size() != joints) || (need_q && instances[i].dqs.size() != joints))
+      throw std::invalid_argument("pack_palettes: instance " + std::to_string(i) + " has a palette of another size (" +
+                                  std::to_string(joints) + " joints expected for " + method_name(method) + ")");
+  const std::uint32_t comps = palette_components(method);
+  std::vector<float> out(joints * comps * stride);
+  for (std::uint32_t i = 0; i < stride; ++i) {
+    const InstancePalette& p = instances[i < instances.size() ? i : 0];
+    for (std::uint32_t j = 0; j < joints; ++j) {
+      std::uint32_t c = 0;
+      if (need_m)
+        for (int r = 0; r < 3; ++r)
+          for (int col = 0; col < 4; ++col) out[palette_index(j, c++, i, comps, stride)] = float(p.matrices[j][col][r]);
+      if (need_q) {
+        const dq::dualquatd& q = p.dqs[j];
+        const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
+        for (double x : v) out[palette_index(j, c++, i, comps, stride)] = float(x);
+      }
+    }
+  }
+  return out;
+}
+
+Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
+  if (rest.vertex_count == 0) throw std::invalid_argument("Skinner: the character has no vertices");
+  try {
+    auto upload = [&](const auto& v) {
+      using T = typename std::decay_t<decltype(v)>::value_type;
+      return ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(1, v.size()) * sizeof(T),
+                          const_cast<T*>(v.empty() ? nullptr : v.data()));
+    };
+    geom_ = upload(rest_.geom);
+    joints_ = upload(rest_.joints);
+    weights_ = upload(rest_.weights);
+    tangents_ = rest_.has_tangents ? upload(rest_.tangents) : ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY, 16);
+  } catch (const ::cl::Error& e) {
+    rt_.fail(e, "uploading the rest data");
+  }
+}
+
+std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents) const {
+  const std::size_t s = stream_floats(tangents);
+  return layout == Layout::kInstanceMajor ? std::size_t(instances) * rest_.vertex_count * s : std::size_t(rest_.vertex_count) * s * stride;
+}
+
+::cl::Kernel Skinner::kernel(Method method, Layout layout) {
+  const auto key = std::make_pair(int(method), int(layout));
+  if (auto it = kernels_.find(key); it != kernels_.end()) return it->second;
+  const std::string opts = "-DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout));
+  ::cl::Program p = rt_.program("skin", opts);
+  std::string name = std::string("skin_") + method_name(method);
+  std::replace(name.begin(), name.end(), '-', '_');
+  try {
+    ::cl::Kernel k(p, name.c_str());
+    kernels_[key] = k;
+    return k;
+  } catch (const ::cl::Error& e) {
+    rt_.fail(e, "creating kernel " + name);
+  }
+}
+
+::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t instances, std::uint32_t stride,
+                             const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait) {
+  if (instances == 0) throw std::invalid_argument("a batch needs at least one instance");
+  if (stride < instances || stride % CS_LANES != 0)
+    throw std::invalid_argument("palette stride " + std::to_string(stride) + " must be a multiple of " + std::to_string(CS_LANES) +
+                                " and at least the instance count " + std::to_string(instances));
+  if (tangents && !rest_.has_tangents) throw std::invalid_argument("tangents requested but the character has none");
+  cs_skin_params prm{};
+  prm.vertex_count = rest_.vertex_count;
+  prm.instance_count = instances;
+  prm.palette_stride = stride;
+  prm.flags = tangents ? CS_FLAG_TANGENTS : 0u;
+  prm.stream_floats = stream_floats(tangents);
+  ::cl::Kernel k = kernel(method, layout);
+  try {
+    k.setArg(0, geom_);
+    k.setArg(1, joints_);
+    k.setArg(2, weights_);
+    k.setArg(3, tangents_);
+    k.setArg(4, palette);
+    k.setArg(5, out);
+    k.setArg(6, sizeof(prm), &prm);
+    const std::size_t rows = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES * CS_WORK_GROUP_VERTICES;
+    ::cl::Event ev;
+    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(stride / CS_LANES, rows), ::cl::NDRange(1, CS_WORK_GROUP_VERTICES),
+                                     wait, &ev);
+    return ev;
+  } catch (const ::cl::Error& e) {
+    rt_.fail(e, std::string("enqueueing skin_") + method_name(method));
+  }
+}
+
+std::vector<float> Skinner::skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
+                                 std::uint32_t stride, bool tangents, double* kernel_ms) {
+  const std::size_t pal_bytes = palette.size() * sizeof(float);
+  const std::size_t out_bytes = output_floats(layout, instances, stride, tangents) * sizeof(float);
+  const std::size_t want_pal = std::size_t(palette_components(method)) * stride * sizeof(float);
+  if (pal_bytes == 0 || pal_bytes % want_pal != 0)
+    throw std::invalid_argument("palette has " + std::to_string(palette.size()) + " floats, not a multiple of " +
+                                std::to_string(want_pal / sizeof(float)) + " (components x stride)");
+  for (std::size_t bytes : {pal_bytes, out_bytes})
+    if (bytes > rt_.info().max_alloc_bytes) {
+      ClError e("a batch of " + std::to_string(instances) + " instances needs a buffer of " + std::to_string(bytes) + " bytes, but " +
+                rt_.info().name + " allows at most " + std::to_string(rt_.info().max_alloc_bytes) +
+                " per allocation (CL_DEVICE_MAX_MEM_ALLOC_SIZE): CL_INVALID_BUFFER_SIZE; split the batch");
+      e.code = CL_INVALID_BUFFER_SIZE;
+      throw e;
+    }
+  std::vector<float> result(out_bytes / sizeof(float));
+  try {
+    ::cl::Buffer pal(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, pal_bytes, const_cast<float*>(palette.data()));
+    ::cl::Buffer out(rt_.context(), CL_MEM_WRITE_ONLY, out_bytes);
+    ::cl::Event ev = enqueue(method, layout, pal, instances, stride, out, tangents);
+    rt_.queue().enqueueReadBuffer(out, CL_TRUE, 0, out_bytes, result.data());
+    if (kernel_ms && rt_.profiling())
+      *kernel_ms = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
+  } catch (const ::cl::Error& e) {
+    rt_.fail(e, std::string("skinning a batch with skin_") + method_name(method));
+  }
+  return result;
+}
+
+}  // namespace cs::cl

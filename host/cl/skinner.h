@@ -1,0 +1,106 @@
+// Skinning one character's instances on an OpenCL device with the kernels of kernels/skin.cl.
+//
+// Rest data and palettes use the layouts of kernels/abi.h. A Skinner uploads a character's rest data
+// once; each enqueue skins a whole batch of instances with one kernel launch. Not thread-safe (it
+// shares the Runtime's queue).
+#pragma once
+
+#include "asset/character.h"
+#include "cl/runtime.h"
+#include "dq/dq.h"
+#include "ref/mesh.h"
+
+#include "kernels/abi.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace cs::cl {
+
+enum class Method { kLbs, kDlb, kDlbPrecomputed, kDlbScale };
+inline constexpr Method kAllMethods[] = {Method::kLbs, Method::kDlb, Method::kDlbPrecomputed, Method::kDlbScale};
+const char* method_name(Method m);  // "lbs", "dlb", "dlb-precomputed", "dlb-scale"
+// Parses a method name; throws std::invalid_argument listing the valid names.
+Method parse_method(const std::string& s);
+// Floats per joint in the palette: 12 (LBS), 8 (DLB), 20 (two-phase).
+std::uint32_t palette_components(Method m);
+
+enum class Layout {
+  kInstanceMajor = CS_LAYOUT_INSTANCE_MAJOR,  // each instance's vertices contiguous (what engines want)
+  kVertexMajor = CS_LAYOUT_VERTEX_MAJOR,      // lanes: out[(v * S + k) * stride + i]
+};
+const char* layout_name(Layout l);
+
+// Rest data in the kernel layout. Influence slots: 4 (every vertex has at most 4) or 8.
+struct RestData {
+  std::uint32_t vertex_count{0};
+  std::uint32_t slots{4};
+  bool has_tangents{false};
+  std::vector<float> geom;       // vertex_count * CS_GEOM_FLOATS
+  std::vector<float> tangents;   // vertex_count * 4, empty without tangents
+  std::vector<std::uint16_t> joints;
+  std::vector<float> weights;
+};
+
+// Packs a reference mesh. Its influences must be sorted by |w| descending (slot 0 the heaviest; see
+// sort_by_magnitude); throws std::invalid_argument naming the first vertex that is not.
+RestData pack_rest(const ref::Mesh& mesh);
+// Packs a loaded character (its weights are positive and already sorted).
+RestData pack_rest(const asset::Character& c);
+// Sorts each vertex's influences by |w| descending (stable), the order the kernels need.
+void sort_by_magnitude(ref::Mesh& mesh);
+
+// Floats between consecutive palette components for `instances` lanes: rounded up to CS_LANES and
+// padded by one lane group when the row would be a multiple of 4 KiB (rows that alias in the caches).
+std::uint32_t palette_stride(std::uint32_t instances);
+
+// Where palette element (joint j, component c, instance i) lives in a batch's palette buffer.
+inline std::size_t palette_index(std::uint32_t j, std::uint32_t c, std::uint32_t i, std::uint32_t components, std::uint32_t stride) {
+  return (std::size_t(j) * components + c) * stride + i;
+}
+
+// One instance's palette in double precision: `matrices` are C_j for LBS and C'_j (scale/shear) for
+// two-phase; `dqs` are the unit dual quaternions for DLB (signs used as given) and C''_j for two-phase.
+struct InstancePalette {
+  std::vector<glm::dmat4> matrices;
+  std::vector<dq::dualquatd> dqs;
+};
+// Packs per-instance palettes into the kernel layout for `method`, with `stride` (>= instances);
+// padding lanes repeat instance 0. Throws std::invalid_argument on missing or uneven palettes.
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride);
+
+class Skinner {
+ public:
+  Skinner(Runtime& rt, const RestData& rest);
+
+  std::uint32_t vertex_count() const { return rest_.vertex_count; }
+  bool has_tangents() const { return rest_.has_tangents; }
+  std::uint32_t stream_floats(bool tangents) const { return tangents ? CS_STREAM_FLOATS_TANGENTS : CS_STREAM_FLOATS; }
+  // Floats of output for a batch.
+  std::size_t output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents) const;
+
+  // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
+  // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
+  ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t instances, std::uint32_t stride,
+                      const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr);
+
+  // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
+  // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)
+  // naming the batch when one does not fit. kernel_ms gets the kernel's profiled time.
+  std::vector<float> skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
+                          std::uint32_t stride, bool tangents, double* kernel_ms = nullptr);
+
+  // The compiled kernel for a variant (programs are cached by the Runtime).
+  ::cl::Kernel kernel(Method method, Layout layout);
+
+ private:
+  Runtime& rt_;
+  RestData rest_;
+  ::cl::Buffer geom_, tangents_, joints_, weights_;
+  std::map<std::pair<int, int>, ::cl::Kernel> kernels_;
+};
+
+}  // namespace cs::cl

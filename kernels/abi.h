@@ -1,0 +1,57 @@
+/* crowdskin kernel ABI: included by the host C++ and by the OpenCL C kernels (kernels/skin.cl).
+ *
+ * Data layouts (floats unless stated):
+ *   rest geometry   geom[v * CS_GEOM_FLOATS + k]      k: px py pz nx ny nz
+ *   rest tangents   tang[v * 4 + k]                   xyzw, w = handedness (only with CS_FLAG_TANGENTS)
+ *   influences      joints[v * MAXINF + k] (ushort), weights[v * MAXINF + k]; MAXINF = 4 or 8
+ *                   (a build option); slots sorted by |w| descending, unused slots weight 0. Slot 0 is
+ *                   the heaviest influence: Algorithm 2 pivots on it and degenerate blends fall back to it.
+ *   palette         pal[(j * COMPONENTS + c) * palette_stride + i]  joint-major, instances innermost
+ *                   (SIMD lanes = instances). COMPONENTS: CS_LBS_FLOATS (3x4 rows), CS_DQ_FLOATS (real
+ *                   xyzw, dual xyzw), CS_TWO_PHASE_FLOATS (12 scale/shear rows, then 8 dq).
+ *                   palette_stride >= instance count rounded up to CS_LANES (padding lanes hold copies).
+ *   output          CS_LAYOUT_INSTANCE_MAJOR: out[(i * vertex_count + v) * S + k]  (each instance's
+ *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw)
+ *                   CS_LAYOUT_VERTEX_MAJOR:   out[(v * S + k) * palette_stride + i] (lanes; SoA)
+ *                   S = CS_STREAM_FLOATS or CS_STREAM_FLOATS_TANGENTS.
+ */
+#ifndef CROWDSKIN_KERNELS_ABI_H
+#define CROWDSKIN_KERNELS_ABI_H
+
+#define CS_LANES 16
+#define CS_GEOM_FLOATS 6
+#define CS_LBS_FLOATS 12
+#define CS_DQ_FLOATS 8
+#define CS_TWO_PHASE_FLOATS 20
+#define CS_STREAM_FLOATS 6
+#define CS_STREAM_FLOATS_TANGENTS 10
+#define CS_WORK_GROUP_VERTICES 64
+
+#define CS_LAYOUT_INSTANCE_MAJOR 0
+#define CS_LAYOUT_VERTEX_MAJOR 1
+
+#define CS_FLAG_TANGENTS 1u
+
+/* A blended real part shorter than this times sum |w| is degenerate: the heaviest influence is used. */
+#define CS_DEGENERATE_BLEND 1e-6f
+/* A normal whose cofactor transform is shorter than this (relative) has collapsed: see the reference. */
+#define CS_COLLAPSED_NORMAL 1e-12f
+
+#ifdef __OPENCL_VERSION__
+typedef uint cs_u32;
+#else
+#include <cstdint>
+typedef std::uint32_t cs_u32;
+#endif
+
+/* Passed by value to every skinning kernel. */
+typedef struct cs_skin_params {
+  cs_u32 vertex_count;
+  cs_u32 instance_count;  /* real instances; lanes >= instance_count are padding */
+  cs_u32 palette_stride;  /* floats between consecutive palette components (and vertex-major rows) */
+  cs_u32 flags;           /* CS_FLAG_* */
+  cs_u32 stream_floats;   /* S */
+  cs_u32 reserved[3];
+} cs_skin_params;
+
+#endif

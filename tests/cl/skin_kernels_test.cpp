@@ -1,0 +1,256 @@
+// Every kernel against the double-precision reference on PoCL (or whatever device is the default).
+#include "cl/skinner.h"
+#include "dq/blend.h"
+#include "ref/skin.h"
+
+#include "support/opencl.h"
+#include "support/random.h"
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+using namespace cs;
+
+namespace {
+
+// Named tolerances for float32 kernels against the double reference, on meshes of size ~5 units:
+// absolute position error, and normal / tangent angle.
+constexpr double kPositionTol = 5e-5;
+// Negative weights cancel, and float rounding in the blend is amplified by 1 / |blended real part|.
+constexpr double kPositionTolCancelling = 2e-4;
+constexpr double kNormalTolDeg = 0.02;
+
+struct Workload {
+  ref::Mesh mesh;
+  int joints{0};
+  std::vector<cs::cl::InstancePalette> pal;
+};
+
+// A random mesh with 1..max influences (optionally negative weights) and `n` instances of random
+// rigid palettes with negated quaternions and rotations near 180 degrees. Palettes whose real parts
+// are within 1e-3 of orthogonal are redrawn: there the sign choice of Algorithm 2 is a tie that float
+// and double may break differently.
+Workload make(test::Rng& rng, int vertices, int joints, int max_inf, int n, bool negative = false, bool scale = false) {
+  Workload s;
+  s.joints = joints;
+  for (int v = 0; v < vertices; ++v) {
+    s.mesh.positions.push_back(rng.vec3(2.0));
+    s.mesh.normals.push_back(rng.unit3());
+    s.mesh.tangents.push_back(glm::dvec4(rng.unit3(), rng.uniform() < 0.5 ? -1.0 : 1.0));
+    ref::Influences in;
+    in.count = std::uint8_t(1 + int(rng.uniform() * max_inf) % max_inf);
+    double sum = 0;
+    for (int k = 0; k < in.count; ++k) {
+      in.joint[std::size_t(k)] = std::uint16_t(int(rng.uniform() * joints) % joints);
+      in.weight[std::size_t(k)] = rng.uniform(negative ? -0.3 : 0.05, 1.0);
+      sum += in.weight[std::size_t(k)];
+    }
+    for (int k = 0; k < in.count; ++k) in.weight[std::size_t(k)] /= sum;
+    s.mesh.influences.push_back(in);
+  }
+  cs::cl::sort_by_magnitude(s.mesh);
+  for (int i = 0; i < n; ++i) {
+    cs::cl::InstancePalette p;
+    for (;;) {
+      p.dqs.clear();
+      for (int j = 0; j < joints; ++j) {
+        auto q = rng.rigid(2.0);
+        if (rng.uniform() < 0.3) {  // near 180 degrees
+          q = dq::from_rotation_translation(glm::angleAxis(glm::radians(rng.uniform(170.0, 178.0)), rng.unit3()), rng.vec3(2.0));
+          if (rng.uniform() < 0.5) q = -q;
+        }
+        p.dqs.push_back(q);
+      }
+      bool tie = false;
+      for (int a = 0; a < joints; ++a)
+        for (int b = a + 1; b < joints; ++b) tie |= std::abs(dq::dot4(p.dqs[std::size_t(a)].real, p.dqs[std::size_t(b)].real)) < 1e-3;
+      if (!tie) break;
+    }
+    for (int j = 0; j < joints; ++j) {
+      glm::dmat4 m = dq::to_matrix(p.dqs[std::size_t(j)]);
+      if (scale) {  // two-phase: scale/shear matrices C'
+        m = glm::dmat4(1.0);
+        m[0][0] = rng.uniform(0.7, 1.4);
+        m[1][1] = rng.uniform(0.7, 1.4);
+        m[2][2] = rng.uniform(0.7, 1.4);
+        m[1][0] = rng.uniform(-0.2, 0.2);
+        m[3] = glm::dvec4(rng.vec3(0.3), 1.0);
+      }
+      p.matrices.push_back(m);
+    }
+    s.pal.push_back(p);
+  }
+  return s;
+}
+
+ref::Skinned reference(cs::cl::Method m, const ref::Mesh& mesh, const cs::cl::InstancePalette& p) {
+  switch (m) {
+    case cs::cl::Method::kLbs: return ref::skin_lbs(mesh, p.matrices);
+    case cs::cl::Method::kDlb: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kPerVertex);
+    case cs::cl::Method::kDlbPrecomputed: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
+    case cs::cl::Method::kDlbScale: return ref::skin_two_phase(mesh, p.matrices, p.dqs);
+  }
+  return {};
+}
+
+double angle_deg(const glm::dvec3& a, const glm::dvec3& b) {
+  return glm::degrees(std::atan2(glm::length(glm::cross(a, b)), glm::dot(a, b)));
+}
+
+struct Errors {
+  double pos{0}, nrm{0}, tan{0};
+  std::size_t non_finite{0};
+};
+
+Errors compare(cs::cl::Skinner& sk, cs::cl::Method m, cs::cl::Layout layout, const Workload& s, bool tangents) {
+  const auto n = std::uint32_t(s.pal.size());
+  const auto stride = cs::cl::palette_stride(n);
+  const auto out = sk.skin(m, layout, cs::cl::pack_palettes(m, s.pal, stride), n, stride, tangents);
+  const std::uint32_t S = sk.stream_floats(tangents);
+  const std::uint32_t V = sk.vertex_count();
+  auto at = [&](std::uint32_t i, std::uint32_t v, std::uint32_t k) {
+    return layout == cs::cl::Layout::kInstanceMajor ? out[(std::size_t(i) * V + v) * S + k] : out[(std::size_t(v) * S + k) * stride + i];
+  };
+  Errors e;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const auto r = reference(m, s.mesh, s.pal[i]);
+    for (std::uint32_t v = 0; v < V; ++v) {
+      const glm::dvec3 p(at(i, v, 0), at(i, v, 1), at(i, v, 2)), nn(at(i, v, 3), at(i, v, 4), at(i, v, 5));
+      for (std::uint32_t k = 0; k < S; ++k) e.non_finite += !std::isfinite(at(i, v, k));
+      e.pos = std::max(e.pos, glm::length(p - r.positions[v]));
+      e.nrm = std::max(e.nrm, angle_deg(nn, r.normals[v]));
+      if (tangents) {
+        const glm::dvec3 t(at(i, v, 6), at(i, v, 7), at(i, v, 8));
+        e.tan = std::max(e.tan, angle_deg(t, glm::dvec3(r.tangents[v])));
+        EXPECT_EQ(double(at(i, v, 9)), r.tangents[v].w);
+      }
+    }
+  }
+  return e;
+}
+
+}  // namespace
+
+TEST(Kernels, EveryMethodMatchesTheReference) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(51);
+  for (int max_inf : {1, 2, 4, 8}) {
+    for (bool negative : {false, true}) {
+      for (cs::cl::Method m : cs::cl::kAllMethods) {
+        const Workload s = make(rng, 257, 12, max_inf, 37, negative, m == cs::cl::Method::kDlbScale);
+        cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+        for (cs::cl::Layout layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor})
+          for (bool tangents : {false, true}) {
+            SCOPED_TRACE(std::string(cs::cl::method_name(m)) + " " + cs::cl::layout_name(layout) + " max influences " +
+                         std::to_string(max_inf) + (negative ? " negative weights" : "") + (tangents ? " tangents" : ""));
+            const Errors e = compare(sk, m, layout, s, tangents);
+            EXPECT_EQ(e.non_finite, 0u);
+            EXPECT_LT(e.pos, negative ? kPositionTolCancelling : kPositionTol);
+            EXPECT_LT(e.nrm, kNormalTolDeg);
+            if (tangents) {
+              EXPECT_LT(e.tan, kNormalTolDeg);
+            }
+          }
+      }
+    }
+  }
+}
+
+// Per-vertex antipodality and precomputed signs disagree when the palette carries signs that do not
+// suit a vertex: each kernel matches its own reference, and the two results differ.
+TEST(Kernels, PerVertexAndPrecomputedSignsGiveDifferentResults) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  ref::Mesh mesh;
+  mesh.positions = {glm::dvec3(0.3, 1.0, -0.5)};
+  mesh.normals = {glm::dvec3(0, 1, 0)};
+  ref::Influences in;
+  in.count = 2;
+  in.joint = {0, 1};
+  in.weight = {0.6, 0.4};
+  mesh.influences = {in};
+  const auto a = dq::from_rotation_translation(glm::angleAxis(0.2, glm::dvec3(0, 0, 1)), glm::dvec3(0.1, 0, 0));
+  const auto b = dq::from_rotation_translation(glm::angleAxis(2.0, glm::dvec3(0, 1, 0)), glm::dvec3(0, 0.5, 0));
+  Workload s;
+  s.mesh = mesh;
+  s.pal = {cs::cl::InstancePalette{{}, {a, -b}}};
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
+  for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
+    const Errors e = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
+    EXPECT_LT(e.pos, kPositionTol) << cs::cl::method_name(m);
+  }
+  const auto pv = ref::skin_dlb(mesh, s.pal[0].dqs, dq::Antipodality::kPerVertex).positions[0];
+  const auto pc = ref::skin_dlb(mesh, s.pal[0].dqs, dq::Antipodality::kAsGiven).positions[0];
+  EXPECT_GT(glm::length(pv - pc), 0.1);
+}
+
+// Weights summing to zero and cancelling signs: finite output, and the reference's fallback.
+TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(52);
+  ref::Mesh mesh;
+  for (int v = 0; v < 4; ++v) {
+    mesh.positions.push_back(rng.vec3(1));
+    mesh.normals.push_back(rng.unit3());
+  }
+  ref::Influences zero_sum, cancel, collapse;
+  zero_sum.count = 2;
+  zero_sum.joint = {0, 0};
+  zero_sum.weight = {0.5, -0.5};
+  cancel.count = 2;
+  cancel.joint = {0, 1};
+  cancel.weight = {0.5, 0.5};
+  collapse.count = 2;  // identity + 180 degree twist at 0.5 / 0.5: LBS collapses, its normal falls back
+  collapse.joint = {0, 2};
+  collapse.weight = {0.5, 0.5};
+  mesh.influences = {zero_sum, cancel, collapse, cancel};
+  const auto q = rng.rigid();
+  const auto twist = dq::from_rotation_translation(glm::angleAxis(glm::pi<double>(), glm::dvec3(1, 0, 0)), glm::dvec3(0.0));
+  Workload s;
+  s.mesh = mesh;
+  cs::cl::InstancePalette p;
+  p.dqs = {q, -q, twist};
+  p.matrices = {dq::to_matrix(q), dq::to_matrix(q), dq::to_matrix(twist)};
+  p.matrices[0] = glm::dmat4(1.0);
+  p.dqs[0] = dq::identity<double>();
+  p.dqs[1] = -dq::identity<double>();
+  s.pal = {p, p, p};
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
+  for (cs::cl::Method m : cs::cl::kAllMethods) {
+    const Errors e = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
+    EXPECT_EQ(e.non_finite, 0u) << cs::cl::method_name(m);
+    EXPECT_LT(e.pos, kPositionTol) << cs::cl::method_name(m);
+    EXPECT_LT(e.nrm, kNormalTolDeg) << cs::cl::method_name(m);
+  }
+}
+
+TEST(Kernels, ABatchTooLargeForTheDeviceIsReported) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(53);
+  const Workload s = make(rng, 64, 2, 2, 1);
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+  // Enough instances that the output exceeds CL_DEVICE_MAX_MEM_ALLOC_SIZE (nothing is allocated).
+  const std::uint64_t per_instance = 64ull * 6 * 4;
+  const auto n = std::uint32_t(std::min<std::uint64_t>(rt->info().max_alloc_bytes / per_instance + 16, 0xfffffff0u));
+  const auto stride = cs::cl::palette_stride(n);
+  std::vector<float> palette(std::size_t(2) * 8 * stride, 0.f);
+  try {
+    sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, palette, n, stride, false);
+    FAIL() << "expected CL_INVALID_BUFFER_SIZE";
+  } catch (const cs::cl::ClError& e) {
+    EXPECT_NE(std::string(e.what()).find("CL_INVALID_BUFFER_SIZE"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(rt->info().name), std::string::npos) << e.what();
+  }
+}
+
+TEST(Kernels, BadBatchArgumentsAreRejected) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(54);
+  const Workload s = make(rng, 10, 2, 2, 3);
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+  EXPECT_THROW(sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, std::vector<float>(7), 3, 16, false), std::invalid_argument);
+  EXPECT_THROW(sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, std::vector<float>(2 * 8 * 16), 3, 15, false), std::invalid_argument);
+  ref::Mesh unsorted = s.mesh;
+  unsorted.influences[0].count = 2;
+  unsorted.influences[0].weight = {0.2, 0.8};
+  EXPECT_THROW(cs::cl::pack_rest(unsorted), std::invalid_argument);
+}
