@@ -63,6 +63,9 @@ add_library(crowdskin_core
   host/asset/gltf_export.cpp
   host/ref/character_mesh.cpp
   host/asset/generate.cpp
+  host/asset/synthetic.cpp
+  host/app/workload.cpp
+  host/app/validate.cpp
 )
 target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}

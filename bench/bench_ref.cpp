@@ -33,4 +33,4 @@ BENCHMARK(BM_RefDib)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+

@@ -4,11 +4,16 @@
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
+#include "app/validate.h"
 #include "cl/devices.h"
+#include "cl/runtime.h"
 #include "demo/candy_wrapper.h"
 #include "ref/skin.h"
 
+#include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
 #include <string>
@@ -32,6 +37,13 @@ const char* kUsage =
     "                     Fig. 4 and 6): middle-ring radius and drift per method, twist 0..180 deg\n"
     "  inspect [MODEL]    load and validate a glTF model (default: the bundled crowd character) and\n"
     "                     print its parts, joints, clips and the loader's warnings; exit 2 on errors\n"
+    "  validate [MODEL] [--method lbs|dlb|dlb-precomputed|dlb-scale|all] [--instances N]\n"
+    "           [--frames F] [--layout instance|vertex] [--seed S] [--device SEL] [--json]\n"
+    "                     skin MODEL (default: the bundled crowd character) on the device and with\n"
+    "                     the double-precision reference; per method the max and mean position error,\n"
+    "                     the max relative to the bounding-box diagonal, the max normal angle error and\n"
+    "                     the non-finite count; exit 0 when every method is within its tolerance, 1\n"
+    "                     when one is not, 2 on bad input or no device\n"
     "  gen-assets [--out DIR]  write the project's generated characters (.glb) to DIR (default:\n"
     "                     the source tree's assets/)\n"
     "\n"
@@ -114,6 +126,92 @@ int cmd_inspect(const std::vector<std::string>& args) {
   }
 }
 
+// Options shared by the commands that take them.
+struct Args {
+  std::string model;
+  std::vector<cs::cl::Method> methods{cs::cl::kAllMethods, cs::cl::kAllMethods + 4};
+  std::uint32_t instances{0}, frames{0};
+  std::uint64_t seed{1};
+  std::string device;
+  bool json{false};
+  cs::cl::Layout layout{cs::cl::Layout::kInstanceMajor};
+};
+
+std::uint64_t parse_count(const std::string& opt, const std::string& v, std::uint64_t lo, std::uint64_t hi) {
+  char* end = nullptr;
+  errno = 0;
+  const unsigned long long x = std::strtoull(v.c_str(), &end, 10);
+  if (v.empty() || v[0] == '-' || *end != '\0' || errno != 0 || x < lo || x > hi)
+    throw std::invalid_argument(opt + " needs a whole number from " + std::to_string(lo) + " to " + std::to_string(hi) + ", not '" + v + "'");
+  return x;
+}
+
+// Parses [MODEL] and the options in `allowed`; throws std::invalid_argument.
+Args parse_args(const std::string& cmd, const std::vector<std::string>& args, const std::vector<std::string>& allowed) {
+  Args a;
+  auto ok = [&](const std::string& o) { return std::find(allowed.begin(), allowed.end(), o) != allowed.end(); };
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& o = args[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= args.size()) throw std::invalid_argument(cmd + ": " + o + " needs a value");
+      return args[++i];
+    };
+    if (!o.empty() && o[0] == '-' && !ok(o)) throw std::invalid_argument(cmd + ": unknown option '" + o + "'");
+    if (o == "--json") a.json = true;
+    else if (o == "--method") {
+      const std::string v = value();
+      a.methods.clear();
+      if (v == "all") a.methods.assign(cs::cl::kAllMethods, cs::cl::kAllMethods + 4);
+      else a.methods.push_back(cs::cl::parse_method(v));
+    } else if (o == "--instances") a.instances = std::uint32_t(parse_count(o, value(), 1, 1u << 24));
+    else if (o == "--frames") a.frames = std::uint32_t(parse_count(o, value(), 1, 1u << 20));
+    else if (o == "--seed") a.seed = parse_count(o, value(), 0, ~0ull);
+    else if (o == "--device") a.device = value();
+    else if (o == "--layout") {
+      const std::string v = value();
+      if (v == "instance") a.layout = cs::cl::Layout::kInstanceMajor;
+      else if (v == "vertex") a.layout = cs::cl::Layout::kVertexMajor;
+      else throw std::invalid_argument(cmd + ": --layout is 'instance' or 'vertex', not '" + v + "'");
+    } else if (!a.model.empty()) throw std::invalid_argument(cmd + ": more than one model given ('" + a.model + "', '" + o + "')");
+    else a.model = o;
+  }
+  if (a.model.empty()) a.model = cs::asset::default_model_path();
+  return a;
+}
+
+int cmd_validate(const std::vector<std::string>& args) {
+  Args a;
+  try {
+    a = parse_args("validate", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed"});
+  } catch (const std::invalid_argument& e) {
+    return usage_error(e.what());
+  }
+  try {
+    const auto c = cs::asset::load_gltf(a.model);
+    cs::cl::Runtime rt(a.device);
+    cs::app::ValidateOptions opt;
+    opt.methods = a.methods;
+    if (a.instances) opt.instances = a.instances;
+    if (a.frames) opt.frames = a.frames;
+    opt.seed = a.seed;
+    opt.layout = a.layout;
+    const auto reports = cs::app::validate(rt, c, opt);
+    std::fputs((a.json ? cs::app::validate_json(rt, a.model, opt, reports) : cs::app::validate_table(rt, a.model, opt, reports)).c_str(), stdout);
+    for (const auto& r : reports)
+      if (!r.pass()) return 1;
+    return kExitOk;
+  } catch (const cs::asset::LoadError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoDevice& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoPlatform& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  }
+}
+
 int cmd_gen_assets(const std::vector<std::string>& args) {
   std::string out = cs::asset::assets_dir();
   for (std::size_t i = 0; i < args.size(); ++i) {
@@ -154,6 +252,7 @@ int main(int argc, char** argv) {
     if (cmd == "demo") return cmd_demo(rest);
     if (cmd == "inspect") return cmd_inspect(rest);
     if (cmd == "gen-assets") return cmd_gen_assets(rest);
+    if (cmd == "validate") return cmd_validate(rest);
     return usage_error("unknown command '" + cmd + "'");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crowdskin: %s\n", e.what());

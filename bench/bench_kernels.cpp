@@ -1,0 +1,74 @@
+// Kernel benchmarks: every kernel on the bundled crowd character and on the synthetic 5002-vertex,
+// 54-joint, 4-influence mesh (the paper's model size), at 1, 16, 256 and 4096 instances.
+// Iteration time is the device time from OpenCL profiling events (manual time); wall time per launch
+// is reported beside it as the counter wall_ms. Counters: vertices/s (skinned vertices per second of
+// device time) and bytes_written/s. Run: build/crowdskin_bench --benchmark_filter=Kernel
+//   --benchmark_out=results.json --benchmark_out_format=json
+#include "app/workload.h"
+#include "asset/generate.h"
+#include "asset/gltf_import.h"
+#include "asset/synthetic.h"
+#include "cl/skinner.h"
+
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <map>
+#include <memory>
+
+namespace {
+
+cs::cl::Runtime& runtime() {
+  static cs::cl::Runtime rt("");
+  return rt;
+}
+
+const cs::asset::Character& workload(int w) {
+  static const auto walker = cs::asset::load_gltf(cs::asset::default_model_path());
+  static const auto synth = cs::asset::make_synthetic(5002, 54, 4);
+  return w == 0 ? walker : synth;
+}
+
+void BM_Kernel(benchmark::State& st) {
+  const int w = int(st.range(0));
+  const auto method = cs::cl::kAllMethods[st.range(1)];
+  const auto n = std::uint32_t(st.range(2));
+  const auto layout = cs::cl::Layout(st.range(3));
+  auto& rt = runtime();
+  const auto& c = workload(w);
+  cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
+  const std::uint32_t stride = cs::cl::palette_stride(n);
+  const auto specs = cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale);
+  std::vector<cs::cl::InstancePalette> pal;
+  for (const auto& s : specs) pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
+  const auto host = cs::cl::pack_palettes(method, pal, stride);
+  cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
+  const std::size_t out_bytes = sk.output_floats(layout, n, stride, false) * 4;
+  cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, out_bytes);
+  sk.enqueue(method, layout, palette, n, stride, out, false).wait();  // compile, first touch
+  double wall_ms = 0;
+  for (auto _ : st) {
+    const auto t0 = std::chrono::steady_clock::now();
+    cl::Event ev = sk.enqueue(method, layout, palette, n, stride, out, false);
+    ev.wait();
+    wall_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double s = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
+    st.SetIterationTime(s);
+  }
+  const double verts = double(sk.vertex_count()) * n;
+  st.counters["vertices/s"] = benchmark::Counter(verts, benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["bytes_written/s"] = benchmark::Counter(double(n) * sk.vertex_count() * 24.0, benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
+  st.SetLabel(std::string(w == 0 ? "crowd_walker" : "synthetic:5002,54,4") + " " + cs::cl::method_name(method) + " " +
+              cs::cl::layout_name(layout) + " N=" + std::to_string(n));
+}
+
+void Args(benchmark::internal::Benchmark* b) {
+  for (int w : {0, 1})
+    for (int m = 0; m < 4; ++m)
+      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1});  // the lanes layout, for comparison
+}
+BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
+
+}  // namespace

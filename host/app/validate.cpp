@@ -1,0 +1,129 @@
+#include "app/validate.h"
+
+#include "cl/devices.h"
+#include "ref/character_mesh.h"
+#include "ref/skin.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace cs::app {
+
+Tolerance tolerance_for(cl::Method m) {
+  Tolerance t;
+  if (m == cl::Method::kDlbScale) t.position_rel = 2e-5;  // two blends chained
+  return t;
+}
+
+namespace {
+
+ref::Skinned reference(cl::Method m, const ref::Mesh& mesh, const cl::InstancePalette& p) {
+  switch (m) {
+    case cl::Method::kLbs: return ref::skin_lbs(mesh, p.matrices);
+    case cl::Method::kDlb: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kPerVertex);
+    case cl::Method::kDlbPrecomputed: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
+    case cl::Method::kDlbScale: return ref::skin_two_phase(mesh, p.matrices, p.dqs);
+  }
+  return {};
+}
+
+double diagonal(const ref::Mesh& m) {
+  glm::dvec3 lo(1e300), hi(-1e300);
+  for (const auto& p : m.positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  return std::max(glm::length(hi - lo), 1e-12);
+}
+
+}  // namespace
+
+std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, const ValidateOptions& opt) {
+  const ref::Mesh mesh = ref::to_ref_mesh(c);
+  cl::Skinner sk(rt, cl::pack_rest(c));
+  const double diag = diagonal(mesh);
+  std::vector<MethodReport> out;
+  for (cl::Method m : opt.methods) {
+    MethodReport r;
+    r.method = m;
+    r.tolerance = tolerance_for(m);
+    const auto specs = varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale);
+    const std::uint32_t stride = cl::palette_stride(opt.instances);
+    const std::uint32_t S = sk.stream_floats(false), V = sk.vertex_count();
+    double sum = 0;
+    for (std::uint32_t f = 0; f < opt.frames; ++f) {
+      const double t = f / opt.fps;
+      std::vector<cl::InstancePalette> pal;
+      for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m));
+      const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride), opt.instances, stride, false);
+      for (std::uint32_t i = 0; i < opt.instances; ++i) {
+        const auto want = reference(m, mesh, pal[i]);
+        for (std::uint32_t v = 0; v < V; ++v) {
+          auto at = [&](std::uint32_t k) {
+            return double(opt.layout == cl::Layout::kInstanceMajor ? res[(std::size_t(i) * V + v) * S + k]
+                                                                   : res[(std::size_t(v) * S + k) * stride + i]);
+          };
+          const glm::dvec3 p(at(0), at(1), at(2)), n(at(3), at(4), at(5));
+          bool finite = true;
+          for (std::uint32_t k = 0; k < S; ++k) finite &= std::isfinite(at(k));
+          if (!finite) {
+            ++r.non_finite;
+            continue;
+          }
+          const double e = glm::length(p - want.positions[v]);
+          r.max_abs = std::max(r.max_abs, e);
+          sum += e;
+          const double ang = glm::degrees(std::atan2(glm::length(glm::cross(n, want.normals[v])), glm::dot(n, want.normals[v])));
+          r.max_normal_deg = std::max(r.max_normal_deg, ang);
+          ++r.vertices_checked;
+        }
+      }
+    }
+    r.mean_abs = r.vertices_checked ? sum / double(r.vertices_checked) : 0.0;
+    r.max_rel = r.max_abs / diag;
+    out.push_back(r);
+  }
+  return out;
+}
+
+std::string validate_json(const cl::Runtime& rt, const std::string& model, const ValidateOptions& opt,
+                          const std::vector<MethodReport>& reports) {
+  std::ostringstream o;
+  o.precision(9);
+  o << "{\"device\": \"" << cl::json_escape(rt.info().name) << "\", \"platform\": \"" << cl::json_escape(rt.info().platform_name)
+    << "\", \"model\": \"" << cl::json_escape(model) << "\", \"instances\": " << opt.instances << ", \"frames\": " << opt.frames
+    << ", \"layout\": \"" << cl::layout_name(opt.layout) << "\", \"methods\": {";
+  bool all = true;
+  for (std::size_t k = 0; k < reports.size(); ++k) {
+    const auto& r = reports[k];
+    all &= r.pass();
+    o << (k ? ", " : "") << "\"" << cl::method_name(r.method) << "\": {\"max_abs_position_error\": " << r.max_abs
+      << ", \"mean_abs_position_error\": " << r.mean_abs << ", \"max_rel_position_error\": " << r.max_rel
+      << ", \"max_normal_angle_deg\": " << r.max_normal_deg << ", \"non_finite\": " << r.non_finite
+      << ", \"vertices_checked\": " << r.vertices_checked << ", \"tolerance\": {\"max_rel_position_error\": " << r.tolerance.position_rel
+      << ", \"max_normal_angle_deg\": " << r.tolerance.normal_deg << "}, \"pass\": " << (r.pass() ? "true" : "false") << "}";
+  }
+  o << "}, \"pass\": " << (all ? "true" : "false") << "}\n";
+  return o.str();
+}
+
+std::string validate_table(const cl::Runtime& rt, const std::string& model, const ValidateOptions& opt,
+                           const std::vector<MethodReport>& reports) {
+  std::ostringstream o;
+  char line[512];
+  o << "model " << model << "\ndevice " << rt.info().name << " (" << rt.info().platform_name << ")\n"
+    << opt.instances << " instances x " << opt.frames << " frames, " << cl::layout_name(opt.layout) << " output\n";
+  std::snprintf(line, sizeof line, "%-16s %12s %12s %12s %10s %10s  %s\n", "method", "max |dp|", "mean |dp|", "max/diag", "normal deg",
+                "non-finite", "verdict (tolerance)");
+  o << line;
+  for (const auto& r : reports) {
+    std::snprintf(line, sizeof line, "%-16s %12.3e %12.3e %12.3e %10.4f %10zu  %s (%.0e of diagonal, %.2f deg)\n", cl::method_name(r.method),
+                  r.max_abs, r.mean_abs, r.max_rel, r.max_normal_deg, r.non_finite, r.pass() ? "pass" : "FAIL", r.tolerance.position_rel,
+                  r.tolerance.normal_deg);
+    o << line;
+  }
+  return o.str();
+}
+
+}  // namespace cs::app

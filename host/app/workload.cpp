@@ -1,0 +1,65 @@
+#include "app/workload.h"
+
+#include "dq/blend.h"
+
+#include <random>
+
+namespace cs::app {
+
+std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint32_t n, std::uint64_t seed, bool vary,
+                                           bool proportions) {
+  std::vector<InstanceSpec> out(n);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    InstanceSpec& s = out[i];
+    s.clip = c.clips.empty() ? -1 : int(i % c.clips.size());
+    if (!vary) {
+      s.wrap = anim::Wrap::kClamp;
+      continue;
+    }
+    const double len = s.clip >= 0 ? c.clips[std::size_t(s.clip)].end : 1.0;
+    s.time_offset = u(rng) * len;
+    s.speed = 0.8 + 0.45 * u(rng);
+    if (proportions) {
+      s.proportion.assign(c.joints.size(), glm::dmat3(1.0));
+      for (auto& m : s.proportion)
+        if (u(rng) < 0.33) m = glm::dmat3(glm::dvec3(0.85 + 0.35 * u(rng), 0, 0), glm::dvec3(0, 0.85 + 0.35 * u(rng), 0),
+                                          glm::dvec3(0, 0, 0.85 + 0.35 * u(rng)));
+    }
+  }
+  return out;
+}
+
+cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method) {
+  const anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
+  cl::InstancePalette p;
+  std::vector<int> parents(c.joints.size());
+  for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
+  switch (method) {
+    case cl::Method::kLbs:
+      p.matrices = pose.skinning;
+      break;
+    case cl::Method::kDlb:
+    case cl::Method::kDlbPrecomputed:
+      for (const auto& m : pose.skinning) {
+        auto q = anim::rigid_part(m);
+        if (q.real.w < 0) q = -q;
+        p.dqs.push_back(q);
+      }
+      if (method == cl::Method::kDlbPrecomputed) dq::sign_against_parent<double>(parents, p.dqs);
+      break;
+    case cl::Method::kDlbScale: {
+      anim::PaletteOptions opt;
+      opt.proportion_scale = spec.proportion;
+      auto tp = anim::two_phase(c, pose.model, opt);
+      p.matrices = std::move(tp.scale);
+      p.dqs = std::move(tp.rigid);
+      dq::sign_against_parent<double>(parents, p.dqs);
+      break;
+    }
+  }
+  return p;
+}
+
+}  // namespace cs::app

@@ -1,0 +1,112 @@
+// crowdskin validate: every kernel against the reference on the shared glTF models and the bundled
+// characters, and the command's exit codes.
+#include "app/validate.h"
+#include "asset/generate.h"
+#include "asset/gltf_import.h"
+
+#include "support/opencl.h"
+#include "support/shared_assets.h"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <fstream>
+#include <iterator>
+#include <sys/wait.h>
+
+namespace {
+
+void expect_all_pass(cs::cl::Runtime& rt, const std::string& path, std::uint32_t instances, std::uint32_t frames) {
+  SCOPED_TRACE(path);
+  const auto c = cs::asset::load_gltf(path);
+  cs::app::ValidateOptions opt;
+  opt.instances = instances;
+  opt.frames = frames;
+  for (auto layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
+    opt.layout = layout;
+    for (const auto& r : cs::app::validate(rt, c, opt)) {
+      EXPECT_TRUE(r.pass()) << cs::cl::method_name(r.method) << ": max rel " << r.max_rel << ", normal " << r.max_normal_deg
+                            << " deg, non-finite " << r.non_finite;
+      EXPECT_GT(r.vertices_checked, 0u);
+    }
+  }
+}
+
+struct Run {
+  int code;
+  std::string out;
+};
+Run run(const std::string& args, const std::string& env = "") {
+  const std::string cmd = env + " " CROWDSKIN_BINARY " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int st = pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+}  // namespace
+
+TEST(Validate, SharedModels) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  CROWDSKIN_REQUIRE_SHARED_ASSETS();
+  for (const char* rel : {"RiggedSimple/glTF-Binary/RiggedSimple.glb", "RiggedFigure/glTF-Binary/RiggedFigure.glb",
+                          "CesiumMan/glTF-Binary/CesiumMan.glb", "SimpleSkin/glTF/SimpleSkin.gltf",
+                          "AssetGenerator-Animation_Skin/Animation_Skin_06.gltf", "AssetGenerator-Animation_Skin/Animation_Skin_08.gltf",
+                          "InterpolationTest/glTF-Binary/InterpolationTest.glb"})
+    expect_all_pass(*rt, cs::test::shared(rel), 19, 3);
+}
+
+TEST(Validate, BundledCharacters) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  for (const auto& g : cs::asset::generated_assets()) expect_all_pass(*rt, cs::asset::assets_dir() + "/" + g.file, 17, 3);
+}
+
+TEST(ValidateCommand, JsonAndExitZero) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto r = run("validate --instances 5 --frames 2 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* key : {"\"device\": ", "\"lbs\": {", "\"dlb\": {", "\"dlb-precomputed\": {", "\"dlb-scale\": {",
+                          "\"max_rel_position_error\": ", "\"max_normal_angle_deg\": ", "\"non_finite\": 0", "\"tolerance\": {"})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << "\n" << r.out;
+}
+
+TEST(ValidateCommand, BadInputExitsTwo) {
+  auto r = run("validate --method slerp");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("unknown method 'slerp'"), std::string::npos) << r.out;
+  r = run("validate --instances 0");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("--instances needs a whole number"), std::string::npos) << r.out;
+  r = run("validate /nonexistent/model.glb");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("/nonexistent/model.glb: no such file"), std::string::npos) << r.out;
+  r = run("validate --device no-such-device-xyz");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("matches no OpenCL device"), std::string::npos) << r.out;
+  r = run("validate", "OCL_ICD_VENDORS=/nonexistent-crowdskin-test");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("no OpenCL platform"), std::string::npos) << r.out;
+}
+
+// A kernel that is wrong on purpose (through the override directory) must fail validation: exit 1.
+TEST(ValidateCommand, AWrongKernelExitsOne) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string dir = cs::test::temp_dir("wrongkernel");
+  auto read = [](const std::string& p) {
+    std::ifstream f(p);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  std::string src = read(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels/skin.cl");
+  const std::string good = "store(out, prm, v, i0, rows_point(m, rest_position(geom, v))";
+  const auto at = src.find(good);
+  ASSERT_NE(at, std::string::npos);
+  src.replace(at, good.size(), "store(out, prm, v, i0, rows_point(m0, rest_position(geom, v))");  // heaviest joint only
+  std::ofstream(dir + "/skin.cl") << src;
+  std::ofstream(dir + "/abi.h") << read(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels/abi.h");
+  const auto r = run("validate --method lbs --instances 4 --frames 2", "CROWDSKIN_KERNEL_DIR=" + dir);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("FAIL"), std::string::npos) << r.out;
+  std::filesystem::remove_all(dir);
+}

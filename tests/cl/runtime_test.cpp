@@ -1,0 +1,79 @@
+// Device errors, each with its clear message; the program cache.
+#include "cl/runtime.h"
+#include "cl/skinner.h"
+
+#include "support/opencl.h"
+#include "support/shared_assets.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+
+TEST(Runtime, SelectorThatMatchesNoDevice) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  try {
+    cs::cl::Runtime bad("no-such-device-xyz");
+    FAIL() << "expected NoDevice";
+  } catch (const cs::cl::NoDevice& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("--device 'no-such-device-xyz' matches no OpenCL device"), std::string::npos) << m;
+    EXPECT_NE(m.find(rt->info().name), std::string::npos) << "the message lists the devices there are: " << m;
+  }
+  EXPECT_THROW(cs::cl::Runtime("99"), cs::cl::NoDevice);
+}
+
+TEST(Runtime, SelectorByIndexAndName) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  EXPECT_EQ(cs::cl::select_device(std::to_string(rt->info().global_index)).name, rt->info().name);
+  EXPECT_EQ(cs::cl::select_device(rt->info().platform_name.substr(0, 8)).platform_name, rt->info().platform_name);
+  setenv("CROWDSKIN_DEVICE", "no-such-device-xyz", 1);
+  EXPECT_THROW(cs::cl::select_device(""), cs::cl::NoDevice);
+  unsetenv("CROWDSKIN_DEVICE");
+}
+
+// A kernel with a syntax error through the override directory: the build log is in the message.
+TEST(Runtime, SyntaxErrorShowsTheBuildLog) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string dir = cs::test::temp_dir("badkernel");
+  std::ofstream(dir + "/skin.cl") << "kernel void skin_dlb(global float* x) { x[0] = 1.0f +; }\n";
+  setenv("CROWDSKIN_KERNEL_DIR", dir.c_str(), 1);
+  cs::cl::Runtime fresh("");
+  try {
+    fresh.program("skin", "-DCS_MAXINF=4");
+    FAIL() << "expected BuildError";
+  } catch (const cs::cl::BuildError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("building kernels/skin.cl for"), std::string::npos) << m;
+    EXPECT_NE(m.find("build log:"), std::string::npos) << m;
+    EXPECT_NE(m.find("error"), std::string::npos) << m;  // the compiler's own words
+  }
+  unsetenv("CROWDSKIN_KERNEL_DIR");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Runtime, SecondBuildComesFromTheCache) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string dir = cs::test::temp_dir("cache");
+  setenv("CROWDSKIN_CACHE_DIR", dir.c_str(), 1);
+  {
+    cs::cl::Runtime a("");
+    a.program("skin", "-DCS_MAXINF=4 -DCS_LAYOUT=1");
+    EXPECT_FALSE(a.last_program_cached());
+    a.program("skin", "-DCS_MAXINF=4 -DCS_LAYOUT=1");
+    EXPECT_TRUE(a.last_program_cached());  // in memory
+  }
+  cs::cl::Runtime b("");  // a new process would look the same: only the disk cache is left
+  b.program("skin", "-DCS_MAXINF=4 -DCS_LAYOUT=1");
+  EXPECT_TRUE(b.last_program_cached());
+  unsetenv("CROWDSKIN_CACHE_DIR");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Runtime, InteropWithTheCallersContextAndQueue) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  cs::cl::Runtime shared(rt->context()(), rt->queue()());
+  EXPECT_EQ(shared.info().name, rt->info().name);
+  EXPECT_TRUE(shared.profiling());
+  shared.program("skin", "-DCS_MAXINF=4 -DCS_LAYOUT=0");
+}
