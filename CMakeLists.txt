@@ -66,6 +66,10 @@ add_library(crowdskin_core
   host/asset/synthetic.cpp
   host/app/workload.cpp
   host/app/validate.cpp
+  host/sched/plan.cpp
+  host/engine/thread_pool.cpp
+  host/engine/service.cpp
+  host/app/run.cpp
 )
 target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}

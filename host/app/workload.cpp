@@ -32,7 +32,11 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 }
 
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method) {
-  const anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
+  anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
+  if (spec.root != glm::dmat4(1.0)) {
+    for (auto& m : pose.model) m = spec.root * m;
+    anim::skinning_matrices(c, pose.model, pose.skinning);
+  }
   cl::InstancePalette p;
   std::vector<int> parents(c.joints.size());
   for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;

@@ -16,6 +16,7 @@ struct InstanceSpec {
   double speed{1};
   anim::Wrap wrap{anim::Wrap::kLoop};
   std::vector<glm::dmat3> proportion;  // per palette joint local scale S_j (two-phase); empty: none
+  glm::dmat4 root{1.0};                // placement of the instance in the world (applied to every joint)
   double time(double t) const { return time_offset + speed * t; }
 };
 

@@ -113,6 +113,24 @@ RestData pack_rest(const asset::Character& c) {
   return r;
 }
 
+void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out, std::uint32_t stride) {
+  const bool need_m = method == Method::kLbs || method == Method::kDlbScale;
+  const bool need_q = method != Method::kLbs;
+  const std::uint32_t comps = palette_components(method);
+  const std::size_t joints = need_m ? p.matrices.size() : p.dqs.size();
+  for (std::uint32_t j = 0; j < joints; ++j) {
+    std::uint32_t c = 0;
+    if (need_m)
+      for (int r = 0; r < 3; ++r)
+        for (int col = 0; col < 4; ++col) out[palette_index(j, c++, lane, comps, stride)] = float(p.matrices[j][col][r]);
+    if (need_q) {
+      const dq::dualquatd& q = p.dqs[j];
+      const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
+      for (double x : v) out[palette_index(j, c++, lane, comps, stride)] = float(x);
+    }
+  }
+}
+
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride) {
   if (instances.empty()) throw std::invalid_argument("pack_palettes: no instances");
   if (stride < instances.size()) throw std::invalid_argument("pack_palettes: stride smaller than the instance count");
@@ -123,22 +141,8 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
     if ((need_m && instances[i].matrices.size() != joints) || (need_q && instances[i].dqs.size() != joints))
       throw std::invalid_argument("pack_palettes: instance " + std::to_string(i) + " has a palette of another size (" +
                                   std::to_string(joints) + " joints expected for " + method_name(method) + ")");
-  const std::uint32_t comps = palette_components(method);
-  std::vector<float> out(joints * comps * stride);
-  for (std::uint32_t i = 0; i < stride; ++i) {
-    const InstancePalette& p = instances[i < instances.size() ? i : 0];
-    for (std::uint32_t j = 0; j < joints; ++j) {
-      std::uint32_t c = 0;
-      if (need_m)
-        for (int r = 0; r < 3; ++r)
-          for (int col = 0; col < 4; ++col) out[palette_index(j, c++, i, comps, stride)] = float(p.matrices[j][col][r]);
-      if (need_q) {
-        const dq::dualquatd& q = p.dqs[j];
-        const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
-        for (double x : v) out[palette_index(j, c++, i, comps, stride)] = float(x);
-      }
-    }
-  }
+  std::vector<float> out(joints * palette_components(method) * stride);
+  for (std::uint32_t i = 0; i < stride; ++i) write_lane(method, instances[i < instances.size() ? i : 0], i, out.data(), stride);
   return out;
 }
 

@@ -71,6 +71,8 @@ struct InstancePalette {
 // Packs per-instance palettes into the kernel layout for `method`, with `stride` (>= instances);
 // padding lanes repeat instance 0. Throws std::invalid_argument on missing or uneven palettes.
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride);
+// Writes one instance's palette into lane `lane` of a batch palette at `out` (kernel layout).
+void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out, std::uint32_t stride);
 
 class Skinner {
  public:

@@ -4,7 +4,10 @@
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
+#include "app/run.h"
 #include "app/validate.h"
+
+#include <unistd.h>
 #include "cl/devices.h"
 #include "cl/runtime.h"
 #include "demo/candy_wrapper.h"
@@ -44,6 +47,11 @@ const char* kUsage =
     "                     the max relative to the bounding-box diagonal, the max normal angle error and\n"
     "                     the non-finite count; exit 0 when every method is within its tolerance, 1\n"
     "                     when one is not, 2 on bad input or no device\n"
+    "  run [MODEL] [--instances N] [--frames F] [--method M|all] [--device SEL] [--json]\n"
+    "                     the main job: animate and skin a crowd (default: the bundled character, 1000\n"
+    "                     instances, 60 frames, all methods); per method skinned vertices per second\n"
+    "                     of kernel time and end to end, ms per frame and the time ratio to LBS.\n"
+    "                     MODEL may be synthetic:V,J,K (synthetic:5002,54,4 is the paper's size)\n"
     "  gen-assets [--out DIR]  write the project's generated characters (.glb) to DIR (default:\n"
     "                     the source tree's assets/)\n"
     "\n"
@@ -212,6 +220,41 @@ int cmd_validate(const std::vector<std::string>& args) {
   }
 }
 
+int cmd_run(const std::vector<std::string>& args) {
+  Args a;
+  try {
+    a = parse_args("run", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed"});
+  } catch (const std::invalid_argument& e) {
+    return usage_error(e.what());
+  }
+  try {
+    cs::app::RunOptions opt;
+    opt.model = a.model;
+    if (a.instances) opt.instances = a.instances;
+    if (a.frames) opt.frames = a.frames;
+    opt.methods = a.methods;
+    opt.device = a.device;
+    opt.seed = a.seed;
+    opt.layout = a.layout;
+    opt.progress = isatty(2) != 0;
+    const auto r = cs::app::run_crowd(opt);
+    std::fputs((a.json ? cs::app::run_json(r) : cs::app::run_table(r)).c_str(), stdout);
+    return kExitOk;
+  } catch (const cs::asset::LoadError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoDevice& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoPlatform& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  }
+}
+
 int cmd_gen_assets(const std::vector<std::string>& args) {
   std::string out = cs::asset::assets_dir();
   for (std::size_t i = 0; i < args.size(); ++i) {
@@ -253,6 +296,7 @@ int main(int argc, char** argv) {
     if (cmd == "inspect") return cmd_inspect(rest);
     if (cmd == "gen-assets") return cmd_gen_assets(rest);
     if (cmd == "validate") return cmd_validate(rest);
+    if (cmd == "run") return cmd_run(rest);
     return usage_error("unknown command '" + cmd + "'");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crowdskin: %s\n", e.what());

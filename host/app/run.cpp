@@ -1,0 +1,121 @@
+#include "app/run.h"
+
+#include "app/workload.h"
+#include "asset/gltf_import.h"
+#include "asset/synthetic.h"
+#include "cl/devices.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <sstream>
+
+namespace cs::app {
+
+asset::Character load_model(const std::string& model) {
+  std::uint32_t v = 0, j = 0, k = 0;
+  if (asset::parse_synthetic(model, &v, &j, &k)) return asset::make_synthetic(v, j, k);
+  return asset::load_gltf(model);
+}
+
+namespace {
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+}  // namespace
+
+RunResult run_crowd(const RunOptions& opt) {
+  const asset::Character c = load_model(opt.model);
+  RunResult res;
+  res.model = opt.model;
+  res.vertices = std::uint32_t(c.mesh.vertex_count());
+  res.joints = std::uint32_t(c.joints.size());
+  res.instances = opt.instances;
+  res.frames = opt.frames;
+  double lbs_kernel = 0;
+  for (cl::Method m : opt.methods) {
+    crowdskin::ServiceOptions so;
+    so.device = opt.device;
+    so.memory_cap = opt.memory_cap;
+    so.layout = opt.layout;
+    crowdskin::Service svc(so);
+    res.device = svc.device().name;
+    const int ch = svc.add_character(c);
+    for (const auto& s : varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale)) {
+      crowdskin::InstanceDesc d;
+      d.character = ch;
+      d.clip = s.clip;
+      d.time_offset = s.time_offset;
+      d.speed = s.speed;
+      d.proportions = s.proportion;
+      svc.add_instance(d);
+    }
+    svc.skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
+    svc.finish();
+    std::vector<double> wall, kernel, pose;
+    double sum_wall = 0, sum_kernel = 0;
+    RunReport r;
+    r.method = m;
+    for (std::uint32_t f = 0; f < opt.frames; ++f) {
+      svc.set_time(f / opt.fps);
+      svc.skin(m);
+      const auto st = svc.finish();
+      wall.push_back(st.wall_ms);
+      kernel.push_back(st.kernel_ms);
+      pose.push_back(st.pose_ms);
+      sum_wall += st.wall_ms;
+      sum_kernel += st.kernel_ms;
+      r.batches = st.batches;
+      if (opt.progress)
+        std::fprintf(stderr, "\r%-16s frame %u/%u  %.1f ms/frame   ", cl::method_name(m), f + 1, opt.frames, st.wall_ms);
+    }
+    if (opt.progress) std::fprintf(stderr, "\n");
+    const double verts = double(res.vertices) * opt.instances * opt.frames;
+    r.kernel_vps = sum_kernel > 0 ? verts / (sum_kernel * 1e-3) : 0;
+    r.end_to_end_vps = sum_wall > 0 ? verts / (sum_wall * 1e-3) : 0;
+    r.ms_per_frame = median(wall);
+    r.kernel_ms_per_frame = median(kernel);
+    r.pose_ms_per_frame = median(pose);
+    r.kernel_ms_total = sum_kernel;
+    if (m == cl::Method::kLbs) lbs_kernel = sum_kernel;
+    res.reports.push_back(r);
+  }
+  for (auto& r : res.reports) r.ratio_to_lbs = lbs_kernel > 0 ? r.kernel_ms_total / lbs_kernel : 0;
+  return res;
+}
+
+std::string run_json(const RunResult& r) {
+  std::ostringstream o;
+  o.precision(6);
+  o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
+    << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
+    << ", \"frames\": " << r.frames << "}, \"methods\": [";
+  for (std::size_t k = 0; k < r.reports.size(); ++k) {
+    const auto& m = r.reports[k];
+    o << (k ? ", " : "") << "{\"method\": \"" << cl::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
+      << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
+      << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
+      << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs << ", \"batches\": " << m.batches << "}";
+  }
+  o << "]}\n";
+  return o.str();
+}
+
+std::string run_table(const RunResult& r) {
+  std::ostringstream o;
+  char line[256];
+  o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << " vertices, " << r.joints << " joints, " << r.instances
+    << " instances, " << r.frames << " frames (medians per frame)\n";
+  std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",
+                "kernel ms", "pose ms", "vs LBS");
+  o << line;
+  for (const auto& m : r.reports) {
+    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %9.3f\n", cl::method_name(m.method), m.kernel_vps / 1e6,
+                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.ratio_to_lbs);
+    o << line;
+  }
+  return o.str();
+}
+
+}  // namespace cs::app

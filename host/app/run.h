@@ -1,0 +1,51 @@
+// `crowdskin run`: animate and skin a crowd with the Service and report throughput per method.
+#pragma once
+
+#include "engine/crowdskin.h"
+
+#include <string>
+#include <vector>
+
+namespace cs::app {
+
+struct RunOptions {
+  std::string model;  // a glTF path or synthetic:V,J,K
+  std::uint32_t instances{1000};
+  std::uint32_t frames{60};
+  double fps{30};
+  std::vector<cl::Method> methods{cl::kAllMethods, cl::kAllMethods + 4};
+  std::string device;
+  std::uint64_t seed{1};
+  bool progress{false};  // a progress line on stderr
+  std::size_t memory_cap{0};
+  cl::Layout layout{cl::Layout::kInstanceMajor};
+};
+
+struct RunReport {
+  cl::Method method{cl::Method::kDlb};
+  double kernel_vps{0};      // skinned vertices per second of kernel time
+  double end_to_end_vps{0};  // per second of wall time (pose evaluation, upload, kernels, results ready)
+  double ms_per_frame{0};    // median wall time per frame
+  double kernel_ms_per_frame{0};  // median kernel time per frame
+  double pose_ms_per_frame{0};    // median pose evaluation time per frame
+  double ratio_to_lbs{0};    // this method's kernel time / LBS kernel time (0 when LBS was not run)
+  std::size_t batches{0};
+  double kernel_ms_total{0};  // over all frames
+};
+
+struct RunResult {
+  std::string device, model;
+  std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};
+  std::vector<RunReport> reports;
+};
+
+// Loads the model (or makes the synthetic one), runs every method; throws asset::LoadError,
+// cl::NoDevice / NoPlatform, std::invalid_argument.
+RunResult run_crowd(const RunOptions& opt);
+std::string run_json(const RunResult& r);
+std::string run_table(const RunResult& r);
+
+// Loads MODEL, which may be a glTF path or synthetic:V,J,K.
+asset::Character load_model(const std::string& model);
+
+}  // namespace cs::app

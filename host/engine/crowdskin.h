@@ -1,0 +1,118 @@
+// crowdskin engine API: skin crowds of animated characters on an OpenCL device every frame.
+//
+//   crowdskin::Service svc({.device = "pocl"});
+//   int hero = svc.add_character(cs::asset::load_gltf("walker.glb"));
+//   for (int i = 0; i < 1000; ++i) svc.add_instance({.character = hero, .clip = 0, .time_offset = i * 0.1});
+//   for (;;) {
+//     svc.advance(1.0 / 60);
+//     svc.skin(crowdskin::Method::kDlb);          // asynchronous: poses, uploads and kernels enqueued
+//     const float* v = svc.vertices(42);           // waits for that batch; mapped, not copied
+//     ...or hand svc.outputs() (cl_mem + cl_event per batch) to the renderer
+//   }
+//
+// Output: per instance, its vertices in part order, each position xyz, normal xyz (and tangent xyzw
+// with ServiceOptions::tangents), float32, in world space (the instance's root transform applied).
+// With Layout::kVertexMajor the batch buffers hold lanes instead (see kernels/abi.h) and vertices()
+// is not available.
+//
+// Thread-safety: a Service is not thread-safe; call it from one thread (pose evaluation inside
+// skin() uses the Service's own worker threads). Pointers from vertices() / previous_vertices() and
+// the buffers in outputs() stay valid until the next skin() (previous_*: until the one after).
+#pragma once
+
+#include "asset/character.h"
+#include "cl/runtime.h"
+#include "cl/skinner.h"
+
+#include <CL/opencl.h>
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace crowdskin {
+
+using Method = cs::cl::Method;
+using Layout = cs::cl::Layout;
+
+struct ServiceOptions {
+  std::string device;             // selector (see `crowdskin devices`); ignored for interop
+  std::size_t memory_cap{0};      // bytes for all device buffers; 0: 3/4 of the device's global memory
+  unsigned threads{0};            // pose evaluation threads; 0: std::thread::hardware_concurrency()
+  bool tangents{false};           // also skin tangents (characters must have them)
+  bool keep_previous{false};      // keep the previous frame's output (motion vectors)
+  Layout layout{Layout::kInstanceMajor};
+  std::uint32_t max_batch{0};     // cap on instances per batch (0: as large as memory allows)
+};
+
+struct InstanceDesc {
+  int character{0};
+  int clip{0};                    // -1: the rest pose; clamped to the character's clips
+  double time_offset{0};          // seconds added to the service time
+  double speed{1};                // playback speed
+  bool loop{true};                // loop the clip, else clamp at its ends
+  glm::dmat4 root{1.0};           // world placement
+  std::vector<glm::dmat3> proportions;  // per palette joint local scale (Method::kDlbScale); empty: none
+};
+
+struct Bounds {
+  glm::vec3 min{0.f}, max{0.f};
+};
+
+struct FrameStats {
+  double pose_ms{0};    // host time evaluating poses and writing palettes
+  double kernel_ms{0};  // device time of the frame's kernels (profiling events)
+  double wall_ms{0};    // skin() until every batch is done (set by finish())
+  std::size_t batches{0};
+};
+
+// One batch of a frame's results.
+struct BatchOutput {
+  int character{0};
+  std::vector<int> instances;  // instance ids, in lane order
+  cl_mem buffer{nullptr};      // the batch's output (owned by the Service)
+  cl_event done{nullptr};      // completes when the kernel has written it
+};
+
+class Service {
+ public:
+  explicit Service(const ServiceOptions& options = {});
+  Service(cl_context context, cl_command_queue queue, const ServiceOptions& options = {});  // interop
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  int add_character(cs::asset::Character c);            // returns the character id
+  int add_instance(const InstanceDesc& d);               // returns the instance id; throws std::invalid_argument
+  std::size_t instance_count() const;
+  std::uint32_t vertex_count(int character) const;
+  std::uint32_t stream_floats() const;
+
+  void set_time(double t);
+  void advance(double dt);
+  double time() const;
+
+  // Evaluates every instance at time(), uploads the palettes and enqueues the kernels, overlapping
+  // the host work of one batch with the kernels of the previous one. Returns without waiting.
+  FrameStats skin(Method method);
+  // Waits for the frame and completes its stats (kernel and wall time).
+  FrameStats finish();
+
+  const std::vector<BatchOutput>& outputs() const;
+  const float* vertices(int instance);           // waits for the instance's batch
+  const float* previous_vertices(int instance);  // needs keep_previous; nullptr before the second frame
+  Bounds bounds(int instance);                   // of the skinned positions (waits)
+
+  const cs::cl::DeviceInfo& device() const;
+  // How the instances were packed into batches in the last frame (per character: batch sizes), and
+  // how many times an allocation failure made the Service halve its batches.
+  std::vector<std::vector<std::uint32_t>> batch_sizes() const;
+  int allocation_retries() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace crowdskin

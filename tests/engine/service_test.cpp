@@ -1,0 +1,188 @@
+// The engine API and the scheduler: packing, memory caps, allocation failures, results, bounds.
+#include "app/workload.h"
+#include "asset/generate.h"
+#include "asset/gltf_import.h"
+#include "engine/crowdskin.h"
+#include "ref/character_mesh.h"
+#include "ref/skin.h"
+#include "sched/plan.h"
+
+#include "support/opencl.h"
+
+#include <gtest/gtest.h>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+namespace {
+
+const cs::asset::Character& walker() {
+  static const auto c = cs::asset::load_gltf(cs::asset::default_model_path());
+  return c;
+}
+
+std::vector<float> frame(crowdskin::Service& svc, int n) {
+  std::vector<float> all;
+  for (int i = 0; i < n; ++i) {
+    const float* v = svc.vertices(i);
+    all.insert(all.end(), v, v + std::size_t(svc.vertex_count(0)) * svc.stream_floats());
+  }
+  return all;
+}
+
+void add_crowd(crowdskin::Service& svc, int ch, int n) {
+  for (int i = 0; i < n; ++i) {
+    crowdskin::InstanceDesc d;
+    d.character = ch;
+    d.clip = i % 2;
+    d.time_offset = 0.13 * i;
+    d.speed = 0.9 + 0.01 * i;
+    d.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
+    svc.add_instance(d);
+  }
+}
+
+}  // namespace
+
+TEST(Plan, BatchesCoverEveryInstanceOnce) {
+  for (std::uint32_t n : {1u, 15u, 16u, 17u, 100u, 1000u, 4097u}) {
+    for (std::uint64_t budget : {std::uint64_t(1) << 40, std::uint64_t(4) << 20, std::uint64_t(1) << 22}) {
+      cs::sched::PlanInput in;
+      in.instances = n;
+      in.vertex_count = 500;
+      in.palette_floats_per_lane = 52 * 8;
+      in.max_alloc_bytes = 1 << 30;
+      in.budget_bytes = budget;
+      const auto plan = cs::sched::plan_batches(in);
+      std::uint32_t next = 0;
+      for (std::size_t k = 0; k < plan.size(); ++k) {
+        const auto& b = plan[k];
+        EXPECT_EQ(b.first, next);
+        EXPECT_GT(b.count, 0u);
+        if (k + 1 < plan.size()) {
+          EXPECT_EQ(b.count % 16, 0u);
+        }
+        EXPECT_GE(b.stride, b.count);
+        EXPECT_EQ(b.stride % 16, 0u);
+        EXPECT_EQ(b.output_bytes, std::size_t(b.count) * 500 * 6 * 4);
+        EXPECT_EQ(b.palette_bytes, std::size_t(52) * 8 * b.stride * 4);
+        EXPECT_LE(2 * (b.palette_bytes + b.output_bytes), budget);
+        next += b.count;
+      }
+      EXPECT_EQ(next, n);
+    }
+  }
+  cs::sched::PlanInput tiny;
+  tiny.instances = 100;
+  tiny.vertex_count = 5000;
+  tiny.palette_floats_per_lane = 400;
+  tiny.max_alloc_bytes = 1 << 30;
+  tiny.budget_bytes = 1000;  // not even one batch of 16
+  EXPECT_THROW(cs::sched::plan_batches(tiny), std::runtime_error);
+}
+
+// The Service's output equals the double reference skinning of each instance, root transform included.
+TEST(Service, ResultsMatchTheReference) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service svc;
+  const int ch = svc.add_character(walker());
+  add_crowd(svc, ch, 21);
+  svc.set_time(0.4);
+  svc.skin(crowdskin::Method::kDlb);
+  const auto st = svc.finish();
+  EXPECT_GT(st.kernel_ms, 0.0);
+  const auto mesh = cs::ref::to_ref_mesh(walker());
+  for (int i : {0, 7, 20}) {
+    cs::app::InstanceSpec s;
+    s.clip = i % 2;
+    s.time_offset = 0.13 * i;
+    s.speed = 0.9 + 0.01 * i;
+    s.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
+    const auto pal = cs::app::instance_palette(walker(), s, 0.4, cs::cl::Method::kDlb);
+    const auto want = cs::ref::skin_dlb(mesh, pal.dqs);
+    const float* v = svc.vertices(i);
+    double e = 0;
+    for (std::size_t k = 0; k < mesh.vertex_count(); ++k) e = std::max(e, glm::length(glm::dvec3(v[k * 6], v[k * 6 + 1], v[k * 6 + 2]) - want.positions[k]));
+    EXPECT_LT(e, 1e-4) << "instance " << i;
+    const auto b = svc.bounds(i);
+    for (std::size_t k = 0; k < mesh.vertex_count(); ++k) {
+      EXPECT_LE(b.min.x, v[k * 6]);
+      EXPECT_GE(b.max.y, v[k * 6 + 1]);
+    }
+  }
+}
+
+// A tiny memory cap forces many batches and still gives identical output.
+TEST(Service, TinyMemoryCapGivesManyBatchesAndTheSameOutput) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::ServiceOptions big, small;
+  small.memory_cap = 4 << 20;  // 4 MiB for everything
+  crowdskin::Service a(big), b(small);
+  add_crowd(a, a.add_character(walker()), 70);
+  add_crowd(b, b.add_character(walker()), 70);
+  for (auto* s : {&a, &b}) {
+    s->set_time(1.1);
+    s->skin(crowdskin::Method::kLbs);
+    s->finish();
+  }
+  EXPECT_EQ(a.batch_sizes()[0].size(), 1u);
+  EXPECT_GE(b.batch_sizes()[0].size(), 4u);
+  EXPECT_EQ(frame(a, 70), frame(b, 70));
+}
+
+// An allocation failure (injected above 2 MiB) halves the batch and retries.
+TEST(Service, AllocationFailureHalvesTheBatch) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service ref_svc;
+  add_crowd(ref_svc, ref_svc.add_character(walker()), 64);
+  ref_svc.skin(crowdskin::Method::kDlb);
+  ref_svc.finish();
+  setenv("CROWDSKIN_FAIL_ALLOC_ABOVE", "2000000", 1);
+  crowdskin::Service svc;
+  add_crowd(svc, svc.add_character(walker()), 64);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  unsetenv("CROWDSKIN_FAIL_ALLOC_ABOVE");
+  EXPECT_GE(svc.allocation_retries(), 1);
+  EXPECT_GT(svc.batch_sizes()[0].size(), 1u);
+  EXPECT_EQ(frame(svc, 64), frame(ref_svc, 64));
+}
+
+TEST(Service, SeveralCharactersInOneFrameAndPreviousFrames) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::ServiceOptions o;
+  o.keep_previous = true;
+  crowdskin::Service svc(o);
+  const int w = svc.add_character(walker());
+  const int t = svc.add_character(cs::asset::load_gltf(cs::asset::assets_dir() + "/tentacle8.glb"));
+  add_crowd(svc, w, 5);
+  crowdskin::InstanceDesc d;
+  d.character = t;
+  const int tid = svc.add_instance(d);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  EXPECT_EQ(svc.previous_vertices(0), nullptr);
+  const std::vector<float> first(svc.vertices(0), svc.vertices(0) + 6 * svc.vertex_count(w));
+  svc.advance(0.1);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  ASSERT_NE(svc.previous_vertices(0), nullptr);
+  EXPECT_EQ(std::vector<float>(svc.previous_vertices(0), svc.previous_vertices(0) + first.size()), first);
+  EXPECT_NE(std::vector<float>(svc.vertices(0), svc.vertices(0) + first.size()), first);
+  EXPECT_EQ(svc.outputs().size(), 2u);  // one batch per character
+  EXPECT_NE(svc.vertices(tid), nullptr);
+}
+
+TEST(Service, BadInstancesAreRejected) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service svc;
+  crowdskin::InstanceDesc d;
+  d.character = 3;
+  EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
+  d.character = svc.add_character(walker());
+  d.proportions.assign(3, glm::dmat3(1.0));
+  EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
+  d.proportions.clear();
+  d.speed = std::nan("");
+  EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
+  EXPECT_THROW(svc.vertices(0), std::out_of_range);
+}
