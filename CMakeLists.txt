@@ -15,6 +15,7 @@ option(CROWDSKIN_BUILD_BENCH "Build the Google Benchmark binary" ON)
 find_package(OpenCL REQUIRED)
 find_package(glm REQUIRED)
 find_package(TinyGLTF REQUIRED)
+find_package(OpenSSL REQUIRED)  # libcrypto's SHA-256 for the bake manifest
 if(CROWDSKIN_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()
@@ -70,12 +71,13 @@ add_library(crowdskin_core
   host/engine/thread_pool.cpp
   host/engine/service.cpp
   host/app/run.cpp
+  host/app/bake.cpp
 )
 target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}
   CROWDSKIN_VERSION="${PROJECT_VERSION}" CROWDSKIN_SOURCE_ASSETS="${CMAKE_CURRENT_SOURCE_DIR}/assets")
 target_compile_options(crowdskin_core PRIVATE ${CROWDSKIN_WARNINGS})
-target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL PRIVATE TinyGLTF::TinyGLTF)
+target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL PRIVATE TinyGLTF::TinyGLTF OpenSSL::Crypto)
 
 add_executable(crowdskin host/cli/main.cpp)
 target_compile_options(crowdskin PRIVATE ${CROWDSKIN_WARNINGS})
@@ -102,3 +104,7 @@ if(CROWDSKIN_BUILD_BENCH)
   target_compile_options(crowdskin_bench PRIVATE ${CROWDSKIN_WARNINGS})
   target_link_libraries(crowdskin_bench PRIVATE crowdskin_core benchmark::benchmark)
 endif()
+
+add_executable(crowd_example examples/crowd_example.cpp)
+target_compile_options(crowd_example PRIVATE ${CROWDSKIN_WARNINGS})
+target_link_libraries(crowd_example PRIVATE crowdskin_core)

@@ -39,6 +39,7 @@ RunResult run_crowd(const RunOptions& opt) {
     so.device = opt.device;
     so.memory_cap = opt.memory_cap;
     so.layout = opt.layout;
+    so.max_batch = opt.max_batch;
     crowdskin::Service svc(so);
     res.device = svc.device().name;
     const int ch = svc.add_character(c);
@@ -53,7 +54,7 @@ RunResult run_crowd(const RunOptions& opt) {
     }
     svc.skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
     svc.finish();
-    std::vector<double> wall, kernel, pose;
+    std::vector<double> wall, kernel, pose, overlap;
     double sum_wall = 0, sum_kernel = 0;
     RunReport r;
     r.method = m;
@@ -64,6 +65,7 @@ RunResult run_crowd(const RunOptions& opt) {
       wall.push_back(st.wall_ms);
       kernel.push_back(st.kernel_ms);
       pose.push_back(st.pose_ms);
+      overlap.push_back(std::max(0.0, st.pose_ms + st.kernel_ms - st.wall_ms));
       sum_wall += st.wall_ms;
       sum_kernel += st.kernel_ms;
       r.batches = st.batches;
@@ -78,6 +80,7 @@ RunResult run_crowd(const RunOptions& opt) {
     r.kernel_ms_per_frame = median(kernel);
     r.pose_ms_per_frame = median(pose);
     r.kernel_ms_total = sum_kernel;
+    r.overlap_ms_per_frame = median(overlap);
     if (m == cl::Method::kLbs) lbs_kernel = sum_kernel;
     res.reports.push_back(r);
   }
@@ -96,7 +99,7 @@ std::string run_json(const RunResult& r) {
     o << (k ? ", " : "") << "{\"method\": \"" << cl::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
-      << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs << ", \"batches\": " << m.batches << "}";
+      << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs << ", \"batches\": " << m.batches << "}";
   }
   o << "]}\n";
   return o.str();
@@ -107,12 +110,12 @@ std::string run_table(const RunResult& r) {
   char line[256];
   o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << " vertices, " << r.joints << " joints, " << r.instances
     << " instances, " << r.frames << " frames (medians per frame)\n";
-  std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",
-                "kernel ms", "pose ms", "vs LBS");
+  std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %10s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",
+                "kernel ms", "pose ms", "overlap ms", "vs LBS");
   o << line;
   for (const auto& m : r.reports) {
-    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %9.3f\n", cl::method_name(m.method), m.kernel_vps / 1e6,
-                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.ratio_to_lbs);
+    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9.3f\n", cl::method_name(m.method), m.kernel_vps / 1e6,
+                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, m.ratio_to_lbs);
     o << line;
   }
   return o.str();

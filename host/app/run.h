@@ -19,6 +19,9 @@ struct RunOptions {
   bool progress{false};  // a progress line on stderr
   std::size_t memory_cap{0};
   cl::Layout layout{cl::Layout::kInstanceMajor};
+  // Instances per batch: several batches per frame let the host evaluate the poses of one batch while
+  // the device skins the previous one. 0: as large as memory allows.
+  std::uint32_t max_batch{256};
 };
 
 struct RunReport {
@@ -31,6 +34,7 @@ struct RunReport {
   double ratio_to_lbs{0};    // this method's kernel time / LBS kernel time (0 when LBS was not run)
   std::size_t batches{0};
   double kernel_ms_total{0};  // over all frames
+  double overlap_ms_per_frame{0};  // median of pose + kernel - wall: host work hidden behind kernels
 };
 
 struct RunResult {

@@ -56,8 +56,70 @@ class Builder {
 
 }  // namespace
 
-void save_gltf(const Character& c, const std::string& path, Format format) {
+namespace {
+
+void write_model(tg::Model& m, const std::string& path, Format format) {
   const bool binary = format == Format::kGlb;
+  const std::filesystem::path target(path);
+  std::error_code ec;
+  if (target.has_parent_path() && !std::filesystem::is_directory(target.parent_path(), ec))
+    throw SaveError(path + ": directory " + target.parent_path().string() + " does not exist");
+  const std::string tmp = path + ".tmp";
+  tg::TinyGLTF writer;
+  const bool embed = format != Format::kGltfSeparate;
+  if (!embed) m.buffers[0].uri = target.stem().string() + ".bin";
+  if (!writer.WriteGltfSceneToFile(&m, tmp, true, embed, !binary, binary)) {
+    std::filesystem::remove(tmp, ec);
+    throw SaveError(path + ": could not be written (disk full or not writable?)");
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw SaveError(path + ": could not be renamed into place: " + ec.message());
+}
+
+}  // namespace
+
+void save_static_meshes(const Character& c, const std::vector<const float*>& instance_vertices, std::uint32_t stream_floats,
+                        const std::string& path) {
+  tg::Model m;
+  m.asset.version = "2.0";
+  m.asset.generator = "crowdskin bake";
+  Builder b(m);
+  tg::Scene scene;
+  const std::size_t n = c.mesh.vertex_count();
+  const int idx = c.indices.empty() ? -1
+                                    : b.add(c.indices, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, c.indices.size(),
+                                            TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+  for (std::size_t i = 0; i < instance_vertices.size(); ++i) {
+    std::vector<float> pos, nrm, tan;
+    const float* v = instance_vertices[i];
+    for (std::size_t k = 0; k < n; ++k) {
+      const float* p = v + k * stream_floats;
+      pos.insert(pos.end(), {p[0], p[1], p[2]});
+      nrm.insert(nrm.end(), {p[3], p[4], p[5]});
+      if (stream_floats >= 10) tan.insert(tan.end(), {p[6], p[7], p[8], p[9]});
+    }
+    tg::Primitive prim;
+    prim.mode = TINYGLTF_MODE_TRIANGLES;
+    prim.attributes["POSITION"] = b.add(pos, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER, false, true, 3);
+    prim.attributes["NORMAL"] = b.add(nrm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    if (!tan.empty()) prim.attributes["TANGENT"] = b.add(tan, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    prim.indices = idx;
+    tg::Mesh mesh;
+    mesh.name = "instance " + std::to_string(i);
+    mesh.primitives.push_back(prim);
+    m.meshes.push_back(mesh);
+    tg::Node node;
+    node.name = mesh.name;
+    node.mesh = int(m.meshes.size()) - 1;
+    m.nodes.push_back(node);
+    scene.nodes.push_back(int(m.nodes.size()) - 1);
+  }
+  m.scenes.push_back(scene);
+  m.defaultScene = 0;
+  write_model(m, path, Format::kGlb);
+}
+
+void save_gltf(const Character& c, const std::string& path, Format format) {
   tg::Model m;
   m.asset.version = "2.0";
   m.asset.generator = "crowdskin";
@@ -174,20 +236,7 @@ void save_gltf(const Character& c, const std::string& path, Format format) {
   }
   m.scenes.push_back(scene);
   m.defaultScene = 0;
-  const std::filesystem::path target(path);
-  std::error_code ec;
-  if (target.has_parent_path() && !std::filesystem::is_directory(target.parent_path(), ec))
-    throw SaveError(path + ": directory " + target.parent_path().string() + " does not exist");
-  const std::string tmp = path + ".tmp";
-  tg::TinyGLTF writer;
-  const bool embed = format != Format::kGltfSeparate;
-  if (!embed) m.buffers[0].uri = target.stem().string() + ".bin";
-  if (!writer.WriteGltfSceneToFile(&m, tmp, true, embed, !binary, binary)) {
-    std::filesystem::remove(tmp, ec);
-    throw SaveError(path + ": could not be written (disk full or not writable?)");
-  }
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw SaveError(path + ": could not be renamed into place: " + ec.message());
+  write_model(m, path, format);
 }
 
 }  // namespace cs::asset

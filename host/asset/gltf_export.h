@@ -8,7 +8,9 @@
 #include "asset/character.h"
 
 #include <stdexcept>
+#include <cstdint>
 #include <string>
+#include <vector>
 
 namespace cs::asset {
 
@@ -23,5 +25,11 @@ enum class Format {
 };
 // Written to a temporary name and renamed into place. Throws SaveError.
 void save_gltf(const Character& c, const std::string& path, Format format = Format::kGlb);
+
+// A frame of skinned instances as static meshes: one mesh + node per instance, POSITION, NORMAL (and
+// TANGENT when `stream_floats` is 10) from instance_vertices[i] (c's vertex count vertices, streams
+// interleaved as the kernels write them), c's triangles. Written atomically. Throws SaveError.
+void save_static_meshes(const Character& c, const std::vector<const float*>& instance_vertices, std::uint32_t stream_floats,
+                        const std::string& path);
 
 }  // namespace cs::asset

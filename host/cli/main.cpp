@@ -4,6 +4,7 @@
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
+#include "app/bake.h"
 #include "app/run.h"
 #include "app/validate.h"
 
@@ -16,6 +17,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
@@ -52,6 +54,11 @@ const char* kUsage =
     "                     instances, 60 frames, all methods); per method skinned vertices per second\n"
     "                     of kernel time and end to end, ms per frame and the time ratio to LBS.\n"
     "                     MODEL may be synthetic:V,J,K (synthetic:5002,54,4 is the paper's size)\n"
+    "  bake MODEL --out DIR [--instances N] [--clip NAME|INDEX] [--frames A:B] [--time T] [--fps R]\n"
+    "       [--method M] [--format raw|glb] [--seed S] [--shard I/N] [--device SEL]\n"
+    "                     offline baking: frames A..B-1 (default: the whole clip) at R fps (30) into\n"
+    "                     DIR/frame_*.bin + manifest.json (raw) or frame_*.glb; resumable, shardable;\n"
+    "                     with --instances 1 instance 0 is the model exactly as its file animates it\n"
     "  gen-assets [--out DIR]  write the project's generated characters (.glb) to DIR (default:\n"
     "                     the source tree's assets/)\n"
     "\n"
@@ -59,7 +66,8 @@ const char* kUsage =
     "  -h, --help         this text\n"
     "  --version          the version\n"
     "\n"
-    "exit codes: 0 success, 1 a check failed, 2 bad usage, bad input or no OpenCL platform\n";
+    "exit codes: 0 success, 1 a check failed, 2 bad usage, bad input or no OpenCL platform/device,\n"
+    "            3 an output file could not be written (full disk, unwritable directory)\n";
 
 int usage_error(const std::string& msg) {
   std::fprintf(stderr, "crowdskin: %s\n(run 'crowdskin --help' for usage)\n", msg.c_str());
@@ -255,6 +263,83 @@ int cmd_run(const std::vector<std::string>& args) {
   }
 }
 
+double parse_number(const std::string& opt, const std::string& v) {
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  if (v.empty() || *end != '\0' || !std::isfinite(x)) throw std::invalid_argument(opt + " needs a number, not '" + v + "'");
+  return x;
+}
+
+int cmd_bake(const std::vector<std::string>& args) {
+  cs::app::BakeOptions o;
+  try {
+    for (std::size_t i = 0; i < args.size(); ++i) {
+      const std::string& a = args[i];
+      auto value = [&]() -> std::string {
+        if (i + 1 >= args.size()) throw std::invalid_argument("bake: " + a + " needs a value");
+        return args[++i];
+      };
+      if (a == "--out") o.out_dir = value();
+      else if (a == "--instances") o.instances = std::uint32_t(parse_count(a, value(), 1, 1u << 20));
+      else if (a == "--clip") o.clip = value();
+      else if (a == "--frames") {
+        const std::string v = value();
+        const auto colon = v.find(':');
+        if (colon == std::string::npos) throw std::invalid_argument("--frames needs A:B, not '" + v + "'");
+        o.frame_begin = std::int64_t(parse_count("--frames A", v.substr(0, colon), 0, 1u << 30));
+        o.frame_end = std::int64_t(parse_count("--frames B", v.substr(colon + 1), 0, 1u << 30));
+        if (o.frame_end <= o.frame_begin) throw std::invalid_argument("--frames " + v + ": B must be greater than A");
+      } else if (a == "--time") o.time = parse_number(a, value());
+      else if (a == "--fps") {
+        o.fps = parse_number(a, value());
+        if (!(o.fps > 0)) throw std::invalid_argument("--fps must be positive");
+      } else if (a == "--method") o.method = cs::cl::parse_method(value());
+      else if (a == "--format") {
+        const std::string v = value();
+        if (v != "raw" && v != "glb") throw std::invalid_argument("--format is raw or glb, not '" + v + "'");
+        o.glb = v == "glb";
+      } else if (a == "--seed") o.seed = parse_count(a, value(), 0, ~0ull);
+      else if (a == "--shard") {
+        const std::string v = value();
+        const auto slash = v.find('/');
+        if (slash == std::string::npos) throw std::invalid_argument("--shard needs I/N, not '" + v + "'");
+        o.shard_index = std::uint32_t(parse_count("--shard I", v.substr(0, slash), 0, 1u << 20));
+        o.shard_count = std::uint32_t(parse_count("--shard N", v.substr(slash + 1), 1, 1u << 20));
+        if (o.shard_index >= o.shard_count) throw std::invalid_argument("--shard " + v + ": I must be below N");
+      } else if (a == "--device") o.device = value();
+      else if (!a.empty() && a[0] == '-') throw std::invalid_argument("bake: unknown option '" + a + "'");
+      else if (!o.model.empty()) throw std::invalid_argument("bake: more than one model given");
+      else o.model = a;
+    }
+    if (o.model.empty()) throw std::invalid_argument("bake: MODEL is required");
+    if (o.out_dir.empty()) throw std::invalid_argument("bake: --out DIR is required");
+  } catch (const std::invalid_argument& e) {
+    return usage_error(e.what());
+  }
+  o.progress = isatty(2) != 0;
+  try {
+    const auto r = cs::app::bake(o);
+    std::printf("baked %u frames (%u already complete) into %s; manifest %s\n", r.frames_written, r.frames_skipped, o.out_dir.c_str(),
+                r.manifest.c_str());
+    return kExitOk;
+  } catch (const cs::app::WriteError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 3;
+  } catch (const cs::asset::LoadError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoDevice& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoPlatform& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  }
+}
+
 int cmd_gen_assets(const std::vector<std::string>& args) {
   std::string out = cs::asset::assets_dir();
   for (std::size_t i = 0; i < args.size(); ++i) {
@@ -297,6 +382,7 @@ int main(int argc, char** argv) {
     if (cmd == "gen-assets") return cmd_gen_assets(rest);
     if (cmd == "validate") return cmd_validate(rest);
     if (cmd == "run") return cmd_run(rest);
+    if (cmd == "bake") return cmd_bake(rest);
     return usage_error("unknown command '" + cmd + "'");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crowdskin: %s\n", e.what());

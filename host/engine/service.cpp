@@ -25,6 +25,8 @@ struct Service::Impl {
   struct BatchBuffers {
     cs::sched::Batch plan;
     ::cl::Buffer palette[2];
+    std::vector<float> staging[2];  // host copies the palettes are written into, then sent non-blocking
+    ::cl::Event written[2];
     ::cl::Buffer out[2];
     ::cl::Event done[2];
     float* mapped[2]{nullptr, nullptr};
@@ -108,7 +110,10 @@ struct Service::Impl {
           for (const auto& p : cs::sched::plan_batches(in)) {
             BatchBuffers b;
             b.plan = p;
-            for (int s = 0; s < 2; ++s) b.palette[s] = buffer(p.palette_bytes, CL_MEM_READ_ONLY);
+            for (int s = 0; s < 2; ++s) {
+              b.palette[s] = buffer(p.palette_bytes, CL_MEM_READ_ONLY);
+              b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+            }
             for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(p.output_bytes, CL_MEM_READ_WRITE);
             c.batches.push_back(std::move(b));
           }
@@ -246,7 +251,8 @@ FrameStats Service::skin(Method method) {
       auto& c = I.chars[ci];
       for (auto& b : c.batches) {
         const auto t0 = Clock::now();
-        auto* pal = static_cast<float*>(I.rt->queue().enqueueMapBuffer(b.palette[s], CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, b.plan.palette_bytes));
+        if (b.written[s]()) b.written[s].wait();  // the copy sent from this staging area two frames ago
+        float* pal = b.staging[s].data();
         const std::uint32_t stride = b.plan.stride;
         I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
           for (std::size_t k = lo; k < hi; ++k) {
@@ -259,7 +265,8 @@ FrameStats Service::skin(Method method) {
         for (std::size_t r = 0; r < rows; ++r)
           for (std::uint32_t l = b.plan.count; l < stride; ++l) pal[r * stride + l] = pal[r * stride];
         pose_ms += ms_since(t0);
-        I.rt->queue().enqueueUnmapMemObject(b.palette[s], pal);
+        // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
+        I.rt->queue().enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
         b.done[os] = c.skinner->enqueue(method, I.opt.layout, b.palette[s], b.plan.count, stride, b.out[os], I.opt.tangents);
         I.rt->queue().flush();  // start the kernel while the next batch's poses are evaluated
         BatchOutput o;

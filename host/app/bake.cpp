@@ -1,0 +1,259 @@
+#include "app/bake.h"
+
+#include "app/run.h"
+#include "app/workload.h"
+#include "asset/gltf_export.h"
+#include "engine/crowdskin.h"
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <nlohmann/json.hpp>
+#include <openssl/evp.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+namespace cs::app {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string sha256_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::invalid_argument(path + ": cannot be read");
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
+  char buf[1 << 16];
+  while (f.read(buf, sizeof buf) || f.gcount() > 0) EVP_DigestUpdate(ctx, buf, std::size_t(f.gcount()));
+  unsigned char md[32];
+  unsigned int len = 0;
+  EVP_DigestFinal_ex(ctx, md, &len);
+  EVP_MD_CTX_free(ctx);
+  std::string hex;
+  char h[3];
+  for (unsigned i = 0; i < len; ++i) {
+    std::snprintf(h, sizeof h, "%02x", md[i]);
+    hex += h;
+  }
+  return hex;
+}
+
+namespace {
+
+// Writes `bytes` to path via path.tmp + rename; WriteError names the file and the system's reason.
+void write_atomic(const fs::path& path, const void* data, std::size_t bytes) {
+  const fs::path tmp = path.string() + ".tmp";
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
+  const std::size_t n = bytes ? std::fwrite(data, 1, bytes, f) : 0;
+  const int err = errno;
+  const bool ok = n == bytes && std::fflush(f) == 0;
+  const int err2 = errno;
+  std::fclose(f);
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw WriteError(tmp.string() + ": write failed after " + std::to_string(n) + " of " + std::to_string(bytes) +
+                     " bytes: " + std::strerror(n == bytes ? err2 : err));
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw WriteError(path.string() + ": cannot be renamed into place: " + ec.message());
+}
+
+int resolve_clip(const asset::Character& c, const std::string& clip) {
+  if (c.clips.empty()) {
+    if (!clip.empty()) throw std::invalid_argument("--clip " + clip + ": the model has no animation");
+    return -1;
+  }
+  if (clip.empty()) return 0;
+  for (std::size_t k = 0; k < c.clips.size(); ++k)
+    if (c.clips[k].name == clip) return int(k);
+  char* end = nullptr;
+  const long k = std::strtol(clip.c_str(), &end, 10);
+  if (*end == '\0' && k >= 0 && std::size_t(k) < c.clips.size()) return int(k);
+  std::string names;
+  for (std::size_t k2 = 0; k2 < c.clips.size(); ++k2) names += (k2 ? ", " : "") + std::to_string(k2) + " '" + c.clips[k2].name + "'";
+  throw std::invalid_argument("--clip " + clip + ": no such clip (the model has " + names + ")");
+}
+
+double diagonal(const asset::Character& c) {
+  glm::vec3 lo(1e30f), hi(-1e30f);
+  for (const auto& p : c.mesh.positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  return std::max(1e-3, double(glm::length(hi - lo)));
+}
+
+}  // namespace
+
+BakeResult bake(const BakeOptions& opt) {
+  if (opt.shard_count == 0 || opt.shard_index >= opt.shard_count)
+    throw std::invalid_argument("--shard " + std::to_string(opt.shard_index) + "/" + std::to_string(opt.shard_count) + ": I must be below N");
+  if (!(opt.fps > 0) || !std::isfinite(opt.fps)) throw std::invalid_argument("--fps must be a positive number");
+  if (!std::isfinite(opt.time)) throw std::invalid_argument("--time must be finite");
+  if (opt.out_dir.empty()) throw std::invalid_argument("bake needs --out DIR");
+  const asset::Character c = load_model(opt.model);
+  const int clip = resolve_clip(c, opt.clip);
+  const double clip_end = clip >= 0 ? c.clips[std::size_t(clip)].end : 0.0;
+  std::int64_t fb = opt.frame_begin, fe = opt.frame_end;
+  if (fe < 0) fe = std::int64_t(std::floor(std::max(0.0, clip_end - opt.time) * opt.fps + 1e-9)) + 1;
+  if (fb < 0 || fe <= fb) throw std::invalid_argument("--frames " + std::to_string(fb) + ":" + std::to_string(fe) + " is an empty or negative range");
+  const bool synthetic = opt.model.rfind("synthetic:", 0) == 0;
+  const std::string sha = synthetic ? "" : sha256_file(opt.model);
+
+  std::error_code ec;
+  fs::create_directories(opt.out_dir, ec);
+  if (!fs::is_directory(opt.out_dir, ec)) throw WriteError(opt.out_dir + ": cannot be created" + (ec ? ": " + ec.message() : ""));
+
+  // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
+  crowdskin::ServiceOptions so;
+  so.device = opt.device;
+  so.tangents = c.has_tangents();
+  crowdskin::Service svc(so);
+  const int ch = svc.add_character(c);
+  const bool vary = opt.instances > 1;
+  auto specs = varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == cl::Method::kDlbScale);
+  const double spacing = 1.2 * diagonal(c);
+  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
+  json instances = json::array();
+  for (std::uint32_t i = 0; i < opt.instances; ++i) {
+    auto& s = specs[i];
+    s.clip = clip;
+    if (vary) s.root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
+    crowdskin::InstanceDesc d;
+    d.character = ch;
+    d.clip = s.clip;
+    d.time_offset = s.time_offset;
+    d.speed = s.speed;
+    d.loop = vary;
+    d.root = s.root;
+    d.proportions = s.proportion;
+    svc.add_instance(d);
+    json root = json::array();
+    for (int col = 0; col < 4; ++col)
+      for (int r = 0; r < 4; ++r) root.push_back(float(s.root[col][r]));
+    instances.push_back({{"clip", clip}, {"time_offset", s.time_offset}, {"speed", s.speed}, {"loop", vary}, {"root", root}});
+  }
+  json parts = json::array();
+  for (const auto& p : c.parts)
+    parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset}, {"vertex_count", p.vertex_count}});
+  json streams = json::array({{{"name", "position"}, {"type", "float32"}, {"components", 3}}, {{"name", "normal"}, {"type", "float32"}, {"components", 3}}});
+  if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
+  json header = {{"format", opt.glb ? "crowdskin-bake-glb" : "crowdskin-bake-raw"},
+                 {"version", 1},
+                 {"model", opt.model},
+                 {"model_sha256", sha},
+                 {"method", cl::method_name(opt.method)},
+                 {"fps", opt.fps},
+                 {"time", opt.time},
+                 {"clip", clip >= 0 ? json(c.clips[std::size_t(clip)].name) : json(nullptr)},
+                 {"frame_range", {fb, fe}},
+                 {"shard", {opt.shard_index, opt.shard_count}},
+                 {"vertex_count", svc.vertex_count(ch)},
+                 {"instances", instances},
+                 {"parts", parts},
+                 {"streams", streams}};
+  const std::string manifest_name = opt.shard_count == 1 ? "manifest.json"
+                                                         : "manifest.shard-" + std::to_string(opt.shard_index) + "-of-" + std::to_string(opt.shard_count) + ".json";
+  const fs::path manifest_path = fs::path(opt.out_dir) / manifest_name;
+  const std::size_t frame_bytes = std::size_t(opt.instances) * svc.vertex_count(ch) * svc.stream_floats() * sizeof(float);
+
+  // An interrupted run can leave a partly written temporary file: remove those first.
+  for (const auto& e : fs::directory_iterator(opt.out_dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if ((n.rfind("frame_", 0) == 0 || n.rfind("manifest", 0) == 0) && e.path().extension() == ".tmp") fs::remove(e.path(), ec);
+  }
+  // Resume: keep the frames an earlier run of the same bake completed.
+  std::map<std::int64_t, json> done;
+  if (fs::is_regular_file(manifest_path, ec)) {
+    json old;
+    try {
+      std::ifstream f(manifest_path);
+      old = json::parse(f);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(manifest_path.string() + ": unreadable manifest (" + e.what() + "); remove it to start over");
+    }
+    for (const char* k : {"format", "version", "model_sha256", "method", "fps", "time", "clip", "instances", "vertex_count", "frame_range"})
+      if (old.value(k, json()) != header[k])
+        throw std::invalid_argument(opt.out_dir + " holds a different bake (its manifest's '" + std::string(k) +
+                                    "' differs); use another --out directory or remove it");
+    for (const auto& fr : old.value("frames", json::array())) {
+      const fs::path p = fs::path(opt.out_dir) / fr.at("file").get<std::string>();
+      if (fs::is_regular_file(p, ec) && fs::file_size(p, ec) == fr.at("bytes").get<std::size_t>()) done[fr.at("index").get<std::int64_t>()] = fr;
+    }
+  }
+
+  std::vector<std::int64_t> todo;
+  for (std::int64_t f = fb + opt.shard_index; f < fe; f += opt.shard_count) todo.push_back(f);
+  BakeResult res;
+  res.manifest = manifest_path.string();
+  const auto t0 = std::chrono::steady_clock::now();
+  std::size_t k = 0;
+  auto write_manifest = [&] {
+    json m = header;
+    m["device"] = svc.device().name;
+    json frames = json::array();
+    for (const auto& [idx, fr] : done) frames.push_back(fr);
+    m["frames"] = frames;
+    const std::string text = m.dump(1);
+    write_atomic(manifest_path, text.data(), text.size());
+  };
+  for (std::int64_t f : todo) {
+    ++k;
+    if (done.count(f)) {
+      ++res.frames_skipped;
+      continue;
+    }
+    const double t = opt.time + double(f) / opt.fps;
+    svc.set_time(t);
+    svc.skin(opt.method);
+    svc.finish();
+    char name[64];
+    std::snprintf(name, sizeof name, "frame_%06lld.%s", static_cast<long long>(f), opt.glb ? "glb" : "bin");
+    const fs::path path = fs::path(opt.out_dir) / name;
+    const std::size_t per = std::size_t(svc.vertex_count(ch)) * svc.stream_floats();
+    json bounds = json::array();
+    std::vector<const float*> inst_ptr;
+    for (std::uint32_t i = 0; i < opt.instances; ++i) {
+      const auto b = svc.bounds(int(i));
+      bounds.push_back({b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z});
+      inst_ptr.push_back(svc.vertices(int(i)));
+    }
+    std::size_t bytes = 0;
+    if (opt.glb) {
+      try {
+        asset::save_static_meshes(c, inst_ptr, svc.stream_floats(), path.string());
+      } catch (const asset::SaveError& e) {
+        throw WriteError(e.what());
+      }
+      bytes = fs::file_size(path, ec);
+    } else {
+      std::vector<float> buf(per * opt.instances);
+      for (std::uint32_t i = 0; i < opt.instances; ++i) std::memcpy(buf.data() + per * i, inst_ptr[i], per * sizeof(float));
+      write_atomic(path, buf.data(), buf.size() * sizeof(float));
+      bytes = frame_bytes;
+    }
+    done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bytes", bytes}, {"bounds", bounds}};
+    write_manifest();
+    ++res.frames_written;
+    if (opt.progress) {
+      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double eta = res.frames_written ? el / res.frames_written * double(todo.size() - k) : 0;
+      const int width = 30, fill = int(width * double(k) / double(todo.size()));
+      std::fprintf(stderr, "\r[%s%s] %zu/%zu frames  ETA %.1f s   ", std::string(std::size_t(fill), '#').c_str(),
+                   std::string(std::size_t(width - fill), '.').c_str(), k, todo.size(), eta);
+    }
+  }
+  if (res.frames_written == 0) write_manifest();
+  if (opt.progress) std::fprintf(stderr, "\n");
+  return res;
+}
+
+}  // namespace cs::app

@@ -1,0 +1,232 @@
+// crowdskin bake and run end to end: output against the reference, interruption and resume, shards,
+// bad arguments.
+#include "app/bake.h"
+#include "app/workload.h"
+#include "asset/generate.h"
+#include "asset/gltf_import.h"
+#include "ref/character_mesh.h"
+#include "ref/skin.h"
+
+#include "support/opencl.h"
+#include "support/shared_assets.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <csignal>
+#include <fstream>
+#include <iterator>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+namespace {
+
+struct Run {
+  int code;
+  std::string out;
+};
+Run run(const std::string& args) {
+  const std::string cmd = CROWDSKIN_BINARY " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  const int st = pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+std::string read(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+std::vector<std::string> frame_files(const std::string& dir) {
+  std::vector<std::string> v;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().filename().string().rfind("frame_", 0) == 0) v.push_back(e.path().filename().string());
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+// A bake of a model with one instance equals the reference skinning of the model as its file
+// animates it, frame by frame.
+void expect_bake_matches_reference(const std::string& model, const std::string& dir, cs::cl::Method method) {
+  const auto r = run("bake " + model + " --out " + dir + " --frames 0:4 --fps 10 --method " + cs::cl::method_name(method));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto c = cs::asset::load_gltf(model);
+  const auto mesh = cs::ref::to_ref_mesh(c);
+  const auto m = nlohmann::json::parse(read(dir + "/manifest.json"));
+  EXPECT_EQ(m["format"], "crowdskin-bake-raw");
+  EXPECT_EQ(m["model_sha256"].get<std::string>().size(), 64u);
+  ASSERT_EQ(m["frames"].size(), 4u);
+  const std::size_t S = c.has_tangents() ? 10 : 6;
+  cs::app::InstanceSpec spec;  // instance 0: clip 0, offset 0, speed 1, clamped, identity root
+  spec.clip = c.clips.empty() ? -1 : 0;
+  spec.wrap = cs::anim::Wrap::kClamp;
+  for (const auto& fr : m["frames"]) {
+    const std::string bytes = read(dir + "/" + fr["file"].get<std::string>());
+    ASSERT_EQ(bytes.size(), mesh.vertex_count() * S * 4);
+    const float* v = reinterpret_cast<const float*>(bytes.data());
+    const double t = fr["time"].get<double>();
+    const auto pal = cs::app::instance_palette(c, spec, t, method);
+    const auto want = method == cs::cl::Method::kLbs ? cs::ref::skin_lbs(mesh, pal.matrices) : cs::ref::skin_dlb(mesh, pal.dqs);
+    double e = 0;
+    for (std::size_t k = 0; k < mesh.vertex_count(); ++k)
+      e = std::max(e, glm::length(glm::dvec3(v[k * S], v[k * S + 1], v[k * S + 2]) - want.positions[k]));
+    EXPECT_LT(e, 1e-4) << "frame " << fr["index"];
+    const auto& b = fr["bounds"][0];
+    EXPECT_LE(b[0].get<double>(), v[0]);
+    EXPECT_GE(b[4].get<double>(), v[1]);
+  }
+}
+
+}  // namespace
+
+TEST(Bake, BundledCharacterEqualsTheReference) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("bake-walker");
+  expect_bake_matches_reference(cs::asset::default_model_path(), dir, cs::cl::Method::kDlb);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Bake, SharedModelEqualsTheReference) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  CROWDSKIN_REQUIRE_SHARED_ASSETS();
+  const auto dir = cs::test::temp_dir("bake-cesium");
+  expect_bake_matches_reference(cs::test::shared("CesiumMan/glTF-Binary/CesiumMan.glb"), dir, cs::cl::Method::kLbs);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Bake, GlbFramesAreGltfFiles) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("bake-glb");
+  const auto r = run("bake " + cs::asset::default_model_path() + " --out " + dir + " --instances 3 --frames 2:4 --format glb");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(frame_files(dir), (std::vector<std::string>{"frame_000002.glb", "frame_000003.glb"}));
+  const auto c = cs::asset::load_gltf(dir + "/frame_000003.glb");
+  EXPECT_EQ(c.mesh.vertex_count(), 3u * 5108u);
+  EXPECT_EQ(c.parts.size(), 3u);
+  std::filesystem::remove_all(dir);
+}
+
+// A bake killed midway, then rerun, produces files identical to an uninterrupted bake.
+TEST(Bake, InterruptedThenRerunEqualsUninterrupted) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto full = cs::test::temp_dir("bake-full"), cut = cs::test::temp_dir("bake-cut");
+  const std::string args = " --instances 16 --frames 0:40 --seed 5";
+  ASSERT_EQ(run("bake " + cs::asset::default_model_path() + " --out " + full + args).code, 0);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const std::string model = cs::asset::default_model_path();
+    execl(CROWDSKIN_BINARY, CROWDSKIN_BINARY, "bake", model.c_str(), "--out", cut.c_str(), "--instances", "16", "--frames", "0:40",
+          "--seed", "5", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Kill it (SIGKILL: no cleanup) once a few frames are on disk.
+  for (int tries = 0; tries < 20000; ++tries) {
+    if (frame_files(cut).size() >= 3) break;
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const auto partial = frame_files(cut);
+  std::printf("killed after %zu frame files\n", partial.size());
+  const std::size_t frame_bytes = std::filesystem::file_size(full + "/frame_000000.bin");
+  for (const auto& f : partial)  // files under their final name are whole; a partial one is still *.tmp
+    if (f.find(".tmp") == std::string::npos) {
+      EXPECT_EQ(std::filesystem::file_size(cut + "/" + f), frame_bytes) << f;
+    }
+  const auto r = run("bake " + cs::asset::default_model_path() + " --out " + cut + args);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("already complete"), std::string::npos);
+  const auto a = frame_files(full), b = frame_files(cut);
+  ASSERT_EQ(a, b);  // no temporary file is left after the rerun
+  for (const auto& f : a) EXPECT_EQ(read(full + "/" + f), read(cut + "/" + f)) << f;
+  const auto ma = nlohmann::json::parse(read(full + "/manifest.json")), mb = nlohmann::json::parse(read(cut + "/manifest.json"));
+  EXPECT_EQ(ma["frames"], mb["frames"]);
+  std::filesystem::remove_all(full);
+  std::filesystem::remove_all(cut);
+}
+
+TEST(Bake, ShardsTogetherEqualTheUnshardedBake) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto whole = cs::test::temp_dir("bake-whole"), sharded = cs::test::temp_dir("bake-sharded");
+  const std::string model = cs::asset::default_model_path(), args = " --instances 5 --frames 3:14 --seed 2";
+  ASSERT_EQ(run("bake " + model + " --out " + whole + args).code, 0);
+  ASSERT_EQ(run("bake " + model + " --out " + sharded + args + " --shard 0/2").code, 0);
+  ASSERT_EQ(run("bake " + model + " --out " + sharded + args + " --shard 1/2").code, 0);
+  ASSERT_EQ(frame_files(whole), frame_files(sharded));
+  for (const auto& f : frame_files(whole)) EXPECT_EQ(read(whole + "/" + f), read(sharded + "/" + f)) << f;
+  const auto m = nlohmann::json::parse(read(whole + "/manifest.json"));
+  const auto s0 = nlohmann::json::parse(read(sharded + "/manifest.shard-0-of-2.json"));
+  const auto s1 = nlohmann::json::parse(read(sharded + "/manifest.shard-1-of-2.json"));
+  EXPECT_EQ(s0["frames"].size() + s1["frames"].size(), m["frames"].size());
+  EXPECT_EQ(s0["frames"][0]["index"], 3);
+  EXPECT_EQ(s1["frames"][0]["index"], 4);
+  std::filesystem::remove_all(whole);
+  std::filesystem::remove_all(sharded);
+}
+
+TEST(Bake, BadArgumentsAndModels) {
+  const std::string model = cs::asset::default_model_path();
+  struct Case { std::string args; int code; std::string says; };
+  const Case cases[] = {
+      {"bake", 2, "MODEL is required"},
+      {"bake " + model, 2, "--out DIR is required"},
+      {"bake " + model + " --out /tmp/x --frames 5:2", 2, "B must be greater than A"},
+      {"bake " + model + " --out /tmp/x --frames abc", 2, "--frames needs A:B"},
+      {"bake " + model + " --out /tmp/x --shard 2/2", 2, "I must be below N"},
+      {"bake " + model + " --out /tmp/x --format obj", 2, "--format is raw or glb"},
+      {"bake " + model + " --out /tmp/x --fps -3", 2, "--fps"},
+      {"bake " + model + " --out /tmp/x --method qlb", 2, "unknown method 'qlb'"},
+      {"bake " + model + " --out /tmp/x --bogus", 2, "unknown option '--bogus'"},
+      {"bake /nonexistent.glb --out /tmp/x", 2, "/nonexistent.glb: no such file"},
+      {"bake " + model + " --out /tmp/x --clip nosuchclip", 2, "no such clip"},
+      {"bake " + model + " --out /proc/crowdskin-cannot-write-here", 3, "cannot be created"},
+      {"run --instances -4", 2, "--instances needs a whole number"},
+      {"run synthetic:10,2,9", 2, "synthetic:V,J,K"},
+      {"run --frames", 2, "--frames needs a value"},
+  };
+  for (const auto& c : cases) {
+    const auto r = run(c.args);
+    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.out;
+    EXPECT_NE(r.out.find(c.says), std::string::npos) << c.args << "\n" << r.out;
+  }
+}
+
+TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("bake-mixed");
+  const std::string model = cs::asset::default_model_path();
+  ASSERT_EQ(run("bake " + model + " --out " + dir + " --frames 0:2").code, 0);
+  const auto r = run("bake " + model + " --out " + dir + " --frames 0:2 --method lbs");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("holds a different bake"), std::string::npos) << r.out;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  auto r = run("run --instances 40 --frames 3 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["methods"].size(), 4u);
+  for (const auto& m : j["methods"]) {
+    EXPECT_GT(m["kernel_vertices_per_s"].get<double>(), 0.0);
+    EXPECT_GT(m["end_to_end_vertices_per_s"].get<double>(), 0.0);
+    EXPECT_LE(m["end_to_end_vertices_per_s"].get<double>(), m["kernel_vertices_per_s"].get<double>() * 1.0001);
+  }
+  EXPECT_EQ(j["methods"][0]["time_ratio_to_lbs"].get<double>(), 1.0);
+  EXPECT_EQ(j["workload"]["instances"], 40);
+  if (cs::test::have_shared_gltf()) {
+    r = run("run " + cs::test::shared("RiggedFigure/glTF-Binary/RiggedFigure.glb") + " --instances 20 --frames 2 --method dlb");
+    EXPECT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find("dlb"), std::string::npos);
+  }
+  r = run("run synthetic:5002,54,4 --instances 16 --frames 2 --method lbs --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["workload"]["vertices"], 5002);
+}
