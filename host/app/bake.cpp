@@ -115,6 +115,7 @@ BakeResult bake(const BakeOptions& opt) {
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
   crowdskin::ServiceOptions so;
   so.device = opt.device;
+  so.devices = split_devices(opt.device);
   so.tangents = c.has_tangents();
   crowdskin::Service svc(so);
   const int ch = svc.add_character(c);

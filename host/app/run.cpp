@@ -17,6 +17,21 @@ asset::Character load_model(const std::string& model) {
   return asset::load_gltf(model);
 }
 
+std::vector<std::string> split_devices(const std::string& sel) {
+  std::vector<std::string> out;
+  if (sel.find(',') == std::string::npos) return out;
+  std::size_t start = 0;
+  for (;;) {
+    const auto comma = sel.find(',', start);
+    const std::string part = sel.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (part.empty()) throw std::invalid_argument("--device '" + sel + "': an empty selector between commas");
+    out.push_back(part);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
 namespace {
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -37,6 +52,7 @@ RunResult run_crowd(const RunOptions& opt) {
   for (cl::Method m : opt.methods) {
     crowdskin::ServiceOptions so;
     so.device = opt.device;
+    so.devices = split_devices(opt.device);
     so.memory_cap = opt.memory_cap;
     so.layout = opt.layout;
     so.max_batch = opt.max_batch;
@@ -81,6 +97,7 @@ RunResult run_crowd(const RunOptions& opt) {
     r.pose_ms_per_frame = median(pose);
     r.kernel_ms_total = sum_kernel;
     r.overlap_ms_per_frame = median(overlap);
+    r.devices = svc.device_shares();
     if (m == cl::Method::kLbs) lbs_kernel = sum_kernel;
     res.reports.push_back(r);
   }
@@ -99,7 +116,11 @@ std::string run_json(const RunResult& r) {
     o << (k ? ", " : "") << "{\"method\": \"" << cl::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
-      << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs << ", \"batches\": " << m.batches << "}";
+      << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs << ", \"batches\": " << m.batches << ", \"devices\": [";
+    for (std::size_t d = 0; d < m.devices.size(); ++d)
+      o << (d ? ", " : "") << "{\"name\": \"" << cl::json_escape(m.devices[d].name) << "\", \"instances\": " << m.devices[d].instances
+        << ", \"vertices_per_s\": " << m.devices[d].vertices_per_s << "}";
+    o << "]}";
   }
   o << "]}\n";
   return o.str();
@@ -114,9 +135,16 @@ std::string run_table(const RunResult& r) {
                 "kernel ms", "pose ms", "overlap ms", "vs LBS");
   o << line;
   for (const auto& m : r.reports) {
-    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9.3f\n", cl::method_name(m.method), m.kernel_vps / 1e6,
-                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, m.ratio_to_lbs);
+    char ratio[32] = "n/a";
+    if (m.ratio_to_lbs > 0) std::snprintf(ratio, sizeof ratio, "%.3f", m.ratio_to_lbs);
+    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9s\n", cl::method_name(m.method), m.kernel_vps / 1e6,
+                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, ratio);
     o << line;
+    if (m.devices.size() > 1)
+      for (const auto& d : m.devices) {
+        std::snprintf(line, sizeof line, "    %-40s %6zu instances  %8.1f Mv/s\n", d.name.c_str(), d.instances, d.vertices_per_s / 1e6);
+        o << line;
+      }
   }
   return o.str();
 }

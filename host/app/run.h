@@ -14,7 +14,7 @@ struct RunOptions {
   std::uint32_t frames{60};
   double fps{30};
   std::vector<cl::Method> methods{cl::kAllMethods, cl::kAllMethods + 4};
-  std::string device;
+  std::string device;  // a selector, or several separated by commas (the work is split between them)
   std::uint64_t seed{1};
   bool progress{false};  // a progress line on stderr
   std::size_t memory_cap{0};
@@ -34,7 +34,8 @@ struct RunReport {
   double ratio_to_lbs{0};    // this method's kernel time / LBS kernel time (0 when LBS was not run)
   std::size_t batches{0};
   double kernel_ms_total{0};  // over all frames
-  double overlap_ms_per_frame{0};  // median of pose + kernel - wall: host work hidden behind kernels
+  double overlap_ms_per_frame{0};
+  std::vector<crowdskin::Service::DeviceShare> devices;  // the split between devices after the run  // median of pose + kernel - wall: host work hidden behind kernels
 };
 
 struct RunResult {
@@ -51,5 +52,8 @@ std::string run_table(const RunResult& r);
 
 // Loads MODEL, which may be a glTF path or synthetic:V,J,K.
 asset::Character load_model(const std::string& model);
+
+// "0,1" -> {"0", "1"}; a selector without commas -> {} (the single-device path).
+std::vector<std::string> split_devices(const std::string& sel);
 
 }  // namespace cs::app

@@ -38,6 +38,9 @@ using Layout = cs::cl::Layout;
 
 struct ServiceOptions {
   std::string device;             // selector (see `crowdskin devices`); ignored for interop
+  // Several devices: the instances of each character are split between them in proportion to their
+  // measured throughput (rebalanced after the first frames). Overrides `device` when not empty.
+  std::vector<std::string> devices;
   std::size_t memory_cap{0};      // bytes for all device buffers; 0: 3/4 of the device's global memory
   unsigned threads{0};            // pose evaluation threads; 0: std::thread::hardware_concurrency()
   bool tangents{false};           // also skin tangents (characters must have them)
@@ -104,7 +107,14 @@ class Service {
   const float* previous_vertices(int instance);  // needs keep_previous; nullptr before the second frame
   Bounds bounds(int instance);                   // of the skinned positions (waits)
 
-  const cs::cl::DeviceInfo& device() const;
+  const cs::cl::DeviceInfo& device() const;  // the first device
+  // Per device: its name, the instances it skinned in the last frame and its measured throughput.
+  struct DeviceShare {
+    std::string name;
+    std::size_t instances{0};
+    double vertices_per_s{0};
+  };
+  std::vector<DeviceShare> device_shares() const;
   // How the instances were packed into batches in the last frame (per character: batch sizes), and
   // how many times an allocation failure made the Service halve its batches.
   std::vector<std::vector<std::uint32_t>> batch_sizes() const;

@@ -6,8 +6,10 @@
 #include "sched/plan.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <limits>
+#include <numeric>
 #include <stdexcept>
 
 namespace crowdskin {
@@ -24,6 +26,7 @@ bool is_allocation_failure(int err) {
 struct Service::Impl {
   struct BatchBuffers {
     cs::sched::Batch plan;
+    int dev{0};
     ::cl::Buffer palette[2];
     std::vector<float> staging[2];  // host copies the palettes are written into, then sent non-blocking
     ::cl::Event written[2];
@@ -33,16 +36,20 @@ struct Service::Impl {
   };
   struct Character {
     cs::asset::Character data;
-    std::unique_ptr<cs::cl::Skinner> skinner;
+    std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;  // one per device
     std::vector<int> instances;
     std::vector<BatchBuffers> batches;
   };
 
-  explicit Impl(const ServiceOptions& o, std::unique_ptr<cs::cl::Runtime> r)
-      : opt(o), rt(std::move(r)), pool(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency())) {}
+  Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
+      : opt(o), rts(std::move(r)), pool(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency())) {
+    weight.assign(rts.size(), 1.0 / double(rts.size()));
+    measured.assign(rts.size(), 0.0);
+    share.assign(rts.size(), 0);
+  }
 
   ServiceOptions opt;
-  std::unique_ptr<cs::cl::Runtime> rt;
+  std::vector<std::unique_ptr<cs::cl::Runtime>> rts;
   cs::engine::ThreadPool pool;
   std::vector<Character> chars;
   std::vector<InstanceDesc> inst;
@@ -51,20 +58,24 @@ struct Service::Impl {
   double t{0};
   bool planned{false};
   Method planned_method{Method::kDlb};
-  int frame{-1};  // frames skinned so far - 1; buffer set = frame & 1
+  int frame{-1};  // frames skinned since the last plan - 1; buffer set = frame & 1
   std::vector<BatchOutput> outputs;
   FrameStats stats;
   Clock::time_point started;
   int retries{0};
+  int rebalances{0};
   std::size_t fail_alloc_above{0};
+  std::vector<double> weight, measured;  // per device: share of the instances, vertices/s
+  std::vector<std::size_t> share;        // per device: instances in the current plan
 
   std::uint32_t stream_floats() const { return opt.tangents ? CS_STREAM_FLOATS_TANGENTS : CS_STREAM_FLOATS; }
   int set() const { return frame & 1; }
   int out_set(int f) const { return opt.keep_previous ? (f & 1) : 0; }
+  ::cl::CommandQueue& queue(int dev) { return rts[std::size_t(dev)]->queue(); }
 
-  ::cl::Buffer buffer(std::size_t bytes, cl_mem_flags flags) {
+  ::cl::Buffer buffer(int dev, std::size_t bytes, cl_mem_flags flags) {
     if (fail_alloc_above && bytes > fail_alloc_above) throw ::cl::Error(CL_MEM_OBJECT_ALLOCATION_FAILURE, "clCreateBuffer (injected)");
-    return ::cl::Buffer(rt->context(), flags | CL_MEM_ALLOC_HOST_PTR, bytes);
+    return ::cl::Buffer(rts[std::size_t(dev)]->context(), flags | CL_MEM_ALLOC_HOST_PTR, bytes);
   }
 
   void unmap_all() {
@@ -72,63 +83,85 @@ struct Service::Impl {
       for (auto& b : c.batches)
         for (int s = 0; s < 2; ++s)
           if (b.mapped[s]) {
-            rt->queue().enqueueUnmapMemObject(b.out[s], b.mapped[s]);
+            queue(b.dev).enqueueUnmapMemObject(b.out[s], b.mapped[s]);
             b.mapped[s] = nullptr;
           }
   }
 
+  // Splits n instances between the devices by weight: contiguous ranges, multiples of 16 but the last.
+  std::vector<std::uint32_t> split(std::uint32_t n) const {
+    std::vector<std::uint32_t> parts(rts.size(), 0);
+    std::uint32_t left = n;
+    for (std::size_t d = 0; d + 1 < rts.size(); ++d) {
+      std::uint32_t k = std::uint32_t(std::lround(weight[d] * n));
+      if (k < n) k = k / CS_LANES * CS_LANES;
+      parts[d] = std::min(k, left);
+      left -= parts[d];
+    }
+    parts.back() = left;
+    return parts;
+  }
+
   void plan(Method m) {
     unmap_all();
-    rt->queue().finish();
-    const std::uint64_t global = rt->info().global_mem_bytes;
-    const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : global / 4 * 3;
-    std::uint64_t need_total = 0;
-    std::vector<std::uint64_t> need(chars.size());
-    for (std::size_t k = 0; k < chars.size(); ++k) {
-      const auto& c = chars[k];
-      need[k] = std::uint64_t(c.instances.size()) *
-                (std::uint64_t(c.data.joints.size()) * cs::cl::palette_components(m) + std::uint64_t(c.skinner->vertex_count()) * stream_floats()) * 4;
-      need_total += need[k];
-    }
+    for (auto& r : rts) r->queue().finish();
     std::uint32_t limit = opt.max_batch;
     for (;;) {
       try {
-        for (std::size_t k = 0; k < chars.size(); ++k) {
-          auto& c = chars[k];
-          c.batches.clear();
-          if (c.instances.empty()) continue;
-          cs::sched::PlanInput in;
-          in.instances = std::uint32_t(c.instances.size());
-          in.vertex_count = c.skinner->vertex_count();
-          in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::cl::palette_components(m);
-          in.stream_floats = stream_floats();
-          in.vertex_major = opt.layout == Layout::kVertexMajor;
-          in.max_alloc_bytes = rt->info().max_alloc_bytes;
-          in.budget_bytes = need_total ? std::uint64_t(double(cap) * double(need[k]) / double(need_total)) : cap;
-          in.buffers = 2;
-          in.max_batch = limit;
-          for (const auto& p : cs::sched::plan_batches(in)) {
-            BatchBuffers b;
-            b.plan = p;
-            for (int s = 0; s < 2; ++s) {
-              b.palette[s] = buffer(p.palette_bytes, CL_MEM_READ_ONLY);
-              b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+        std::fill(share.begin(), share.end(), 0);
+        for (std::size_t d = 0; d < rts.size(); ++d) {
+          const std::uint64_t global = rts[d]->info().global_mem_bytes;
+          const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : global / 4 * 3;
+          std::vector<std::uint64_t> need(chars.size());
+          std::uint64_t need_total = 0;
+          for (std::size_t k = 0; k < chars.size(); ++k) {
+            const auto& c = chars[k];
+            need[k] = std::uint64_t(c.instances.size()) *
+                      (std::uint64_t(c.data.joints.size()) * cs::cl::palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
+            need_total += need[k];
+          }
+          for (std::size_t k = 0; k < chars.size(); ++k) {
+            auto& c = chars[k];
+            if (d == 0) c.batches.clear();
+            const auto parts = split(std::uint32_t(c.instances.size()));
+            const std::uint32_t begin = std::accumulate(parts.begin(), parts.begin() + std::ptrdiff_t(d), 0u);
+            if (parts[d] == 0) continue;
+            cs::sched::PlanInput in;
+            in.instances = parts[d];
+            in.vertex_count = c.skinners[d]->vertex_count();
+            in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::cl::palette_components(m);
+            in.stream_floats = stream_floats();
+            in.vertex_major = opt.layout == Layout::kVertexMajor;
+            in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
+            in.budget_bytes = need_total ? std::uint64_t(double(cap) * double(need[k]) / double(need_total)) : cap;
+            in.buffers = 2;
+            in.max_batch = limit;
+            for (auto p : cs::sched::plan_batches(in)) {
+              p.first += begin;
+              BatchBuffers b;
+              b.plan = p;
+              b.dev = int(d);
+              for (int s = 0; s < 2; ++s) {
+                b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
+                b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+              }
+              for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE);
+              c.batches.push_back(std::move(b));
             }
-            for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(p.output_bytes, CL_MEM_READ_WRITE);
-            c.batches.push_back(std::move(b));
+            share[d] += parts[d];
           }
         }
         break;
       } catch (const ::cl::Error& e) {
-        if (!is_allocation_failure(e.err())) rt->fail(e, "allocating batch buffers");
+        if (!is_allocation_failure(e.err())) rts[0]->fail(e, "allocating batch buffers");
         std::uint32_t largest = 0;
         for (auto& c : chars)
           for (auto& b : c.batches) largest = std::max(largest, b.plan.count);
         for (auto& c : chars) c.batches.clear();
         const std::uint32_t current = limit ? limit : std::max<std::uint32_t>(largest, CS_LANES * 2);
         if (current <= CS_LANES)
-          throw std::runtime_error("allocating batch buffers failed on " + rt->info().name + " even for " + std::to_string(CS_LANES) +
-                                   " instances: " + cs::cl::error_name(e.err()));
+          throw std::runtime_error("allocating batch buffers failed even for " + std::to_string(CS_LANES) + " instances: " +
+                                   cs::cl::error_name(e.err()));
         limit = std::max<std::uint32_t>(CS_LANES, current / 2 / CS_LANES * CS_LANES);
         ++retries;
       }
@@ -151,23 +184,44 @@ struct Service::Impl {
     throw std::logic_error("instance " + std::to_string(instance) + " is in no batch");
   }
 
-  const float* map_out(BatchBuffers& b, int s, const cs::cl::Skinner& sk, std::uint32_t lane) {
+  const float* map_out(BatchBuffers& b, int s, std::uint32_t vertex_count, std::uint32_t lane) {
     if (opt.layout != Layout::kInstanceMajor) throw std::logic_error("vertices() needs the instance-major layout");
     if (!b.mapped[s]) {
       b.done[s].wait();
-      b.mapped[s] = static_cast<float*>(rt->queue().enqueueMapBuffer(b.out[s], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
+      b.mapped[s] = static_cast<float*>(queue(b.dev).enqueueMapBuffer(b.out[s], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
     }
-    return b.mapped[s] + std::size_t(lane) * sk.vertex_count() * stream_floats();
+    return b.mapped[s] + std::size_t(lane) * vertex_count * stream_floats();
   }
 };
 
-Service::Service(const ServiceOptions& options) : impl_(std::make_unique<Impl>(options, std::make_unique<cs::cl::Runtime>(options.device))) {}
-Service::Service(cl_context context, cl_command_queue queue, const ServiceOptions& options)
-    : impl_(std::make_unique<Impl>(options, std::make_unique<cs::cl::Runtime>(context, queue))) {}
+namespace {
+std::vector<std::unique_ptr<cs::cl::Runtime>> open_devices(const ServiceOptions& o) {
+  std::vector<std::unique_ptr<cs::cl::Runtime>> r;
+  if (o.devices.empty()) {
+    r.push_back(std::make_unique<cs::cl::Runtime>(o.device));
+    return r;
+  }
+  for (const auto& sel : o.devices) {
+    auto rt = std::make_unique<cs::cl::Runtime>(sel);
+    for (const auto& other : r)
+      if (other->info().global_index == rt->info().global_index)
+        throw std::invalid_argument("device '" + sel + "' is given twice (" + rt->info().name + ")");
+    r.push_back(std::move(rt));
+  }
+  return r;
+}
+}  // namespace
+
+Service::Service(const ServiceOptions& options) : impl_(std::make_unique<Impl>(options, open_devices(options))) {}
+Service::Service(cl_context context, cl_command_queue queue, const ServiceOptions& options) {
+  std::vector<std::unique_ptr<cs::cl::Runtime>> r;
+  r.push_back(std::make_unique<cs::cl::Runtime>(context, queue));
+  impl_ = std::make_unique<Impl>(options, std::move(r));
+}
 Service::~Service() {
   try {
     impl_->unmap_all();
-    impl_->rt->queue().finish();
+    for (auto& r : impl_->rts) r->queue().finish();
   } catch (...) {
   }
 }
@@ -175,7 +229,8 @@ Service::~Service() {
 int Service::add_character(cs::asset::Character c) {
   Impl::Character ch;
   if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
-  ch.skinner = std::make_unique<cs::cl::Skinner>(*impl_->rt, cs::cl::pack_rest(c));
+  const auto rest = cs::cl::pack_rest(c);
+  for (auto& rt : impl_->rts) ch.skinners.push_back(std::make_unique<cs::cl::Skinner>(*rt, rest));
   ch.data = std::move(c);
   impl_->chars.push_back(std::move(ch));
   impl_->planned = false;
@@ -207,14 +262,20 @@ int Service::add_instance(const InstanceDesc& d) {
 }
 
 std::size_t Service::instance_count() const { return impl_->inst.size(); }
-std::uint32_t Service::vertex_count(int character) const { return impl_->chars.at(std::size_t(character)).skinner->vertex_count(); }
+std::uint32_t Service::vertex_count(int character) const { return impl_->chars.at(std::size_t(character)).skinners[0]->vertex_count(); }
 std::uint32_t Service::stream_floats() const { return impl_->stream_floats(); }
 void Service::set_time(double t) { impl_->t = t; }
 void Service::advance(double dt) { impl_->t += dt; }
 double Service::time() const { return impl_->t; }
-const cs::cl::DeviceInfo& Service::device() const { return impl_->rt->info(); }
+const cs::cl::DeviceInfo& Service::device() const { return impl_->rts[0]->info(); }
 int Service::allocation_retries() const { return impl_->retries; }
 const std::vector<BatchOutput>& Service::outputs() const { return impl_->outputs; }
+
+std::vector<Service::DeviceShare> Service::device_shares() const {
+  std::vector<DeviceShare> v;
+  for (std::size_t d = 0; d < impl_->rts.size(); ++d) v.push_back({impl_->rts[d]->info().name, impl_->share[d], impl_->measured[d]});
+  return v;
+}
 
 std::vector<std::vector<std::uint32_t>> Service::batch_sizes() const {
   std::vector<std::vector<std::uint32_t>> out;
@@ -235,11 +296,10 @@ FrameStats Service::skin(Method method) {
   I.started = Clock::now();
   ++I.frame;
   const int s = I.set(), os = I.out_set(I.frame);
-  // The output set this frame writes may still be mapped from an earlier frame.
-  for (auto& c : I.chars)
+  for (auto& c : I.chars)  // the output set this frame writes may still be mapped from an earlier frame
     for (auto& b : c.batches)
       if (b.mapped[os]) {
-        I.rt->queue().enqueueUnmapMemObject(b.out[os], b.mapped[os]);
+        I.queue(b.dev).enqueueUnmapMemObject(b.out[os], b.mapped[os]);
         b.mapped[os] = nullptr;
       }
   I.outputs.clear();
@@ -257,8 +317,7 @@ FrameStats Service::skin(Method method) {
         I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
           for (std::size_t k = lo; k < hi; ++k) {
             const int id = c.instances[b.plan.first + k];
-            const auto p = cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method);
-            cs::cl::write_lane(method, p, std::uint32_t(k), pal, stride);
+            cs::cl::write_lane(method, cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method), std::uint32_t(k), pal, stride);
           }
         });
         const std::size_t rows = c.data.joints.size() * comps;  // padding lanes repeat lane 0
@@ -266,9 +325,9 @@ FrameStats Service::skin(Method method) {
           for (std::uint32_t l = b.plan.count; l < stride; ++l) pal[r * stride + l] = pal[r * stride];
         pose_ms += ms_since(t0);
         // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
-        I.rt->queue().enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-        b.done[os] = c.skinner->enqueue(method, I.opt.layout, b.palette[s], b.plan.count, stride, b.out[os], I.opt.tangents);
-        I.rt->queue().flush();  // start the kernel while the next batch's poses are evaluated
+        I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
+        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], b.plan.count, stride, b.out[os], I.opt.tangents);
+        I.queue(b.dev).flush();
         BatchOutput o;
         o.character = int(ci);
         o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
@@ -279,7 +338,7 @@ FrameStats Service::skin(Method method) {
       }
     }
   } catch (const ::cl::Error& e) {
-    I.rt->fail(e, "skinning a frame");
+    I.rts[0]->fail(e, "skinning a frame");
   }
   I.stats.pose_ms = pose_ms;
   return I.stats;
@@ -289,22 +348,51 @@ FrameStats Service::finish() {
   Impl& I = *impl_;
   if (I.frame < 0) return I.stats;
   const int os = I.out_set(I.frame);
+  std::vector<double> dev_ms(I.rts.size(), 0.0), dev_verts(I.rts.size(), 0.0);
   double kernel = 0;
   for (auto& c : I.chars)
     for (auto& b : c.batches) {
       b.done[os].wait();
-      if (I.rt->profiling())
-        kernel += double(b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_END>() - b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
+      if (I.rts[std::size_t(b.dev)]->profiling()) {
+        const double ms = double(b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_END>() - b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
+        kernel += ms;
+        dev_ms[std::size_t(b.dev)] += ms;
+        dev_verts[std::size_t(b.dev)] += double(b.plan.count) * c.skinners[0]->vertex_count();
+      }
     }
   I.stats.kernel_ms = kernel;
   I.stats.wall_ms = ms_since(I.started);
+  for (std::size_t d = 0; d < I.rts.size(); ++d)
+    if (dev_ms[d] > 0) I.measured[d] = dev_verts[d] / (dev_ms[d] * 1e-3);
+  // Several devices: after a frame, move the split towards the measured throughputs (a few times).
+  if (I.rts.size() > 1 && I.rebalances < 3) {
+    double total = 0;
+    bool all = true;
+    for (double m : I.measured) {
+      total += m;
+      all &= m > 0;
+    }
+    if (all && total > 0) {
+      double change = 0;
+      std::vector<double> w(I.rts.size());
+      for (std::size_t d = 0; d < w.size(); ++d) {
+        w[d] = I.measured[d] / total;
+        change = std::max(change, std::abs(w[d] - I.weight[d]));
+      }
+      if (change > 0.05) {
+        I.weight = w;
+        I.planned = false;  // the next skin() replans with the new split
+        ++I.rebalances;
+      }
+    }
+  }
   return I.stats;
 }
 
 const float* Service::vertices(int instance) {
   std::uint32_t lane = 0;
   auto& b = impl_->locate(instance, &lane);
-  return impl_->map_out(b, impl_->out_set(impl_->frame), *impl_->chars[std::size_t(impl_->where[std::size_t(instance)].first)].skinner, lane);
+  return impl_->map_out(b, impl_->out_set(impl_->frame), vertex_count(impl_->where[std::size_t(instance)].first), lane);
 }
 
 const float* Service::previous_vertices(int instance) {
@@ -312,7 +400,7 @@ const float* Service::previous_vertices(int instance) {
   if (impl_->frame < 1) return nullptr;
   std::uint32_t lane = 0;
   auto& b = impl_->locate(instance, &lane);
-  return impl_->map_out(b, impl_->out_set(impl_->frame - 1), *impl_->chars[std::size_t(impl_->where[std::size_t(instance)].first)].skinner, lane);
+  return impl_->map_out(b, impl_->out_set(impl_->frame - 1), vertex_count(impl_->where[std::size_t(instance)].first), lane);
 }
 
 Bounds Service::bounds(int instance) {

@@ -230,3 +230,44 @@ TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(nlohmann::json::parse(r.out)["workload"]["vertices"], 5002);
 }
+
+// Two PoCL devices of different speed (POCL_DEVICES="basic pthread"): run splits the instances by
+// measured throughput, and a bake over both equals a bake on one device.
+TEST(MultiDevice, SplitByMeasuredThroughputAndSameOutput) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  if (rt->info().platform_name.find("Portable Computing Language") == std::string::npos)
+    GTEST_SKIP() << "SKIPPED: needs PoCL (POCL_DEVICES makes two devices)";
+  const std::string env = "POCL_DEVICES='basic pthread' ";
+  auto r = run("run --device 0,0 --instances 256 --frames 6 --method dlb --json");  // one device twice
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("is given twice"), std::string::npos) << r.out;
+  const std::string cmd = env + CROWDSKIN_BINARY " run --device 0,1 --instances 256 --frames 6 --method dlb --json 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
+  ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  const auto& devs = j["methods"][0]["devices"];
+  ASSERT_EQ(devs.size(), 2u);
+  EXPECT_EQ(devs[0]["instances"].get<int>() + devs[1]["instances"].get<int>(), 256);
+  for (const auto& d : devs) {
+    EXPECT_GT(d["instances"].get<int>(), 0);
+    EXPECT_GT(d["vertices_per_s"].get<double>(), 0.0);
+  }
+  const auto one = cs::test::temp_dir("md-one"), two = cs::test::temp_dir("md-two");
+  const std::string args = " --instances 40 --frames 0:3";
+  ASSERT_EQ(run("bake " + cs::asset::default_model_path() + " --out " + one + args).code, 0);
+  ASSERT_EQ(std::system((env + CROWDSKIN_BINARY " bake " + cs::asset::default_model_path() + " --out " + two + args + " --device 0,1 > /dev/null").c_str()), 0);
+  for (const auto& f : frame_files(one)) {
+    const std::string a = read(one + "/" + f), b = read(two + "/" + f);
+    ASSERT_EQ(a.size(), b.size());
+    const float* fa = reinterpret_cast<const float*>(a.data());
+    const float* fb = reinterpret_cast<const float*>(b.data());
+    double e = 0;
+    for (std::size_t k = 0; k < a.size() / 4; ++k) e = std::max(e, double(std::abs(fa[k] - fb[k])));
+    EXPECT_LT(e, 1e-5) << f;
+  }
+  std::filesystem::remove_all(one);
+  std::filesystem::remove_all(two);
+}
