@@ -45,11 +45,11 @@ void BM_Kernel(benchmark::State& st) {
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   const std::size_t out_bytes = sk.output_floats(layout, n, stride, false) * 4;
   cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, out_bytes);
-  sk.enqueue(method, layout, palette, n, stride, out, false).wait();  // compile, first touch
+  sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false).wait();  // compile, first touch
   double wall_ms = 0;
   for (auto _ : st) {
     const auto t0 = std::chrono::steady_clock::now();
-    cl::Event ev = sk.enqueue(method, layout, palette, n, stride, out, false);
+    cl::Event ev = sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false);
     ev.wait();
     wall_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const double s = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;

@@ -6,13 +6,17 @@
  *   influences      joints[v * MAXINF + k] (ushort), weights[v * MAXINF + k]; MAXINF = 4 or 8
  *                   (a build option); slots sorted by |w| descending, unused slots weight 0. Slot 0 is
  *                   the heaviest influence: Algorithm 2 pivots on it and degenerate blends fall back to it.
- *   palette         pal[(j * COMPONENTS + c) * palette_stride + i]  joint-major, instances innermost
- *                   (SIMD lanes = instances). COMPONENTS: CS_LBS_FLOATS (3x4 rows), CS_DQ_FLOATS (real
- *                   xyzw, dual xyzw), CS_TWO_PHASE_FLOATS (12 scale/shear rows, then 8 dq).
- *                   palette_stride >= instance count rounded up to CS_LANES (padding lanes hold copies).
+ *   palette         tiled by blocks of CS_LANES instances (SIMD lanes = instances):
+ *                   pal[((i / CS_LANES * joint_count + j) * COMPONENTS + c) * CS_LANES + i % CS_LANES]
+ *                   so one block's palette is contiguous (joint-major, lanes innermost; a work-item
+ *                   touches a few pages, not one per component row). COMPONENTS: CS_LBS_FLOATS (3x4
+ *                   rows), CS_DQ_FLOATS (real xyzw, dual xyzw), CS_TWO_PHASE_FLOATS (12 scale/shear
+ *                   rows, then 8 dq). palette_stride = the batch's lanes: the instance count rounded up
+ *                   to CS_LANES (padding lanes hold copies).
  *   output          CS_LAYOUT_INSTANCE_MAJOR: out[(i * vertex_count + v) * S + k]  (each instance's
  *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw)
- *                   CS_LAYOUT_VERTEX_MAJOR:   out[(v * S + k) * palette_stride + i] (lanes; SoA)
+ *                   CS_LAYOUT_VERTEX_MAJOR:   out[((i / CS_LANES * vertex_count + v) * S + k) * CS_LANES
+ *                                              + i % CS_LANES]  (lanes, tiled like the palette)
  *                   S = CS_STREAM_FLOATS or CS_STREAM_FLOATS_TANGENTS.
  */
 #ifndef CROWDSKIN_KERNELS_ABI_H
@@ -25,7 +29,8 @@
 #define CS_TWO_PHASE_FLOATS 20
 #define CS_STREAM_FLOATS 6
 #define CS_STREAM_FLOATS_TANGENTS 10
-#define CS_WORK_GROUP_VERTICES 64
+/* Vertices one work-item skins, in a loop, for its CS_LANES instances. */
+#define CS_WORK_GROUP_VERTICES 32
 
 #define CS_LAYOUT_INSTANCE_MAJOR 0
 #define CS_LAYOUT_VERTEX_MAJOR 1
@@ -48,10 +53,11 @@ typedef std::uint32_t cs_u32;
 typedef struct cs_skin_params {
   cs_u32 vertex_count;
   cs_u32 instance_count;  /* real instances; lanes >= instance_count are padding */
-  cs_u32 palette_stride;  /* floats between consecutive palette components (and vertex-major rows) */
+  cs_u32 palette_stride;  /* lanes in the batch: instance_count rounded up to CS_LANES */
   cs_u32 flags;           /* CS_FLAG_* */
   cs_u32 stream_floats;   /* S */
-  cs_u32 reserved[3];
+  cs_u32 joint_count;     /* palette entries per instance */
+  cs_u32 reserved[2];
 } cs_skin_params;
 
 #endif

@@ -3,9 +3,11 @@
  * One work-item skins one vertex for CS_LANES (16) instances at once with explicit float16
  * arithmetic: rest data and joint indices are uniform across the lanes, palettes are joint-major
  * with instances innermost (see abi.h), so every palette component is one contiguous vload16.
- * NDRange: (palette_stride / CS_LANES, vertex_count rounded up to CS_WORK_GROUP_VERTICES), local
- * size (1, CS_WORK_GROUP_VERTICES): a work-group walks 64 consecutive vertices of the same 16
- * instances, so their palettes stay in L1 and each instance's output is written sequentially.
+ * NDRange: (palette_stride / CS_LANES, ceil(vertex_count / CS_WORK_GROUP_VERTICES)), local size
+ * (1, 1): a work-item loops over CS_WORK_GROUP_VERTICES consecutive vertices of the same 16
+ * instances, so their (tiled, contiguous) palettes stay in L1 and each instance's output is written
+ * sequentially. Work-groups of one work-item: PoCL's work-item loops around explicit float16 code
+ * measured 2x slower.
  *
  * Build options: -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout).
  * Every kernel follows the double-precision reference in host/ref (same fallbacks).
@@ -19,6 +21,10 @@
 #define CS_LAYOUT CS_LAYOUT_INSTANCE_MAJOR
 #endif
 
+/* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the
+ * float16 arrays through memory (measured: 3x slower). */
+#define CS_INLINE inline __attribute__((always_inline))
+
 typedef float16 lf;
 typedef int16 li;
 
@@ -26,123 +32,121 @@ typedef struct {
   lf x, y, z;
 } v3;
 
-inline v3 mk3(lf x, lf y, lf z) {
+CS_INLINE v3 mk3(lf x, lf y, lf z) {
   v3 r;
   r.x = x;
   r.y = y;
   r.z = z;
   return r;
 }
-inline v3 splat3(float x, float y, float z) { return mk3((lf)(x), (lf)(y), (lf)(z)); }
-inline v3 add3(v3 a, v3 b) { return mk3(a.x + b.x, a.y + b.y, a.z + b.z); }
-inline v3 scale3(v3 a, lf s) { return mk3(a.x * s, a.y * s, a.z * s); }
-inline v3 cross3(v3 a, v3 b) { return mk3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
-inline lf dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline v3 normalize3(v3 a) { return scale3(a, rsqrt(dot3(a, a))); }
+CS_INLINE v3 splat3(float x, float y, float z) { return mk3((lf)(x), (lf)(y), (lf)(z)); }
+CS_INLINE v3 add3(v3 a, v3 b) { return mk3(a.x + b.x, a.y + b.y, a.z + b.z); }
+CS_INLINE v3 scale3(v3 a, lf s) { return mk3(a.x * s, a.y * s, a.z * s); }
+CS_INLINE v3 cross3(v3 a, v3 b) { return mk3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
+CS_INLINE lf dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+CS_INLINE v3 normalize3(v3 a) { return scale3(a, rsqrt(dot3(a, a))); }
 
 /* ------------------------------------------------------------------ rest data */
 
-inline v3 rest_position(global const float* geom, uint v) {
+CS_INLINE v3 rest_position(global const float* geom, uint v) {
   global const float* g = geom + (size_t)v * CS_GEOM_FLOATS;
   return splat3(g[0], g[1], g[2]);
 }
-inline v3 rest_normal(global const float* geom, uint v) {
+CS_INLINE v3 rest_normal(global const float* geom, uint v) {
   global const float* g = geom + (size_t)v * CS_GEOM_FLOATS;
   return splat3(g[3], g[4], g[5]);
 }
 
 /* ------------------------------------------------------------------ dual quaternion blend */
 
-inline void load_dq(global const float* pal, uint comps, uint offset, uint pstride, uint j, uint i0, lf q[8]) {
-  global const float* p = pal + ((size_t)j * comps + offset) * pstride + i0;
-  for (int c = 0; c < 8; ++c) q[c] = vload16(0, p + (size_t)c * pstride);
+CS_INLINE void load_dq(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0, lf q[8]) {
+  global const float* p = pal + (((size_t)(i0 / CS_LANES) * joints + j) * comps + offset) * CS_LANES;
+  _Pragma("unroll") for (int c = 0; c < 8; ++c) q[c] = vload16(c, p);
 }
 
 /* b = DLB of the vertex's influences, normalised (Eq. 11, Algorithm 1), with Algorithm 2 signs when
  * per_vertex, else the palette's signs. Degenerate lanes take slot 0's transform. */
-inline void blend_dq(global const float* pal, uint comps, uint offset, uint pstride, global const ushort* joints,
+CS_INLINE void blend_dq(global const float* pal, uint comps, uint offset, uint pjoints, global const ushort* joints,
                      global const float* weights, uint v, uint i0, int per_vertex, lf b[8]) {
   global const ushort* jv = joints + (size_t)v * CS_MAXINF;
   global const float* wv = weights + (size_t)v * CS_MAXINF;
   lf q0[8];
-  load_dq(pal, comps, offset, pstride, jv[0], i0, q0);
+  load_dq(pal, comps, offset, pjoints, jv[0], i0, q0);
   const float w0 = wv[0];
   float wabs = fabs(w0);
-  for (int c = 0; c < 8; ++c) b[c] = q0[c] * w0;
-  for (int k = 1; k < CS_MAXINF; ++k) {
+  _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = q0[c] * w0;
+  _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
     const float w = wv[k];
-    if (w == 0.0f) continue; /* uniform across the lanes */
     wabs += fabs(w);
     lf q[8];
-    load_dq(pal, comps, offset, pstride, jv[k], i0, q);
+    load_dq(pal, comps, offset, pjoints, jv[k], i0, q);
     lf wk = (lf)(w);
     if (per_vertex) {
       const lf d = q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3];
       wk = select(wk, -wk, d < 0.0f);
     }
-    for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk, b[c]);
+    _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk, b[c]);
   }
   lf n2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3];
   const float thr = CS_DEGENERATE_BLEND * wabs;
   const li degenerate = !(n2 > (lf)(thr * thr));
-  for (int c = 0; c < 8; ++c) b[c] = select(b[c], q0[c], degenerate);
+  _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = select(b[c], q0[c], degenerate);
   n2 = select(n2, q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] + q0[3] * q0[3], degenerate);
   const lf inv = rsqrt(n2);
-  for (int c = 0; c < 8; ++c) b[c] *= inv;
+  _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] *= inv;
 }
 
 /* Algorithm 1 with Lemma 4: v' = v + 2 d0 x (d0 x v + a0 v) + 2 (a0 de - ae d0 + d0 x de). */
-inline v3 dq_point(const lf b[8], v3 p) {
+CS_INLINE v3 dq_point(const lf b[8], v3 p) {
   const v3 d0 = mk3(b[0], b[1], b[2]), de = mk3(b[4], b[5], b[6]);
   const lf a0 = b[3], ae = b[7];
   const v3 r = cross3(d0, add3(cross3(d0, p), scale3(p, a0)));
   const v3 t = add3(add3(scale3(de, a0), scale3(d0, -ae)), cross3(d0, de));
   return add3(p, scale3(add3(r, t), (lf)(2.0f)));
 }
-inline v3 dq_rotate(const lf b[8], v3 n) {
+CS_INLINE v3 dq_rotate(const lf b[8], v3 n) {
   const v3 d0 = mk3(b[0], b[1], b[2]);
   return add3(n, scale3(cross3(d0, add3(cross3(d0, n), scale3(n, b[3]))), (lf)(2.0f)));
 }
 
 /* ------------------------------------------------------------------ matrix blend (LBS, phase one) */
 
-inline void load_rows(global const float* pal, uint comps, uint pstride, uint j, uint i0, lf m[12]) {
-  global const float* p = pal + (size_t)j * comps * pstride + i0;
-  for (int c = 0; c < 12; ++c) m[c] = vload16(0, p + (size_t)c * pstride);
+CS_INLINE void load_rows(global const float* pal, uint comps, uint joints, uint j, uint i0, lf m[12]) {
+  global const float* p = pal + ((size_t)(i0 / CS_LANES) * joints + j) * comps * CS_LANES;
+  _Pragma("unroll") for (int c = 0; c < 12; ++c) m[c] = vload16(c, p);
 }
 
 /* m = sum w_k C_k (3x4 rows); m0 = slot 0's matrix (the heaviest influence, for the fallbacks). */
-inline void blend_rows(global const float* pal, uint comps, uint pstride, global const ushort* joints,
+CS_INLINE void blend_rows(global const float* pal, uint comps, uint pjoints, global const ushort* joints,
                        global const float* weights, uint v, uint i0, lf m[12], lf m0[12]) {
   global const ushort* jv = joints + (size_t)v * CS_MAXINF;
   global const float* wv = weights + (size_t)v * CS_MAXINF;
-  load_rows(pal, comps, pstride, jv[0], i0, m0);
-  for (int c = 0; c < 12; ++c) m[c] = m0[c] * wv[0];
-  for (int k = 1; k < CS_MAXINF; ++k) {
+  load_rows(pal, comps, pjoints, jv[0], i0, m0);
+  _Pragma("unroll") for (int c = 0; c < 12; ++c) m[c] = m0[c] * wv[0];
+  _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
     const float w = wv[k];
-    if (w == 0.0f) continue;
     lf q[12];
-    load_rows(pal, comps, pstride, jv[k], i0, q);
-    for (int c = 0; c < 12; ++c) m[c] = fma(q[c], (lf)(w), m[c]);
+    load_rows(pal, comps, pjoints, jv[k], i0, q);
+    _Pragma("unroll") for (int c = 0; c < 12; ++c) m[c] = fma(q[c], (lf)(w), m[c]);
   }
 }
 
-inline v3 rows_point(const lf m[12], v3 p) {
+CS_INLINE v3 rows_point(const lf m[12], v3 p) {
   return mk3(fma(m[0], p.x, fma(m[1], p.y, fma(m[2], p.z, m[3]))), fma(m[4], p.x, fma(m[5], p.y, fma(m[6], p.z, m[7]))),
              fma(m[8], p.x, fma(m[9], p.y, fma(m[10], p.z, m[11]))));
 }
-inline v3 rows_vector(const lf m[12], v3 p) {
+CS_INLINE v3 rows_vector(const lf m[12], v3 p) {
   return mk3(fma(m[0], p.x, fma(m[1], p.y, m[2] * p.z)), fma(m[4], p.x, fma(m[5], p.y, m[6] * p.z)),
              fma(m[8], p.x, fma(m[9], p.y, m[10] * p.z)));
 }
 /* cofactor(M) n = n.x (m1 x m2) + n.y (m2 x m0) + n.z (m0 x m1), m_c the columns of the 3x3. */
-inline v3 rows_cofactor(const lf m[12], v3 n) {
+CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
   const v3 c0 = mk3(m[0], m[4], m[8]), c1 = mk3(m[1], m[5], m[9]), c2 = mk3(m[2], m[6], m[10]);
   return add3(add3(scale3(cross3(c1, c2), n.x), scale3(cross3(c2, c0), n.y)), scale3(cross3(c0, c1), n.z));
 }
 /* A direction x through a (normalised), falling back to y (= fallback transform) then to `orig`
  * where it collapses: the reference's rule. */
-inline v3 pick_direction(v3 x, v3 y, v3 orig) {
+CS_INLINE v3 pick_direction(v3 x, v3 y, v3 orig) {
   const lf lx = dot3(x, x), ly = dot3(y, y), lo = dot3(orig, orig);
   const lf tiny = lo * (lf)(CS_COLLAPSED_NORMAL * CS_COLLAPSED_NORMAL);
   const li use_y = !(lx > tiny);
@@ -155,7 +159,22 @@ inline v3 pick_direction(v3 x, v3 y, v3 orig) {
 
 /* ------------------------------------------------------------------ output */
 
-inline void store(global float* out, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw) {
+/* Instance-major output is staged per work-item: a chunk's values go into `tile` (f = vertex in chunk
+ * * S + k, one float16 over the lanes per f) and are written per instance as contiguous runs after a
+ * 16 x 16 in-register transpose (clang's __builtin_shufflevector). Other compilers store scalars. */
+#if CS_LAYOUT == CS_LAYOUT_INSTANCE_MAJOR && defined(__clang__)
+#define CS_TILED 1
+#define CS_TILE_DECL lf tile[CS_WORK_GROUP_VERTICES * CS_STREAM_FLOATS_TANGENTS];
+#define CS_TILE_ARG , tile
+#define CS_TILE_PARAM , lf* tile
+#else
+#define CS_TILED 0
+#define CS_TILE_DECL
+#define CS_TILE_ARG
+#define CS_TILE_PARAM
+#endif
+
+CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw, uint vl CS_TILE_PARAM) {
   const uint S = prm.stream_floats;
   lf s[CS_STREAM_FLOATS_TANGENTS];
   s[0] = p.x;
@@ -169,7 +188,10 @@ inline void store(global float* out, const cs_skin_params prm, uint v, uint i0, 
   s[8] = t.z;
   s[9] = tw;
 #if CS_LAYOUT == CS_LAYOUT_VERTEX_MAJOR
-  for (uint k = 0; k < S; ++k) vstore16(s[k], 0, out + ((size_t)v * S + k) * prm.palette_stride + i0);
+  global float* o = out + ((size_t)(i0 / CS_LANES) * prm.vertex_count + v) * S * CS_LANES;
+  for (uint k = 0; k < S; ++k) vstore16(s[k], k, o);
+#elif CS_TILED
+  _Pragma("unroll") for (uint k = 0; k < CS_STREAM_FLOATS_TANGENTS; ++k) if (k < S) tile[vl * S + k] = s[k];
 #else
   float tmp[CS_STREAM_FLOATS_TANGENTS * CS_LANES];
   for (uint k = 0; k < S; ++k) vstore16(s[k], 0, tmp + k * CS_LANES);
@@ -181,7 +203,54 @@ inline void store(global float* out, const cs_skin_params prm, uint v, uint i0, 
 #endif
 }
 
-inline void rest_tangent(global const float* tang, const cs_skin_params prm, uint v, v3* t, lf* tw) {
+#if CS_TILED
+/* Transposes 16 float16 rows in place: r[a].s[b] <-> r[b].s[a]. Four stages of block swaps. */
+#define CS_SWAP_STAGE(B, LO, HI)                                          \
+  _Pragma("unroll") for (int q = 0; q < 16; ++q) if ((q & B) == 0) {      \
+    const lf a = r[q], c = r[q + B];                                      \
+    r[q] = __builtin_shufflevector(a, c, LO);                             \
+    r[q + B] = __builtin_shufflevector(a, c, HI);                         \
+  }
+#define CS_LO8 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23
+#define CS_HI8 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31
+#define CS_LO4 0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27
+#define CS_HI4 4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31
+#define CS_LO2 0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29
+#define CS_HI2 2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31
+#define CS_LO1 0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30
+#define CS_HI1 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31
+CS_INLINE void transpose16(lf r[16]) {
+  CS_SWAP_STAGE(8, CS_LO8, CS_HI8)
+  CS_SWAP_STAGE(4, CS_LO4, CS_HI4)
+  CS_SWAP_STAGE(2, CS_LO2, CS_HI2)
+  CS_SWAP_STAGE(1, CS_LO1, CS_HI1)
+}
+#endif
+
+/* Writes a work-item's staged chunk (instance-major layout). */
+CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end CS_TILE_PARAM) {
+#if CS_TILED
+  const uint S = prm.stream_floats;
+  const uint n = (v_end - v_begin) * S;
+  const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
+  global float* base = out + ((size_t)i0 * prm.vertex_count + v_begin) * S;
+  const size_t per_instance = (size_t)prm.vertex_count * S;
+  uint g = 0;
+  for (; g + 16 <= n; g += 16) {
+    lf r[16];
+    _Pragma("unroll") for (int q = 0; q < 16; ++q) r[q] = tile[g + q];
+    transpose16(r);
+    _Pragma("unroll") for (uint l = 0; l < CS_LANES; ++l) if (l < lanes) vstore16(r[l], 0, base + l * per_instance + g);
+  }
+  for (; g < n; ++g) {
+    float tmp[CS_LANES];
+    vstore16(tile[g], 0, tmp);
+    for (uint l = 0; l < lanes; ++l) base[l * per_instance + g] = tmp[l];
+  }
+#endif
+}
+
+CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, uint v, v3* t, lf* tw) {
   if (prm.flags & CS_FLAG_TANGENTS) {
     global const float* g = tang + (size_t)v * 4;
     *t = splat3(g[0], g[1], g[2]);
@@ -198,51 +267,54 @@ inline void rest_tangent(global const float* tang, const cs_skin_params prm, uin
   global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
       global const float *pal, global float *out, const cs_skin_params prm
 
-inline void dlb_body(CS_KERNEL_ARGS, uint comps, uint offset, int per_vertex) {
-  const uint i0 = get_global_id(0) * CS_LANES;
-  const uint v = get_global_id(1);
-  if (v >= prm.vertex_count) return;
+#define CS_CHUNK(BODY)                                                               \
+  const uint i0 = get_global_id(0) * CS_LANES;                                       \
+  const uint v_begin = get_global_id(1) * CS_WORK_GROUP_VERTICES;                    \
+  const uint v_end = min(v_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count); \
+  CS_TILE_DECL                                                                       \
+  for (uint v = v_begin; v < v_end; ++v) BODY;                                       \
+  flush(out, prm, i0, v_begin, v_end CS_TILE_ARG);
+
+CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf b[8];
-  blend_dq(pal, comps, offset, prm.palette_stride, joints, weights, v, i0, per_vertex, b);
+  blend_dq(pal, comps, offset, prm.joint_count, joints, weights, v, i0, per_vertex, b);
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
   if (prm.flags & CS_FLAG_TANGENTS) t = dq_rotate(b, t);
-  store(out, prm, v, i0, dq_point(b, rest_position(geom, v)), dq_rotate(b, rest_normal(geom, v)), t, tw);
+  store(out, prm, v, i0, dq_point(b, rest_position(geom, v)), dq_rotate(b, rest_normal(geom, v)), t, tw, vl CS_TILE_ARG);
 }
 
-kernel __attribute__((reqd_work_group_size(1, CS_WORK_GROUP_VERTICES, 1))) void skin_dlb(CS_KERNEL_ARGS) {
-  dlb_body(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 1);
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 1, i0, v, v - v_begin CS_TILE_ARG))
 }
 
-kernel __attribute__((reqd_work_group_size(1, CS_WORK_GROUP_VERTICES, 1))) void skin_dlb_precomputed(CS_KERNEL_ARGS) {
-  dlb_body(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0);
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
 }
 
-kernel __attribute__((reqd_work_group_size(1, CS_WORK_GROUP_VERTICES, 1))) void skin_lbs(CS_KERNEL_ARGS) {
-  const uint i0 = get_global_id(0) * CS_LANES;
-  const uint v = get_global_id(1);
-  if (v >= prm.vertex_count) return;
+CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf m[12], m0[12];
-  blend_rows(pal, CS_LBS_FLOATS, prm.palette_stride, joints, weights, v, i0, m, m0);
+  blend_rows(pal, CS_LBS_FLOATS, prm.joint_count, joints, weights, v, i0, m, m0);
   const v3 n = rest_normal(geom, v);
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
   if (prm.flags & CS_FLAG_TANGENTS) t = pick_direction(rows_vector(m, t), rows_vector(m0, t), t);
   store(out, prm, v, i0, rows_point(m, rest_position(geom, v)), pick_direction(rows_cofactor(m, n), rows_cofactor(m0, n), n),
-        t, tw);
+        t, tw, vl CS_TILE_ARG);
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_ARGS) {
+  CS_CHUNK(lbs_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 /* Two-phase (Section 4.2): phase one blends the scale/shear rows C'_i linearly, phase two is DLB of
  * the rigid C''_i (components 12..19 of each joint), per-vertex antipodality. */
-kernel __attribute__((reqd_work_group_size(1, CS_WORK_GROUP_VERTICES, 1))) void skin_dlb_scale(CS_KERNEL_ARGS) {
-  const uint i0 = get_global_id(0) * CS_LANES;
-  const uint v = get_global_id(1);
-  if (v >= prm.vertex_count) return;
+CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf m[12], m0[12], b[8];
-  blend_rows(pal, CS_TWO_PHASE_FLOATS, prm.palette_stride, joints, weights, v, i0, m, m0);
-  blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.palette_stride, joints, weights, v, i0, 1, b);
+  blend_rows(pal, CS_TWO_PHASE_FLOATS, prm.joint_count, joints, weights, v, i0, m, m0);
+  blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, joints, weights, v, i0, 1, b);
   const v3 n = rest_normal(geom, v);
   const v3 p1 = rows_point(m, rest_position(geom, v));
   const v3 n1 = pick_direction(rows_cofactor(m, n), rows_cofactor(m0, n), n);
@@ -250,5 +322,9 @@ kernel __attribute__((reqd_work_group_size(1, CS_WORK_GROUP_VERTICES, 1))) void 
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
   if (prm.flags & CS_FLAG_TANGENTS) t = dq_rotate(b, pick_direction(rows_vector(m, t), rows_vector(m0, t), t));
-  store(out, prm, v, i0, dq_point(b, p1), dq_rotate(b, n1), t, tw);
+  store(out, prm, v, i0, dq_point(b, p1), dq_rotate(b, n1), t, tw, vl CS_TILE_ARG);
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_scale(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
 }

@@ -61,8 +61,7 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
         const auto want = reference(m, mesh, pal[i]);
         for (std::uint32_t v = 0; v < V; ++v) {
           auto at = [&](std::uint32_t k) {
-            return double(opt.layout == cl::Layout::kInstanceMajor ? res[(std::size_t(i) * V + v) * S + k]
-                                                                   : res[(std::size_t(v) * S + k) * stride + i]);
+            return double(res[cl::output_index(opt.layout, i, v, k, V, S)]);
           };
           const glm::dvec3 p(at(0), at(1), at(2)), n(at(3), at(4), at(5));
           bool finite = true;

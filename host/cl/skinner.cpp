@@ -41,9 +41,7 @@ std::uint32_t palette_components(Method m) {
 const char* layout_name(Layout l) { return l == Layout::kInstanceMajor ? "instance-major" : "vertex-major"; }
 
 std::uint32_t palette_stride(std::uint32_t instances) {
-  std::uint32_t s = std::max<std::uint32_t>(CS_LANES, (instances + CS_LANES - 1) / CS_LANES * CS_LANES);
-  if ((s * sizeof(float)) % 4096 == 0) s += CS_LANES;
-  return s;
+  return std::max<std::uint32_t>(CS_LANES, (instances + CS_LANES - 1) / CS_LANES * CS_LANES);
 }
 
 void sort_by_magnitude(ref::Mesh& mesh) {
@@ -113,20 +111,20 @@ RestData pack_rest(const asset::Character& c) {
   return r;
 }
 
-void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out, std::uint32_t stride) {
+void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out) {
   const bool need_m = method == Method::kLbs || method == Method::kDlbScale;
   const bool need_q = method != Method::kLbs;
   const std::uint32_t comps = palette_components(method);
-  const std::size_t joints = need_m ? p.matrices.size() : p.dqs.size();
+  const auto joints = std::uint32_t(need_m ? p.matrices.size() : p.dqs.size());
   for (std::uint32_t j = 0; j < joints; ++j) {
     std::uint32_t c = 0;
     if (need_m)
       for (int r = 0; r < 3; ++r)
-        for (int col = 0; col < 4; ++col) out[palette_index(j, c++, lane, comps, stride)] = float(p.matrices[j][col][r]);
+        for (int col = 0; col < 4; ++col) out[palette_index(j, c++, lane, comps, joints)] = float(p.matrices[j][col][r]);
     if (need_q) {
       const dq::dualquatd& q = p.dqs[j];
       const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
-      for (double x : v) out[palette_index(j, c++, lane, comps, stride)] = float(x);
+      for (double x : v) out[palette_index(j, c++, lane, comps, joints)] = float(x);
     }
   }
 }
@@ -142,7 +140,7 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
       throw std::invalid_argument("pack_palettes: instance " + std::to_string(i) + " has a palette of another size (" +
                                   std::to_string(joints) + " joints expected for " + method_name(method) + ")");
   std::vector<float> out(joints * palette_components(method) * stride);
-  for (std::uint32_t i = 0; i < stride; ++i) write_lane(method, instances[i < instances.size() ? i : 0], i, out.data(), stride);
+  for (std::uint32_t i = 0; i < stride; ++i) write_lane(method, instances[i < instances.size() ? i : 0], i, out.data());
   return out;
 }
 
@@ -165,7 +163,7 @@ Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
 
 std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents) const {
   const std::size_t s = stream_floats(tangents);
-  return layout == Layout::kInstanceMajor ? std::size_t(instances) * rest_.vertex_count * s : std::size_t(rest_.vertex_count) * s * stride;
+  return std::size_t(layout == Layout::kInstanceMajor ? instances : stride) * rest_.vertex_count * s;
 }
 
 ::cl::Kernel Skinner::kernel(Method method, Layout layout) {
@@ -184,8 +182,9 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   }
 }
 
-::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t instances, std::uint32_t stride,
-                             const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait) {
+::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
+                             std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait) {
+  if (joints == 0) throw std::invalid_argument("a palette needs at least one joint");
   if (instances == 0) throw std::invalid_argument("a batch needs at least one instance");
   if (stride < instances || stride % CS_LANES != 0)
     throw std::invalid_argument("palette stride " + std::to_string(stride) + " must be a multiple of " + std::to_string(CS_LANES) +
@@ -197,6 +196,7 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   prm.palette_stride = stride;
   prm.flags = tangents ? CS_FLAG_TANGENTS : 0u;
   prm.stream_floats = stream_floats(tangents);
+  prm.joint_count = joints;
   ::cl::Kernel k = kernel(method, layout);
   try {
     k.setArg(0, geom_);
@@ -206,10 +206,9 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
     k.setArg(4, palette);
     k.setArg(5, out);
     k.setArg(6, sizeof(prm), &prm);
-    const std::size_t rows = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES * CS_WORK_GROUP_VERTICES;
+    const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
     ::cl::Event ev;
-    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(stride / CS_LANES, rows), ::cl::NDRange(1, CS_WORK_GROUP_VERTICES),
-                                     wait, &ev);
+    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(stride / CS_LANES, chunks), ::cl::NDRange(1, 1), wait, &ev);
     return ev;
   } catch (const ::cl::Error& e) {
     rt_.fail(e, std::string("enqueueing skin_") + method_name(method));
@@ -236,7 +235,7 @@ std::vector<float> Skinner::skin(Method method, Layout layout, const std::vector
   try {
     ::cl::Buffer pal(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, pal_bytes, const_cast<float*>(palette.data()));
     ::cl::Buffer out(rt_.context(), CL_MEM_WRITE_ONLY, out_bytes);
-    ::cl::Event ev = enqueue(method, layout, pal, instances, stride, out, tangents);
+    ::cl::Event ev = enqueue(method, layout, pal, std::uint32_t(pal_bytes / want_pal), instances, stride, out, tangents);
     rt_.queue().enqueueReadBuffer(out, CL_TRUE, 0, out_bytes, result.data());
     if (kernel_ms && rt_.profiling())
       *kernel_ms = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;

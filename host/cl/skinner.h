@@ -53,18 +53,23 @@ RestData pack_rest(const asset::Character& c);
 // Sorts each vertex's influences by |w| descending (stable), the order the kernels need.
 void sort_by_magnitude(ref::Mesh& mesh);
 
-// Floats between consecutive palette components for `instances` lanes: rounded up to CS_LANES and
-// padded by one lane group when the row would be a multiple of 4 KiB (rows that alias in the caches).
+// The lanes of a batch of `instances`: rounded up to CS_LANES (the palette_stride of abi.h).
 std::uint32_t palette_stride(std::uint32_t instances);
 
-// Where palette element (joint j, component c, instance i) lives in a batch's palette buffer.
-inline std::size_t palette_index(std::uint32_t j, std::uint32_t c, std::uint32_t i, std::uint32_t components, std::uint32_t stride) {
-  return (std::size_t(j) * components + c) * stride + i;
+// Where palette element (joint j, component c, instance i) lives in a batch's tiled palette.
+inline std::size_t palette_index(std::uint32_t j, std::uint32_t c, std::uint32_t i, std::uint32_t components, std::uint32_t joints) {
+  return ((std::size_t(i / CS_LANES) * joints + j) * components + c) * CS_LANES + i % CS_LANES;
+}
+// Where output float k of vertex v of instance i lives (V vertices, S floats per vertex).
+inline std::size_t output_index(Layout layout, std::uint32_t i, std::uint32_t v, std::uint32_t k, std::uint32_t V, std::uint32_t S) {
+  return layout == Layout::kInstanceMajor ? (std::size_t(i) * V + v) * S + k
+                                          : ((std::size_t(i / CS_LANES) * V + v) * S + k) * CS_LANES + i % CS_LANES;
 }
 
 // One instance's palette in double precision: `matrices` are C_j for LBS and C'_j (scale/shear) for
 // two-phase; `dqs` are the unit dual quaternions for DLB (signs used as given) and C''_j for two-phase.
 struct InstancePalette {
+  std::size_t joints() const { return matrices.empty() ? dqs.size() : matrices.size(); }
   std::vector<glm::dmat4> matrices;
   std::vector<dq::dualquatd> dqs;
 };
@@ -72,7 +77,7 @@ struct InstancePalette {
 // padding lanes repeat instance 0. Throws std::invalid_argument on missing or uneven palettes.
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride);
 // Writes one instance's palette into lane `lane` of a batch palette at `out` (kernel layout).
-void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out, std::uint32_t stride);
+void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out);
 
 class Skinner {
  public:
@@ -86,8 +91,8 @@ class Skinner {
 
   // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
   // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
-  ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t instances, std::uint32_t stride,
-                      const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr);
+  ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
+                      std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr);
 
   // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
   // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)

@@ -317,16 +317,17 @@ FrameStats Service::skin(Method method) {
         I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
           for (std::size_t k = lo; k < hi; ++k) {
             const int id = c.instances[b.plan.first + k];
-            cs::cl::write_lane(method, cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method), std::uint32_t(k), pal, stride);
+            cs::cl::write_lane(method, cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method), std::uint32_t(k), pal);
           }
         });
-        const std::size_t rows = c.data.joints.size() * comps;  // padding lanes repeat lane 0
-        for (std::size_t r = 0; r < rows; ++r)
-          for (std::uint32_t l = b.plan.count; l < stride; ++l) pal[r * stride + l] = pal[r * stride];
+        const auto J = std::uint32_t(c.data.joints.size());  // padding lanes repeat lane 0
+        for (std::uint32_t l = b.plan.count; l < stride; ++l)
+          for (std::uint32_t j = 0; j < J; ++j)
+            for (std::uint32_t q = 0; q < comps; ++q) pal[cs::cl::palette_index(j, q, l, comps, J)] = pal[cs::cl::palette_index(j, q, 0, comps, J)];
         pose_ms += ms_since(t0);
         // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
         I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], b.plan.count, stride, b.out[os], I.opt.tangents);
+        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents);
         I.queue(b.dev).flush();
         BatchOutput o;
         o.character = int(ci);

@@ -109,7 +109,7 @@ Errors compare(cs::cl::Skinner& sk, cs::cl::Method m, cs::cl::Layout layout, con
   const std::uint32_t S = sk.stream_floats(tangents);
   const std::uint32_t V = sk.vertex_count();
   auto at = [&](std::uint32_t i, std::uint32_t v, std::uint32_t k) {
-    return layout == cs::cl::Layout::kInstanceMajor ? out[(std::size_t(i) * V + v) * S + k] : out[(std::size_t(v) * S + k) * stride + i];
+    return out[cs::cl::output_index(layout, i, v, k, V, S)];
   };
   Errors e;
   for (std::uint32_t i = 0; i < n; ++i) {
