@@ -48,6 +48,7 @@ add_library(crowdskin_core
   ${CROWDSKIN_EMBEDDED}
   host/cl/runtime.cpp
   host/cl/skinner.cpp
+  host/cl/probe.cpp
   host/ref/mesh.cpp
   host/ref/lbs.cpp
   host/ref/dlb.cpp

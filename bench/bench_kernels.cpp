@@ -8,6 +8,7 @@
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
 #include "asset/synthetic.h"
+#include "cl/probe.h"
 #include "cl/skinner.h"
 
 #include <benchmark/benchmark.h>
@@ -71,4 +72,16 @@ void Args(benchmark::internal::Benchmark* b) {
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 
+}  // namespace
+
+namespace {
+void BM_Roofline(benchmark::State& st) {
+  cs::cl::Roofline r;
+  for (auto _ : st) r = cs::cl::measure_roofline(runtime());
+  st.counters["write_GB/s"] = r.write_bytes_per_s / 1e9;
+  st.counters["write_nt_GB/s"] = r.write_nt_bytes_per_s / 1e9;
+  st.counters["GFLOP/s"] = r.flops_per_s / 1e9;
+  st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))) / 1e6;
+}
+BENCHMARK(BM_Roofline)->Iterations(1)->Unit(benchmark::kMillisecond);
 }  // namespace

@@ -13,8 +13,10 @@
  *                   rows), CS_DQ_FLOATS (real xyzw, dual xyzw), CS_TWO_PHASE_FLOATS (12 scale/shear
  *                   rows, then 8 dq). palette_stride = the batch's lanes: the instance count rounded up
  *                   to CS_LANES (padding lanes hold copies).
- *   output          CS_LAYOUT_INSTANCE_MAJOR: out[(i * vertex_count + v) * S + k]  (each instance's
- *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw)
+ *   output          CS_LAYOUT_INSTANCE_MAJOR: out[i * instance_stride + v * S + k]  (each instance's
+ *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw;
+ *                   instance_stride = vertex_count * S rounded up to 16 floats, so every instance
+ *                   starts 64-byte aligned and the kernels can use non-temporal stores)
  *                   CS_LAYOUT_VERTEX_MAJOR:   out[((i / CS_LANES * vertex_count + v) * S + k) * CS_LANES
  *                                              + i % CS_LANES]  (lanes, tiled like the palette)
  *                   S = CS_STREAM_FLOATS or CS_STREAM_FLOATS_TANGENTS.
@@ -57,7 +59,8 @@ typedef struct cs_skin_params {
   cs_u32 flags;           /* CS_FLAG_* */
   cs_u32 stream_floats;   /* S */
   cs_u32 joint_count;     /* palette entries per instance */
-  cs_u32 reserved[2];
+  cs_u32 instance_stride; /* floats between instances in the instance-major output */
+  cs_u32 reserved;
 } cs_skin_params;
 
 #endif

@@ -163,7 +163,8 @@ Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
 
 std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents) const {
   const std::size_t s = stream_floats(tangents);
-  return std::size_t(layout == Layout::kInstanceMajor ? instances : stride) * rest_.vertex_count * s;
+  return layout == Layout::kInstanceMajor ? std::size_t(instances) * instance_stride(rest_.vertex_count, std::uint32_t(s))
+                                          : std::size_t(stride) * rest_.vertex_count * s;
 }
 
 ::cl::Kernel Skinner::kernel(Method method, Layout layout) {
@@ -197,6 +198,7 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   prm.flags = tangents ? CS_FLAG_TANGENTS : 0u;
   prm.stream_floats = stream_floats(tangents);
   prm.joint_count = joints;
+  prm.instance_stride = std::uint32_t(instance_stride(rest_.vertex_count, prm.stream_floats));
   ::cl::Kernel k = kernel(method, layout);
   try {
     k.setArg(0, geom_);

@@ -60,9 +60,11 @@ std::uint32_t palette_stride(std::uint32_t instances);
 inline std::size_t palette_index(std::uint32_t j, std::uint32_t c, std::uint32_t i, std::uint32_t components, std::uint32_t joints) {
   return ((std::size_t(i / CS_LANES) * joints + j) * components + c) * CS_LANES + i % CS_LANES;
 }
+// Floats between instances in the instance-major output: V * S rounded up to 16 (64-byte aligned).
+inline std::size_t instance_stride(std::uint32_t V, std::uint32_t S) { return (std::size_t(V) * S + 15) / 16 * 16; }
 // Where output float k of vertex v of instance i lives (V vertices, S floats per vertex).
 inline std::size_t output_index(Layout layout, std::uint32_t i, std::uint32_t v, std::uint32_t k, std::uint32_t V, std::uint32_t S) {
-  return layout == Layout::kInstanceMajor ? (std::size_t(i) * V + v) * S + k
+  return layout == Layout::kInstanceMajor ? std::size_t(i) * instance_stride(V, S) + std::size_t(v) * S + k
                                           : ((std::size_t(i / CS_LANES) * V + v) * S + k) * CS_LANES + i % CS_LANES;
 }
 

@@ -190,7 +190,7 @@ struct Service::Impl {
       b.done[s].wait();
       b.mapped[s] = static_cast<float*>(queue(b.dev).enqueueMapBuffer(b.out[s], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
     }
-    return b.mapped[s] + std::size_t(lane) * vertex_count * stream_floats();
+    return b.mapped[s] + std::size_t(lane) * cs::cl::instance_stride(vertex_count, stream_floats());
   }
 };
 

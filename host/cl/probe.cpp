@@ -1,0 +1,78 @@
+#include "cl/probe.h"
+
+#include "cl/skinner.h"
+
+#include <algorithm>
+#include <vector>
+
+namespace cs::cl {
+
+namespace {
+double seconds(const ::cl::Event& e) {
+  return double(e.getProfilingInfo<CL_PROFILING_COMMAND_END>() - e.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
+}
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+}  // namespace
+
+Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
+  Roofline r;
+  try {
+    ::cl::Program p = rt.program("probe", "");
+    const std::size_t chunk = 256 * 16 * sizeof(float);
+    const std::size_t items = std::max<std::size_t>(1, bytes / chunk);
+    ::cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, items * chunk);
+    std::vector<double> t;
+    for (const char* name : {"probe_write", "probe_write_nt"}) {
+      ::cl::Kernel w(p, name);
+      w.setArg(0, out);
+      w.setArg(1, 1.0f);
+      t.clear();
+      for (int k = 0; k <= repeats; ++k) {  // the first run touches the pages
+        ::cl::Event e;
+        rt.queue().enqueueNDRangeKernel(w, ::cl::NullRange, ::cl::NDRange(items), ::cl::NDRange(1), nullptr, &e);
+        e.wait();
+        if (k) t.push_back(seconds(e));
+      }
+      (name[11] == 0 ? r.write_bytes_per_s : r.write_nt_bytes_per_s) = double(items * chunk) / median(t);
+    }
+    const cl_uint iters = 20000;
+    const std::size_t fitems = std::size_t(rt.info().compute_units) * 64;
+    ::cl::Buffer fout(rt.context(), CL_MEM_WRITE_ONLY, fitems * 16 * sizeof(float));
+    ::cl::Kernel f(p, "probe_fma");
+    f.setArg(0, fout);
+    f.setArg(1, iters);
+    f.setArg(2, 0.5f);
+    t.clear();
+    for (int k = 0; k <= repeats; ++k) {
+      ::cl::Event e;
+      rt.queue().enqueueNDRangeKernel(f, ::cl::NullRange, ::cl::NDRange(fitems), ::cl::NDRange(1), nullptr, &e);
+      e.wait();
+      if (k) t.push_back(seconds(e));
+    }
+    r.flops_per_s = double(fitems) * iters * 8 * 16 * 2 / median(t);
+  } catch (const ::cl::Error& e) {
+    rt.fail(e, "running the roofline probes");
+  }
+  return r;
+}
+
+double flops_per_vertex(int method) {
+  // Counted from kernels/skin.cl for 4 influences, positions + normals (FMA = 2):
+  //   LBS: blend 12 rows x 4 (96), position 3x3 FMA + add (24), cofactor normal 3 crosses + 3 FMA
+  //        rows (45), normalisation (~12), fallback cofactor (45): about 220
+  //   DLB: blend 8 x 4 (64) + Algorithm 2 dots 3 x 7 (21), norm (8), rsqrt + scale (~22),
+  //        position (~45), normal (~25): about 185 (the paper's "about 190")
+  //   two-phase: the LBS rows blend and transform (~210) plus DLB (~185): about 395
+  switch (Method(method)) {
+    case Method::kLbs: return 220;
+    case Method::kDlb: return 185;
+    case Method::kDlbPrecomputed: return 164;
+    case Method::kDlbScale: return 395;
+  }
+  return 190;
+}
+
+}  // namespace cs::cl

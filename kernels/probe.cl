@@ -1,0 +1,47 @@
+/* Roofline probes, run beside the skinning kernels on the same device.
+ *   probe_write: each work-item stores CS_PROBE_CHUNK float16 values (64 B each) to a contiguous
+ *                range: the device's write bandwidth through OpenCL.
+ *   probe_fma:   each work-item runs `iters` rounds of 8 independent float16 FMA chains: peak
+ *                float32 FMA throughput (2 flops per lane per FMA).
+ * Work-groups of one work-item, like the skinning kernels. */
+#define CS_PROBE_CHUNK 256
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_write(global float* out, float seed) {
+  global float* o = out + (size_t)get_global_id(0) * CS_PROBE_CHUNK * 16;
+  float16 v = (float16)(seed);
+  for (int k = 0; k < CS_PROBE_CHUNK; ++k) {
+    vstore16(v, k, o);
+    v += 1.0f;
+  }
+}
+
+/* The same with non-temporal stores (clang's __builtin_nontemporal_store), which bypass the caches. */
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_write_nt(global float* out, float seed) {
+  global float16* o = (global float16*)(out + (size_t)get_global_id(0) * CS_PROBE_CHUNK * 16);
+  float16 v = (float16)(seed);
+  for (int k = 0; k < CS_PROBE_CHUNK; ++k) {
+#ifdef __clang__
+    __builtin_nontemporal_store(v, o + k);
+#else
+    o[k] = v;
+#endif
+    v += 1.0f;
+  }
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_fma(global float* out, uint iters, float seed) {
+  float16 a0 = (float16)(seed), a1 = a0 + 1.0f, a2 = a0 + 2.0f, a3 = a0 + 3.0f, a4 = a0 + 4.0f, a5 = a0 + 5.0f,
+          a6 = a0 + 6.0f, a7 = a0 + 7.0f;
+  const float16 m = (float16)(0.999999f), c = (float16)(1e-7f);
+  for (uint k = 0; k < iters; ++k) {
+    a0 = fma(a0, m, c);
+    a1 = fma(a1, m, c);
+    a2 = fma(a2, m, c);
+    a3 = fma(a3, m, c);
+    a4 = fma(a4, m, c);
+    a5 = fma(a5, m, c);
+    a6 = fma(a6, m, c);
+    a7 = fma(a7, m, c);
+  }
+  vstore16(a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7, get_global_id(0), out);
+}
