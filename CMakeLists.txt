@@ -104,6 +104,8 @@ if(CROWDSKIN_BUILD_BENCH)
   add_executable(crowdskin_bench ${CROWDSKIN_BENCH_SOURCES})
   target_compile_options(crowdskin_bench PRIVATE ${CROWDSKIN_WARNINGS})
   target_link_libraries(crowdskin_bench PRIVATE crowdskin_core benchmark::benchmark)
+  # The native peer is the best plain C++ we can write for this machine.
+  set_source_files_properties(bench/native_peer.cpp PROPERTIES COMPILE_OPTIONS "-O3;-march=native;-mprefer-vector-width=512")
 endif()
 
 add_executable(crowd_example examples/crowd_example.cpp)

@@ -13,6 +13,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include "engine/crowdskin.h"
+
 #include <chrono>
 #include <map>
 #include <memory>
@@ -24,10 +26,19 @@ cs::cl::Runtime& runtime() {
   return rt;
 }
 
+// 0: crowd_walker; 1..4: synthetic:5002,54,K with K = 4, 1, 2, 8.
 const cs::asset::Character& workload(int w) {
   static const auto walker = cs::asset::load_gltf(cs::asset::default_model_path());
-  static const auto synth = cs::asset::make_synthetic(5002, 54, 4);
-  return w == 0 ? walker : synth;
+  static std::map<int, cs::asset::Character> synth;
+  if (w == 0) return walker;
+  const std::uint32_t k = w == 1 ? 4 : w == 2 ? 1 : w == 3 ? 2 : 8;
+  auto it = synth.find(w);
+  if (it == synth.end()) it = synth.emplace(w, cs::asset::make_synthetic(5002, 54, k)).first;
+  return it->second;
+}
+const char* workload_name(int w) {
+  static const char* names[] = {"crowd_walker", "synthetic:5002,54,4", "synthetic:5002,54,1", "synthetic:5002,54,2", "synthetic:5002,54,8"};
+  return names[w];
 }
 
 void BM_Kernel(benchmark::State& st) {
@@ -60,15 +71,17 @@ void BM_Kernel(benchmark::State& st) {
   st.counters["vertices/s"] = benchmark::Counter(verts, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["bytes_written/s"] = benchmark::Counter(double(n) * sk.vertex_count() * 24.0, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
-  st.SetLabel(std::string(w == 0 ? "crowd_walker" : "synthetic:5002,54,4") + " " + cs::cl::method_name(method) + " " +
+  st.SetLabel(std::string(workload_name(w)) + " " + cs::cl::method_name(method) + " " +
               cs::cl::layout_name(layout) + " N=" + std::to_string(n));
 }
 
+// Every kernel x {crowd_walker, synthetic with 4, 1, 2, 8 influences} x 1..4096 instances, instance-major;
+// and the vertex-major (lanes) layout at 4096 for comparison.
 void Args(benchmark::internal::Benchmark* b) {
-  for (int w : {0, 1})
+  for (int w : {0, 1, 2, 3, 4})
     for (int m = 0; m < 4; ++m)
       for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1});  // the lanes layout, for comparison
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1});
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 
@@ -84,4 +97,54 @@ void BM_Roofline(benchmark::State& st) {
   st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))) / 1e6;
 }
 BENCHMARK(BM_Roofline)->Iterations(1)->Unit(benchmark::kMillisecond);
+}  // namespace
+
+namespace {
+// The scheduler end to end: pose evaluation, palette upload, kernels and results ready, per frame.
+void BM_ServiceFrame(benchmark::State& st) {
+  const auto method = cs::cl::kAllMethods[st.range(0)];
+  const auto n = std::uint32_t(st.range(1));
+  const auto& c = workload(1);
+  crowdskin::Service svc;
+  const int ch = svc.add_character(c);
+  for (const auto& s : cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale)) {
+    crowdskin::InstanceDesc d;
+    d.character = ch;
+    d.clip = s.clip;
+    d.time_offset = s.time_offset;
+    d.speed = s.speed;
+    d.proportions = s.proportion;
+    svc.add_instance(d);
+  }
+  svc.skin(method);
+  svc.finish();
+  double t = 0, kernel_ms = 0, pose_ms = 0;
+  for (auto _ : st) {
+    svc.set_time(t += 1.0 / 30);
+    svc.skin(method);
+    const auto f = svc.finish();
+    kernel_ms += f.kernel_ms;
+    pose_ms += f.pose_ms;
+  }
+  st.counters["vertices/s"] = benchmark::Counter(double(c.mesh.vertex_count()) * n, benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["kernel_ms"] = benchmark::Counter(kernel_ms, benchmark::Counter::kAvgIterations);
+  st.counters["pose_ms"] = benchmark::Counter(pose_ms, benchmark::Counter::kAvgIterations);
+  st.SetLabel(std::string("Service end to end synthetic:5002,54,4 ") + cs::cl::method_name(method) + " N=" + std::to_string(n));
+}
+BENCHMARK(BM_ServiceFrame)->ArgsProduct({{0, 1, 2, 3}, {256, 4096}})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.3);
+
+// Pose evaluation alone: clip sampling, local-to-model and palette building for N instances, 1 thread.
+void BM_Pose(benchmark::State& st) {
+  const auto method = cs::cl::kAllMethods[st.range(0)];
+  const auto& c = workload(1);
+  const auto specs = cs::app::varied_instances(c, 256, 3, true, method == cs::cl::Method::kDlbScale);
+  double t = 0;
+  for (auto _ : st) {
+    t += 1.0 / 30;
+    for (const auto& s : specs) benchmark::DoNotOptimize(cs::app::instance_palette(c, s, t, method));
+  }
+  st.counters["instances/s"] = benchmark::Counter(256.0, benchmark::Counter::kIsIterationInvariantRate);
+  st.SetLabel(std::string("pose evaluation, 1 thread, 54 joints, ") + cs::cl::method_name(method));
+}
+BENCHMARK(BM_Pose)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
 }  // namespace

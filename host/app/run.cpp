@@ -49,6 +49,10 @@ RunResult run_crowd(const RunOptions& opt) {
   res.instances = opt.instances;
   res.frames = opt.frames;
   double lbs_kernel = 0;
+  if (opt.roofline) {
+    cl::Runtime probe_rt(split_devices(opt.device).empty() ? opt.device : split_devices(opt.device).front());
+    res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 3);
+  }
   for (cl::Method m : opt.methods) {
     crowdskin::ServiceOptions so;
     so.device = opt.device;
@@ -98,6 +102,11 @@ RunResult run_crowd(const RunOptions& opt) {
     r.kernel_ms_total = sum_kernel;
     r.overlap_ms_per_frame = median(overlap);
     r.devices = svc.device_shares();
+    if (res.roofline.flops_per_s > 0) {
+      const double bytes = 4.0 * svc.stream_floats();
+      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, cl::flops_per_vertex(int(m)));
+      r.fraction_of_roofline = r.kernel_vps / r.roofline_vps;
+    }
     if (m == cl::Method::kLbs) lbs_kernel = sum_kernel;
     res.reports.push_back(r);
   }
@@ -110,13 +119,16 @@ std::string run_json(const RunResult& r) {
   o.precision(6);
   o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
-    << ", \"frames\": " << r.frames << "}, \"methods\": [";
+    << ", \"frames\": " << r.frames << "}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
+    << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
+    << "}, \"methods\": [";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {
     const auto& m = r.reports[k];
     o << (k ? ", " : "") << "{\"method\": \"" << cl::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
-      << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs << ", \"batches\": " << m.batches << ", \"devices\": [";
+      << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs
+      << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches << ", \"devices\": [";
     for (std::size_t d = 0; d < m.devices.size(); ++d)
       o << (d ? ", " : "") << "{\"name\": \"" << cl::json_escape(m.devices[d].name) << "\", \"instances\": " << m.devices[d].instances
         << ", \"vertices_per_s\": " << m.devices[d].vertices_per_s << "}";
@@ -131,14 +143,21 @@ std::string run_table(const RunResult& r) {
   char line[256];
   o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << " vertices, " << r.joints << " joints, " << r.instances
     << " instances, " << r.frames << " frames (medians per frame)\n";
-  std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %10s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",
-                "kernel ms", "pose ms", "overlap ms", "vs LBS");
+  if (r.roofline.flops_per_s > 0) {
+    std::snprintf(line, sizeof line, "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s), FMA %.0f GFLOP/s\n",
+                  r.roofline.write_bytes_per_s / 1e9, r.roofline.write_nt_bytes_per_s / 1e9, r.roofline.flops_per_s / 1e9);
+    o << line;
+  }
+  std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %10s %9s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",
+                "kernel ms", "pose ms", "overlap ms", "vs LBS", "roofline");
   o << line;
   for (const auto& m : r.reports) {
     char ratio[32] = "n/a";
     if (m.ratio_to_lbs > 0) std::snprintf(ratio, sizeof ratio, "%.3f", m.ratio_to_lbs);
-    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9s\n", cl::method_name(m.method), m.kernel_vps / 1e6,
-                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, ratio);
+    char roof[32] = "n/a";
+    if (m.roofline_vps > 0) std::snprintf(roof, sizeof roof, "%.0f%%", 100 * m.fraction_of_roofline);
+    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9s %9s\n", cl::method_name(m.method), m.kernel_vps / 1e6,
+                  m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, ratio, roof);
     o << line;
     if (m.devices.size() > 1)
       for (const auto& d : m.devices) {

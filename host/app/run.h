@@ -1,6 +1,7 @@
 // `crowdskin run`: animate and skin a crowd with the Service and report throughput per method.
 #pragma once
 
+#include "cl/probe.h"
 #include "engine/crowdskin.h"
 
 #include <string>
@@ -22,6 +23,7 @@ struct RunOptions {
   // Instances per batch: several batches per frame let the host evaluate the poses of one batch while
   // the device skins the previous one. 0: as large as memory allows.
   std::uint32_t max_batch{256};
+  bool roofline{true};  // run the bandwidth and FMA probes first
 };
 
 struct RunReport {
@@ -35,11 +37,14 @@ struct RunReport {
   std::size_t batches{0};
   double kernel_ms_total{0};  // over all frames
   double overlap_ms_per_frame{0};
-  std::vector<crowdskin::Service::DeviceShare> devices;  // the split between devices after the run  // median of pose + kernel - wall: host work hidden behind kernels
+  std::vector<crowdskin::Service::DeviceShare> devices;  // the split between devices after the run
+  double roofline_vps{0};           // this method's roofline on the device (probes of the same run)
+  double fraction_of_roofline{0};   // kernel_vps / roofline_vps  // median of pose + kernel - wall: host work hidden behind kernels
 };
 
 struct RunResult {
   std::string device, model;
+  cl::Roofline roofline;  // measured at the start of the run (roofline probes), 0 when skipped
   std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};
   std::vector<RunReport> reports;
 };
