@@ -73,6 +73,8 @@ add_library(crowdskin_core
   host/engine/service.cpp
   host/app/run.cpp
   host/app/bake.cpp
+  host/app/render.cpp
+  host/render/raster.cpp
 )
 target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}

@@ -174,7 +174,8 @@ Character make_candy_wrapper_character() {
     const double x = 2 * u, w1 = std::clamp(x - 0.5, 0.0, 1.0);
     return std::vector<std::pair<int, double>>{{j0, 1 - w1}, {j1, w1}};
   });
-  b.clip("twist", {Builder::rotation_channel(j1, 2.0, 8, [](double t) { return axis_angle(90.0 * t, {1, 0, 0}); })});
+  // 90 degrees per second up to 240: 180 degrees at t = 2 (Fig. 4), 179 / 181 at 2 -+ 1/90 s (Fig. 20).
+  b.clip("twist", {Builder::rotation_channel(j1, 8.0 / 3.0, 8, [](double t) { return axis_angle(90.0 * t, {1, 0, 0}); })});
   return b.done();
 }
 

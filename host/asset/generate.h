@@ -1,5 +1,5 @@
 // The project's own assets, made procedurally (`crowdskin gen-assets`):
-//   candy_wrapper.glb  two joints, a twist clip from 0 to 180 degrees (paper, Fig. 4)
+//   candy_wrapper.glb  two joints, a twist clip from 0 to 240 degrees, 180 at t = 2 s (paper, Fig. 4, 20)
 //   crowd_walker.glb   the default model: about 5000 vertices, 52 joints, 4 smooth influences,
 //                      looping "walk" and "idle" clips (the paper's model size)
 //   tentacle8.glb      an 8-joint chain with 5 to 8 influences per vertex (JOINTS_1 / WEIGHTS_1), "wave"

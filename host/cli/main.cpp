@@ -5,6 +5,7 @@
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
 #include "app/bake.h"
+#include "app/render.h"
 #include "app/run.h"
 #include "app/validate.h"
 
@@ -59,6 +60,12 @@ const char* kUsage =
     "                     offline baking: frames A..B-1 (default: the whole clip) at R fps (30) into\n"
     "                     DIR/frame_*.bin + manifest.json (raw) or frame_*.glb; resumable, shardable;\n"
     "                     with --instances 1 instance 0 is the model exactly as its file animates it\n"
+    "  render MODEL --out FILE.png [--method lbs,dlb,...] [--clip NAME|INDEX] [--time T[,T...]]\n"
+    "         [--instances N] [--color shaded|error|normal|checker] [--against METHOD|kernel] [--size WxH]\n"
+    "         [--offset X,Y,Z] [--view AZIMUTH,ELEVATION] [--device SEL]\n"
+    "                     a picture: one panel per method and time, same camera; --color error colours\n"
+    "                     each vertex by its distance to --against (default dib; 'kernel' compares the\n"
+    "                     OpenCL kernel with the reference) with a legend in model units\n"
     "  gen-assets [--out DIR]  write the project's generated characters (.glb) to DIR (default:\n"
     "                     the source tree's assets/)\n"
     "\n"
@@ -340,6 +347,88 @@ int cmd_bake(const std::vector<std::string>& args) {
   }
 }
 
+std::vector<std::string> split_list(const std::string& v) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  for (;;) {
+    const auto comma = v.find(',', start);
+    out.push_back(v.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+int cmd_render(const std::vector<std::string>& args) {
+  cs::app::RenderOptions o;
+  try {
+    for (std::size_t i = 0; i < args.size(); ++i) {
+      const std::string& a = args[i];
+      auto value = [&]() -> std::string {
+        if (i + 1 >= args.size()) throw std::invalid_argument("render: " + a + " needs a value");
+        return args[++i];
+      };
+      if (a == "--out") o.out = value();
+      else if (a == "--method") o.methods = split_list(value());
+      else if (a == "--clip") o.clip = value();
+      else if (a == "--time") {
+        o.times.clear();
+        for (const auto& t : split_list(value())) o.times.push_back(parse_number("--time", t));
+      } else if (a == "--instances") o.instances = std::uint32_t(parse_count(a, value(), 1, 4096));
+      else if (a == "--color" || a == "--colour") {
+        const std::string v = value();
+        if (v == "shaded") o.colour = cs::app::RenderOptions::Colour::kShaded;
+        else if (v == "error") o.colour = cs::app::RenderOptions::Colour::kError;
+        else if (v == "normal") o.colour = cs::app::RenderOptions::Colour::kNormal;
+        else if (v == "checker") o.colour = cs::app::RenderOptions::Colour::kChecker;
+        else throw std::invalid_argument("--color is shaded, error, normal or checker, not '" + v + "'");
+      } else if (a == "--against") o.against = value();
+      else if (a == "--size") {
+        const std::string v = value();
+        const auto x = v.find('x');
+        if (x == std::string::npos) throw std::invalid_argument("--size needs WxH, not '" + v + "'");
+        o.width = int(parse_count("--size W", v.substr(0, x), 64, 8192));
+        o.height = int(parse_count("--size H", v.substr(x + 1), 64, 8192));
+      } else if (a == "--offset") {
+        const auto p = split_list(value());
+        if (p.size() != 3) throw std::invalid_argument("--offset needs X,Y,Z");
+        o.root_offset = glm::dvec3(parse_number("--offset", p[0]), parse_number("--offset", p[1]), parse_number("--offset", p[2]));
+      } else if (a == "--view") {
+        const auto p = split_list(value());
+        if (p.size() != 2) throw std::invalid_argument("--view needs AZIMUTH,ELEVATION in degrees");
+        o.azimuth = parse_number("--view", p[0]);
+        o.elevation = parse_number("--view", p[1]);
+      } else if (a == "--device") o.device = value();
+      else if (!a.empty() && a[0] == '-') throw std::invalid_argument("render: unknown option '" + a + "'");
+      else if (!o.model.empty()) throw std::invalid_argument("render: more than one model given");
+      else o.model = a;
+    }
+    if (o.model.empty()) o.model = cs::asset::default_model_path();
+    if (o.out.empty()) throw std::invalid_argument("render: --out FILE.png is required");
+  } catch (const std::invalid_argument& e) {
+    return usage_error(e.what());
+  }
+  try {
+    const auto reports = cs::app::render(o);
+    std::printf("wrote %s (%zu panels)\n", o.out.c_str(), reports.size());
+    if (o.colour == cs::app::RenderOptions::Colour::kError)
+      for (const auto& r : reports) std::printf("  %s: max distance to %s %.6g model units\n", r.label.c_str(), o.against.c_str(), r.max_error);
+    return kExitOk;
+  } catch (const cs::asset::LoadError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const cs::cl::NoDevice& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return kExitUsage;
+  } catch (const std::runtime_error& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 3;
+  }
+}
+
 int cmd_gen_assets(const std::vector<std::string>& args) {
   std::string out = cs::asset::assets_dir();
   for (std::size_t i = 0; i < args.size(); ++i) {
@@ -383,6 +472,7 @@ int main(int argc, char** argv) {
     if (cmd == "validate") return cmd_validate(rest);
     if (cmd == "run") return cmd_run(rest);
     if (cmd == "bake") return cmd_bake(rest);
+    if (cmd == "render") return cmd_render(rest);
     return usage_error("unknown command '" + cmd + "'");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "crowdskin: %s\n", e.what());

@@ -213,6 +213,6 @@ TEST(GeneratedAssets, WhatEachOneIsFor) {
   EXPECT_TRUE(scaled);
   const auto candy = asset::load_gltf(asset::assets_dir() + "/candy_wrapper.glb");
   ASSERT_EQ(candy.clips.size(), 1u);
-  const auto end = anim::evaluate(candy, 0, candy.clips[0].end, anim::Wrap::kClamp);
-  EXPECT_NEAR(std::abs(end.locals[1].rotation.w), 0.0, 1e-6);  // twisted by 180 degrees at the end
+  const auto half = anim::evaluate(candy, 0, 2.0, anim::Wrap::kClamp);
+  EXPECT_NEAR(std::abs(half.locals[1].rotation.w), 0.0, 1e-6);  // twisted by 180 degrees at t = 2 s
 }

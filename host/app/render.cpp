@@ -1,0 +1,190 @@
+#include "app/render.h"
+
+#include "app/run.h"
+#include "app/workload.h"
+#include "cl/skinner.h"
+#include "ref/character_mesh.h"
+#include "ref/skin.h"
+#include "render/raster.h"
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <stdexcept>
+
+namespace cs::app {
+namespace {
+
+const std::vector<std::string> kMethods = {"lbs", "dlb", "dlb-precomputed", "dlb-scale", "qlb", "dib"};
+
+cl::Method palette_method(const std::string& m) {
+  if (m == "lbs") return cl::Method::kLbs;
+  if (m == "dlb-precomputed") return cl::Method::kDlbPrecomputed;
+  if (m == "dlb-scale") return cl::Method::kDlbScale;
+  return cl::Method::kDlb;  // dlb, qlb, dib blend the same dual quaternions
+}
+
+ref::Skinned skin_ref(const std::string& m, const ref::Mesh& mesh, const cl::InstancePalette& p) {
+  if (m == "lbs") return ref::skin_lbs(mesh, p.matrices);
+  if (m == "dlb") return ref::skin_dlb(mesh, p.dqs);
+  if (m == "dlb-precomputed") return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
+  if (m == "dlb-scale") return ref::skin_two_phase(mesh, p.matrices, p.dqs);
+  if (m == "qlb") return ref::skin_qlb(mesh, p.dqs);
+  return ref::skin_dib(mesh, p.dqs);
+}
+
+std::string upper(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return char(std::toupper(c)); });
+  return s;
+}
+
+struct Panel {
+  std::string label;
+  std::vector<glm::dvec3> pos, nrm;
+  std::vector<double> err;
+};
+
+}  // namespace
+
+std::vector<PanelReport> render(const RenderOptions& opt) {
+  if (opt.out.empty()) throw std::invalid_argument("render needs --out FILE.png");
+  if (opt.width < 64 || opt.height < 64 || opt.width > 8192 || opt.height > 8192)
+    throw std::invalid_argument("--size must be between 64x64 and 8192x8192");
+  if (opt.methods.empty()) throw std::invalid_argument("--method needs at least one method");
+  for (const auto& m : opt.methods)
+    if (std::find(kMethods.begin(), kMethods.end(), m) == kMethods.end())
+      throw std::invalid_argument("unknown method '" + m + "' (use lbs, dlb, dlb-precomputed, dlb-scale, qlb or dib)");
+  if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel" &&
+      std::find(kMethods.begin(), kMethods.end(), opt.against) == kMethods.end())
+    throw std::invalid_argument("--against is a method or 'kernel', not '" + opt.against + "'");
+  if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
+  const asset::Character c = load_model(opt.model);
+  int clip = c.clips.empty() ? -1 : 0;
+  if (!opt.clip.empty()) {
+    clip = -2;
+    for (std::size_t k = 0; k < c.clips.size(); ++k)
+      if (c.clips[k].name == opt.clip || std::to_string(k) == opt.clip) clip = int(k);
+    if (clip == -2) throw std::invalid_argument("--clip " + opt.clip + ": no such clip");
+  }
+  // --offset moves the model's own origin: rest positions shifted by o and every palette conjugated
+  // by T(o) (C' = T C T^-1), which changes nothing for LBS, DLB and DIB (bi-invariant) but moves the
+  // joints away from the origin that QLB blends translations about (the paper's Fig. 6).
+  ref::Mesh mesh = ref::to_ref_mesh(c);
+  for (auto& p : mesh.positions) p += opt.root_offset;
+  const glm::dmat4 shift = glm::translate(glm::dmat4(1.0), opt.root_offset), unshift = glm::inverse(shift);
+  const dq::dualquatd dshift = dq::from_rotation_translation(dq::Quat<double>(1, 0, 0, 0), opt.root_offset);
+  auto moved = [&](cl::InstancePalette p) {
+    for (auto& m : p.matrices) m = shift * m * unshift;
+    for (auto& q : p.dqs) q = dshift * q * dq::conjugate_quat(dshift);
+    return p;
+  };
+  const std::size_t V = mesh.vertex_count();
+  glm::dvec3 lo0(1e300), hi0(-1e300);
+  for (const auto& p : mesh.positions) {
+    lo0 = glm::min(lo0, p);
+    hi0 = glm::max(hi0, p);
+  }
+  const double spacing = 1.2 * glm::length(hi0 - lo0);
+  auto specs = varied_instances(c, opt.instances, 11, opt.instances > 1, false);
+  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
+  for (std::uint32_t i = 0; i < opt.instances; ++i) {
+    specs[i].clip = clip;
+    specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0, double(i / side) * spacing));
+  }
+  std::unique_ptr<cl::Runtime> rt;
+  std::unique_ptr<cl::Skinner> sk;
+  if (opt.colour == RenderOptions::Colour::kError && opt.against == "kernel") {
+    rt = std::make_unique<cl::Runtime>(opt.device);
+    sk = std::make_unique<cl::Skinner>(*rt, cl::pack_rest(c));
+  }
+  std::vector<Panel> panels;
+  for (double t : opt.times)
+    for (const auto& m : opt.methods) {
+      Panel p;
+      char lab[96];
+      std::snprintf(lab, sizeof lab, opt.times.size() > 1 ? "%s  T=%.3f" : "%s", upper(m).c_str(), t);
+      p.label = lab;
+      std::vector<cl::InstancePalette> pals;
+      for (std::uint32_t i = 0; i < opt.instances; ++i) {
+        const auto pal = moved(instance_palette(c, specs[i], t, palette_method(m)));
+        const auto s = skin_ref(m, mesh, pal);
+        p.pos.insert(p.pos.end(), s.positions.begin(), s.positions.end());
+        p.nrm.insert(p.nrm.end(), s.normals.begin(), s.normals.end());
+        if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel") {
+          const auto pa = moved(instance_palette(c, specs[i], t, palette_method(opt.against)));
+          const auto want = skin_ref(opt.against, mesh, pa);
+          for (std::size_t v = 0; v < V; ++v) p.err.push_back(glm::length(s.positions[v] - want.positions[v]));
+        }
+        pals.push_back(pal);
+      }
+      if (sk) {
+        if (m == "qlb" || m == "dib") throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
+        const cl::Method km = palette_method(m);
+        const auto stride = cl::palette_stride(opt.instances);
+        const auto out = sk->skin(km, cl::Layout::kInstanceMajor, cl::pack_palettes(km, pals, stride), opt.instances, stride, false);
+        for (std::uint32_t i = 0; i < opt.instances; ++i)
+          for (std::size_t v = 0; v < V; ++v) {
+            const std::size_t at = cl::output_index(cl::Layout::kInstanceMajor, i, std::uint32_t(v), 0, std::uint32_t(V), 6);
+            p.err.push_back(glm::length(glm::dvec3(out[at], out[at + 1], out[at + 2]) - p.pos[i * V + v]));
+          }
+      }
+      panels.push_back(std::move(p));
+    }
+  // One camera for every panel, fitted to the union of their bounds.
+  glm::dvec3 lo(1e300), hi(-1e300);
+  for (const auto& p : panels)
+    for (const auto& q : p.pos) {
+      lo = glm::min(lo, q);
+      hi = glm::max(hi, q);
+    }
+  double emax = 0;
+  for (const auto& p : panels)
+    for (double e : p.err) emax = std::max(emax, e);
+  const bool error = opt.colour == RenderOptions::Colour::kError;
+  const int n = int(panels.size());
+  const int cols = std::min(n, 4), rows = (n + cols - 1) / cols;
+  const int legend = error ? 70 : 0;
+  const int pw = opt.width / cols, ph = (opt.height - legend) / rows;
+  render::Image img(opt.width, opt.height, glm::vec3(0.97f, 0.97f, 0.96f));
+  std::vector<std::uint32_t> idx;
+  for (std::uint32_t i = 0; i < opt.instances; ++i)
+    for (auto k : c.indices) idx.push_back(k + i * std::uint32_t(V));
+  std::vector<PanelReport> reports;
+  for (int k = 0; k < n; ++k) {
+    const Panel& p = panels[std::size_t(k)];
+    const int x0 = (k % cols) * pw, y0 = (k / cols) * ph;
+    const auto cam = render::fit_camera(lo, hi, opt.azimuth, opt.elevation, x0, y0 + 30, pw, ph - 30);
+    std::vector<glm::vec3> col(p.pos.size(), glm::vec3(0.85f, 0.78f, 0.68f));
+    double pmax = 0;
+    for (std::size_t v = 0; v < p.pos.size(); ++v) {
+      if (error) {
+        col[v] = render::heat(emax > 0 ? p.err[v] / emax : 0.0);
+        pmax = std::max(pmax, p.err[v]);
+      } else if (opt.colour == RenderOptions::Colour::kNormal) {
+        col[v] = glm::vec3(0.5 + 0.5 * glm::normalize(p.nrm[v]));
+      } else if (opt.colour == RenderOptions::Colour::kChecker) {
+        const glm::dvec3 q = glm::floor((mesh.positions[v % V] - lo0) / (glm::length(hi0 - lo0) / 8.0));
+        col[v] = (int(q.x + q.y + q.z) & 1) ? glm::vec3(0.85f, 0.3f, 0.25f) : glm::vec3(0.92f, 0.88f, 0.8f);
+      }
+    }
+    render::draw_mesh(img, cam, p.pos, p.nrm, col, idx);
+    std::string label = p.label;
+    if (error) {
+      char e[64];
+      std::snprintf(e, sizeof e, "  MAX %.3g", pmax);
+      label += e;
+    }
+    render::draw_text(img, x0 + 10, y0 + 8, label, glm::vec3(0.1f));
+    reports.push_back({p.label, pmax});
+  }
+  if (error)
+    render::draw_colour_bar(img, opt.width / 4, opt.height - legend + 26, opt.width / 2, 14, 0.0, emax,
+                            "DISTANCE TO " + upper(opt.against) + " (MODEL UNITS)");
+  if (!render::write_png(opt.out, img)) throw std::runtime_error(opt.out + ": cannot be written");
+  return reports;
+}
+
+}  // namespace cs::app

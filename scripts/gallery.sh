@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Renders the gallery of the paper's artefacts into docs/gallery/ (and prints the measured errors).
+# Usage: scripts/gallery.sh   (needs a Release build: scripts/build.sh)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ -x build/crowdskin ] || scripts/build.sh
+cs=./build/crowdskin
+out=docs/gallery
+mkdir -p "$out"
+# Fig. 4 / 14: the candy wrapper at 180 degrees of twist: LBS collapses, DLB keeps the volume.
+$cs render assets/candy_wrapper.glb --method lbs,dlb --time 2 --view 55,25 --size 1000x420 --color checker --out $out/candy_wrapper_lbs_dlb.png
+# Fig. 6: QLB blends translations about the origin: with the arm 3 units away it drifts; DLB does not.
+$cs render assets/candy_wrapper.glb --method qlb,dlb --time 1.5 --offset 0,1,0 --view 0,0 --size 1000x500 --color checker --out $out/qlb_drift.png
+# Fig. 20: per-vertex antipodality takes the short way: from 179 to 181 degrees DLB flips; LBS does not.
+$cs render assets/candy_wrapper.glb --method dlb,lbs --time 1.98889,2.01111 --view 55,25 --size 1200x600 --color checker --out $out/flip_179_181.png
+# Fig. 13: a scaled arm flexing: two-phase DLB against LBS of the same scaled joints.
+$cs render assets/scaled_arm.glb --method lbs,dlb-scale --clip flex --time 0.6 --view 20,70 --size 1000x420 --out $out/scaled_arm.png
+# Fig. 25: DLB against DIB on the bundled character, coloured by the distance (the paper: at most 0.29 units).
+$cs render --method dlb --color error --against dib --time 0.25 --size 700x700 --out $out/dlb_vs_dib_error.png
+# The OpenCL kernel against the double-precision reference, same colouring.
+$cs render --method dlb --color error --against kernel --time 0.25 --size 700x700 --out $out/kernel_vs_reference.png
+# A crowd frame.
+$cs render --method dlb --instances 36 --time 0.3 --view 35,25 --size 1200x800 --out $out/crowd.png
+ls -la $out
