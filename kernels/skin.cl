@@ -3,11 +3,12 @@
  * One work-item skins one vertex for CS_LANES (16) instances at once with explicit float16
  * arithmetic: rest data and joint indices are uniform across the lanes, palettes are joint-major
  * with instances innermost (see abi.h), so every palette component is one contiguous vload16.
- * NDRange: (palette_stride / CS_LANES, ceil(vertex_count / CS_WORK_GROUP_VERTICES)), local size
+ * NDRange: (ceil(vertex_count / CS_WORK_GROUP_VERTICES), palette_stride / CS_LANES), local size
  * (1, 1): a work-item loops over CS_WORK_GROUP_VERTICES consecutive vertices of the same 16
- * instances, so their (tiled, contiguous) palettes stay in L1 and each instance's output is written
- * sequentially. Work-groups of one work-item: PoCL's work-item loops around explicit float16 code
- * measured 2x slower.
+ * instances. Vertex chunks are the fastest-varying dimension, so consecutive work-groups use the
+ * same instance block and its (tiled, contiguous) palette stays in L1/L2 instead of being reloaded
+ * from memory by every work-group. Work-groups of one work-item: PoCL's work-item loops around
+ * explicit float16 code measured 2x slower.
  *
  * Build options: -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout).
  * Every kernel follows the double-precision reference in host/ref (same fallbacks).
@@ -286,8 +287,8 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
       global const float *pal, global float *out, const cs_skin_params prm
 
 #define CS_CHUNK(BODY)                                                               \
-  const uint i0 = get_global_id(0) * CS_LANES;                                       \
-  const uint v_begin = get_global_id(1) * CS_WORK_GROUP_VERTICES;                    \
+  const uint i0 = get_global_id(1) * CS_LANES;                                       \
+  const uint v_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                    \
   const uint v_end = min(v_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count); \
   CS_TILE_DECL                                                                       \
   for (uint v = v_begin; v < v_end; ++v) BODY;                                       \

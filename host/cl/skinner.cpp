@@ -210,7 +210,7 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
     k.setArg(6, sizeof(prm), &prm);
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
     ::cl::Event ev;
-    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(stride / CS_LANES, chunks), ::cl::NDRange(1, 1), wait, &ev);
+    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(chunks, stride / CS_LANES), ::cl::NDRange(1, 1), wait, &ev);
     return ev;
   } catch (const ::cl::Error& e) {
     rt_.fail(e, std::string("enqueueing skin_") + method_name(method));
