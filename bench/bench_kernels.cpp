@@ -4,6 +4,7 @@
 // is reported beside it as the counter wall_ms. Counters: vertices/s (skinned vertices per second of
 // device time) and bytes_written/s. Run: build/crowdskin_bench --benchmark_filter=Kernel
 //   --benchmark_out=results.json --benchmark_out_format=json
+#include "app/run.h"
 #include "app/workload.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
@@ -107,15 +108,7 @@ void BM_ServiceFrame(benchmark::State& st) {
   const auto& c = workload(1);
   crowdskin::Service svc;
   const int ch = svc.add_character(c);
-  for (const auto& s : cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale)) {
-    crowdskin::InstanceDesc d;
-    d.character = ch;
-    d.clip = s.clip;
-    d.time_offset = s.time_offset;
-    d.speed = s.speed;
-    d.proportions = s.proportion;
-    svc.add_instance(d);
-  }
+  cs::app::add_instances(svc, ch, cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale));
   svc.skin(method);
   svc.finish();
   double t = 0, kernel_ms = 0, pose_ms = 0;

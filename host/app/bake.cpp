@@ -128,20 +128,12 @@ BakeResult bake(const BakeOptions& opt) {
     auto& s = specs[i];
     s.clip = clip;
     if (vary) s.root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
-    crowdskin::InstanceDesc d;
-    d.character = ch;
-    d.clip = s.clip;
-    d.time_offset = s.time_offset;
-    d.speed = s.speed;
-    d.loop = vary;
-    d.root = s.root;
-    d.proportions = s.proportion;
-    svc.add_instance(d);
     json root = json::array();
     for (int col = 0; col < 4; ++col)
       for (int r = 0; r < 4; ++r) root.push_back(float(s.root[col][r]));
     instances.push_back({{"clip", clip}, {"time_offset", s.time_offset}, {"speed", s.speed}, {"loop", vary}, {"root", root}});
   }
+  add_instances(svc, ch, specs);
   json parts = json::array();
   for (const auto& p : c.parts)
     parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset}, {"vertex_count", p.vertex_count}});

@@ -1,5 +1,6 @@
 #include "app/render.h"
 
+#include "app/bake.h"
 #include "app/run.h"
 #include "app/workload.h"
 #include "cl/skinner.h"
@@ -183,7 +184,7 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
   if (error)
     render::draw_colour_bar(img, opt.width / 4, opt.height - legend + 26, opt.width / 2, 14, 0.0, emax,
                             "DISTANCE TO " + upper(opt.against) + " (MODEL UNITS)");
-  if (!render::write_png(opt.out, img)) throw std::runtime_error(opt.out + ": cannot be written");
+  if (!render::write_png(opt.out, img)) throw WriteError(opt.out + ": cannot be written");
   return reports;
 }
 

@@ -17,6 +17,23 @@ asset::Character load_model(const std::string& model) {
   return asset::load_gltf(model);
 }
 
+int add_instances(crowdskin::Service& svc, int ch, const std::vector<InstanceSpec>& specs) {
+  int first = -1;
+  for (const auto& s : specs) {
+    crowdskin::InstanceDesc d;
+    d.character = ch;
+    d.clip = s.clip;
+    d.time_offset = s.time_offset;
+    d.speed = s.speed;
+    d.loop = s.wrap == anim::Wrap::kLoop;
+    d.root = s.root;
+    d.proportions = s.proportion;
+    const int id = svc.add_instance(d);
+    if (first < 0) first = id;
+  }
+  return first;
+}
+
 std::vector<std::string> split_devices(const std::string& sel) {
   std::vector<std::string> out;
   if (sel.find(',') == std::string::npos) return out;
@@ -63,15 +80,7 @@ RunResult run_crowd(const RunOptions& opt) {
     crowdskin::Service svc(so);
     res.device = svc.device().name;
     const int ch = svc.add_character(c);
-    for (const auto& s : varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale)) {
-      crowdskin::InstanceDesc d;
-      d.character = ch;
-      d.clip = s.clip;
-      d.time_offset = s.time_offset;
-      d.speed = s.speed;
-      d.proportions = s.proportion;
-      svc.add_instance(d);
-    }
+    add_instances(svc, ch, varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale));
     svc.skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
     svc.finish();
     std::vector<double> wall, kernel, pose, overlap;

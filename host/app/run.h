@@ -1,6 +1,7 @@
 // `crowdskin run`: animate and skin a crowd with the Service and report throughput per method.
 #pragma once
 
+#include "app/workload.h"
 #include "cl/probe.h"
 #include "engine/crowdskin.h"
 
@@ -57,6 +58,9 @@ std::string run_table(const RunResult& r);
 
 // Loads MODEL, which may be a glTF path or synthetic:V,J,K.
 asset::Character load_model(const std::string& model);
+
+// Adds `specs` as instances of character `ch` to `svc`; returns the first instance id.
+int add_instances(crowdskin::Service& svc, int ch, const std::vector<InstanceSpec>& specs);
 
 // "0,1" -> {"0", "1"}; a selector without commas -> {} (the single-device path).
 std::vector<std::string> split_devices(const std::string& sel);

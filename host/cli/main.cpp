@@ -76,6 +76,30 @@ const char* kUsage =
     "exit codes: 0 success, 1 a check failed, 2 bad usage, bad input or no OpenCL platform/device,\n"
     "            3 an output file could not be written (full disk, unwritable directory)\n";
 
+// Runs a command's body and turns the errors it may raise into a message and the documented exit
+// code: 3 for an output that could not be written, 2 for bad input, a bad model or no device.
+template <class F>
+int guarded(F&& body) {
+  try {
+    return body();
+  } catch (const cs::app::WriteError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 3;
+  } catch (const cs::asset::LoadError& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 2;
+  } catch (const cs::cl::NoDevice& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 2;
+  } catch (const cs::cl::NoPlatform& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 2;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "crowdskin: %s\n", e.what());
+    return 2;
+  }
+}
+
 int usage_error(const std::string& msg) {
   std::fprintf(stderr, "crowdskin: %s\n(run 'crowdskin --help' for usage)\n", msg.c_str());
   return kExitUsage;
@@ -87,14 +111,11 @@ int cmd_devices(const std::vector<std::string>& args) {
     if (a == "--json") json = true;
     else return usage_error("devices: unknown option '" + a + "'");
   }
-  try {
+  return guarded([&]() -> int {
     const auto devices = cs::cl::list_devices();
     std::fputs((json ? cs::cl::devices_json(devices) : cs::cl::format_devices(devices)).c_str(), stdout);
     return kExitOk;
-  } catch (const cs::cl::NoPlatform& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  }
+  });
 }
 
 int cmd_demo(const std::vector<std::string>& args) {
@@ -129,7 +150,7 @@ int cmd_inspect(const std::vector<std::string>& args) {
     if (!a.empty() && a[0] == '-') return usage_error("inspect: unknown option '" + a + "'");
     model = a;
   }
-  try {
+  return guarded([&]() -> int {
     const auto c = cs::asset::load_gltf(model);
     std::printf("%s\n  %zu nodes, %zu palette joints in %zu skins, %zu parts, %zu vertices, %zu triangles, max %d influences%s\n",
                 model.c_str(), c.nodes.size(), c.joints.size(), c.skins.size(), c.parts.size(), c.mesh.vertex_count(),
@@ -143,10 +164,7 @@ int cmd_inspect(const std::vector<std::string>& args) {
       std::printf("  clip '%s': %zu channels, keys %.4f..%.4f s\n", cl.name.c_str(), cl.channels.size(), cl.start, cl.end);
     for (const auto& w : c.warnings) std::printf("  warning: %s\n", w.c_str());
     return kExitOk;
-  } catch (const cs::asset::LoadError& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  }
+  });
 }
 
 // Options shared by the commands that take them.
@@ -209,7 +227,7 @@ int cmd_validate(const std::vector<std::string>& args) {
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
-  try {
+  return guarded([&]() -> int {
     const auto c = cs::asset::load_gltf(a.model);
     cs::cl::Runtime rt(a.device);
     cs::app::ValidateOptions opt;
@@ -223,16 +241,7 @@ int cmd_validate(const std::vector<std::string>& args) {
     for (const auto& r : reports)
       if (!r.pass()) return 1;
     return kExitOk;
-  } catch (const cs::asset::LoadError& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoDevice& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoPlatform& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  }
+  });
 }
 
 int cmd_run(const std::vector<std::string>& args) {
@@ -242,7 +251,7 @@ int cmd_run(const std::vector<std::string>& args) {
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
-  try {
+  return guarded([&]() -> int {
     cs::app::RunOptions opt;
     opt.model = a.model;
     if (a.instances) opt.instances = a.instances;
@@ -255,19 +264,7 @@ int cmd_run(const std::vector<std::string>& args) {
     const auto r = cs::app::run_crowd(opt);
     std::fputs((a.json ? cs::app::run_json(r) : cs::app::run_table(r)).c_str(), stdout);
     return kExitOk;
-  } catch (const cs::asset::LoadError& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoDevice& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoPlatform& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  }
+  });
 }
 
 double parse_number(const std::string& opt, const std::string& v) {
@@ -324,27 +321,12 @@ int cmd_bake(const std::vector<std::string>& args) {
     return usage_error(e.what());
   }
   o.progress = isatty(2) != 0;
-  try {
+  return guarded([&]() -> int {
     const auto r = cs::app::bake(o);
     std::printf("baked %u frames (%u already complete) into %s; manifest %s\n", r.frames_written, r.frames_skipped, o.out_dir.c_str(),
                 r.manifest.c_str());
     return kExitOk;
-  } catch (const cs::app::WriteError& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return 3;
-  } catch (const cs::asset::LoadError& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoDevice& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoPlatform& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  }
+  });
 }
 
 std::vector<std::string> split_list(const std::string& v) {
@@ -408,25 +390,13 @@ int cmd_render(const std::vector<std::string>& args) {
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
-  try {
+  return guarded([&]() -> int {
     const auto reports = cs::app::render(o);
     std::printf("wrote %s (%zu panels)\n", o.out.c_str(), reports.size());
     if (o.colour == cs::app::RenderOptions::Colour::kError)
       for (const auto& r : reports) std::printf("  %s: max distance to %s %.6g model units\n", r.label.c_str(), o.against.c_str(), r.max_error);
     return kExitOk;
-  } catch (const cs::asset::LoadError& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const cs::cl::NoDevice& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return kExitUsage;
-  } catch (const std::runtime_error& e) {
-    std::fprintf(stderr, "crowdskin: %s\n", e.what());
-    return 3;
-  }
+  });
 }
 
 int cmd_gen_assets(const std::vector<std::string>& args) {

@@ -10,6 +10,8 @@
 #include "support/opencl.h"
 #include "support/shared_assets.h"
 
+#include "support/cli.h"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -23,19 +25,7 @@
 
 namespace {
 
-struct Run {
-  int code;
-  std::string out;
-};
-Run run(const std::string& args) {
-  const std::string cmd = CROWDSKIN_BINARY " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using cs::test::run;
 
 std::string read(const std::string& p) {
   std::ifstream f(p, std::ios::binary);
@@ -241,12 +231,9 @@ TEST(MultiDevice, SplitByMeasuredThroughputAndSameOutput) {
   auto r = run("run --device 0,0 --instances 256 --frames 6 --method dlb --json");  // one device twice
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("is given twice"), std::string::npos) << r.out;
-  const std::string cmd = env + CROWDSKIN_BINARY " run --device 0,1 --instances 256 --frames 6 --method dlb --json 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-  ASSERT_EQ(WEXITSTATUS(pclose(p)), 0) << out;
+  const auto two = run("run --device 0,1 --instances 256 --frames 6 --method dlb --json", env);
+  ASSERT_EQ(two.code, 0) << two.out;
+  const std::string& out = two.out;
   const auto j = nlohmann::json::parse(out);
   const auto& devs = j["methods"][0]["devices"];
   ASSERT_EQ(devs.size(), 2u);
@@ -255,12 +242,12 @@ TEST(MultiDevice, SplitByMeasuredThroughputAndSameOutput) {
     EXPECT_GT(d["instances"].get<int>(), 0);
     EXPECT_GT(d["vertices_per_s"].get<double>(), 0.0);
   }
-  const auto one = cs::test::temp_dir("md-one"), two = cs::test::temp_dir("md-two");
+  const auto one_dir = cs::test::temp_dir("md-one"), two_dir = cs::test::temp_dir("md-two");
   const std::string args = " --instances 40 --frames 0:3";
-  ASSERT_EQ(run("bake " + cs::asset::default_model_path() + " --out " + one + args).code, 0);
-  ASSERT_EQ(std::system((env + CROWDSKIN_BINARY " bake " + cs::asset::default_model_path() + " --out " + two + args + " --device 0,1 > /dev/null").c_str()), 0);
-  for (const auto& f : frame_files(one)) {
-    const std::string a = read(one + "/" + f), b = read(two + "/" + f);
+  ASSERT_EQ(run("bake " + cs::asset::default_model_path() + " --out " + one_dir + args).code, 0);
+  ASSERT_EQ(run("bake " + cs::asset::default_model_path() + " --out " + two_dir + args + " --device 0,1", env).code, 0);
+  for (const auto& f : frame_files(one_dir)) {
+    const std::string a = read(one_dir + "/" + f), b = read(two_dir + "/" + f);
     ASSERT_EQ(a.size(), b.size());
     const float* fa = reinterpret_cast<const float*>(a.data());
     const float* fb = reinterpret_cast<const float*>(b.data());
@@ -268,6 +255,6 @@ TEST(MultiDevice, SplitByMeasuredThroughputAndSameOutput) {
     for (std::size_t k = 0; k < a.size() / 4; ++k) e = std::max(e, double(std::abs(fa[k] - fb[k])));
     EXPECT_LT(e, 1e-5) << f;
   }
-  std::filesystem::remove_all(one);
-  std::filesystem::remove_all(two);
+  std::filesystem::remove_all(one_dir);
+  std::filesystem::remove_all(two_dir);
 }

@@ -1,4 +1,6 @@
 // The crowdskin command, run as a user would.
+#include "support/cli.h"
+
 #include <gtest/gtest.h>
 
 #include <array>
@@ -7,19 +9,7 @@
 #include <sys/wait.h>
 
 namespace {
-struct Run {
-  int code;
-  std::string out;
-};
-Run run(const std::string& args, const std::string& env = "") {
-  const std::string cmd = env + " " CROWDSKIN_BINARY " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using cs::test::run;
 }  // namespace
 
 TEST(Cli, HelpAndVersion) {

@@ -4,6 +4,8 @@
 
 #include "support/shared_assets.h"
 
+#include "support/cli.h"
+
 #include <gtest/gtest.h>
 
 #include <array>
@@ -12,19 +14,7 @@
 
 namespace {
 
-struct Run {
-  int code;
-  std::string out;
-};
-Run run(const std::string& args) {
-  const std::string cmd = CROWDSKIN_BINARY " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
+using cs::test::run;
 
 // Two quads facing the viewer: a red one at z = 0 covering [-1, 1]^2 and a green one nearer (z = 1)
 // covering [0, 1]^2.
