@@ -122,6 +122,8 @@ std::string Runtime::derived_options() const {
   } catch (const ::cl::Error&) {
   }
   if (info_.type == "CPU") o += " -DCS_DEVICE_CPU=1";
+  // Extra options for experiments (e.g. -cl-fast-relaxed-math), measured in docs/PERFORMANCE.md.
+  if (const char* e = std::getenv("CROWDSKIN_CL_OPTIONS"); e && *e) o += std::string(" ") + e;
   return o;
 }
 
