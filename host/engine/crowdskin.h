@@ -87,6 +87,16 @@ class Service {
   Service& operator=(const Service&) = delete;
 
   int add_character(cs::asset::Character c);            // returns the character id
+  // Floats between consecutive instances of `character` in the (instance-major) output: its vertex
+  // count times stream_floats(), rounded up to 16 (64-byte aligned).
+  std::size_t instance_stride(int character) const;
+  // Have the kernels write `character`'s results into caller memory: its k-th instance (in the order
+  // added) at memory + k * instance_stride(character). `memory` must be 64-byte aligned, hold
+  // instances x instance_stride floats and stay valid while the Service uses it. On devices that
+  // share host memory (PoCL) the kernels write there directly (CL_MEM_USE_HOST_PTR, no copy); after
+  // finish() the memory holds the frame. Not with keep_previous or the vertex-major layout. nullptr
+  // goes back to the Service's own buffers. Throws std::invalid_argument.
+  void set_output_memory(int character, float* memory, std::size_t floats);
   int add_instance(const InstanceDesc& d);               // returns the instance id; throws std::invalid_argument
   std::size_t instance_count() const;
   std::uint32_t vertex_count(int character) const;

@@ -39,6 +39,8 @@ struct Service::Impl {
     std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;  // one per device
     std::vector<int> instances;
     std::vector<BatchBuffers> batches;
+    float* user_out{nullptr};  // caller memory for the output (set_output_memory)
+    std::size_t user_floats{0};
   };
 
   Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
@@ -145,7 +147,12 @@ struct Service::Impl {
                 b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
                 b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
               }
-              for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE);
+              if (c.user_out) {
+                float* at = c.user_out + std::size_t(p.first) * cs::cl::instance_stride(c.skinners[d]->vertex_count(), stream_floats());
+                b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
+              } else {
+                for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE);
+              }
               c.batches.push_back(std::move(b));
             }
             share[d] += parts[d];
@@ -255,6 +262,9 @@ int Service::add_instance(const InstanceDesc& d) {
   impl_->inst.push_back(d);
   impl_->spec.push_back(s);
   auto& list = impl_->chars[std::size_t(d.character)].instances;
+  if (impl_->chars[std::size_t(d.character)].user_out)
+    throw std::invalid_argument("instance: character " + std::to_string(d.character) + " writes into caller memory sized for its instances; "
+                                "call set_output_memory again after adding instances");
   impl_->where.emplace_back(d.character, std::uint32_t(list.size()));
   list.push_back(int(impl_->inst.size()) - 1);
   impl_->planned = false;
@@ -262,6 +272,30 @@ int Service::add_instance(const InstanceDesc& d) {
 }
 
 std::size_t Service::instance_count() const { return impl_->inst.size(); }
+
+std::size_t Service::instance_stride(int character) const {
+  return cs::cl::instance_stride(vertex_count(character), stream_floats());
+}
+
+void Service::set_output_memory(int character, float* memory, std::size_t floats) {
+  if (character < 0 || std::size_t(character) >= impl_->chars.size())
+    throw std::invalid_argument("set_output_memory: character " + std::to_string(character) + " is not registered");
+  auto& c = impl_->chars[std::size_t(character)];
+  if (memory) {
+    if (impl_->opt.keep_previous) throw std::invalid_argument("set_output_memory: not with keep_previous");
+    if (impl_->opt.layout != Layout::kInstanceMajor) throw std::invalid_argument("set_output_memory: needs the instance-major layout");
+    if (reinterpret_cast<std::uintptr_t>(memory) % 64 != 0) throw std::invalid_argument("set_output_memory: memory must be 64-byte aligned");
+    const std::size_t need = c.instances.size() * instance_stride(character);
+    if (floats < need)
+      throw std::invalid_argument("set_output_memory: " + std::to_string(floats) + " floats given, " + std::to_string(need) + " needed (" +
+                                  std::to_string(c.instances.size()) + " instances x " + std::to_string(instance_stride(character)) + ")");
+  }
+  impl_->unmap_all();
+  for (auto& r : impl_->rts) r->queue().finish();
+  c.user_out = memory;
+  c.user_floats = floats;
+  impl_->planned = false;
+}
 std::uint32_t Service::vertex_count(int character) const { return impl_->chars.at(std::size_t(character)).skinners[0]->vertex_count(); }
 std::uint32_t Service::stream_floats() const { return impl_->stream_floats(); }
 void Service::set_time(double t) { impl_->t = t; }
@@ -361,6 +395,10 @@ FrameStats Service::finish() {
         dev_verts[std::size_t(b.dev)] += double(b.plan.count) * c.skinners[0]->vertex_count();
       }
     }
+  for (auto& c : I.chars)
+    if (c.user_out)
+      for (auto& b : c.batches)
+        if (!b.mapped[os]) b.mapped[os] = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.out[os], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
   I.stats.kernel_ms = kernel;
   I.stats.wall_ms = ms_since(I.started);
   for (std::size_t d = 0; d < I.rts.size(); ++d)

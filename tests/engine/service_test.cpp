@@ -186,3 +186,44 @@ TEST(Service, BadInstancesAreRejected) {
   EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
   EXPECT_THROW(svc.vertices(0), std::out_of_range);
 }
+
+// Results written straight into caller memory equal the Service's own buffers; on PoCL the kernels
+// write there directly (the pointer handed back is the caller's).
+TEST(Service, WritesIntoCallerMemory) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service own, caller;
+  add_crowd(own, own.add_character(walker()), 40);
+  add_crowd(caller, caller.add_character(walker()), 40);
+  const std::size_t stride = caller.instance_stride(0);
+  EXPECT_EQ(stride % 16, 0u);
+  float* mem = static_cast<float*>(std::aligned_alloc(64, 40 * stride * sizeof(float)));
+  EXPECT_THROW(caller.set_output_memory(0, mem + 1, 40 * stride), std::invalid_argument);  // not aligned
+  EXPECT_THROW(caller.set_output_memory(0, mem, 39 * stride), std::invalid_argument);      // too small
+  caller.set_output_memory(0, mem, 40 * stride);
+  crowdskin::InstanceDesc more;
+  EXPECT_THROW(caller.add_instance(more), std::invalid_argument);  // sized for 40
+  for (auto* s : {&own, &caller}) {
+    s->set_time(0.7);
+    s->skin(crowdskin::Method::kDlb);
+    s->finish();
+  }
+  const std::size_t n = std::size_t(own.vertex_count(0)) * own.stream_floats();
+  for (int i = 0; i < 40; ++i)
+    ASSERT_EQ(std::vector<float>(mem + std::size_t(i) * stride, mem + std::size_t(i) * stride + n),
+              std::vector<float>(own.vertices(i), own.vertices(i) + n))
+        << "instance " << i;
+  if (rt->info().platform_name.find("Portable Computing Language") != std::string::npos) {
+    EXPECT_EQ(caller.vertices(0), mem);
+  }
+  caller.set_output_memory(0, nullptr, 0);
+  caller.skin(crowdskin::Method::kDlb);
+  caller.finish();
+  EXPECT_NE(caller.vertices(0), mem);
+  std::free(mem);
+  crowdskin::ServiceOptions prev;
+  prev.keep_previous = true;
+  crowdskin::Service p(prev);
+  p.add_character(walker());
+  alignas(64) float dummy[16];
+  EXPECT_THROW(p.set_output_memory(0, dummy, 16), std::invalid_argument);
+}
