@@ -50,7 +50,7 @@ const char* kUsage =
     "                     the max relative to the bounding-box diagonal, the max normal angle error and\n"
     "                     the non-finite count; exit 0 when every method is within its tolerance, 1\n"
     "                     when one is not, 2 on bad input or no device\n"
-    "  run [MODEL] [--instances N] [--frames F] [--method M|all] [--device SEL] [--json]\n"
+    "  run [MODEL] [--instances N] [--frames F] [--method M|all] [--device SEL] [--batch B] [--json]\n"
     "                     the main job: animate and skin a crowd (default: the bundled character, 1000\n"
     "                     instances, 60 frames, all methods); per method skinned vertices per second\n"
     "                     of kernel time and end to end, ms per frame and the time ratio to LBS.\n"
@@ -176,6 +176,8 @@ struct Args {
   std::string device;
   bool json{false};
   cs::cl::Layout layout{cs::cl::Layout::kInstanceMajor};
+  std::uint32_t batch{0};
+  bool batch_set{false};
 };
 
 std::uint64_t parse_count(const std::string& opt, const std::string& v, std::uint64_t lo, std::uint64_t hi) {
@@ -207,6 +209,10 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
     } else if (o == "--instances") a.instances = std::uint32_t(parse_count(o, value(), 1, 1u << 24));
     else if (o == "--frames") a.frames = std::uint32_t(parse_count(o, value(), 1, 1u << 20));
     else if (o == "--seed") a.seed = parse_count(o, value(), 0, ~0ull);
+    else if (o == "--batch") {
+      a.batch = std::uint32_t(parse_count(o, value(), 0, 1u << 24));
+      a.batch_set = true;
+    }
     else if (o == "--device") a.device = value();
     else if (o == "--layout") {
       const std::string v = value();
@@ -247,7 +253,7 @@ int cmd_validate(const std::vector<std::string>& args) {
 int cmd_run(const std::vector<std::string>& args) {
   Args a;
   try {
-    a = parse_args("run", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed"});
+    a = parse_args("run", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed", "--batch"});
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
@@ -260,6 +266,7 @@ int cmd_run(const std::vector<std::string>& args) {
     opt.device = a.device;
     opt.seed = a.seed;
     opt.layout = a.layout;
+    if (a.batch_set) opt.max_batch = a.batch;
     opt.progress = isatty(2) != 0;
     const auto r = cs::app::run_crowd(opt);
     std::fputs((a.json ? cs::app::run_json(r) : cs::app::run_table(r)).c_str(), stdout);
