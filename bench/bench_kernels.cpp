@@ -47,6 +47,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto method = cs::cl::kAllMethods[st.range(1)];
   const auto n = std::uint32_t(st.range(2));
   const auto layout = cs::cl::Layout(st.range(3));
+  const auto format = cs::cl::Format(st.range(4));
   auto& rt = runtime();
   const auto& c = workload(w);
   cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
@@ -56,13 +57,13 @@ void BM_Kernel(benchmark::State& st) {
   for (const auto& s : specs) pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
   const auto host = cs::cl::pack_palettes(method, pal, stride);
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
-  const std::size_t out_bytes = sk.output_floats(layout, n, stride, false) * 4;
+  const std::size_t out_bytes = sk.output_floats(layout, n, stride, false, format) * 4;
   cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, out_bytes);
-  sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false).wait();  // compile, first touch
+  sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false, nullptr, format).wait();  // compile, first touch
   double wall_ms = 0;
   for (auto _ : st) {
     const auto t0 = std::chrono::steady_clock::now();
-    cl::Event ev = sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false);
+    cl::Event ev = sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false, nullptr, format);
     ev.wait();
     wall_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const double s = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
@@ -70,10 +71,11 @@ void BM_Kernel(benchmark::State& st) {
   }
   const double verts = double(sk.vertex_count()) * n;
   st.counters["vertices/s"] = benchmark::Counter(verts, benchmark::Counter::kIsIterationInvariantRate);
-  st.counters["bytes_written/s"] = benchmark::Counter(double(n) * sk.vertex_count() * 24.0, benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["bytes_written/s"] = benchmark::Counter(double(n) * sk.vertex_count() * 4.0 * sk.stream_floats(false, format),
+                                                      benchmark::Counter::kIsIterationInvariantRate);
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
   st.SetLabel(std::string(workload_name(w)) + " " + cs::cl::method_name(method) + " " +
-              cs::cl::layout_name(layout) + " N=" + std::to_string(n));
+              cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? "" : "/oct16") + " N=" + std::to_string(n));
 }
 
 // Every kernel x {crowd_walker, synthetic with 4, 1, 2, 8 influences} x 1..4096 instances, instance-major;
@@ -81,8 +83,9 @@ void BM_Kernel(benchmark::State& st) {
 void Args(benchmark::internal::Benchmark* b) {
   for (int w : {0, 1, 2, 3, 4})
     for (int m = 0; m < 4; ++m)
-      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1});
+      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1});  // 16-byte oct16 output
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 

@@ -39,6 +39,14 @@
 
 #define CS_FLAG_TANGENTS 1u
 
+/* Output formats (build option CS_FORMAT):
+ *   CS_FORMAT_F32:   position xyz, normal xyz (tangent xyzw) as float32: 6 (10) words per vertex
+ *   CS_FORMAT_OCT16: position xyz as float32, then the normal octahedral-encoded as two snorm16 in
+ *                    one 32-bit word (x in the low half): 4 words (16 bytes) per vertex; no tangents */
+#define CS_FORMAT_F32 0
+#define CS_FORMAT_OCT16 1
+#define CS_STREAM_FLOATS_OCT16 4
+
 /* A blended real part shorter than this times sum |w| is degenerate: the heaviest influence is used. */
 #define CS_DEGENERATE_BLEND 1e-6f
 /* A normal whose cofactor transform is shorter than this (relative) has collapsed: see the reference. */

@@ -21,6 +21,9 @@
 #ifndef CS_LAYOUT
 #define CS_LAYOUT CS_LAYOUT_INSTANCE_MAJOR
 #endif
+#ifndef CS_FORMAT
+#define CS_FORMAT CS_FORMAT_F32
+#endif
 
 /* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the
  * float16 arrays through memory (measured: 3x slower). */
@@ -192,15 +195,34 @@ CS_INLINE v3 pick_direction(v3 x, v3 y, v3 orig) {
 #define CS_TILE_PARAM
 #endif
 
+#if CS_FORMAT == CS_FORMAT_OCT16
+/* Octahedral encoding of a unit normal into two snorm16 packed in one word (as float bits). */
+CS_INLINE lf oct16(v3 n) {
+  const lf inv = 1.0f / (fabs(n.x) + fabs(n.y) + fabs(n.z));
+  lf x = n.x * inv, y = n.y * inv;
+  const li lower = n.z < 0.0f;
+  const lf fx = (1.0f - fabs(y)) * copysign((lf)(1.0f), x), fy = (1.0f - fabs(x)) * copysign((lf)(1.0f), y);
+  x = select(x, fx, lower);
+  y = select(y, fy, lower);
+  const int16 qx = convert_int16_rte(clamp(x, -1.0f, 1.0f) * 32767.0f), qy = convert_int16_rte(clamp(y, -1.0f, 1.0f) * 32767.0f);
+  return as_float16((qx & 0xffff) | (qy << 16));
+}
+#endif
+
 CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw, uint vl CS_TILE_PARAM) {
   const uint S = prm.stream_floats;
   lf s[CS_STREAM_FLOATS_TANGENTS];
   s[0] = p.x;
   s[1] = p.y;
   s[2] = p.z;
+#if CS_FORMAT == CS_FORMAT_OCT16
+  s[3] = oct16(n);
+  s[4] = s[5] = (lf)(0.0f);
+#else
   s[3] = n.x;
   s[4] = n.y;
   s[5] = n.z;
+#endif
   s[6] = t.x;
   s[7] = t.y;
   s[8] = t.z;

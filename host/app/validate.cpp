@@ -10,9 +10,10 @@
 
 namespace cs::app {
 
-Tolerance tolerance_for(cl::Method m) {
+Tolerance tolerance_for(cl::Method m, cl::Format f) {
   Tolerance t;
   if (m == cl::Method::kDlbScale) t.position_rel = 2e-5;  // two blends chained
+  if (f == cl::Format::kOct16) t.normal_deg = 0.02;      // snorm16 octahedral quantisation (about 0.005 deg)
   return t;
 }
 
@@ -47,25 +48,29 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
   for (cl::Method m : opt.methods) {
     MethodReport r;
     r.method = m;
-    r.tolerance = tolerance_for(m);
+    r.tolerance = tolerance_for(m, opt.format);
     const auto specs = varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale);
     const std::uint32_t stride = cl::palette_stride(opt.instances);
-    const std::uint32_t S = sk.stream_floats(false), V = sk.vertex_count();
+    const std::uint32_t S = sk.stream_floats(false, opt.format), V = sk.vertex_count();
     double sum = 0;
     for (std::uint32_t f = 0; f < opt.frames; ++f) {
       const double t = f / opt.fps;
       std::vector<cl::InstancePalette> pal;
       for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m));
-      const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride), opt.instances, stride, false);
+      const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride), opt.instances, stride, false, nullptr, opt.format);
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
         const auto want = reference(m, mesh, pal[i]);
         for (std::uint32_t v = 0; v < V; ++v) {
           auto at = [&](std::uint32_t k) {
             return double(res[cl::output_index(opt.layout, i, v, k, V, S)]);
           };
-          const glm::dvec3 p(at(0), at(1), at(2)), n(at(3), at(4), at(5));
+          const glm::dvec3 p(at(0), at(1), at(2));
+          const glm::dvec3 n = opt.format == cl::Format::kOct16
+                                   ? glm::dvec3(cl::decode_oct16(res[cl::output_index(opt.layout, i, v, 3, V, S)]))
+                                   : glm::dvec3(at(3), at(4), at(5));
           bool finite = true;
-          for (std::uint32_t k = 0; k < S; ++k) finite &= std::isfinite(at(k));
+          for (std::uint32_t k = 0; k < std::min<std::uint32_t>(S, 3); ++k) finite &= std::isfinite(at(k));
+          finite &= std::isfinite(n.x) && std::isfinite(n.y) && std::isfinite(n.z);
           if (!finite) {
             ++r.non_finite;
             continue;
@@ -92,7 +97,8 @@ std::string validate_json(const cl::Runtime& rt, const std::string& model, const
   o.precision(9);
   o << "{\"device\": \"" << cl::json_escape(rt.info().name) << "\", \"platform\": \"" << cl::json_escape(rt.info().platform_name)
     << "\", \"model\": \"" << cl::json_escape(model) << "\", \"instances\": " << opt.instances << ", \"frames\": " << opt.frames
-    << ", \"layout\": \"" << cl::layout_name(opt.layout) << "\", \"methods\": {";
+    << ", \"layout\": \"" << cl::layout_name(opt.layout) << "\", \"format\": \"" << cl::format_name(opt.format)
+    << "\", \"methods\": {";
   bool all = true;
   for (std::size_t k = 0; k < reports.size(); ++k) {
     const auto& r = reports[k];
@@ -112,7 +118,8 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
   std::ostringstream o;
   char line[512];
   o << "model " << model << "\ndevice " << rt.info().name << " (" << rt.info().platform_name << ")\n"
-    << opt.instances << " instances x " << opt.frames << " frames, " << cl::layout_name(opt.layout) << " output\n";
+    << opt.instances << " instances x " << opt.frames << " frames, " << cl::layout_name(opt.layout) << " output, "
+    << cl::format_name(opt.format) << "\n";
   std::snprintf(line, sizeof line, "%-16s %12s %12s %12s %10s %10s  %s\n", "method", "max |dp|", "mean |dp|", "max/diag", "normal deg",
                 "non-finite", "verdict (tolerance)");
   o << line;

@@ -15,7 +15,7 @@ struct Tolerance {
   double position_rel{1e-5};   // max |p - p_ref| / bounding-box diagonal
   double normal_deg{0.05};     // max angle between kernel and reference normals
 };
-Tolerance tolerance_for(cl::Method m);
+Tolerance tolerance_for(cl::Method m, cl::Format f = cl::Format::kF32);
 
 struct MethodReport {
   cl::Method method{cl::Method::kDlb};
@@ -33,6 +33,7 @@ struct ValidateOptions {
   double fps{30};
   std::uint64_t seed{1};
   cl::Layout layout{cl::Layout::kInstanceMajor};
+  cl::Format format{cl::Format::kF32};
 };
 
 std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, const ValidateOptions& opt);

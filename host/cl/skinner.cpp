@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 namespace cs::cl {
@@ -39,6 +40,27 @@ std::uint32_t palette_components(Method m) {
 }
 
 const char* layout_name(Layout l) { return l == Layout::kInstanceMajor ? "instance-major" : "vertex-major"; }
+
+const char* format_name(Format f) { return f == Format::kOct16 ? "oct16" : "f32"; }
+
+Format parse_format(const std::string& s) {
+  if (s == "f32") return Format::kF32;
+  if (s == "oct16") return Format::kOct16;
+  throw std::invalid_argument("unknown output format '" + s + "' (use f32 or oct16)");
+}
+
+glm::vec3 decode_oct16(float word) {
+  std::uint32_t u;
+  std::memcpy(&u, &word, 4);
+  const float x = std::max(float(std::int16_t(u & 0xffff)) / 32767.f, -1.f), y = std::max(float(std::int16_t(u >> 16)) / 32767.f, -1.f);
+  glm::vec3 n(x, y, 1.f - std::abs(x) - std::abs(y));
+  if (n.z < 0) {
+    const float ox = n.x;
+    n.x = (1.f - std::abs(n.y)) * (ox >= 0 ? 1.f : -1.f);
+    n.y = (1.f - std::abs(ox)) * (n.y >= 0 ? 1.f : -1.f);
+  }
+  return glm::normalize(n);
+}
 
 std::uint32_t palette_stride(std::uint32_t instances) {
   return std::max<std::uint32_t>(CS_LANES, (instances + CS_LANES - 1) / CS_LANES * CS_LANES);
@@ -161,16 +183,17 @@ Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
   }
 }
 
-std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents) const {
-  const std::size_t s = stream_floats(tangents);
+std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents, Format f) const {
+  const std::size_t s = stream_floats(tangents, f);
   return layout == Layout::kInstanceMajor ? std::size_t(instances) * instance_stride(rest_.vertex_count, std::uint32_t(s))
                                           : std::size_t(stride) * rest_.vertex_count * s;
 }
 
-::cl::Kernel Skinner::kernel(Method method, Layout layout) {
-  const auto key = std::make_pair(int(method), int(layout));
+::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format) {
+  const auto key = std::make_tuple(int(method), int(layout), int(format));
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second;
-  const std::string opts = "-DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout));
+  const std::string opts = "-DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout)) +
+                           (format == Format::kF32 ? std::string() : " -DCS_FORMAT=" + std::to_string(int(format)));
   ::cl::Program p = rt_.program("skin", opts);
   std::string name = std::string("skin_") + method_name(method);
   std::replace(name.begin(), name.end(), '-', '_');
@@ -184,7 +207,9 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
 }
 
 ::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
-                             std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait) {
+                             std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
+                             Format format) {
+  if (tangents && format == Format::kOct16) throw std::invalid_argument("the oct16 output format has no tangents");
   if (joints == 0) throw std::invalid_argument("a palette needs at least one joint");
   if (instances == 0) throw std::invalid_argument("a batch needs at least one instance");
   if (stride < instances || stride % CS_LANES != 0)
@@ -196,10 +221,10 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   prm.instance_count = instances;
   prm.palette_stride = stride;
   prm.flags = tangents ? CS_FLAG_TANGENTS : 0u;
-  prm.stream_floats = stream_floats(tangents);
+  prm.stream_floats = stream_floats(tangents, format);
   prm.joint_count = joints;
   prm.instance_stride = std::uint32_t(instance_stride(rest_.vertex_count, prm.stream_floats));
-  ::cl::Kernel k = kernel(method, layout);
+  ::cl::Kernel k = kernel(method, layout, format);
   try {
     k.setArg(0, geom_);
     k.setArg(1, joints_);
@@ -218,9 +243,9 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
 }
 
 std::vector<float> Skinner::skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
-                                 std::uint32_t stride, bool tangents, double* kernel_ms) {
+                                 std::uint32_t stride, bool tangents, double* kernel_ms, Format format) {
   const std::size_t pal_bytes = palette.size() * sizeof(float);
-  const std::size_t out_bytes = output_floats(layout, instances, stride, tangents) * sizeof(float);
+  const std::size_t out_bytes = output_floats(layout, instances, stride, tangents, format) * sizeof(float);
   const std::size_t want_pal = std::size_t(palette_components(method)) * stride * sizeof(float);
   if (pal_bytes == 0 || pal_bytes % want_pal != 0)
     throw std::invalid_argument("palette has " + std::to_string(palette.size()) + " floats, not a multiple of " +
@@ -237,7 +262,7 @@ std::vector<float> Skinner::skin(Method method, Layout layout, const std::vector
   try {
     ::cl::Buffer pal(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, pal_bytes, const_cast<float*>(palette.data()));
     ::cl::Buffer out(rt_.context(), CL_MEM_WRITE_ONLY, out_bytes);
-    ::cl::Event ev = enqueue(method, layout, pal, std::uint32_t(pal_bytes / want_pal), instances, stride, out, tangents);
+    ::cl::Event ev = enqueue(method, layout, pal, std::uint32_t(pal_bytes / want_pal), instances, stride, out, tangents, nullptr, format);
     rt_.queue().enqueueReadBuffer(out, CL_TRUE, 0, out_bytes, result.data());
     if (kernel_ms && rt_.profiling())
       *kernel_ms = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;

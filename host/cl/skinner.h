@@ -15,6 +15,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <tuple>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,19 @@ enum class Layout {
   kVertexMajor = CS_LAYOUT_VERTEX_MAJOR,      // lanes: out[(v * S + k) * stride + i]
 };
 const char* layout_name(Layout l);
+
+enum class Format {
+  kF32 = CS_FORMAT_F32,      // position, normal (tangent) as float32: 24 (40) bytes per vertex
+  kOct16 = CS_FORMAT_OCT16,  // float32 position + octahedral snorm16 normal: 16 bytes, no tangents
+};
+const char* format_name(Format f);
+Format parse_format(const std::string& s);  // "f32" | "oct16"; throws std::invalid_argument
+// Floats (32-bit words) per vertex in a format.
+inline std::uint32_t stream_floats(Format f, bool tangents) {
+  return f == Format::kOct16 ? CS_STREAM_FLOATS_OCT16 : tangents ? CS_STREAM_FLOATS_TANGENTS : CS_STREAM_FLOATS;
+}
+// Decodes an oct16 word back to a unit normal.
+glm::vec3 decode_oct16(float word);
 
 // Rest data in the kernel layout. Influence slots: 4 (every vertex has at most 4) or 8.
 struct RestData {
@@ -87,29 +101,30 @@ class Skinner {
 
   std::uint32_t vertex_count() const { return rest_.vertex_count; }
   bool has_tangents() const { return rest_.has_tangents; }
-  std::uint32_t stream_floats(bool tangents) const { return tangents ? CS_STREAM_FLOATS_TANGENTS : CS_STREAM_FLOATS; }
+  std::uint32_t stream_floats(bool tangents, Format f = Format::kF32) const { return cl::stream_floats(f, tangents); }
   // Floats of output for a batch.
-  std::size_t output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents) const;
+  std::size_t output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents, Format f = Format::kF32) const;
 
   // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
   // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
   ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
-                      std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr);
+                      std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr,
+                      Format format = Format::kF32);
 
   // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
   // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)
   // naming the batch when one does not fit. kernel_ms gets the kernel's profiled time.
   std::vector<float> skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
-                          std::uint32_t stride, bool tangents, double* kernel_ms = nullptr);
+                          std::uint32_t stride, bool tangents, double* kernel_ms = nullptr, Format format = Format::kF32);
 
   // The compiled kernel for a variant (programs are cached by the Runtime).
-  ::cl::Kernel kernel(Method method, Layout layout);
+  ::cl::Kernel kernel(Method method, Layout layout, Format format = Format::kF32);
 
  private:
   Runtime& rt_;
   RestData rest_;
   ::cl::Buffer geom_, tangents_, joints_, weights_;
-  std::map<std::pair<int, int>, ::cl::Kernel> kernels_;
+  std::map<std::tuple<int, int, int>, ::cl::Kernel> kernels_;
 };
 
 }  // namespace cs::cl

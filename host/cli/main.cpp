@@ -44,7 +44,7 @@ const char* kUsage =
     "  inspect [MODEL]    load and validate a glTF model (default: the bundled crowd character) and\n"
     "                     print its parts, joints, clips and the loader's warnings; exit 2 on errors\n"
     "  validate [MODEL] [--method lbs|dlb|dlb-precomputed|dlb-scale|all] [--instances N]\n"
-    "           [--frames F] [--layout instance|vertex] [--seed S] [--device SEL] [--json]\n"
+    "           [--frames F] [--layout instance|vertex] [--format f32|oct16] [--seed S] [--device SEL] [--json]\n"
     "                     skin MODEL (default: the bundled crowd character) on the device and with\n"
     "                     the double-precision reference; per method the max and mean position error,\n"
     "                     the max relative to the bounding-box diagonal, the max normal angle error and\n"
@@ -178,6 +178,7 @@ struct Args {
   cs::cl::Layout layout{cs::cl::Layout::kInstanceMajor};
   std::uint32_t batch{0};
   bool batch_set{false};
+  cs::cl::Format format{cs::cl::Format::kF32};
 };
 
 std::uint64_t parse_count(const std::string& opt, const std::string& v, std::uint64_t lo, std::uint64_t hi) {
@@ -209,6 +210,7 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
     } else if (o == "--instances") a.instances = std::uint32_t(parse_count(o, value(), 1, 1u << 24));
     else if (o == "--frames") a.frames = std::uint32_t(parse_count(o, value(), 1, 1u << 20));
     else if (o == "--seed") a.seed = parse_count(o, value(), 0, ~0ull);
+    else if (o == "--format") a.format = cs::cl::parse_format(value());
     else if (o == "--batch") {
       a.batch = std::uint32_t(parse_count(o, value(), 0, 1u << 24));
       a.batch_set = true;
@@ -229,7 +231,7 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
 int cmd_validate(const std::vector<std::string>& args) {
   Args a;
   try {
-    a = parse_args("validate", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed"});
+    a = parse_args("validate", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed", "--format"});
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
@@ -242,6 +244,7 @@ int cmd_validate(const std::vector<std::string>& args) {
     if (a.frames) opt.frames = a.frames;
     opt.seed = a.seed;
     opt.layout = a.layout;
+    opt.format = a.format;
     const auto reports = cs::app::validate(rt, c, opt);
     std::fputs((a.json ? cs::app::validate_json(rt, a.model, opt, reports) : cs::app::validate_table(rt, a.model, opt, reports)).c_str(), stdout);
     for (const auto& r : reports)

@@ -254,3 +254,33 @@ TEST(Kernels, BadBatchArgumentsAreRejected) {
   unsorted.influences[0].weight = {0.2, 0.8};
   EXPECT_THROW(cs::cl::pack_rest(unsorted), std::invalid_argument);
 }
+
+// The 16-byte output format: float32 positions as before, octahedral snorm16 normals within 0.02 deg.
+TEST(Kernels, Oct16OutputFormat) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(55);
+  constexpr double kOct16NormalTolDeg = 0.02;
+  for (cs::cl::Method m : cs::cl::kAllMethods) {
+    const Workload s = make(rng, 130, 9, 4, 21, false, m == cs::cl::Method::kDlbScale);
+    cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+    const auto stride = cs::cl::palette_stride(21);
+    for (auto layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
+      const auto out = sk.skin(m, layout, cs::cl::pack_palettes(m, s.pal, stride), 21, stride, false, nullptr, cs::cl::Format::kOct16);
+      ASSERT_EQ(out.size(), sk.output_floats(layout, 21, stride, false, cs::cl::Format::kOct16));
+      const std::uint32_t V = sk.vertex_count(), S = 4;
+      double ep = 0, en = 0;
+      for (std::uint32_t i = 0; i < 21; ++i) {
+        const auto r = reference(m, s.mesh, s.pal[i]);
+        for (std::uint32_t v = 0; v < V; ++v) {
+          const glm::dvec3 p(out[cs::cl::output_index(layout, i, v, 0, V, S)], out[cs::cl::output_index(layout, i, v, 1, V, S)],
+                             out[cs::cl::output_index(layout, i, v, 2, V, S)]);
+          ep = std::max(ep, glm::length(p - r.positions[v]));
+          en = std::max(en, angle_deg(glm::dvec3(cs::cl::decode_oct16(out[cs::cl::output_index(layout, i, v, 3, V, S)])), r.normals[v]));
+        }
+      }
+      EXPECT_LT(ep, kPositionTol) << cs::cl::method_name(m);
+      EXPECT_LT(en, kOct16NormalTolDeg) << cs::cl::method_name(m);
+    }
+  }
+  EXPECT_THROW(cs::cl::parse_format("half"), std::invalid_argument);
+}
