@@ -165,18 +165,26 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
   const v3 c0 = mk3(m[0], m[4], m[8]), c1 = mk3(m[1], m[5], m[9]), c2 = mk3(m[2], m[6], m[10]);
   return add3(add3(scale3(cross3(c1, c2), n.x), scale3(cross3(c2, c0), n.y)), scale3(cross3(c0, c1), n.z));
 }
-/* A direction x through a (normalised), falling back to y (= fallback transform) then to `orig`
- * where it collapses: the reference's rule. */
-CS_INLINE v3 pick_direction(v3 x, v3 y, v3 orig) {
-  const lf lx = dot3(x, x), ly = dot3(y, y), lo = dot3(orig, orig);
-  const lf tiny = lo * (lf)(CS_COLLAPSED_NORMAL * CS_COLLAPSED_NORMAL);
-  const li use_y = !(lx > tiny);
-  const li use_o = use_y & !(ly > tiny);
-  v3 r = mk3(select(x.x, y.x, use_y), select(x.y, y.y, use_y), select(x.z, y.z, use_y));
-  const lf l = select(lx, ly, use_y);
-  r = scale3(r, rsqrt_nr(l));
-  return mk3(select(r.x, orig.x, use_o), select(r.y, orig.y, use_o), select(r.z, orig.z, use_o));
-}
+/* A direction through the blended matrix m (the cofactor for normals, m itself for tangents),
+ * normalised, falling back to the heaviest influence's matrix m0 and then to the input where it
+ * collapses: the reference's rule. The fallback is computed only when some lane needs it (rare:
+ * a rank-deficient blend such as the candy wrapper's middle ring). */
+#define CS_PICK_DIRECTION(RESULT, TRANSFORM, M, M0, ORIG)                                             \
+  {                                                                                                   \
+    const v3 x_ = TRANSFORM(M, ORIG);                                                                 \
+    const lf lx_ = dot3(x_, x_), lo_ = dot3(ORIG, ORIG);                                              \
+    const lf tiny_ = lo_ * (lf)(CS_COLLAPSED_NORMAL * CS_COLLAPSED_NORMAL);                           \
+    const li bad_ = !(lx_ > tiny_);                                                                   \
+    RESULT = scale3(x_, rsqrt_nr(lx_));                                                               \
+    if (any(bad_)) {                                                                                  \
+      const v3 y_ = TRANSFORM(M0, ORIG);                                                              \
+      const lf ly_ = dot3(y_, y_);                                                                    \
+      const li orig_ = bad_ & !(ly_ > tiny_);                                                         \
+      const v3 yn_ = scale3(y_, rsqrt_nr(ly_));                                                       \
+      RESULT = mk3(select(RESULT.x, yn_.x, bad_), select(RESULT.y, yn_.y, bad_), select(RESULT.z, yn_.z, bad_)); \
+      RESULT = mk3(select(RESULT.x, ORIG.x, orig_), select(RESULT.y, ORIG.y, orig_), select(RESULT.z, ORIG.z, orig_)); \
+    }                                                                                                 \
+  }
 
 /* ------------------------------------------------------------------ output */
 
@@ -341,9 +349,10 @@ CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
-  if (prm.flags & CS_FLAG_TANGENTS) t = pick_direction(rows_vector(m, t), rows_vector(m0, t), t);
-  store(out, prm, v, i0, rows_point(m, rest_position(geom, v)), pick_direction(rows_cofactor(m, n), rows_cofactor(m0, n), n),
-        t, tw, vl CS_TILE_ARG);
+  if (prm.flags & CS_FLAG_TANGENTS) CS_PICK_DIRECTION(t, rows_vector, m, m0, t)
+  v3 nn;
+  CS_PICK_DIRECTION(nn, rows_cofactor, m, m0, n)
+  store(out, prm, v, i0, rows_point(m, rest_position(geom, v)), nn, t, tw, vl CS_TILE_ARG);
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_ARGS) {
@@ -358,11 +367,16 @@ CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE
   blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, joints, weights, v, i0, 1, b);
   const v3 n = rest_normal(geom, v);
   const v3 p1 = rows_point(m, rest_position(geom, v));
-  const v3 n1 = pick_direction(rows_cofactor(m, n), rows_cofactor(m0, n), n);
+  v3 n1;
+  CS_PICK_DIRECTION(n1, rows_cofactor, m, m0, n)
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
-  if (prm.flags & CS_FLAG_TANGENTS) t = dq_rotate(b, pick_direction(rows_vector(m, t), rows_vector(m0, t), t));
+  if (prm.flags & CS_FLAG_TANGENTS) {
+    v3 t1;
+    CS_PICK_DIRECTION(t1, rows_vector, m, m0, t)
+    t = dq_rotate(b, t1);
+  }
   store(out, prm, v, i0, dq_point(b, p1), dq_rotate(b, n1), t, tw, vl CS_TILE_ARG);
 }
 
