@@ -134,10 +134,11 @@ void BM_Pose(benchmark::State& st) {
   const auto method = cs::cl::kAllMethods[st.range(0)];
   const auto& c = workload(1);
   const auto specs = cs::app::varied_instances(c, 256, 3, true, method == cs::cl::Method::kDlbScale);
+  const auto bind = cs::anim::two_phase_bind(c);
   double t = 0;
   for (auto _ : st) {
     t += 1.0 / 30;
-    for (const auto& s : specs) benchmark::DoNotOptimize(cs::app::instance_palette(c, s, t, method));
+    for (const auto& s : specs) benchmark::DoNotOptimize(cs::app::instance_palette(c, s, t, method, &bind));
   }
   st.counters["instances/s"] = benchmark::Counter(256.0, benchmark::Counter::kIsIterationInvariantRate);
   st.SetLabel(std::string("pose evaluation, 1 thread, 54 joints, ") + cs::cl::method_name(method));

@@ -84,44 +84,63 @@ void write_dq_palette(const asset::Character& c, std::span<const glm::dmat4> ski
   for (std::size_t j = 0; j < q.size(); ++j) write_dq(q[j], out + j * stride);
 }
 
-TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt) {
+TwoPhaseBind two_phase_bind(const asset::Character& c) {
+  const std::size_t n = c.joints.size();
+  TwoPhaseBind b;
+  b.order.resize(n);
+  std::iota(b.order.begin(), b.order.end(), std::size_t(0));
+  std::stable_sort(b.order.begin(), b.order.end(), [&](std::size_t x, std::size_t y) { return c.joints[x].node < c.joints[y].node; });
+  std::vector<std::size_t> rank(n);
+  for (std::size_t k = 0; k < n; ++k) rank[b.order[k]] = k;
+  b.parents.resize(n);
+  b.rest.resize(n);
+  b.rest_inverse.resize(n);
+  b.bind_scale.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const asset::Joint& jt = c.joints[b.order[k]];
+    const int p = jt.parent;
+    b.parents[k] = p >= 0 ? int(rank[std::size_t(p)]) : -1;
+    const glm::dmat4 bind = glm::inverse(jt.inverse_bind);  // A_j
+    const glm::dmat4 rel_bind = p >= 0 ? c.joints[std::size_t(p)].inverse_bind * bind : bind;
+    const auto [r, d_bind] = split_scale(rel_bind);  // R_j (rigid bind-pose bone) and the bind's own scale
+    b.rest[k] = r;
+    b.rest_inverse[k] = rigid_inverse(r);
+    b.bind_scale[k] = d_bind;
+  }
+  return b;
+}
+
+TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt, const TwoPhaseBind* bind) {
   const std::size_t n = c.joints.size();
   if (!opt.proportion_scale.empty() && opt.proportion_scale.size() != n)
     throw std::invalid_argument("proportion scales: " + std::to_string(opt.proportion_scale.size()) + " given for " +
                                 std::to_string(n) + " joints");
-  // Palette entries in node order, so parents come first.
-  std::vector<std::size_t> order(n);
-  std::iota(order.begin(), order.end(), std::size_t(0));
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return c.joints[a].node < c.joints[b].node; });
-  std::vector<std::size_t> rank(n);
-  for (std::size_t k = 0; k < n; ++k) rank[order[k]] = k;
-  std::vector<int> parents(n);
-  std::vector<glm::dmat4> rest(n), pose(n);
+  TwoPhaseBind local;
+  if (!bind || bind->order.size() != n) {
+    local = two_phase_bind(c);
+    bind = &local;
+  }
+  std::vector<glm::dmat4> pose(n);
   std::vector<glm::dmat3> scale(n);
   for (std::size_t k = 0; k < n; ++k) {
-    const asset::Joint& jt = c.joints[order[k]];
-    const int p = jt.parent;
-    parents[k] = p >= 0 ? int(rank[std::size_t(p)]) : -1;
-    const glm::dmat4 bind = glm::inverse(jt.inverse_bind);  // A_j
-    const glm::dmat4 g = model[std::size_t(jt.node)];        // F_j
-    const glm::dmat4 rel_bind = p >= 0 ? c.joints[std::size_t(p)].inverse_bind * bind : bind;
-    const glm::dmat4 rel_pose = p >= 0 ? glm::inverse(model[std::size_t(c.joints[std::size_t(p)].node)]) * g : g;
-    const auto [r, d_bind] = split_scale(rel_bind);    // R_j (rigid bind-pose bone) and the bind's own scale
-    const auto [pr, d_pose] = split_scale(rel_pose);   // R_j T_j and the posed scale
-    rest[k] = r;
-    pose[k] = split_scale(glm::inverse(r) * pr).first;  // T_j, re-orthonormalised against rounding
+    const std::size_t j = bind->order[k];
+    const asset::Joint& jt = c.joints[j];
+    const glm::dmat4& g = model[std::size_t(jt.node)];  // F_j
+    const glm::dmat4 rel_pose = jt.parent >= 0 ? glm::inverse(model[std::size_t(c.joints[std::size_t(jt.parent)].node)]) * g : g;
+    const auto [pr, d_pose] = split_scale(rel_pose);  // R_j T_j and the posed scale
+    pose[k] = split_scale(bind->rest_inverse[k] * pr).first;  // T_j, re-orthonormalised against rounding
     // The bind pose's scale is already in the rest mesh; only the change from it is a local S_j.
-    const glm::dvec3 d = d_pose / d_bind;
-    const glm::dmat3 s = opt.proportion_scale.empty() ? glm::dmat3(1.0) : opt.proportion_scale[order[k]];
+    const glm::dvec3 d = d_pose / bind->bind_scale[k];
+    const glm::dmat3 s = opt.proportion_scale.empty() ? glm::dmat3(1.0) : opt.proportion_scale[j];
     scale[k] = glm::dmat3(glm::dvec3(d.x, 0, 0), glm::dvec3(0, d.y, 0), glm::dvec3(0, 0, d.z)) * s;
   }
-  const TwoPhasePalette tp = two_phase_palette(parents, rest, pose, scale);
+  const TwoPhasePalette tp = two_phase_palette(bind->parents, bind->rest, pose, scale, /*validate=*/false);
   TwoPhase out;
   out.scale.resize(n);
   out.rigid.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
-    out.scale[order[k]] = tp.scale[k];
-    out.rigid[order[k]] = tp.rigid[k];
+    out.scale[bind->order[k]] = tp.scale[k];
+    out.rigid[bind->order[k]] = tp.rigid[k];
   }
   return out;
 }

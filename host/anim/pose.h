@@ -51,7 +51,17 @@ struct TwoPhase {
   std::vector<glm::dmat4> scale;
   std::vector<dq::dualquatd> rigid;
 };
-TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt = {});
+// The pose-independent part of two_phase(): joints in parent order, the rigid bind-pose bones R_j and
+// the bind's own scales. Compute it once per character and pass it to every two_phase() call.
+struct TwoPhaseBind {
+  std::vector<std::size_t> order;  // palette entries, parents first
+  std::vector<int> parents;        // in `order` positions
+  std::vector<glm::dmat4> rest, rest_inverse;
+  std::vector<glm::dvec3> bind_scale;
+};
+TwoPhaseBind two_phase_bind(const asset::Character& c);
+TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt = {},
+                   const TwoPhaseBind* bind = nullptr);
 void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool sign_against_parent, float* out,
                              std::size_t stride);  // 20 floats per joint: 12 (C' rows) + 8 (C'' dq)
 

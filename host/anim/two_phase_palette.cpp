@@ -4,8 +4,15 @@
 
 namespace cs::anim {
 
+glm::dmat4 rigid_inverse(const glm::dmat4& m) {
+  const glm::dmat3 rt = glm::transpose(glm::dmat3(m));
+  glm::dmat4 inv(rt);
+  inv[3] = glm::dvec4(-(rt * glm::dvec3(m[3])), 1.0);
+  return inv;
+}
+
 TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
-                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale) {
+                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale, bool validate) {
   const std::size_t n = parents.size();
   if (rest_relative.size() != n || joint_transform.size() != n || local_scale.size() != n)
     throw std::invalid_argument("two_phase_palette: parents, rest matrices, joint transforms and scales differ in count");
@@ -18,21 +25,27 @@ TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const 
   for (std::size_t i = 0; i < n; ++i) {
     const int p = parents[i];
     if (p >= int(i)) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + " comes before its parent " + std::to_string(p));
-    for (const auto* m : {&rest_relative[i], &joint_transform[i]}) {
-      const auto r = dq::from_rigid_matrix(*m, 1e-6);
-      if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": " + r.error);
-    }
+    if (validate)
+      for (const auto* m : {&rest_relative[i], &joint_transform[i]}) {
+        const auto r = dq::from_rigid_matrix(*m, 1e-6);
+        if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": " + r.error);
+      }
     glm::dmat4 rp = rest_relative[i];  // R'_i: translation scaled by the parent's local scale
     if (p >= 0) rp[3] = glm::dvec4(local_scale[std::size_t(p)] * glm::dvec3(rp[3]), 1.0);
     a[i] = p >= 0 ? a[std::size_t(p)] * rest_relative[i] : rest_relative[i];
     ap[i] = p >= 0 ? ap[std::size_t(p)] * rp : rp;
     fpp[i] = (p >= 0 ? fpp[std::size_t(p)] * rp : rp) * joint_transform[i];
     const glm::dmat4 fp = ap[i] * glm::dmat4(local_scale[i]);
-    out.scale[i] = fp * glm::inverse(a[i]);
-    out.rigid_matrix[i] = fpp[i] * glm::inverse(ap[i]);
-    const auto r = dq::from_rigid_matrix(out.rigid_matrix[i], 1e-6);
-    if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": phase-two matrix: " + r.error);
-    out.rigid[i] = *r.dq;
+    out.scale[i] = fp * rigid_inverse(a[i]);  // A_i and A''_i are products of rigid matrices
+    out.rigid_matrix[i] = fpp[i] * rigid_inverse(ap[i]);
+    if (validate) {
+      const auto r = dq::from_rigid_matrix(out.rigid_matrix[i], 1e-6);
+      if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": phase-two matrix: " + r.error);
+      out.rigid[i] = *r.dq;
+    } else {
+      const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(out.rigid_matrix[i])));
+      out.rigid[i] = dq::from_rotation_translation(q.w < 0 ? -q : q, glm::dvec3(out.rigid_matrix[i][3]));
+    }
     out.composed[i] = out.rigid_matrix[i] * out.scale[i];
   }
   return out;

@@ -24,7 +24,13 @@ struct TwoPhasePalette {
 
 // parents[i] < i for every non-root joint (parents first), -1 for roots. Throws std::invalid_argument
 // naming the joint when the order is wrong, the sizes differ, or R_i or T_i is not rigid.
+// `validate` false skips the rigidity checks for callers that built R_i and T_i rigid themselves
+// (the per-frame path of anim::two_phase).
 TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
-                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale);
+                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale,
+                                  bool validate = true);
+
+// Inverse of a rigid [R | t]: [R^T | -R^T t].
+glm::dmat4 rigid_inverse(const glm::dmat4& m);
 
 }  // namespace cs::anim

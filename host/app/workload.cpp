@@ -31,7 +31,8 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
   return out;
 }
 
-cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method) {
+cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
+                                     const anim::TwoPhaseBind* bind) {
   anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
   if (spec.root != glm::dmat4(1.0)) {
     for (auto& m : pose.model) m = spec.root * m;
@@ -56,7 +57,7 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
     case cl::Method::kDlbScale: {
       anim::PaletteOptions opt;
       opt.proportion_scale = spec.proportion;
-      auto tp = anim::two_phase(c, pose.model, opt);
+      auto tp = anim::two_phase(c, pose.model, opt, bind);
       p.matrices = std::move(tp.scale);
       p.dqs = std::move(tp.rigid);
       dq::sign_against_parent<double>(parents, p.dqs);

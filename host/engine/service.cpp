@@ -39,6 +39,7 @@ struct Service::Impl {
     std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;  // one per device
     std::vector<int> instances;
     std::vector<BatchBuffers> batches;
+    cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
     float* user_out{nullptr};  // caller memory for the output (set_output_memory)
     std::size_t user_floats{0};
   };
@@ -238,6 +239,7 @@ int Service::add_character(cs::asset::Character c) {
   if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
   const auto rest = cs::cl::pack_rest(c);
   for (auto& rt : impl_->rts) ch.skinners.push_back(std::make_unique<cs::cl::Skinner>(*rt, rest));
+  ch.bind = cs::anim::two_phase_bind(c);
   ch.data = std::move(c);
   impl_->chars.push_back(std::move(ch));
   impl_->planned = false;
@@ -351,7 +353,7 @@ FrameStats Service::skin(Method method) {
         I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
           for (std::size_t k = lo; k < hi; ++k) {
             const int id = c.instances[b.plan.first + k];
-            cs::cl::write_lane(method, cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method), std::uint32_t(k), pal);
+            cs::cl::write_lane(method, cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind), std::uint32_t(k), pal);
           }
         });
         const auto J = std::uint32_t(c.data.joints.size());  // padding lanes repeat lane 0
