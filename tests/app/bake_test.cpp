@@ -179,6 +179,9 @@ TEST(Bake, BadArgumentsAndModels) {
       {"run --instances -4", 2, "--instances needs a whole number"},
       {"run synthetic:10,2,9", 2, "synthetic:V,J,K"},
       {"run --frames", 2, "--frames needs a value"},
+      {"run --batch -1", 2, "--batch needs a whole number"},
+      {"validate --format half", 2, "unknown output format 'half'"},
+      {"run --format oct16", 2, "unknown option '--format'"},
   };
   for (const auto& c : cases) {
     const auto r = run(c.args);
