@@ -29,12 +29,9 @@ cl::Method palette_method(const std::string& m) {
 }
 
 ref::Skinned skin_ref(const std::string& m, const ref::Mesh& mesh, const cl::InstancePalette& p) {
-  if (m == "lbs") return ref::skin_lbs(mesh, p.matrices);
-  if (m == "dlb") return ref::skin_dlb(mesh, p.dqs);
-  if (m == "dlb-precomputed") return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
-  if (m == "dlb-scale") return ref::skin_two_phase(mesh, p.matrices, p.dqs);
   if (m == "qlb") return ref::skin_qlb(mesh, p.dqs);
-  return ref::skin_dib(mesh, p.dqs);
+  if (m == "dib") return ref::skin_dib(mesh, p.dqs);
+  return reference_skin(palette_method(m), mesh, p);
 }
 
 std::string upper(std::string s) {

@@ -19,16 +19,6 @@ Tolerance tolerance_for(cl::Method m, cl::Format f) {
 
 namespace {
 
-ref::Skinned reference(cl::Method m, const ref::Mesh& mesh, const cl::InstancePalette& p) {
-  switch (m) {
-    case cl::Method::kLbs: return ref::skin_lbs(mesh, p.matrices);
-    case cl::Method::kDlb: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kPerVertex);
-    case cl::Method::kDlbPrecomputed: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
-    case cl::Method::kDlbScale: return ref::skin_two_phase(mesh, p.matrices, p.dqs);
-  }
-  return {};
-}
-
 double diagonal(const ref::Mesh& m) {
   glm::dvec3 lo(1e300), hi(-1e300);
   for (const auto& p : m.positions) {
@@ -59,7 +49,7 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
       for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m));
       const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride), opt.instances, stride, false, nullptr, opt.format);
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
-        const auto want = reference(m, mesh, pal[i]);
+        const auto want = reference_skin(m, mesh, pal[i]);
         for (std::uint32_t v = 0; v < V; ++v) {
           auto at = [&](std::uint32_t k) {
             return double(res[cl::output_index(opt.layout, i, v, k, V, S)]);

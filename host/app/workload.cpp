@@ -67,4 +67,14 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
   return p;
 }
 
+ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p) {
+  switch (method) {
+    case cl::Method::kLbs: return ref::skin_lbs(mesh, p.matrices);
+    case cl::Method::kDlb: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kPerVertex);
+    case cl::Method::kDlbPrecomputed: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
+    case cl::Method::kDlbScale: return ref::skin_two_phase(mesh, p.matrices, p.dqs);
+  }
+  return {};
+}
+
 }  // namespace cs::app

@@ -4,6 +4,7 @@
 
 #include "anim/pose.h"
 #include "cl/skinner.h"
+#include "ref/skin.h"
 
 #include <cstdint>
 #include <vector>
@@ -33,5 +34,9 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 // `bind` (two-phase only): the character's anim::two_phase_bind(), computed once; nullptr computes it.
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                                      const anim::TwoPhaseBind* bind = nullptr);
+
+// The double-precision reference result of a kernel method for one instance's palette (what every
+// kernel is checked against).
+ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p);
 
 }  // namespace cs::app

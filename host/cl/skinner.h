@@ -85,7 +85,6 @@ inline std::size_t output_index(Layout layout, std::uint32_t i, std::uint32_t v,
 // One instance's palette in double precision: `matrices` are C_j for LBS and C'_j (scale/shear) for
 // two-phase; `dqs` are the unit dual quaternions for DLB (signs used as given) and C''_j for two-phase.
 struct InstancePalette {
-  std::size_t joints() const { return matrices.empty() ? dqs.size() : matrices.size(); }
   std::vector<glm::dmat4> matrices;
   std::vector<dq::dualquatd> dqs;
 };

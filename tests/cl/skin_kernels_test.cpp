@@ -1,4 +1,5 @@
 // Every kernel against the double-precision reference on PoCL (or whatever device is the default).
+#include "app/workload.h"
 #include "cl/skinner.h"
 #include "dq/blend.h"
 #include "ref/skin.h"
@@ -84,13 +85,7 @@ Workload make(test::Rng& rng, int vertices, int joints, int max_inf, int n, bool
 }
 
 ref::Skinned reference(cs::cl::Method m, const ref::Mesh& mesh, const cs::cl::InstancePalette& p) {
-  switch (m) {
-    case cs::cl::Method::kLbs: return ref::skin_lbs(mesh, p.matrices);
-    case cs::cl::Method::kDlb: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kPerVertex);
-    case cs::cl::Method::kDlbPrecomputed: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
-    case cs::cl::Method::kDlbScale: return ref::skin_two_phase(mesh, p.matrices, p.dqs);
-  }
-  return {};
+  return cs::app::reference_skin(m, mesh, p);
 }
 
 double angle_deg(const glm::dvec3& a, const glm::dvec3& b) {
