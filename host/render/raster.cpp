@@ -69,11 +69,13 @@ void draw_mesh(Image& img, const Camera& cam, const std::vector<glm::dvec3>& pos
   std::vector<glm::dvec3> s(positions.size());
   for (std::size_t i = 0; i < positions.size(); ++i) s[i] = cam.project(positions[i]);
   const glm::dvec3 light = glm::normalize(glm::dvec3(-0.4, 0.7, 0.6));  // in view space
-  std::vector<double> shade(positions.size());
+  // Normals are interpolated per pixel (Phong): interpolating the two-sided |n . l| per vertex
+  // instead leaves zig-zags along the terminator on twisted, skewed triangles.
+  std::vector<glm::dvec3> vn(positions.size());
   for (std::size_t i = 0; i < positions.size(); ++i) {
     const glm::dvec3 n = cam.rotation * normals[i];
     const double l = glm::length(n);
-    shade[i] = 0.25 + 0.75 * (l > 0 ? std::abs(glm::dot(n / l, light)) : 0.0);  // two-sided
+    vn[i] = l > 0 ? n / l : glm::dvec3(0.0);
   }
   const int x_lo = std::max(0, cam.vx), x_hi = std::min(img.width, cam.vx + cam.vw);
   const int y_lo = std::max(0, cam.vy), y_hi = std::min(img.height, cam.vy + cam.vh);
@@ -95,7 +97,9 @@ void draw_mesh(Image& img, const Camera& cam, const std::vector<glm::dvec3>& pos
         float& zb = img.depth[std::size_t(y) * std::size_t(img.width) + std::size_t(x)];
         if (z <= zb) continue;
         zb = z;
-        const double sh = w0 * shade[ia] + w1 * shade[ib] + w2 * shade[ic];
+        const glm::dvec3 n = vn[ia] * w0 + vn[ib] * w1 + vn[ic] * w2;
+        const double ln = glm::length(n);
+        const double sh = 0.25 + 0.75 * (ln > 0 ? std::abs(glm::dot(n / ln, light)) : 0.0);  // two-sided
         const glm::vec3 col = colours[ia] * float(w0) + colours[ib] * float(w1) + colours[ic] * float(w2);
         img.set(x, y, col * float(sh));
       }
