@@ -67,7 +67,8 @@ RunResult run_crowd(const RunOptions& opt) {
   res.frames = opt.frames;
   double lbs_kernel = 0;
   if (opt.roofline) {
-    cl::Runtime probe_rt(split_devices(opt.device).empty() ? opt.device : split_devices(opt.device).front());
+    const auto several = split_devices(opt.device);
+    cl::Runtime probe_rt(several.empty() ? opt.device : several.front());
     res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 3);
   }
   for (cl::Method m : opt.methods) {

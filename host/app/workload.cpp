@@ -39,8 +39,11 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
     anim::skinning_matrices(c, pose.model, pose.skinning);
   }
   cl::InstancePalette p;
-  std::vector<int> parents(c.joints.size());
-  for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
+  auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
+    std::vector<int> parents(c.joints.size());
+    for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
+    dq::sign_against_parent<double>(parents, q);
+  };
   switch (method) {
     case cl::Method::kLbs:
       p.matrices = pose.skinning;
@@ -52,7 +55,7 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
         if (q.real.w < 0) q = -q;
         p.dqs.push_back(q);
       }
-      if (method == cl::Method::kDlbPrecomputed) dq::sign_against_parent<double>(parents, p.dqs);
+      if (method == cl::Method::kDlbPrecomputed) sign_against_parent(p.dqs);
       break;
     case cl::Method::kDlbScale: {
       anim::PaletteOptions opt;
@@ -60,7 +63,7 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
       auto tp = anim::two_phase(c, pose.model, opt, bind);
       p.matrices = std::move(tp.scale);
       p.dqs = std::move(tp.rigid);
-      dq::sign_against_parent<double>(parents, p.dqs);
+      sign_against_parent(p.dqs);
       break;
     }
   }

@@ -108,6 +108,15 @@ struct Service::Impl {
   void plan(Method m) {
     unmap_all();
     for (auto& r : rts) r->queue().finish();
+    // Each character's share of the memory budget, by what its buffers need.
+    std::vector<std::uint64_t> need(chars.size());
+    std::uint64_t need_total = 0;
+    for (std::size_t k = 0; k < chars.size(); ++k) {
+      const auto& c = chars[k];
+      need[k] = std::uint64_t(c.instances.size()) *
+                (std::uint64_t(c.data.joints.size()) * cs::cl::palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
+      need_total += need[k];
+    }
     std::uint32_t limit = opt.max_batch;
     for (;;) {
       try {
@@ -115,14 +124,6 @@ struct Service::Impl {
         for (std::size_t d = 0; d < rts.size(); ++d) {
           const std::uint64_t global = rts[d]->info().global_mem_bytes;
           const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : global / 4 * 3;
-          std::vector<std::uint64_t> need(chars.size());
-          std::uint64_t need_total = 0;
-          for (std::size_t k = 0; k < chars.size(); ++k) {
-            const auto& c = chars[k];
-            need[k] = std::uint64_t(c.instances.size()) *
-                      (std::uint64_t(c.data.joints.size()) * cs::cl::palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
-            need_total += need[k];
-          }
           for (std::size_t k = 0; k < chars.size(); ++k) {
             auto& c = chars[k];
             if (d == 0) c.batches.clear();

@@ -181,6 +181,10 @@ TEST(Bake, BadArgumentsAndModels) {
       {"run --frames", 2, "--frames needs a value"},
       {"run --batch -1", 2, "--batch needs a whole number"},
       {"validate --format half", 2, "unknown output format 'half'"},
+      {"validate --layout diagonal", 2, "--layout is 'instance' or 'vertex'"},
+      {"bake " + model + " --out /tmp/x --time abc", 2, "--time needs a number"},
+      {"bake " + model + " --out /tmp/x --shard 1", 2, "--shard needs I/N"},
+      {"run --device 0,,1", 2, "an empty selector between commas"},
       {"run --format oct16", 2, "unknown option '--format'"},
   };
   for (const auto& c : cases) {

@@ -91,6 +91,8 @@ TEST(RenderCommand, BadArguments) {
       {"render " + m + " --out /tmp/x.png --clip nosuch", 2, "no such clip"},
       {"render " + m + " --out /tmp/x.png --time abc", 2, "--time needs a number"},
       {"render " + m + " --out /tmp/x.png --view 1", 2, "--view needs AZIMUTH,ELEVATION"},
+      {"render " + m + " --out /tmp/x.png --offset 1,2", 2, "--offset needs X,Y,Z"},
+      {"render " + m + " --out /tmp/x.png --instances 0", 2, "--instances needs a whole number"},
       {"render /nonexistent.glb --out /tmp/x.png", 2, "no such file"},
       {"render " + m + " --size 64x64 --out /proc/crowdskin-no/x.png", 3, "cannot be written"},
   };
