@@ -10,7 +10,8 @@
  * from memory by every work-group. Work-groups of one work-item: PoCL's work-item loops around
  * explicit float16 code measured 2x slower.
  *
- * Build options: -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout).
+ * Build options: -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout),
+ * -DCS_FORMAT (output format, abi.h), -DCS_TANGENTS=0|1 (tangent stream; must match prm.flags).
  * Every kernel follows the double-precision reference in host/ref (same fallbacks).
  */
 #include "abi.h"
@@ -23,6 +24,17 @@
 #endif
 #ifndef CS_FORMAT
 #define CS_FORMAT CS_FORMAT_F32
+#endif
+#ifndef CS_TANGENTS
+#define CS_TANGENTS 0
+#endif
+/* S, the floats per output vertex, a compile-time constant so the staged tile is indexed statically. */
+#if CS_FORMAT == CS_FORMAT_OCT16
+#define CS_S CS_STREAM_FLOATS_OCT16
+#elif CS_TANGENTS
+#define CS_S CS_STREAM_FLOATS_TANGENTS
+#else
+#define CS_S CS_STREAM_FLOATS
 #endif
 
 /* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the
@@ -59,11 +71,29 @@ CS_INLINE v3 add3(v3 a, v3 b) { return mk3(a.x + b.x, a.y + b.y, a.z + b.z); }
 CS_INLINE v3 scale3(v3 a, lf s) { return mk3(a.x * s, a.y * s, a.z * s); }
 CS_INLINE v3 cross3(v3 a, v3 b) { return mk3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
 CS_INLINE lf dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-/* 1/sqrt(x): the hardware estimate (vrsqrt14ps, 14 bits) refined by one Newton step to about 1 ulp
- * of float, instead of sqrt + divide (about 30 cycles of latency each on AVX-512). */
+/* Reciprocal (square root) estimates: on AVX-512 the 14-bit vrsqrt14ps / vrcp14ps, elsewhere the
+ * device's native_ functions (PoCL lowers native_rsqrt to vsqrtps + vdivps: about 20 cycles of the
+ * divider per vector, measured to cost more than the rest of the DLB vertex). */
+#if defined(__AVX512F__) && defined(__clang__)
+CS_INLINE lf rsqrt_est(lf x) { return __builtin_ia32_rsqrt14ps512_mask(x, (lf)(0.0f), (ushort)0xffff); }
+CS_INLINE lf recip_est(lf x) { return __builtin_ia32_rcp14ps512_mask(x, (lf)(0.0f), (ushort)0xffff); }
+/* any(m) as one vpcmpd + kortest: PoCL's any() extracts the 16 sign bits one by one (about 40
+ * instructions, measured in the disassembly). */
+CS_INLINE int any_lane(li m) { return __builtin_ia32_cmpd512_mask(m, (li)(0), 4, (ushort)0xffff) != 0; }
+#else
+CS_INLINE lf rsqrt_est(lf x) { return native_rsqrt(x); }
+CS_INLINE lf recip_est(lf x) { return native_recip(x); }
+CS_INLINE int any_lane(li m) { return any(m); }
+#endif
+/* 1/sqrt(x) and 1/x: the estimate refined by one Newton step (2^-14 -> about 1e-8 relative, below
+ * float's rounding), instead of sqrt + divide. */
 CS_INLINE lf rsqrt_nr(lf x) {
-  const lf y = native_rsqrt(x);
+  const lf y = rsqrt_est(x);
   return y * fma(-0.5f * x * y, y, 1.5f);
+}
+CS_INLINE lf recip_nr(lf x) {
+  const lf y = recip_est(x);
+  return y * fma(-x, y, 2.0f);
 }
 CS_INLINE v3 normalize3(v3 a) { return scale3(a, rsqrt_nr(dot3(a, a))); }
 
@@ -85,10 +115,14 @@ CS_INLINE void load_dq(global const float* pal, uint comps, uint offset, uint jo
   _Pragma("unroll") for (int c = 0; c < 8; ++c) q[c] = vload16(c, p);
 }
 
-/* b = DLB of the vertex's influences, normalised (Eq. 11, Algorithm 1), with Algorithm 2 signs when
- * per_vertex, else the palette's signs. Degenerate lanes take slot 0's transform. */
-CS_INLINE void blend_dq(global const float* pal, uint comps, uint offset, uint pjoints, global const ushort* joints,
-                     global const float* weights, uint v, uint i0, int per_vertex, lf b[8]) {
+/* b = DLB of the vertex's influences (Eq. 11), NOT normalised, with Algorithm 2 signs when per_vertex,
+ * else the palette's signs; returns k = 2 / |b0|^2, the factor dq_point and dq_rotate apply instead of
+ * normalising b: every term of Algorithm 1 is a product of two components of b / |b0|, so scaling
+ * the sum once by 1 / |b0|^2 is the same transform without a square root and 8 multiplies. Degenerate
+ * lanes (|b0| <= CS_DEGENERATE_BLEND * sum |w|) take slot 0's transform, reloaded only when a lane
+ * needs it. */
+CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjoints, global const ushort* joints,
+                      global const float* weights, uint v, uint i0, int per_vertex, lf b[8]) {
   global const ushort* jv = joints + (size_t)v * CS_MAXINF;
   global const float* wv = weights + (size_t)v * CS_MAXINF;
   lf q0[8];
@@ -103,31 +137,38 @@ CS_INLINE void blend_dq(global const float* pal, uint comps, uint offset, uint p
     load_dq(pal, comps, offset, pjoints, jv[k], i0, q);
     lf wk = (lf)(w);
     if (per_vertex) {
-      const lf d = q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3];
+      const lf d = fma(q0[3], q[3], fma(q0[2], q[2], fma(q0[1], q[1], q0[0] * q[0])));
       wk = select(wk, -wk, d < 0.0f);
     }
     _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk, b[c]);
   }
-  lf n2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3];
+  lf n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
   const float thr = CS_DEGENERATE_BLEND * wabs;
   const li degenerate = !(n2 > (lf)(thr * thr));
-  _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = select(b[c], q0[c], degenerate);
-  n2 = select(n2, q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] + q0[3] * q0[3], degenerate);
-  const lf inv = rsqrt_nr(n2);
-  _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] *= inv;
+  if (any_lane(degenerate)) {
+    _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = select(b[c], q0[c], degenerate);
+    n2 = select(n2, q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] + q0[3] * q0[3], degenerate);
+  }
+  return 2.0f * recip_nr(n2);
 }
 
-/* Algorithm 1 with Lemma 4: v' = v + 2 d0 x (d0 x v + a0 v) + 2 (a0 de - ae d0 + d0 x de). */
-CS_INLINE v3 dq_point(const lf b[8], v3 p) {
+/* Algorithm 1 with Lemma 4 for b = |b0| (d0 + a0, de + ae) and k = 2 / |b0|^2:
+ * v' = v + k [d0 x (d0 x v + a0 v) + a0 de - ae d0 + d0 x de]. */
+CS_INLINE v3 dq_point(const lf b[8], lf k, v3 p) {
   const v3 d0 = mk3(b[0], b[1], b[2]), de = mk3(b[4], b[5], b[6]);
   const lf a0 = b[3], ae = b[7];
-  const v3 r = cross3(d0, add3(cross3(d0, p), scale3(p, a0)));
-  const v3 t = add3(add3(scale3(de, a0), scale3(d0, -ae)), cross3(d0, de));
-  return add3(p, scale3(add3(r, t), (lf)(2.0f)));
+  const v3 u = cross3(d0, p);
+  const v3 r = cross3(d0, mk3(fma(p.x, a0, u.x), fma(p.y, a0, u.y), fma(p.z, a0, u.z)));
+  const v3 c = cross3(d0, de);
+  const v3 s = mk3(fma(de.x, a0, fma(-ae, d0.x, c.x + r.x)), fma(de.y, a0, fma(-ae, d0.y, c.y + r.y)),
+                   fma(de.z, a0, fma(-ae, d0.z, c.z + r.z)));
+  return mk3(fma(s.x, k, p.x), fma(s.y, k, p.y), fma(s.z, k, p.z));
 }
-CS_INLINE v3 dq_rotate(const lf b[8], v3 n) {
+CS_INLINE v3 dq_rotate(const lf b[8], lf k, v3 n) {
   const v3 d0 = mk3(b[0], b[1], b[2]);
-  return add3(n, scale3(cross3(d0, add3(cross3(d0, n), scale3(n, b[3]))), (lf)(2.0f)));
+  const v3 u = cross3(d0, n);
+  const v3 r = cross3(d0, mk3(fma(n.x, b[3], u.x), fma(n.y, b[3], u.y), fma(n.z, b[3], u.z)));
+  return mk3(fma(r.x, k, n.x), fma(r.y, k, n.y), fma(r.z, k, n.z));
 }
 
 /* ------------------------------------------------------------------ matrix blend (LBS, phase one) */
@@ -176,7 +217,7 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
     const lf tiny_ = lo_ * (lf)(CS_COLLAPSED_NORMAL * CS_COLLAPSED_NORMAL);                           \
     const li bad_ = !(lx_ > tiny_);                                                                   \
     RESULT = scale3(x_, rsqrt_nr(lx_));                                                               \
-    if (any(bad_)) {                                                                                  \
+    if (any_lane(bad_)) {                                                                                  \
       const v3 y_ = TRANSFORM(M0, ORIG);                                                              \
       const lf ly_ = dot3(y_, y_);                                                                    \
       const li orig_ = bad_ & !(ly_ > tiny_);                                                         \
@@ -193,7 +234,7 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
  * 16 x 16 in-register transpose (clang's __builtin_shufflevector). Other compilers store scalars. */
 #if CS_LAYOUT == CS_LAYOUT_INSTANCE_MAJOR && defined(__clang__)
 #define CS_TILED 1
-#define CS_TILE_DECL lf tile[CS_WORK_GROUP_VERTICES * CS_STREAM_FLOATS_TANGENTS];
+#define CS_TILE_DECL lf tile[CS_WORK_GROUP_VERTICES * CS_S];
 #define CS_TILE_ARG , tile
 #define CS_TILE_PARAM , lf* tile
 #else
@@ -218,7 +259,7 @@ CS_INLINE lf oct16(v3 n) {
 #endif
 
 CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw, uint vl CS_TILE_PARAM) {
-  const uint S = prm.stream_floats;
+  const uint S = CS_S;
   lf s[CS_STREAM_FLOATS_TANGENTS];
   s[0] = p.x;
   s[1] = p.y;
@@ -239,7 +280,8 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
   global float* o = out + ((size_t)(i0 / CS_LANES) * prm.vertex_count + v) * S * CS_LANES;
   for (uint k = 0; k < S; ++k) store_stream(s[k], o + k * CS_LANES);
 #elif CS_TILED
-  _Pragma("unroll") for (uint k = 0; k < CS_STREAM_FLOATS_TANGENTS; ++k) if (k < S) tile[vl * S + k] = s[k];
+  lf* at = tile + (size_t)vl * CS_S;
+  _Pragma("unroll") for (uint k = 0; k < CS_S; ++k) at[k] = s[k];
 #else
   float tmp[CS_STREAM_FLOATS_TANGENTS * CS_LANES];
   for (uint k = 0; k < S; ++k) vstore16(s[k], 0, tmp + k * CS_LANES);
@@ -278,7 +320,7 @@ CS_INLINE void transpose16(lf r[16]) {
 /* Writes a work-item's staged chunk (instance-major layout). */
 CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end CS_TILE_PARAM) {
 #if CS_TILED
-  const uint S = prm.stream_floats;
+  const uint S = CS_S;
   const uint n = (v_end - v_begin) * S;
   const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
   /* 64-byte aligned: instance_stride and v_begin * S (v_begin a multiple of 32) are multiples of 16. */
@@ -300,7 +342,7 @@ CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint 
 }
 
 CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, uint v, v3* t, lf* tw) {
-  if (prm.flags & CS_FLAG_TANGENTS) {
+  if (CS_TANGENTS) {
     global const float* g = tang + (size_t)v * 4;
     *t = splat3(g[0], g[1], g[2]);
     *tw = (lf)(g[3]);
@@ -326,12 +368,12 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
 
 CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf b[8];
-  blend_dq(pal, comps, offset, prm.joint_count, joints, weights, v, i0, per_vertex, b);
+  const lf k = blend_dq(pal, comps, offset, prm.joint_count, joints, weights, v, i0, per_vertex, b);
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
-  if (prm.flags & CS_FLAG_TANGENTS) t = dq_rotate(b, t);
-  store(out, prm, v, i0, dq_point(b, rest_position(geom, v)), dq_rotate(b, rest_normal(geom, v)), t, tw, vl CS_TILE_ARG);
+  if (CS_TANGENTS) t = dq_rotate(b, k, t);
+  store(out, prm, v, i0, dq_point(b, k, rest_position(geom, v)), dq_rotate(b, k, rest_normal(geom, v)), t, tw, vl CS_TILE_ARG);
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb(CS_KERNEL_ARGS) {
@@ -349,7 +391,7 @@ CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
-  if (prm.flags & CS_FLAG_TANGENTS) CS_PICK_DIRECTION(t, rows_vector, m, m0, t)
+  if (CS_TANGENTS) CS_PICK_DIRECTION(t, rows_vector, m, m0, t)
   v3 nn;
   CS_PICK_DIRECTION(nn, rows_cofactor, m, m0, n)
   store(out, prm, v, i0, rows_point(m, rest_position(geom, v)), nn, t, tw, vl CS_TILE_ARG);
@@ -364,7 +406,7 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_AR
 CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf m[12], m0[12], b[8];
   blend_rows(pal, CS_TWO_PHASE_FLOATS, prm.joint_count, joints, weights, v, i0, m, m0);
-  blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, joints, weights, v, i0, 1, b);
+  const lf k = blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, joints, weights, v, i0, 1, b);
   const v3 n = rest_normal(geom, v);
   const v3 p1 = rows_point(m, rest_position(geom, v));
   v3 n1;
@@ -372,12 +414,12 @@ CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
-  if (prm.flags & CS_FLAG_TANGENTS) {
+  if (CS_TANGENTS) {
     v3 t1;
     CS_PICK_DIRECTION(t1, rows_vector, m, m0, t)
-    t = dq_rotate(b, t1);
+    t = dq_rotate(b, k, t1);
   }
-  store(out, prm, v, i0, dq_point(b, p1), dq_rotate(b, n1), t, tw, vl CS_TILE_ARG);
+  store(out, prm, v, i0, dq_point(b, k, p1), dq_rotate(b, k, n1), t, tw, vl CS_TILE_ARG);
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_scale(CS_KERNEL_ARGS) {

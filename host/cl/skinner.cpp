@@ -189,11 +189,12 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
                                           : std::size_t(stride) * rest_.vertex_count * s;
 }
 
-::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format) {
-  const auto key = std::make_tuple(int(method), int(layout), int(format));
+::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents) {
+  const auto key = std::make_tuple(int(method), int(layout), int(format), tangents);
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second;
   const std::string opts = "-DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout)) +
-                           (format == Format::kF32 ? std::string() : " -DCS_FORMAT=" + std::to_string(int(format)));
+                           (format == Format::kF32 ? std::string() : " -DCS_FORMAT=" + std::to_string(int(format))) +
+                           (tangents ? " -DCS_TANGENTS=1" : "");
   ::cl::Program p = rt_.program("skin", opts);
   std::string name = std::string("skin_") + method_name(method);
   std::replace(name.begin(), name.end(), '-', '_');
@@ -224,7 +225,7 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   prm.stream_floats = stream_floats(tangents, format);
   prm.joint_count = joints;
   prm.instance_stride = std::uint32_t(instance_stride(rest_.vertex_count, prm.stream_floats));
-  ::cl::Kernel k = kernel(method, layout, format);
+  ::cl::Kernel k = kernel(method, layout, format, tangents);
   try {
     k.setArg(0, geom_);
     k.setArg(1, joints_);

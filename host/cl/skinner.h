@@ -117,13 +117,13 @@ class Skinner {
                           std::uint32_t stride, bool tangents, double* kernel_ms = nullptr, Format format = Format::kF32);
 
   // The compiled kernel for a variant (programs are cached by the Runtime).
-  ::cl::Kernel kernel(Method method, Layout layout, Format format = Format::kF32);
+  ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents);
 
  private:
   Runtime& rt_;
   RestData rest_;
   ::cl::Buffer geom_, tangents_, joints_, weights_;
-  std::map<std::tuple<int, int, int>, ::cl::Kernel> kernels_;
+  std::map<std::tuple<int, int, int, bool>, ::cl::Kernel> kernels_;
 };
 
 }  // namespace cs::cl

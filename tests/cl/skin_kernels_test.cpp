@@ -208,7 +208,12 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   p.matrices[0] = glm::dmat4(1.0);
   p.dqs[0] = dq::identity<double>();
   p.dqs[1] = -dq::identity<double>();
-  s.pal = {p, p, p};
+  // Lanes of one 16-instance block that are degenerate beside lanes that are not: the kernels take
+  // the fallback per lane (only blocks with a degenerate lane run it).
+  cs::cl::InstancePalette p2 = p;
+  p2.dqs[1] = rng.rigid();
+  p2.matrices[1] = dq::to_matrix(p2.dqs[1]);
+  s.pal = {p, p2, p, p, p2};
   cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
   for (cs::cl::Method m : cs::cl::kAllMethods) {
     const Errors e = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
