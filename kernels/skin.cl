@@ -234,7 +234,7 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
  * 16 x 16 in-register transpose (clang's __builtin_shufflevector). Other compilers store scalars. */
 #if CS_LAYOUT == CS_LAYOUT_INSTANCE_MAJOR && defined(__clang__)
 #define CS_TILED 1
-#define CS_TILE_DECL lf tile[CS_WORK_GROUP_VERTICES * CS_S];
+#define CS_TILE_DECL lf tile[CS_TILE_VERTICES * CS_S];
 #define CS_TILE_ARG , tile
 #define CS_TILE_PARAM , lf* tile
 #else
@@ -358,13 +358,16 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
   global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
       global const float *pal, global float *out, const cs_skin_params prm
 
-#define CS_CHUNK(BODY)                                                               \
-  const uint i0 = get_global_id(1) * CS_LANES;                                       \
-  const uint v_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                    \
-  const uint v_end = min(v_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count); \
-  CS_TILE_DECL                                                                       \
-  for (uint v = v_begin; v < v_end; ++v) BODY;                                       \
-  flush(out, prm, i0, v_begin, v_end CS_TILE_ARG);
+#define CS_CHUNK(BODY)                                                                        \
+  const uint i0 = get_global_id(1) * CS_LANES;                                                \
+  const uint wg_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                            \
+  const uint wg_end = min(wg_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count);         \
+  CS_TILE_DECL                                                                                \
+  for (uint v_begin = wg_begin; v_begin < wg_end; v_begin += CS_TILE_VERTICES) {              \
+    const uint v_end = min(v_begin + (uint)CS_TILE_VERTICES, wg_end);                         \
+    for (uint v = v_begin; v < v_end; ++v) BODY;                                              \
+    flush(out, prm, i0, v_begin, v_end CS_TILE_ARG);                                          \
+  }
 
 CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf b[8];
