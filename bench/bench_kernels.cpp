@@ -48,6 +48,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto n = std::uint32_t(st.range(2));
   const auto layout = cs::cl::Layout(st.range(3));
   const auto format = cs::cl::Format(st.range(4));
+  const bool implicit = st.range(5) != 0;  // skin_dlb_implicit (DLB, vertex-major, f32 only)
   auto& rt = runtime();
   const auto& c = workload(w);
   cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
@@ -59,11 +60,16 @@ void BM_Kernel(benchmark::State& st) {
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   const std::size_t out_bytes = sk.output_floats(layout, n, stride, false, format) * 4;
   cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, out_bytes);
-  sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false, nullptr, format).wait();  // compile, first touch
+  const auto joints = std::uint32_t(c.joints.size());
+  auto launch = [&] {
+    return implicit ? sk.enqueue_implicit_dlb(palette, joints, n, stride, out)
+                    : sk.enqueue(method, layout, palette, joints, n, stride, out, false, nullptr, format);
+  };
+  launch().wait();  // compile, first touch
   double wall_ms = 0;
   for (auto _ : st) {
     const auto t0 = std::chrono::steady_clock::now();
-    cl::Event ev = sk.enqueue(method, layout, palette, std::uint32_t(c.joints.size()), n, stride, out, false, nullptr, format);
+    cl::Event ev = launch();
     ev.wait();
     wall_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const double s = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
@@ -75,17 +81,25 @@ void BM_Kernel(benchmark::State& st) {
                                                       benchmark::Counter::kIsIterationInvariantRate);
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
   st.SetLabel(std::string(workload_name(w)) + " " + cs::cl::method_name(method) + " " +
-              cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? "" : "/oct16") + " N=" + std::to_string(n));
+              cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? "" : "/oct16") + (implicit ? "/implicit" : "") +
+              " N=" + std::to_string(n));
 }
 
 // Every kernel x {crowd_walker, synthetic with 4, 1, 2, 8 influences} x 1..4096 instances, instance-major;
-// and the vertex-major (lanes) layout at 4096 for comparison.
+// the vertex-major (lanes) layout at 4096, the oct16 format, and the implicit-vectoriser DLB kernel.
+// Arguments: workload, method, instances, layout, format, implicit.
 void Args(benchmark::internal::Benchmark* b) {
   for (int w : {0, 1, 2, 3, 4})
     for (int m = 0; m < 4; ++m)
-      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1});  // 16-byte oct16 output
+      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1, 0});  // 16-byte oct16 output
+  // DLB in the scalar style of PoCL's implicit vectoriser against the explicit float16 kernel, both
+  // vertex-major (the implicit kernel's stores are only contiguous across work-items there).
+  for (int n : {256, 4096}) {
+    b->Args({1, 1, n, 1, 0, 0});
+    b->Args({1, 1, n, 1, 0, 1});
+  }
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 

@@ -207,10 +207,7 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   }
 }
 
-::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
-                             std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
-                             Format format) {
-  if (tangents && format == Format::kOct16) throw std::invalid_argument("the oct16 output format has no tangents");
+cs_skin_params Skinner::params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const {
   if (joints == 0) throw std::invalid_argument("a palette needs at least one joint");
   if (instances == 0) throw std::invalid_argument("a batch needs at least one instance");
   if (stride < instances || stride % CS_LANES != 0)
@@ -225,14 +222,26 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   prm.stream_floats = stream_floats(tangents, format);
   prm.joint_count = joints;
   prm.instance_stride = std::uint32_t(instance_stride(rest_.vertex_count, prm.stream_floats));
+  return prm;
+}
+
+void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl::Buffer& out) {
+  k.setArg(0, geom_);
+  k.setArg(1, joints_);
+  k.setArg(2, weights_);
+  k.setArg(3, tangents_);
+  k.setArg(4, palette);
+  k.setArg(5, out);
+}
+
+::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
+                             std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
+                             Format format) {
+  if (tangents && format == Format::kOct16) throw std::invalid_argument("the oct16 output format has no tangents");
+  const cs_skin_params prm = params(joints, instances, stride, tangents, format);
   ::cl::Kernel k = kernel(method, layout, format, tangents);
   try {
-    k.setArg(0, geom_);
-    k.setArg(1, joints_);
-    k.setArg(2, weights_);
-    k.setArg(3, tangents_);
-    k.setArg(4, palette);
-    k.setArg(5, out);
+    set_args(k, palette, out);
     k.setArg(6, sizeof(prm), &prm);
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
     ::cl::Event ev;
@@ -240,6 +249,30 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
     return ev;
   } catch (const ::cl::Error& e) {
     rt_.fail(e, std::string("enqueueing skin_") + method_name(method));
+  }
+}
+
+::cl::Event Skinner::enqueue_implicit_dlb(const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances, std::uint32_t stride,
+                                          const ::cl::Buffer& out) {
+  const cs_skin_params prm = params(joints, instances, stride, false, Format::kF32);
+  if (!implicit_()) {
+    ::cl::Program p = rt_.program("skin_implicit", "-DCS_MAXINF=" + std::to_string(rest_.slots));
+    try {
+      implicit_ = ::cl::Kernel(p, "skin_dlb_implicit");
+    } catch (const ::cl::Error& e) {
+      rt_.fail(e, "creating kernel skin_dlb_implicit");
+    }
+  }
+  try {
+    set_args(implicit_, palette, out);
+    implicit_.setArg(6, prm.vertex_count);
+    implicit_.setArg(7, prm.joint_count);
+    ::cl::Event ev;
+    rt_.queue().enqueueNDRangeKernel(implicit_, ::cl::NullRange, ::cl::NDRange(CS_LANES, rest_.vertex_count, stride / CS_LANES),
+                                     ::cl::NDRange(CS_LANES, 1, 1), nullptr, &ev);
+    return ev;
+  } catch (const ::cl::Error& e) {
+    rt_.fail(e, "enqueueing skin_dlb_implicit");
   }
 }
 

@@ -119,11 +119,21 @@ class Skinner {
   // The compiled kernel for a variant (programs are cached by the Runtime).
   ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents);
 
+  // DLB with per-vertex antipodality in the scalar style of PoCL's implicit vectoriser
+  // (kernels/skin_implicit.cl): one work-item per (vertex, instance), vertex-major output, positions
+  // and normals as float32. The benchmarks' comparison for the explicit float16 kernels; same
+  // arguments and output as enqueue(Method::kDlb, Layout::kVertexMajor, ...).
+  ::cl::Event enqueue_implicit_dlb(const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances, std::uint32_t stride,
+                                   const ::cl::Buffer& out);
+
  private:
   Runtime& rt_;
   RestData rest_;
   ::cl::Buffer geom_, tangents_, joints_, weights_;
   std::map<std::tuple<int, int, int, bool>, ::cl::Kernel> kernels_;
+  ::cl::Kernel implicit_;
+  cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
+  void set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl::Buffer& out);  // the buffers, arguments 0-5
 };
 
 }  // namespace cs::cl

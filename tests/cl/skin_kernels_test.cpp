@@ -284,3 +284,42 @@ TEST(Kernels, Oct16OutputFormat) {
   }
   EXPECT_THROW(cs::cl::parse_format("half"), std::invalid_argument);
 }
+
+// The scalar kernel written for PoCL's implicit vectoriser (the benchmarks' comparison) computes the
+// same DLB as the explicit float16 kernel: both against the reference, with 1 to 8 influences,
+// negative weights and degenerate lanes.
+TEST(Kernels, ImplicitVectoriserKernelMatchesTheReference) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(56);
+  for (int max_inf : {1, 4, 8}) {
+    for (bool negative : {false, true}) {
+      const Workload s = make(rng, 133, 10, max_inf, 19, negative);
+      cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+      const auto n = std::uint32_t(s.pal.size());
+      const auto stride = cs::cl::palette_stride(n);
+      const auto host = cs::cl::pack_palettes(cs::cl::Method::kDlb, s.pal, stride);
+      ::cl::Buffer pal(rt->context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
+      const std::size_t floats = sk.output_floats(cs::cl::Layout::kVertexMajor, n, stride, false);
+      ::cl::Buffer out(rt->context(), CL_MEM_WRITE_ONLY, floats * 4);
+      sk.enqueue_implicit_dlb(pal, 10, n, stride, out).wait();
+      std::vector<float> got(floats);
+      rt->queue().enqueueReadBuffer(out, CL_TRUE, 0, floats * 4, got.data());
+      const std::uint32_t V = sk.vertex_count(), S = 6;
+      double ep = 0, en = 0;
+      std::size_t non_finite = 0;
+      for (std::uint32_t i = 0; i < n; ++i) {
+        const auto r = reference(cs::cl::Method::kDlb, s.mesh, s.pal[i]);
+        for (std::uint32_t v = 0; v < V; ++v) {
+          auto at = [&](std::uint32_t k) { return double(got[cs::cl::output_index(cs::cl::Layout::kVertexMajor, i, v, k, V, S)]); };
+          for (std::uint32_t k = 0; k < S; ++k) non_finite += !std::isfinite(at(k));
+          ep = std::max(ep, glm::length(glm::dvec3(at(0), at(1), at(2)) - r.positions[v]));
+          en = std::max(en, angle_deg(glm::dvec3(at(3), at(4), at(5)), r.normals[v]));
+        }
+      }
+      SCOPED_TRACE("max influences " + std::to_string(max_inf) + (negative ? " negative weights" : ""));
+      EXPECT_EQ(non_finite, 0u);
+      EXPECT_LT(ep, negative ? kPositionTolCancelling : kPositionTol);
+      EXPECT_LT(en, kNormalTolDeg);
+    }
+  }
+}
