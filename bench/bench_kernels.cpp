@@ -81,7 +81,7 @@ void BM_Kernel(benchmark::State& st) {
                                                       benchmark::Counter::kIsIterationInvariantRate);
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
   st.SetLabel(std::string(workload_name(w)) + " " + cs::cl::method_name(method) + " " +
-              cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? "" : "/oct16") + (implicit ? "/implicit" : "") +
+              cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? std::string() : std::string("/") + cs::cl::format_name(format)) + (implicit ? "/implicit" : "") +
               " N=" + std::to_string(n));
 }
 
@@ -94,6 +94,7 @@ void Args(benchmark::internal::Benchmark* b) {
       for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0, 0});
   for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0, 0});
   for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1, 0});  // 16-byte oct16 output
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 2, 0});  // 12-byte f16 output
   // DLB in the scalar style of PoCL's implicit vectoriser against the explicit float16 kernel, both
   // vertex-major (the implicit kernel's stores are only contiguous across work-items there).
   for (int n : {256, 4096}) {

@@ -44,10 +44,14 @@
 /* Output formats (build option CS_FORMAT):
  *   CS_FORMAT_F32:   position xyz, normal xyz (tangent xyzw) as float32: 6 (10) words per vertex
  *   CS_FORMAT_OCT16: position xyz as float32, then the normal octahedral-encoded as two snorm16 in
- *                    one 32-bit word (x in the low half): 4 words (16 bytes) per vertex; no tangents */
+ *                    one 32-bit word (x in the low half): 4 words (16 bytes) per vertex; no tangents
+ *   CS_FORMAT_F16:   position xyz and normal xyz as IEEE half (round to nearest even), two per word
+ *                    (the first in the low half): px|py, pz|nx, ny|nz: 3 words (12 bytes); no tangents */
 #define CS_FORMAT_F32 0
 #define CS_FORMAT_OCT16 1
+#define CS_FORMAT_F16 2
 #define CS_STREAM_FLOATS_OCT16 4
+#define CS_STREAM_FLOATS_F16 3
 
 /* A blended real part shorter than this times sum |w| is degenerate: the heaviest influence is used. */
 #define CS_DEGENERATE_BLEND 1e-6f

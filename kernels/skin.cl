@@ -31,6 +31,8 @@
 /* S, the floats per output vertex, a compile-time constant so the staged tile is indexed statically. */
 #if CS_FORMAT == CS_FORMAT_OCT16
 #define CS_S CS_STREAM_FLOATS_OCT16
+#elif CS_FORMAT == CS_FORMAT_F16
+#define CS_S CS_STREAM_FLOATS_F16
 #elif CS_TANGENTS
 #define CS_S CS_STREAM_FLOATS_TANGENTS
 #else
@@ -247,14 +249,26 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
 #if CS_FORMAT == CS_FORMAT_OCT16
 /* Octahedral encoding of a unit normal into two snorm16 packed in one word (as float bits). */
 CS_INLINE lf oct16(v3 n) {
-  const lf inv = 1.0f / (fabs(n.x) + fabs(n.y) + fabs(n.z));
+  const lf inv = recip_nr(fabs(n.x) + fabs(n.y) + fabs(n.z)); /* a unit normal: the sum is in [1, sqrt 3] */
   lf x = n.x * inv, y = n.y * inv;
   const li lower = n.z < 0.0f;
   const lf fx = (1.0f - fabs(y)) * copysign((lf)(1.0f), x), fy = (1.0f - fabs(x)) * copysign((lf)(1.0f), y);
   x = select(x, fx, lower);
   y = select(y, fy, lower);
-  const int16 qx = convert_int16_rte(clamp(x, -1.0f, 1.0f) * 32767.0f), qy = convert_int16_rte(clamp(y, -1.0f, 1.0f) * 32767.0f);
+  /* rint (vrndscaleps) then an exact conversion: PoCL's convert_int16_rte adds a compare-and-fix
+   * sequence per value. */
+  const int16 qx = convert_int16(rint(clamp(x, -1.0f, 1.0f) * 32767.0f)), qy = convert_int16(rint(clamp(y, -1.0f, 1.0f) * 32767.0f));
   return as_float16((qx & 0xffff) | (qy << 16));
+}
+#endif
+
+#if CS_FORMAT == CS_FORMAT_F16
+/* Two values as IEEE half bits in one word (a in the low half), rounded to nearest even. */
+CS_INLINE lf pack_half2(lf a, lf b) {
+  ushort ha[CS_LANES], hb[CS_LANES];
+  vstore_half16_rte(a, 0, (private half*)ha);
+  vstore_half16_rte(b, 0, (private half*)hb);
+  return as_float16(convert_uint16(vload16(0, ha)) | (convert_uint16(vload16(0, hb)) << 16));
 }
 #endif
 
@@ -267,6 +281,11 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
 #if CS_FORMAT == CS_FORMAT_OCT16
   s[3] = oct16(n);
   s[4] = s[5] = (lf)(0.0f);
+#elif CS_FORMAT == CS_FORMAT_F16
+  s[0] = pack_half2(p.x, p.y);
+  s[1] = pack_half2(p.z, n.x);
+  s[2] = pack_half2(n.y, n.z);
+  s[3] = s[4] = s[5] = (lf)(0.0f);
 #else
   s[3] = n.x;
   s[4] = n.y;

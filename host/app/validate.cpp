@@ -14,6 +14,9 @@ Tolerance tolerance_for(cl::Method m, cl::Format f) {
   Tolerance t;
   if (m == cl::Method::kDlbScale) t.position_rel = 2e-5;  // two blends chained
   if (f == cl::Format::kOct16) t.normal_deg = 0.02;      // snorm16 octahedral quantisation (about 0.005 deg)
+  // Half rounding: 2^-12 of a coordinate; validate's instances are in model space, where no
+  // coordinate exceeds the diagonal (a crowd placed far from the origin loses more: see README).
+  if (f == cl::Format::kF16) t.position_rel = 5e-4;
   return t;
 }
 
@@ -51,16 +54,12 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
         const auto want = reference_skin(m, mesh, pal[i]);
         for (std::uint32_t v = 0; v < V; ++v) {
-          auto at = [&](std::uint32_t k) {
-            return double(res[cl::output_index(opt.layout, i, v, k, V, S)]);
-          };
-          const glm::dvec3 p(at(0), at(1), at(2));
-          const glm::dvec3 n = opt.format == cl::Format::kOct16
-                                   ? glm::dvec3(cl::decode_oct16(res[cl::output_index(opt.layout, i, v, 3, V, S)]))
-                                   : glm::dvec3(at(3), at(4), at(5));
-          bool finite = true;
-          for (std::uint32_t k = 0; k < std::min<std::uint32_t>(S, 3); ++k) finite &= std::isfinite(at(k));
-          finite &= std::isfinite(n.x) && std::isfinite(n.y) && std::isfinite(n.z);
+          float words[CS_STREAM_FLOATS_TANGENTS];
+          for (std::uint32_t k = 0; k < S; ++k) words[k] = res[cl::output_index(opt.layout, i, v, k, V, S)];
+          const auto d = cl::decode_vertex(opt.format, words);
+          const glm::dvec3 p(d.position), n(d.normal);
+          const bool finite = std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) && std::isfinite(n.x) && std::isfinite(n.y) &&
+                              std::isfinite(n.z);
           if (!finite) {
             ++r.non_finite;
             continue;

@@ -2,6 +2,8 @@
 
 #include "cl/errors.h"
 
+#include <glm/gtc/packing.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -41,12 +43,29 @@ std::uint32_t palette_components(Method m) {
 
 const char* layout_name(Layout l) { return l == Layout::kInstanceMajor ? "instance-major" : "vertex-major"; }
 
-const char* format_name(Format f) { return f == Format::kOct16 ? "oct16" : "f32"; }
+const char* format_name(Format f) { return f == Format::kOct16 ? "oct16" : f == Format::kF16 ? "f16" : "f32"; }
 
 Format parse_format(const std::string& s) {
   if (s == "f32") return Format::kF32;
   if (s == "oct16") return Format::kOct16;
-  throw std::invalid_argument("unknown output format '" + s + "' (use f32 or oct16)");
+  if (s == "f16") return Format::kF16;
+  throw std::invalid_argument("unknown output format '" + s + "' (use f32, oct16 or f16)");
+}
+
+DecodedVertex decode_vertex(Format f, const float* w) {
+  switch (f) {
+    case Format::kOct16:
+      return {glm::vec3(w[0], w[1], w[2]), decode_oct16(w[3])};
+    case Format::kF16: {
+      std::uint32_t u[3];
+      std::memcpy(u, w, sizeof u);
+      const glm::vec2 a = glm::unpackHalf2x16(u[0]), b = glm::unpackHalf2x16(u[1]), c = glm::unpackHalf2x16(u[2]);
+      return {glm::vec3(a.x, a.y, b.x), glm::vec3(b.y, c.x, c.y)};
+    }
+    case Format::kF32:
+      break;
+  }
+  return {glm::vec3(w[0], w[1], w[2]), glm::vec3(w[3], w[4], w[5])};
 }
 
 glm::vec3 decode_oct16(float word) {
@@ -237,7 +256,7 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl:
 ::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                              std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
                              Format format) {
-  if (tangents && format == Format::kOct16) throw std::invalid_argument("the oct16 output format has no tangents");
+  if (tangents && format != Format::kF32) throw std::invalid_argument(std::string("the ") + format_name(format) + " output format has no tangents");
   const cs_skin_params prm = params(joints, instances, stride, tangents, format);
   ::cl::Kernel k = kernel(method, layout, format, tangents);
   try {

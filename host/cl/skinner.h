@@ -38,15 +38,24 @@ const char* layout_name(Layout l);
 enum class Format {
   kF32 = CS_FORMAT_F32,      // position, normal (tangent) as float32: 24 (40) bytes per vertex
   kOct16 = CS_FORMAT_OCT16,  // float32 position + octahedral snorm16 normal: 16 bytes, no tangents
+  kF16 = CS_FORMAT_F16,      // position + normal as IEEE half: 12 bytes, no tangents
 };
 const char* format_name(Format f);
-Format parse_format(const std::string& s);  // "f32" | "oct16"; throws std::invalid_argument
+Format parse_format(const std::string& s);  // "f32" | "oct16" | "f16"; throws std::invalid_argument
 // Floats (32-bit words) per vertex in a format.
 inline std::uint32_t stream_floats(Format f, bool tangents) {
-  return f == Format::kOct16 ? CS_STREAM_FLOATS_OCT16 : tangents ? CS_STREAM_FLOATS_TANGENTS : CS_STREAM_FLOATS;
+  return f == Format::kOct16 ? CS_STREAM_FLOATS_OCT16
+         : f == Format::kF16 ? CS_STREAM_FLOATS_F16
+         : tangents          ? CS_STREAM_FLOATS_TANGENTS
+                             : CS_STREAM_FLOATS;
 }
 // Decodes an oct16 word back to a unit normal.
 glm::vec3 decode_oct16(float word);
+// Position and normal of one vertex from its stream_floats(f, ...) words, in any format.
+struct DecodedVertex {
+  glm::vec3 position, normal;
+};
+DecodedVertex decode_vertex(Format f, const float* words);
 
 // Rest data in the kernel layout. Influence slots: 4 (every vertex has at most 4) or 8.
 struct RestData {

@@ -255,34 +255,55 @@ TEST(Kernels, BadBatchArgumentsAreRejected) {
   EXPECT_THROW(cs::cl::pack_rest(unsorted), std::invalid_argument);
 }
 
-// The 16-byte output format: float32 positions as before, octahedral snorm16 normals within 0.02 deg.
-TEST(Kernels, Oct16OutputFormat) {
+// The reduced-precision formats against the reference, decoded with cl::decode_vertex:
+//   oct16: float32 positions as before, octahedral snorm16 normals within 0.02 deg;
+//   f16:   every position component within half a half-precision ulp of the reference (2^-11 of
+//          its magnitude, round to nearest even) plus the float32 tolerance; normals within 0.05 deg.
+TEST(Kernels, ReducedPrecisionOutputFormats) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(55);
-  constexpr double kOct16NormalTolDeg = 0.02;
-  for (cs::cl::Method m : cs::cl::kAllMethods) {
-    const Workload s = make(rng, 130, 9, 4, 21, false, m == cs::cl::Method::kDlbScale);
-    cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
-    const auto stride = cs::cl::palette_stride(21);
-    for (auto layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
-      const auto out = sk.skin(m, layout, cs::cl::pack_palettes(m, s.pal, stride), 21, stride, false, nullptr, cs::cl::Format::kOct16);
-      ASSERT_EQ(out.size(), sk.output_floats(layout, 21, stride, false, cs::cl::Format::kOct16));
-      const std::uint32_t V = sk.vertex_count(), S = 4;
-      double ep = 0, en = 0;
-      for (std::uint32_t i = 0; i < 21; ++i) {
-        const auto r = reference(m, s.mesh, s.pal[i]);
-        for (std::uint32_t v = 0; v < V; ++v) {
-          const glm::dvec3 p(out[cs::cl::output_index(layout, i, v, 0, V, S)], out[cs::cl::output_index(layout, i, v, 1, V, S)],
-                             out[cs::cl::output_index(layout, i, v, 2, V, S)]);
-          ep = std::max(ep, glm::length(p - r.positions[v]));
-          en = std::max(en, angle_deg(glm::dvec3(cs::cl::decode_oct16(out[cs::cl::output_index(layout, i, v, 3, V, S)])), r.normals[v]));
+  for (cs::cl::Format f : {cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
+    const double normal_tol = f == cs::cl::Format::kOct16 ? 0.02 : 0.05;
+    for (cs::cl::Method m : cs::cl::kAllMethods) {
+      const Workload s = make(rng, 130, 9, 4, 21, false, m == cs::cl::Method::kDlbScale);
+      cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+      const auto stride = cs::cl::palette_stride(21);
+      for (auto layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
+        SCOPED_TRACE(std::string(cs::cl::format_name(f)) + " " + cs::cl::method_name(m) + " " + cs::cl::layout_name(layout));
+        const auto out = sk.skin(m, layout, cs::cl::pack_palettes(m, s.pal, stride), 21, stride, false, nullptr, f);
+        ASSERT_EQ(out.size(), sk.output_floats(layout, 21, stride, false, f));
+        const std::uint32_t V = sk.vertex_count(), S = sk.stream_floats(false, f);
+        double ep = 0, en = 0;
+        std::size_t over = 0;
+        for (std::uint32_t i = 0; i < 21; ++i) {
+          const auto r = reference(m, s.mesh, s.pal[i]);
+          for (std::uint32_t v = 0; v < V; ++v) {
+            float w[CS_STREAM_FLOATS_TANGENTS];
+            for (std::uint32_t k = 0; k < S; ++k) w[k] = out[cs::cl::output_index(layout, i, v, k, V, S)];
+            const auto d = cs::cl::decode_vertex(f, w);
+            for (int c = 0; c < 3; ++c) {
+              const double half_ulp = f == cs::cl::Format::kF16 ? std::ldexp(std::abs(r.positions[v][c]), -11) + 1e-7 : 0.0;
+              over += std::abs(double(d.position[c]) - r.positions[v][c]) > half_ulp + kPositionTol;
+            }
+            ep = std::max(ep, glm::length(glm::dvec3(d.position) - r.positions[v]));
+            en = std::max(en, angle_deg(glm::dvec3(d.normal), r.normals[v]));
+          }
         }
+        EXPECT_EQ(over, 0u) << "largest position error " << ep;
+        if (f == cs::cl::Format::kF16) {
+          EXPECT_GT(ep, 1e-5);  // really rounded to half, not float32 in disguise
+        } else {
+          EXPECT_LT(ep, kPositionTol);
+        }
+        EXPECT_LT(en, normal_tol);
       }
-      EXPECT_LT(ep, kPositionTol) << cs::cl::method_name(m);
-      EXPECT_LT(en, kOct16NormalTolDeg) << cs::cl::method_name(m);
     }
   }
   EXPECT_THROW(cs::cl::parse_format("half"), std::invalid_argument);
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(make(rng, 4, 2, 1, 1).mesh));
+  EXPECT_THROW(sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, std::vector<float>(2 * 8 * 16), 1, 16, true, nullptr,
+                       cs::cl::Format::kF16),
+               std::invalid_argument);  // no tangents in f16
 }
 
 // The scalar kernel written for PoCL's implicit vectoriser (the benchmarks' comparison) computes the
