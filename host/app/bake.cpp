@@ -99,6 +99,9 @@ BakeResult bake(const BakeOptions& opt) {
   if (!(opt.fps > 0) || !std::isfinite(opt.fps)) throw std::invalid_argument("--fps must be a positive number");
   if (!std::isfinite(opt.time)) throw std::invalid_argument("--time must be finite");
   if (opt.out_dir.empty()) throw std::invalid_argument("bake needs --out DIR");
+  if (opt.glb && opt.vertex_format != cl::Format::kF32)
+    throw std::invalid_argument(std::string("--vertex-format ") + cl::format_name(opt.vertex_format) +
+                                " needs --format raw: glTF vertex attributes cannot be half floats or octahedral normals");
   const asset::Character c = load_model(opt.model);
   const int clip = resolve_clip(c, opt.clip);
   const double clip_end = clip >= 0 ? c.clips[std::size_t(clip)].end : 0.0;
@@ -116,7 +119,8 @@ BakeResult bake(const BakeOptions& opt) {
   crowdskin::ServiceOptions so;
   so.device = opt.device;
   so.devices = split_devices(opt.device);
-  so.tangents = c.has_tangents();
+  so.tangents = c.has_tangents() && opt.vertex_format == cl::Format::kF32;  // the packed formats carry none
+  so.format = opt.vertex_format;
   crowdskin::Service svc(so);
   const int ch = svc.add_character(c);
   const bool vary = opt.instances > 1;
@@ -137,7 +141,15 @@ BakeResult bake(const BakeOptions& opt) {
   json parts = json::array();
   for (const auto& p : c.parts)
     parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset}, {"vertex_count", p.vertex_count}});
-  json streams = json::array({{{"name", "position"}, {"type", "float32"}, {"components", 3}}, {{"name", "normal"}, {"type", "float32"}, {"components", 3}}});
+  // Each vertex's words, in order (kernels/abi.h): f32 position, normal (tangent); oct16 an f32
+  // position and one word of two snorm16 octahedral coordinates; f16 six halves, two per word.
+  json streams;
+  if (opt.vertex_format == cl::Format::kOct16)
+    streams = json::array({{{"name", "position"}, {"type", "float32"}, {"components", 3}}, {{"name", "normal"}, {"type", "oct16"}, {"components", 2}}});
+  else if (opt.vertex_format == cl::Format::kF16)
+    streams = json::array({{{"name", "position"}, {"type", "float16"}, {"components", 3}}, {{"name", "normal"}, {"type", "float16"}, {"components", 3}}});
+  else
+    streams = json::array({{{"name", "position"}, {"type", "float32"}, {"components", 3}}, {{"name", "normal"}, {"type", "float32"}, {"components", 3}}});
   if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
   json header = {{"format", opt.glb ? "crowdskin-bake-glb" : "crowdskin-bake-raw"},
                  {"version", 1},
@@ -150,6 +162,8 @@ BakeResult bake(const BakeOptions& opt) {
                  {"frame_range", {fb, fe}},
                  {"shard", {opt.shard_index, opt.shard_count}},
                  {"vertex_count", svc.vertex_count(ch)},
+                 {"vertex_format", cl::format_name(opt.vertex_format)},
+                 {"vertex_bytes", svc.stream_floats() * 4},
                  {"instances", instances},
                  {"parts", parts},
                  {"streams", streams}};
@@ -173,7 +187,9 @@ BakeResult bake(const BakeOptions& opt) {
     } catch (const std::exception& e) {
       throw std::invalid_argument(manifest_path.string() + ": unreadable manifest (" + e.what() + "); remove it to start over");
     }
-    for (const char* k : {"format", "version", "model_sha256", "method", "fps", "time", "clip", "instances", "vertex_count", "frame_range"})
+    if (!old.contains("vertex_format")) old["vertex_format"] = "f32";  // manifests written before the option
+    for (const char* k : {"format", "version", "model_sha256", "method", "fps", "time", "clip", "instances", "vertex_count", "frame_range",
+                          "vertex_format"})
       if (old.value(k, json()) != header[k])
         throw std::invalid_argument(opt.out_dir + " holds a different bake (its manifest's '" + std::string(k) +
                                     "' differs); use another --out directory or remove it");

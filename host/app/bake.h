@@ -28,6 +28,7 @@ struct BakeOptions {
   double fps{30};
   cl::Method method{cl::Method::kDlb};
   bool glb{false};
+  cl::Format vertex_format{cl::Format::kF32};  // raw bakes only: glTF has no half or octahedral attributes
   std::uint64_t seed{1};
   std::uint32_t shard_index{0}, shard_count{1};
   std::string device;

@@ -65,6 +65,7 @@ RunResult run_crowd(const RunOptions& opt) {
   res.joints = std::uint32_t(c.joints.size());
   res.instances = opt.instances;
   res.frames = opt.frames;
+  res.format = opt.format;
   double lbs_kernel = 0;
   if (opt.roofline) {
     const auto several = split_devices(opt.device);
@@ -77,6 +78,7 @@ RunResult run_crowd(const RunOptions& opt) {
     so.devices = split_devices(opt.device);
     so.memory_cap = opt.memory_cap;
     so.layout = opt.layout;
+    so.format = opt.format;
     so.max_batch = opt.max_batch;
     crowdskin::Service svc(so);
     res.device = svc.device().name;
@@ -129,7 +131,7 @@ std::string run_json(const RunResult& r) {
   o.precision(6);
   o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
-    << ", \"frames\": " << r.frames << "}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
+    << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << cl::format_name(r.format) << "\"}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
     << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
     << "}, \"methods\": [";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {

@@ -21,6 +21,7 @@ struct RunOptions {
   bool progress{false};  // a progress line on stderr
   std::size_t memory_cap{0};
   cl::Layout layout{cl::Layout::kInstanceMajor};
+  cl::Format format{cl::Format::kF32};
   // Instances per batch: several batches per frame let the host evaluate the poses of one batch while
   // the device skins the previous one. 0: as large as memory allows.
   std::uint32_t max_batch{256};
@@ -47,6 +48,7 @@ struct RunResult {
   std::string device, model;
   cl::Roofline roofline;  // measured at the start of the run (roofline probes), 0 when skipped
   std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};
+  cl::Format format{cl::Format::kF32};
   std::vector<RunReport> reports;
 };
 

@@ -44,21 +44,24 @@ const char* kUsage =
     "  inspect [MODEL]    load and validate a glTF model (default: the bundled crowd character) and\n"
     "                     print its parts, joints, clips and the loader's warnings; exit 2 on errors\n"
     "  validate [MODEL] [--method lbs|dlb|dlb-precomputed|dlb-scale|all] [--instances N]\n"
-    "           [--frames F] [--layout instance|vertex] [--format f32|oct16] [--seed S] [--device SEL] [--json]\n"
+    "           [--frames F] [--layout instance|vertex] [--format f32|oct16|f16] [--seed S] [--device SEL] [--json]\n"
     "                     skin MODEL (default: the bundled crowd character) on the device and with\n"
     "                     the double-precision reference; per method the max and mean position error,\n"
     "                     the max relative to the bounding-box diagonal, the max normal angle error and\n"
     "                     the non-finite count; exit 0 when every method is within its tolerance, 1\n"
     "                     when one is not, 2 on bad input or no device\n"
-    "  run [MODEL] [--instances N] [--frames F] [--method M|all] [--device SEL] [--batch B] [--json]\n"
+    "  run [MODEL] [--instances N] [--frames F] [--method M|all] [--device SEL] [--batch B]\n"
+    "      [--format f32|oct16|f16] [--json]\n"
     "                     the main job: animate and skin a crowd (default: the bundled character, 1000\n"
     "                     instances, 60 frames, all methods); per method skinned vertices per second\n"
     "                     of kernel time and end to end, ms per frame and the time ratio to LBS.\n"
     "                     MODEL may be synthetic:V,J,K (synthetic:5002,54,4 is the paper's size)\n"
     "  bake MODEL --out DIR [--instances N] [--clip NAME|INDEX] [--frames A:B] [--time T] [--fps R]\n"
-    "       [--method M] [--format raw|glb] [--seed S] [--shard I/N] [--device SEL]\n"
+    "       [--method M] [--format raw|glb] [--vertex-format f32|oct16|f16] [--seed S] [--shard I/N]\n"
+    "       [--device SEL]\n"
     "                     offline baking: frames A..B-1 (default: the whole clip) at R fps (30) into\n"
     "                     DIR/frame_*.bin + manifest.json (raw) or frame_*.glb; resumable, shardable;\n"
+    "                     --vertex-format oct16 (16 bytes) or f16 (12 bytes) for raw bakes, no tangents;\n"
     "                     with --instances 1 instance 0 is the model exactly as its file animates it\n"
     "  render MODEL --out FILE.png [--method lbs,dlb,...] [--clip NAME|INDEX] [--time T[,T...]]\n"
     "         [--instances N] [--color shaded|error|normal|checker] [--against METHOD|kernel] [--size WxH]\n"
@@ -256,7 +259,7 @@ int cmd_validate(const std::vector<std::string>& args) {
 int cmd_run(const std::vector<std::string>& args) {
   Args a;
   try {
-    a = parse_args("run", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed", "--batch"});
+    a = parse_args("run", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed", "--batch", "--format"});
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
@@ -269,6 +272,7 @@ int cmd_run(const std::vector<std::string>& args) {
     opt.device = a.device;
     opt.seed = a.seed;
     opt.layout = a.layout;
+    opt.format = a.format;
     if (a.batch_set) opt.max_batch = a.batch;
     opt.progress = isatty(2) != 0;
     const auto r = cs::app::run_crowd(opt);
@@ -312,7 +316,8 @@ int cmd_bake(const std::vector<std::string>& args) {
         const std::string v = value();
         if (v != "raw" && v != "glb") throw std::invalid_argument("--format is raw or glb, not '" + v + "'");
         o.glb = v == "glb";
-      } else if (a == "--seed") o.seed = parse_count(a, value(), 0, ~0ull);
+      } else if (a == "--vertex-format") o.vertex_format = cs::cl::parse_format(value());
+      else if (a == "--seed") o.seed = parse_count(a, value(), 0, ~0ull);
       else if (a == "--shard") {
         const std::string v = value();
         const auto slash = v.find('/');

@@ -12,6 +12,10 @@
 //
 // Output: per instance, its vertices in part order, each position xyz, normal xyz (and tangent xyzw
 // with ServiceOptions::tangents), float32, in world space (the instance's root transform applied).
+// ServiceOptions::format picks a smaller vertex (kernels/abi.h): Format::kOct16 (float32 position,
+// octahedral snorm16 normal, 16 bytes) or Format::kF16 (half position and normal, 12 bytes; half
+// keeps 11 bits, so place crowds near the origin or camera), neither with tangents;
+// cs::cl::decode_vertex() reads any of them back.
 // With Layout::kVertexMajor the batch buffers hold lanes instead (see kernels/abi.h) and vertices()
 // is not available.
 //
@@ -35,6 +39,7 @@ namespace crowdskin {
 
 using Method = cs::cl::Method;
 using Layout = cs::cl::Layout;
+using Format = cs::cl::Format;
 
 struct ServiceOptions {
   std::string device;             // selector (see `crowdskin devices`); ignored for interop
@@ -46,6 +51,7 @@ struct ServiceOptions {
   bool tangents{false};           // also skin tangents (characters must have them)
   bool keep_previous{false};      // keep the previous frame's output (motion vectors)
   Layout layout{Layout::kInstanceMajor};
+  Format format{Format::kF32};    // vertex format of the output (f32 only with tangents)
   std::uint32_t max_batch{0};     // cap on instances per batch (0: as large as memory allows)
 };
 

@@ -46,6 +46,8 @@ struct Service::Impl {
 
   Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
       : opt(o), rts(std::move(r)), pool(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency())) {
+    if (opt.tangents && opt.format != Format::kF32)
+      throw std::invalid_argument(std::string("ServiceOptions: the ") + cs::cl::format_name(opt.format) + " vertex format has no tangents");
     weight.assign(rts.size(), 1.0 / double(rts.size()));
     measured.assign(rts.size(), 0.0);
     share.assign(rts.size(), 0);
@@ -71,7 +73,7 @@ struct Service::Impl {
   std::vector<double> weight, measured;  // per device: share of the instances, vertices/s
   std::vector<std::size_t> share;        // per device: instances in the current plan
 
-  std::uint32_t stream_floats() const { return opt.tangents ? CS_STREAM_FLOATS_TANGENTS : CS_STREAM_FLOATS; }
+  std::uint32_t stream_floats() const { return cs::cl::stream_floats(opt.format, opt.tangents); }
   int set() const { return frame & 1; }
   int out_set(int f) const { return opt.keep_previous ? (f & 1) : 0; }
   ::cl::CommandQueue& queue(int dev) { return rts[std::size_t(dev)]->queue(); }
@@ -364,7 +366,7 @@ FrameStats Service::skin(Method method) {
         pose_ms += ms_since(t0);
         // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
         I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents);
+        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format);
         I.queue(b.dev).flush();
         BatchOutput o;
         o.character = int(ci);
@@ -452,7 +454,7 @@ Bounds Service::bounds(int instance) {
   b.min = glm::vec3(std::numeric_limits<float>::infinity());
   b.max = -b.min;
   for (std::uint32_t k = 0; k < n; ++k) {
-    const glm::vec3 p(v[k * S], v[k * S + 1], v[k * S + 2]);
+    const glm::vec3 p = cs::cl::decode_vertex(impl_->opt.format, v + std::size_t(k) * S).position;
     b.min = glm::min(b.min, p);
     b.max = glm::max(b.max, p);
   }

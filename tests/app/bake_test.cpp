@@ -185,13 +185,64 @@ TEST(Bake, BadArgumentsAndModels) {
       {"bake " + model + " --out /tmp/x --time abc", 2, "--time needs a number"},
       {"bake " + model + " --out /tmp/x --shard 1", 2, "--shard needs I/N"},
       {"run --device 0,,1", 2, "an empty selector between commas"},
-      {"run --format oct16", 2, "unknown option '--format'"},
+      {"run --format half", 2, "unknown output format 'half'"},
+      {"bake " + model + " --out /tmp/x --vertex-format half", 2, "unknown output format 'half'"},
+      {"bake " + model + " --out /tmp/x --format glb --vertex-format f16", 2, "needs --format raw"},
   };
   for (const auto& c : cases) {
     const auto r = run(c.args);
     EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.out;
     EXPECT_NE(r.out.find(c.says), std::string::npos) << c.args << "\n" << r.out;
   }
+}
+
+// --vertex-format oct16 / f16: the manifest names the words of a vertex, the frames hold them, and
+// they decode to the f32 bake of the same crowd within the format's quantisation.
+TEST(Bake, PackedVertexFormatsDecodeToTheF32Bake) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string model = cs::asset::default_model_path(), args = " --instances 5 --frames 0:2 --seed 3";
+  const auto base = cs::test::temp_dir("bake-f32");
+  ASSERT_EQ(run("bake " + model + " --out " + base + args).code, 0);
+  const auto m32 = nlohmann::json::parse(read(base + "/manifest.json"));
+  EXPECT_EQ(m32["vertex_format"], "f32");
+  const std::size_t V = m32["vertex_count"].get<std::size_t>(), S32 = m32["vertex_bytes"].get<std::size_t>() / 4;  // 10: with tangents
+  EXPECT_EQ(S32, 10u);
+  for (cs::cl::Format f : {cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
+    SCOPED_TRACE(cs::cl::format_name(f));
+    const auto dir = cs::test::temp_dir(std::string("bake-") + cs::cl::format_name(f));
+    const auto r = run("bake " + model + " --out " + dir + args + " --vertex-format " + cs::cl::format_name(f));
+    ASSERT_EQ(r.code, 0) << r.out;
+    const auto m = nlohmann::json::parse(read(dir + "/manifest.json"));
+    const std::size_t S = cs::cl::stream_floats(f, false);
+    EXPECT_EQ(m["vertex_format"], cs::cl::format_name(f));
+    EXPECT_EQ(m["vertex_bytes"].get<std::size_t>(), S * 4);
+    EXPECT_EQ(m["streams"][1]["type"], f == cs::cl::Format::kF16 ? "float16" : "oct16");
+    for (const char* name : {"frame_000000.bin", "frame_000001.bin"}) {
+      const std::string a = read(base + "/" + name), b = read(dir + "/" + name);
+      ASSERT_EQ(a.size(), 5 * V * S32 * 4);
+      ASSERT_EQ(b.size(), 5 * V * S * 4);
+      const float* va = reinterpret_cast<const float*>(a.data());
+      const float* vb = reinterpret_cast<const float*>(b.data());
+      std::size_t over = 0;
+      double en = 0;
+      for (std::size_t k = 0; k < 5 * V; ++k) {
+        const auto d = cs::cl::decode_vertex(f, vb + k * S);
+        for (int c = 0; c < 3; ++c) {
+          const double want = va[k * S32 + std::size_t(c)];
+          over += std::abs(d.position[c] - want) > (f == cs::cl::Format::kF16 ? std::ldexp(std::abs(want), -11) + 1e-7 : 1e-7);
+        }
+        const glm::dvec3 n(va[k * S32 + 3], va[k * S32 + 4], va[k * S32 + 5]);
+        en = std::max(en, glm::degrees(std::acos(std::min(1.0, glm::dot(glm::normalize(glm::dvec3(d.normal)), glm::normalize(n))))));
+      }
+      EXPECT_EQ(over, 0u) << name;
+      EXPECT_LT(en, 0.05) << name;
+    }
+    const auto again = run("bake " + model + " --out " + dir + args);  // resuming with f32 would mix formats
+    EXPECT_EQ(again.code, 2) << again.out;
+    EXPECT_NE(again.out.find("'vertex_format' differs"), std::string::npos) << again.out;
+    std::filesystem::remove_all(dir);
+  }
+  std::filesystem::remove_all(base);
 }
 
 TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {

@@ -227,3 +227,53 @@ TEST(Service, WritesIntoCallerMemory) {
   alignas(64) float dummy[16];
   EXPECT_THROW(p.set_output_memory(0, dummy, 16), std::invalid_argument);
 }
+
+// ServiceOptions::format: the oct16 and f16 vertices through the Service decode to the f32 Service's
+// within each format's quantisation (f16: half a half-ulp of the coordinate, world space included),
+// bounds are computed from the decoded positions, and tangents are refused with a packed format.
+TEST(Service, ReducedPrecisionVertexFormats) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service f32;
+  add_crowd(f32, f32.add_character(walker()), 19);
+  f32.set_time(0.7);
+  f32.skin(crowdskin::Method::kDlb);
+  f32.finish();
+  for (auto fmt : {crowdskin::Format::kOct16, crowdskin::Format::kF16}) {
+    SCOPED_TRACE(cs::cl::format_name(fmt));
+    crowdskin::ServiceOptions o;
+    o.format = fmt;
+    o.max_batch = 16;  // two batches
+    crowdskin::Service svc(o);
+    add_crowd(svc, svc.add_character(walker()), 19);
+    EXPECT_EQ(svc.stream_floats(), cs::cl::stream_floats(fmt, false));
+    svc.set_time(0.7);
+    svc.skin(crowdskin::Method::kDlb);
+    svc.finish();
+    const std::uint32_t V = svc.vertex_count(0), S = svc.stream_floats();
+    for (int i : {0, 11, 18}) {
+      const float* a = f32.vertices(i);
+      const float* b = svc.vertices(i);
+      double ep = 0, en = 0;
+      std::size_t over = 0;
+      for (std::uint32_t k = 0; k < V; ++k) {
+        const auto d = cs::cl::decode_vertex(fmt, b + std::size_t(k) * S);
+        for (int c = 0; c < 3; ++c) {
+          const double want = a[k * 6 + std::size_t(c)];
+          const double tol = fmt == crowdskin::Format::kF16 ? std::ldexp(std::abs(want), -11) + 1e-7 : 1e-7;
+          over += std::abs(double(d.position[c]) - want) > tol;
+        }
+        ep = std::max(ep, double(glm::length(d.position - glm::vec3(a[k * 6], a[k * 6 + 1], a[k * 6 + 2]))));
+        const glm::dvec3 n(a[k * 6 + 3], a[k * 6 + 4], a[k * 6 + 5]);
+        en = std::max(en, glm::degrees(std::atan2(glm::length(glm::cross(glm::dvec3(d.normal), n)), glm::dot(glm::dvec3(d.normal), n))));
+      }
+      EXPECT_EQ(over, 0u) << "instance " << i << ", largest position difference " << ep;
+      EXPECT_LT(en, fmt == crowdskin::Format::kOct16 ? 0.02 : 0.05) << "instance " << i;
+      const auto bf = f32.bounds(i), bs = svc.bounds(i);
+      EXPECT_LT(glm::length(bf.min - bs.min) + glm::length(bf.max - bs.max), 0.05) << "instance " << i;
+    }
+  }
+  crowdskin::ServiceOptions bad;
+  bad.format = crowdskin::Format::kF16;
+  bad.tangents = true;
+  EXPECT_THROW(crowdskin::Service{bad}, std::invalid_argument);
+}
