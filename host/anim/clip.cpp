@@ -8,9 +8,11 @@
 namespace cs::anim {
 
 glm::dmat4 Trs::matrix() const {
-  glm::dmat4 m = glm::translate(glm::dmat4(1.0), translation);
-  m = m * glm::mat4_cast(rotation);
-  return glm::scale(m, scale);
+  // T * R * S written out: the rotation's columns scaled, the translation as the last column (the
+  // same matrix as glm::translate * mat4_cast * glm::scale without two 4x4 products).
+  const glm::dmat3 r = glm::mat3_cast(rotation);
+  return glm::dmat4(glm::dvec4(r[0] * scale.x, 0.0), glm::dvec4(r[1] * scale.y, 0.0), glm::dvec4(r[2] * scale.z, 0.0),
+                    glm::dvec4(translation, 1.0));
 }
 
 double wrap_time(const Clip& clip, double t, Wrap wrap) {
@@ -33,16 +35,24 @@ glm::dvec4 key(const Channel& ch, std::size_t k, int which /* 0 in-tangent, 1 va
   return c == 4 ? glm::dvec4(p[0], p[1], p[2], p[3]) : glm::dvec4(p[0], p[1], p[2], 0.0);
 }
 
-glm::dvec4 slerp_short(const glm::dvec4& a, glm::dvec4 b, double u) {
-  double d = glm::dot(a, b);
-  if (d < 0) {
-    b = -b;
-    d = -d;
-  }
-  if (d > 1.0 - 1e-9) return glm::normalize(a + (b - a) * u);  // (almost) equal keys: lerp
-  const double th = std::acos(std::min(d, 1.0));
-  const double s = std::sin(th);
-  return a * (std::sin((1 - u) * th) / s) + b * (std::sin(u * th) / s);
+SlerpSegment slerp_segment(const glm::dvec4& a, const glm::dvec4& b) {
+  SlerpSegment s;
+  const double d = glm::dot(a, b);
+  s.flip = d < 0;
+  const double c = std::abs(d);
+  if (c > 1.0 - 1e-9) return s;  // (almost) equal keys: lerp
+  s.angle = std::acos(c);
+  s.cos_angle = c;
+  s.inv_sin = 1.0 / std::sqrt((1.0 - c) * (1.0 + c));
+  return s;
+}
+
+glm::dvec4 slerp_short(const glm::dvec4& a, glm::dvec4 b, double u, const SlerpSegment& s) {
+  if (s.flip) b = -b;
+  if (s.angle == 0.0) return glm::normalize(a + (b - a) * u);
+  // sin((1-u) th) / sin th = cos(u th) - cos th sin(u th) / sin th: one sin and cos of u th.
+  const double su = std::sin(u * s.angle) * s.inv_sin, cu = std::cos(u * s.angle);
+  return a * (cu - s.cos_angle * su) + b * su;
 }
 
 }  // namespace
@@ -64,7 +74,10 @@ glm::dvec4 sample_channel(const Channel& ch, double t) {
     case Interpolation::kStep:
       return finish(key(ch, k, 1));
     case Interpolation::kLinear:
-      if (rot) return slerp_short(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1)), u);
+      if (rot) {
+        const glm::dvec4 a = glm::normalize(key(ch, k, 1)), b = glm::normalize(key(ch, k + 1, 1));
+        return slerp_short(a, b, u, ch.segments.size() + 1 == n ? ch.segments[k] : slerp_segment(a, b));
+      }
       return key(ch, k, 1) * (1 - u) + key(ch, k + 1, 1) * u;
     case Interpolation::kCubicSpline: {
       const double u2 = u * u, u3 = u2 * u;
@@ -74,6 +87,15 @@ glm::dvec4 sample_channel(const Channel& ch, double t) {
     }
   }
   return finish(key(ch, k, 1));
+}
+
+void prepare_segments(Clip& clip) {
+  for (Channel& ch : clip.channels) {
+    ch.segments.clear();
+    if (ch.path != Path::kRotation || ch.interpolation != Interpolation::kLinear || ch.times.size() < 2) continue;
+    for (std::size_t k = 0; k + 1 < ch.times.size(); ++k)
+      ch.segments.push_back(slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1))));
+  }
 }
 
 void sample_clip(const Clip& clip, double t, std::vector<Trs>& locals) {

@@ -10,6 +10,14 @@
 
 namespace cs::anim {
 
+// The slerp of one key segment of a LINEAR rotation channel, from its normalised keys a, b: the
+// angle along the short path, its cosine and 1 / sine, and whether b is negated for the short path.
+// angle 0: the keys are (almost) equal and are lerped.
+struct SlerpSegment {
+  double angle{0}, cos_angle{1}, inv_sin{0};
+  bool flip{false};
+};
+
 // A node's local transform: T * R * S (glTF, Section 3.5.3).
 struct Trs {
   glm::dvec3 translation{0.0};
@@ -29,6 +37,10 @@ struct Channel {
   // Components per key: 3 (T, S) or 4 (R, x y z w). CUBICSPLINE stores in-tangent, value,
   // out-tangent per key (3x as many), as glTF does.
   std::vector<float> values;
+  // LINEAR rotations: one SlerpSegment per key segment, filled by prepare_segments() so that
+  // sampling needs one sin and cos instead of acos and three sines. Empty: sample_channel()
+  // computes the segment per call (same result).
+  std::vector<SlerpSegment> segments;
   int components() const { return path == Path::kRotation ? 4 : 3; }
 };
 
@@ -43,6 +55,9 @@ enum class Wrap {
   kClamp,  // t is clamped to [0, end]; before a channel's first key it holds that key (glTF)
   kLoop,   // t is wrapped into [start, end) so the loop skips any lead-in before the first key
 };
+
+// Fills Channel::segments for the clip's LINEAR rotation channels (after they are complete).
+void prepare_segments(Clip& clip);
 
 // The time at which a clip is sampled for playback time t.
 double wrap_time(const Clip& clip, double t, Wrap wrap);

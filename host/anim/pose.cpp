@@ -38,9 +38,13 @@ std::pair<glm::dmat4, glm::dvec3> split_scale(const glm::dmat4& m) {
 }  // namespace
 
 dq::dualquatd rigid_part(const glm::dmat4& m) {
-  const glm::dmat4 r = split_scale(m).first;
-  const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(r)));
-  return dq::from_rotation_translation(q, glm::dvec3(r[3]));
+  // split_scale's rotation without its matrix round trip: the nearest rotation of the column-normalised
+  // 3x3, as a unit quaternion.
+  glm::dvec3 d(glm::length(glm::dvec3(m[0])), glm::length(glm::dvec3(m[1])), glm::length(glm::dvec3(m[2])));
+  for (int k = 0; k < 3; ++k)
+    if (!(d[k] > 1e-12)) d[k] = 1.0;
+  const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(glm::dvec3(m[0]) / d.x, glm::dvec3(m[1]) / d.y, glm::dvec3(m[2]) / d.z)));
+  return dq::from_rotation_translation(q, glm::dvec3(m[3]));
 }
 
 void write_lbs_palette(std::span<const glm::dmat4> skinning, float* out, std::size_t stride) {

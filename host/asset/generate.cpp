@@ -154,6 +154,7 @@ class Builder {
       cl.start = std::min(cl.start, double(ch.times.front()));
       cl.end = std::max(cl.end, double(ch.times.back()));
     }
+    anim::prepare_segments(cl);
     c.clips.push_back(std::move(cl));
   }
 

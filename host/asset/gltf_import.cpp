@@ -782,6 +782,7 @@ class Importer {
         rep_.warn("animation " + std::to_string(ai), "has no channel that moves the scene; skipped");
         continue;
       }
+      anim::prepare_segments(clip);
       out_.clips.push_back(std::move(clip));
     }
   }

@@ -83,6 +83,7 @@ Character make_synthetic(std::uint32_t vertices, std::uint32_t joints, std::uint
     }
     clip.channels.push_back(std::move(ch));
   }
+  anim::prepare_segments(clip);
   c.clips.push_back(std::move(clip));
   return c;
 }

@@ -128,3 +128,24 @@ TEST(Clip, LinearRotationIsSlerp) {
   const glm::dvec4 q = anim::sample_channel(ch, 0.25);
   EXPECT_NEAR(2 * std::atan2(q.z, q.w), glm::radians(22.5), 1e-6);
 }
+
+// prepare_segments() caches each segment's slerp angle; sampling with the cache equals sampling
+// without it, on short-path flips (negated keys), 180-degree and (almost) equal key pairs.
+TEST(Clip, PreparedSegmentsSampleLikeUnprepared) {
+  anim::Clip clip;
+  anim::Channel ch;
+  ch.path = anim::Path::kRotation;
+  ch.times = {0.f, 1.f, 2.f, 3.f, 4.f};
+  const float s = float(std::sqrt(0.5));
+  ch.values = {0, 0, 0, 1,    0, 0, s, s,    0, 0, -s, -s,   1, 0, 0, 0,   1, 0, 0, 1e-6f};  // xyzw
+  clip.channels = {ch};
+  anim::prepare_segments(clip);
+  ASSERT_EQ(clip.channels[0].segments.size(), 4u);
+  EXPECT_TRUE(clip.channels[0].segments[1].flip);
+  EXPECT_EQ(clip.channels[0].segments[3].angle, 0.0);  // (almost) equal keys
+  for (double t = 0; t <= 4.0; t += 0.0625) {
+    const glm::dvec4 a = anim::sample_channel(clip.channels[0], t), b = anim::sample_channel(ch, t);
+    for (int k = 0; k < 4; ++k) EXPECT_NEAR(a[k], b[k], 1e-14) << "t " << t;
+    EXPECT_NEAR(glm::length(a), 1.0, 1e-12) << "t " << t;
+  }
+}
