@@ -17,6 +17,7 @@
 #include "engine/crowdskin.h"
 
 #include <chrono>
+#include <cstdlib>
 #include <map>
 #include <memory>
 
@@ -59,7 +60,11 @@ void BM_Kernel(benchmark::State& st) {
   const auto host = cs::cl::pack_palettes(method, pal, stride);
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   const std::size_t out_bytes = sk.output_floats(layout, n, stride, false, format) * 4;
-  cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, out_bytes);
+  // As the Service allocates outputs (huge pages on PoCL); CROWDSKIN_BENCH_PLAIN_OUTPUT=1 for plain
+  // CL_MEM_ALLOC_HOST_PTR buffers, to measure the difference.
+  cl::Buffer out = std::getenv("CROWDSKIN_BENCH_PLAIN_OUTPUT")
+                       ? cl::Buffer(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, out_bytes)
+                       : rt.output_buffer(out_bytes, CL_MEM_WRITE_ONLY);
   const auto joints = std::uint32_t(c.joints.size());
   auto launch = [&] {
     return implicit ? sk.enqueue_implicit_dlb(palette, joints, n, stride, out)
@@ -97,10 +102,8 @@ void Args(benchmark::internal::Benchmark* b) {
   for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 2, 0});  // 12-byte f16 output
   // DLB in the scalar style of PoCL's implicit vectoriser against the explicit float16 kernel, both
   // vertex-major (the implicit kernel's stores are only contiguous across work-items there).
-  for (int n : {256, 4096}) {
-    b->Args({1, 1, n, 1, 0, 0});
-    b->Args({1, 1, n, 1, 0, 1});
-  }
+  b->Args({1, 1, 256, 1, 0, 0});  // (4096 is above)
+  for (int n : {256, 4096}) b->Args({1, 1, n, 1, 0, 1});
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 

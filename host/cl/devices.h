@@ -19,6 +19,7 @@ struct DeviceInfo {
   std::uint64_t global_mem_bytes{0}, max_alloc_bytes{0}, local_mem_bytes{0};
   std::uint32_t max_clock_mhz{0};
   std::size_t max_work_group_size{0};
+  bool host_unified_memory{false};  // CL_DEVICE_HOST_UNIFIED_MEMORY: device and host share memory (CPU devices)
 };
 
 // Thrown when the ICD loader finds no OpenCL platform at all.

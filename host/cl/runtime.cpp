@@ -11,6 +11,8 @@
 #include <iterator>
 #include <sstream>
 
+#include <sys/mman.h>
+
 namespace cs::cl {
 namespace {
 
@@ -106,6 +108,30 @@ Runtime::Runtime(cl_context context, cl_command_queue queue) {
   } catch (const ::cl::Error& e) {
     fail(e, "adopting the caller's context and queue");
   }
+}
+
+::cl::Buffer Runtime::output_buffer(std::size_t bytes, cl_mem_flags flags) {
+  constexpr std::size_t kHuge = std::size_t(2) << 20;
+  if (info_.host_unified_memory && bytes >= kHuge) {
+    const std::size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
+    if (void* mem = std::aligned_alloc(kHuge, rounded)) {
+      madvise(mem, rounded, MADV_HUGEPAGE);  // advice: without transparent huge pages it is a no-op
+      try {
+        ::cl::Buffer b(context_, flags | CL_MEM_USE_HOST_PTR, bytes, mem);
+        const cl_int err = clSetMemObjectDestructorCallback(b(), [](cl_mem, void* p) { std::free(p); }, mem);
+        if (err != CL_SUCCESS) {
+          ::cl::Buffer fallback(context_, flags | CL_MEM_ALLOC_HOST_PTR, bytes);
+          b = ::cl::Buffer();  // released first: the device no longer uses `mem`
+          std::free(mem);
+          return fallback;
+        }
+        return b;
+      } catch (const ::cl::Error&) {
+        std::free(mem);
+      }
+    }
+  }
+  return ::cl::Buffer(context_, flags | CL_MEM_ALLOC_HOST_PTR, bytes);
 }
 
 void Runtime::fail(const ::cl::Error& e, const std::string& what) const {

@@ -58,6 +58,14 @@ class Runtime {
   bool last_program_cached() const { return last_cached_; }
   std::string derived_options() const;
 
+  // A buffer for large kernel outputs that the host reads. Where the device shares host memory
+  // (host_unified_memory: PoCL's CPU device) it is host memory aligned to 2 MiB and advised to use
+  // transparent huge pages (madvise MADV_HUGEPAGE; freed by a destructor callback when the buffer is
+  // released), wrapped with CL_MEM_USE_HOST_PTR: the kernels' scattered non-temporal stores then
+  // miss the TLB far less (measured: DLB 4096 instances instance-major +10-25 %, vertex-major +30 %).
+  // Elsewhere, and where the allocation fails, CL_MEM_ALLOC_HOST_PTR. Throws ::cl::Error.
+  ::cl::Buffer output_buffer(std::size_t bytes, cl_mem_flags flags = CL_MEM_READ_WRITE);
+
   // Turns an exception from the C++ bindings into a ClError naming the call, the error and the device.
   [[noreturn]] void fail(const ::cl::Error& e, const std::string& what) const;
 

@@ -78,8 +78,11 @@ struct Service::Impl {
   int out_set(int f) const { return opt.keep_previous ? (f & 1) : 0; }
   ::cl::CommandQueue& queue(int dev) { return rts[std::size_t(dev)]->queue(); }
 
-  ::cl::Buffer buffer(int dev, std::size_t bytes, cl_mem_flags flags) {
+  // Palettes in driver-allocated host-visible memory; outputs through Runtime::output_buffer (huge
+  // pages where the device shares host memory).
+  ::cl::Buffer buffer(int dev, std::size_t bytes, cl_mem_flags flags, bool output = false) {
     if (fail_alloc_above && bytes > fail_alloc_above) throw ::cl::Error(CL_MEM_OBJECT_ALLOCATION_FAILURE, "clCreateBuffer (injected)");
+    if (output) return rts[std::size_t(dev)]->output_buffer(bytes, flags);
     return ::cl::Buffer(rts[std::size_t(dev)]->context(), flags | CL_MEM_ALLOC_HOST_PTR, bytes);
   }
 
@@ -155,7 +158,7 @@ struct Service::Impl {
                 float* at = c.user_out + std::size_t(p.first) * cs::cl::instance_stride(c.skinners[d]->vertex_count(), stream_floats());
                 b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
               } else {
-                for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE);
+                for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
               }
               c.batches.push_back(std::move(b));
             }

@@ -77,3 +77,27 @@ TEST(Runtime, InteropWithTheCallersContextAndQueue) {
   EXPECT_TRUE(shared.profiling());
   shared.program("skin", "-DCS_MAXINF=4 -DCS_LAYOUT=0");
 }
+
+// Large outputs on a device that shares host memory live in 2 MiB-aligned host memory advised for
+// huge pages (CL_MEM_USE_HOST_PTR); small ones and other devices get CL_MEM_ALLOC_HOST_PTR. Either
+// way the buffer works as a buffer.
+TEST(Runtime, OutputBuffersInHugePageHostMemory) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::size_t big = (std::size_t(5) << 20) + 12;
+  for (std::size_t bytes : {big, std::size_t(4096)}) {
+    ::cl::Buffer b = rt->output_buffer(bytes);
+    const cl_mem_flags flags = b.getInfo<CL_MEM_FLAGS>();
+    if (rt->info().host_unified_memory && bytes == big) {
+      EXPECT_NE(flags & CL_MEM_USE_HOST_PTR, 0u);
+      EXPECT_EQ(reinterpret_cast<std::uintptr_t>(b.getInfo<CL_MEM_HOST_PTR>()) % (std::uintptr_t(2) << 20), 0u);
+    } else {
+      EXPECT_NE(flags & CL_MEM_ALLOC_HOST_PTR, 0u);
+    }
+    EXPECT_EQ(b.getInfo<CL_MEM_SIZE>(), bytes);
+    const float value = 3.5f;
+    rt->queue().enqueueFillBuffer(b, value, 0, bytes / 4 * 4);
+    std::vector<float> back(bytes / 4);
+    rt->queue().enqueueReadBuffer(b, CL_TRUE, 0, back.size() * 4, back.data());
+    EXPECT_EQ(std::count(back.begin(), back.end(), value), std::ptrdiff_t(back.size()));
+  }
+}
