@@ -35,8 +35,12 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
                                      const anim::TwoPhaseBind* bind) {
   anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
   if (spec.root != glm::dmat4(1.0)) {
-    for (auto& m : pose.model) m = spec.root * m;
-    anim::skinning_matrices(c, pose.model, pose.skinning);
+    if (method == cl::Method::kDlbScale) {  // two-phase needs the placed model matrices themselves
+      for (auto& m : pose.model) m = spec.root * m;
+      anim::skinning_matrices(c, pose.model, pose.skinning);
+    } else {
+      for (auto& m : pose.skinning) m = spec.root * m;  // root (F_j B_j^-1): one product per joint
+    }
   }
   cl::InstancePalette p;
   auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
