@@ -1,24 +1,35 @@
-// The peer to beat: the same DLB and LBS math in plain C++ (compiled -O3 -march=native, 2 threads),
-// with the kernels' instance-vectorised layout: tiled palettes (16 instances per block, joint-major,
-// lanes innermost), rest data uniform across the lanes, tiled vertex-major output with streaming
-// stores. GCC vectorises the 16-lane loops.
+// The peer to beat: the kernels' DLB and LBS in native C++ (-O3 -march=native, 2 threads), hand-
+// vectorised the same way: GCC vector extensions of 16 floats = 16 instances of one vertex, tiled
+// palettes (16 instances per block, joint-major, lanes innermost), rest data uniform across the
+// lanes, AVX-512 rcp14/rsqrt14 with a Newton step, streaming stores; instance-major output through
+// the same 32-vertex staging and 16 x 16 transposes, or vertex-major lanes.
 #include "app/workload.h"
 #include "asset/synthetic.h"
 #include "cl/skinner.h"
+#include "ref/character_mesh.h"
+#include "ref/skin.h"
 
 #include <benchmark/benchmark.h>
 
 #include <immintrin.h>
+#include <sys/mman.h>
 
 #include <cmath>
 #include <thread>
 #include <vector>
+
+// GCC 12's own AVX-512 headers trip -Wmaybe-uninitialized (_mm512_undefined_ps in rcp14/rsqrt14).
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+#if defined(__AVX512F__)
 
 namespace {
 
 constexpr int L = CS_LANES;
 
 struct Peer {
+  cs::ref::Mesh mesh;
+  std::vector<cs::cl::InstancePalette> dq_pal, lbs_pal;
   cs::cl::RestData rest;
   std::uint32_t joints{0}, lanes{0};
   std::vector<float> dq, lbs;  // tiled palettes
@@ -34,6 +45,7 @@ Peer& peer(std::uint32_t n) {
   p = std::make_unique<Peer>();
   const auto c = cs::asset::make_synthetic(5002, 54, 4);
   p->rest = cs::cl::pack_rest(c);
+  p->mesh = cs::ref::to_ref_mesh(c);
   p->joints = std::uint32_t(c.joints.size());
   p->lanes = cs::cl::palette_stride(n);
   const auto specs = cs::app::varied_instances(c, n, 3, true, false);
@@ -44,90 +56,202 @@ Peer& peer(std::uint32_t n) {
   }
   p->dq = cs::cl::pack_palettes(cs::cl::Method::kDlb, d, p->lanes);
   p->lbs = cs::cl::pack_palettes(cs::cl::Method::kLbs, m, p->lanes);
-  p->out_floats = std::size_t(p->lanes) * p->rest.vertex_count * 6;
-  p->out = static_cast<float*>(std::aligned_alloc(64, p->out_floats * 4));
+  p->dq_pal = std::move(d);
+  p->lbs_pal = std::move(m);
+  // Large enough for both layouts (instance-major rows padded to 16 floats).
+  p->out_floats = std::size_t(p->lanes) * cs::cl::instance_stride(p->rest.vertex_count, 6);
+  const std::size_t huge = std::size_t(2) << 20, bytes = (p->out_floats * 4 + huge - 1) / huge * huge;
+  p->out = static_cast<float*>(std::aligned_alloc(huge, bytes));
+  madvise(p->out, bytes, MADV_HUGEPAGE);
   std::fill(p->out, p->out + p->out_floats, 0.f);
   return *p;
 }
 
-void stream16(float* dst, const float* v) { _mm512_stream_ps(dst, _mm512_loadu_ps(v)); }
+// The same maths as kernels/skin.cl, in GCC vector extensions: one v16 is 16 instances of one
+// vertex, as one float16 is in the kernels, with the same AVX-512 estimates and streaming stores.
+typedef float v16 __attribute__((vector_size(64)));
+typedef int i16 __attribute__((vector_size(64)));
 
+inline v16 splat(float x) { return v16{} + x; }
+inline v16 load(const float* p) { return _mm512_loadu_ps(p); }  // std::vector data: 16-byte aligned only
+inline void stream(float* dst, v16 v) { _mm512_stream_ps(dst, v); }
+inline v16 fma(v16 a, v16 b, v16 c) { return _mm512_fmadd_ps(a, b, c); }
+inline v16 recip_nr(v16 x) {
+  const v16 y = _mm512_rcp14_ps(x);
+  return y * (splat(2.f) - x * y);
+}
+inline v16 rsqrt_nr(v16 x) {
+  const v16 y = _mm512_rsqrt14_ps(x);
+  return y * fma(splat(-0.5f) * x * y, y, splat(1.5f));
+}
+struct V3 {
+  v16 x, y, z;
+};
+inline V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+
+// 16 transposed rows of 16 (r[a][b] <-> r[b][a]), as the kernel's transpose16.
+void transpose16(v16 r[16]) {
+  for (int B = 8; B >= 1; B /= 2)
+    for (int q = 0; q < 16; ++q)
+      if ((q & B) == 0) {
+        const v16 a = r[q], c = r[q + B];
+        if (B == 8) {
+          r[q] = __builtin_shufflevector(a, c, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
+          r[q + B] = __builtin_shufflevector(a, c, 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31);
+        } else if (B == 4) {
+          r[q] = __builtin_shufflevector(a, c, 0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27);
+          r[q + B] = __builtin_shufflevector(a, c, 4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31);
+        } else if (B == 2) {
+          r[q] = __builtin_shufflevector(a, c, 0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29);
+          r[q + B] = __builtin_shufflevector(a, c, 2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31);
+        } else {
+          r[q] = __builtin_shufflevector(a, c, 0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30);
+          r[q + B] = __builtin_shufflevector(a, c, 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
+        }
+      }
+}
+
+// Per-vertex output of one block: vertex-major writes the 6 lanes vectors at once; instance-major
+// stages 32 vertices and writes each instance's run after 16 x 16 transposes (as the kernel).
+struct Out {
+  Out(const Peer& peer, std::uint32_t block, bool im) : p(peer), blk(block), instance_major(im) {}
+  const Peer& p;
+  std::uint32_t blk;
+  bool instance_major;
+  alignas(64) v16 tile[32 * 6];
+  std::uint32_t staged{0}, first{0};
+  void put(std::uint32_t v, const v16 o[6]) {
+    if (!instance_major) {
+      float* dst = p.out + (std::size_t(blk) * p.rest.vertex_count + v) * 6 * L;
+      for (int k = 0; k < 6; ++k) stream(dst + k * L, o[k]);
+      return;
+    }
+    if (staged == 0) first = v;
+    for (int k = 0; k < 6; ++k) tile[staged * 6 + std::uint32_t(k)] = o[k];
+    if (++staged == 32 || v + 1 == p.rest.vertex_count) flush();
+  }
+  void flush() {
+    const std::size_t stride = cs::cl::instance_stride(p.rest.vertex_count, 6);
+    float* base = p.out + std::size_t(blk) * L * stride + std::size_t(first) * 6;
+    const std::uint32_t n = staged * 6, full = n / 16 * 16;
+    for (std::uint32_t g = 0; g < full; g += 16) {
+      v16 r[16];
+      for (int q = 0; q < 16; ++q) r[q] = tile[g + std::uint32_t(q)];
+      transpose16(r);
+      for (int l = 0; l < L; ++l) stream(base + std::size_t(l) * stride + g, r[l]);
+    }
+    for (std::uint32_t g = full; g < n; ++g)
+      for (int l = 0; l < L; ++l) base[std::size_t(l) * stride + g] = tile[g][l];
+    staged = 0;
+  }
+};
+
+template <bool kInstanceMajor>
 void dlb_block(const Peer& p, std::uint32_t blk) {
   const std::uint32_t V = p.rest.vertex_count, S = p.rest.slots;
   const float* pal = p.dq.data() + std::size_t(blk) * p.joints * 8 * L;
+  Out out{p, blk, kInstanceMajor};
   for (std::uint32_t v = 0; v < V; ++v) {
-    alignas(64) float b[8][L] = {}, q0[8][L], o[6][L];
+    const std::uint16_t* jv = &p.rest.joints[std::size_t(v) * S];
+    const float* wv = &p.rest.weights[std::size_t(v) * S];
+    const float* q0 = pal + std::size_t(jv[0]) * 8 * L;
+    v16 b[8];
+    float wabs = std::abs(wv[0]);
+    for (int c = 0; c < 8; ++c) b[c] = load(q0 + c * L) * wv[0];
+    for (std::uint32_t k = 1; k < S; ++k) {
+      const float* q = pal + std::size_t(jv[k]) * 8 * L;
+      wabs += std::abs(wv[k]);
+      const v16 d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), load(q0) * load(q))));
+      const v16 w = (v16)((i16)splat(wv[k]) ^ ((i16)d & (i16)splat(-0.f)));  // -w where d < 0
+      for (int c = 0; c < 8; ++c) b[c] = fma(load(q + c * L), w, b[c]);
+    }
+    v16 n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
+    const float thr = CS_DEGENERATE_BLEND * wabs;
+    const __mmask16 bad = _mm512_cmp_ps_mask(n2, splat(thr * thr), _CMP_NGT_UQ);
+    if (bad) {
+      for (int c = 0; c < 8; ++c) b[c] = _mm512_mask_blend_ps(bad, b[c], load(q0 + c * L));
+      const v16 m = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
+      n2 = _mm512_mask_blend_ps(bad, n2, m);
+    }
+    const v16 kk = splat(2.f) * recip_nr(n2);
     const float* g = &p.rest.geom[std::size_t(v) * 6];
-    for (std::uint32_t k = 0; k < S; ++k) {
-      const float w = p.rest.weights[v * S + k];
-      if (w == 0.f) continue;
-      const float* q = pal + std::size_t(p.rest.joints[v * S + k]) * 8 * L;
-      if (k == 0)
-        for (int c = 0; c < 8; ++c)
-          for (int l = 0; l < L; ++l) q0[c][l] = q[c * L + l];
-      for (int l = 0; l < L; ++l) {
-        const float d = q0[0][l] * q[l] + q0[1][l] * q[L + l] + q0[2][l] * q[2 * L + l] + q0[3][l] * q[3 * L + l];
-        const float ws = d < 0 ? -w : w;
-        for (int c = 0; c < 8; ++c) b[c][l] += ws * q[c * L + l];
-      }
-    }
-    for (int l = 0; l < L; ++l) {
-      const float inv = 1.f / std::sqrt(b[0][l] * b[0][l] + b[1][l] * b[1][l] + b[2][l] * b[2][l] + b[3][l] * b[3][l]);
-      const float x = b[0][l] * inv, y = b[1][l] * inv, z = b[2][l] * inv, a = b[3][l] * inv;
-      const float ex = b[4][l] * inv, ey = b[5][l] * inv, ez = b[6][l] * inv, ea = b[7][l] * inv;
-      for (int s = 0; s < 2; ++s) {
-        const float px = g[3 * s], py = g[3 * s + 1], pz = g[3 * s + 2];
-        const float cx = y * pz - z * py + a * px, cy = z * px - x * pz + a * py, cz = x * py - y * px + a * pz;
-        float rx = px + 2 * (y * cz - z * cy), ry = py + 2 * (z * cx - x * cz), rz = pz + 2 * (x * cy - y * cx);
-        if (s == 0) {
-          rx += 2 * (a * ex - ea * x + y * ez - z * ey);
-          ry += 2 * (a * ey - ea * y + z * ex - x * ez);
-          rz += 2 * (a * ez - ea * z + x * ey - y * ex);
-        }
-        o[3 * s][l] = rx;
-        o[3 * s + 1][l] = ry;
-        o[3 * s + 2][l] = rz;
-      }
-    }
-    float* dst = p.out + (std::size_t(blk) * V + v) * 6 * L;
-    for (int k = 0; k < 6; ++k) stream16(dst + k * L, o[k]);
+    const V3 d0{b[0], b[1], b[2]}, de{b[4], b[5], b[6]};
+    const V3 pp{splat(g[0]), splat(g[1]), splat(g[2])}, nn{splat(g[3]), splat(g[4]), splat(g[5])};
+    V3 u = cross(d0, pp);
+    const V3 r = cross(d0, {fma(pp.x, b[3], u.x), fma(pp.y, b[3], u.y), fma(pp.z, b[3], u.z)});
+    const V3 c = cross(d0, de);
+    v16 o[6];
+    o[0] = fma(fma(de.x, b[3], fma(-b[7], d0.x, c.x + r.x)), kk, pp.x);
+    o[1] = fma(fma(de.y, b[3], fma(-b[7], d0.y, c.y + r.y)), kk, pp.y);
+    o[2] = fma(fma(de.z, b[3], fma(-b[7], d0.z, c.z + r.z)), kk, pp.z);
+    u = cross(d0, nn);
+    const V3 m = cross(d0, {fma(nn.x, b[3], u.x), fma(nn.y, b[3], u.y), fma(nn.z, b[3], u.z)});
+    o[3] = fma(m.x, kk, nn.x);
+    o[4] = fma(m.y, kk, nn.y);
+    o[5] = fma(m.z, kk, nn.z);
+    out.put(v, o);
   }
 }
 
+template <bool kInstanceMajor>
 void lbs_block(const Peer& p, std::uint32_t blk) {
   const std::uint32_t V = p.rest.vertex_count, S = p.rest.slots;
   const float* pal = p.lbs.data() + std::size_t(blk) * p.joints * 12 * L;
+  Out out{p, blk, kInstanceMajor};
   for (std::uint32_t v = 0; v < V; ++v) {
-    alignas(64) float m[12][L] = {}, o[6][L];
+    const std::uint16_t* jv = &p.rest.joints[std::size_t(v) * S];
+    const float* wv = &p.rest.weights[std::size_t(v) * S];
+    v16 m[12];
+    const float* q0 = pal + std::size_t(jv[0]) * 12 * L;
+    for (int c = 0; c < 12; ++c) m[c] = load(q0 + c * L) * wv[0];
+    for (std::uint32_t k = 1; k < S; ++k) {
+      const float* q = pal + std::size_t(jv[k]) * 12 * L;
+      for (int c = 0; c < 12; ++c) m[c] = fma(load(q + c * L), splat(wv[k]), m[c]);
+    }
     const float* g = &p.rest.geom[std::size_t(v) * 6];
-    for (std::uint32_t k = 0; k < S; ++k) {
-      const float w = p.rest.weights[v * S + k];
-      if (w == 0.f) continue;
-      const float* q = pal + std::size_t(p.rest.joints[v * S + k]) * 12 * L;
-      for (int c = 0; c < 12; ++c)
-        for (int l = 0; l < L; ++l) m[c][l] += w * q[c * L + l];
-    }
-    for (int l = 0; l < L; ++l) {
-      for (int r = 0; r < 3; ++r) o[r][l] = m[4 * r][l] * g[0] + m[4 * r + 1][l] * g[1] + m[4 * r + 2][l] * g[2] + m[4 * r + 3][l];
-      // cofactor normal
-      const float a0 = m[0][l], a1 = m[1][l], a2 = m[2][l], b0 = m[4][l], b1 = m[5][l], b2 = m[6][l], c0 = m[8][l], c1 = m[9][l], c2 = m[10][l];
-      const float nx = g[3], ny = g[4], nz = g[5];
-      float ox = (b1 * c2 - b2 * c1) * nx + (b2 * c0 - b0 * c2) * ny + (b0 * c1 - b1 * c0) * nz;
-      float oy = (a2 * c1 - a1 * c2) * nx + (a0 * c2 - a2 * c0) * ny + (a1 * c0 - a0 * c1) * nz;
-      float oz = (a1 * b2 - a2 * b1) * nx + (a2 * b0 - a0 * b2) * ny + (a0 * b1 - a1 * b0) * nz;
-      const float inv = 1.f / std::sqrt(ox * ox + oy * oy + oz * oz);
-      o[3][l] = ox * inv;
-      o[4][l] = oy * inv;
-      o[5][l] = oz * inv;
-    }
-    float* dst = p.out + (std::size_t(blk) * V + v) * 6 * L;
-    for (int k = 0; k < 6; ++k) stream16(dst + k * L, o[k]);
+    const v16 px = splat(g[0]), py = splat(g[1]), pz = splat(g[2]);
+    v16 o[6];
+    for (int r = 0; r < 3; ++r) o[r] = fma(m[4 * r], px, fma(m[4 * r + 1], py, fma(m[4 * r + 2], pz, m[4 * r + 3])));
+    // cofactor normal n.x (c1 x c2) + n.y (c2 x c0) + n.z (c0 x c1), c the 3x3's columns
+    const V3 c0{m[0], m[4], m[8]}, c1{m[1], m[5], m[9]}, c2{m[2], m[6], m[10]};
+    const V3 a = cross(c1, c2), b2 = cross(c2, c0), c3 = cross(c0, c1);
+    const v16 nx = splat(g[3]), ny = splat(g[4]), nz = splat(g[5]);
+    const V3 n{fma(a.x, nx, fma(b2.x, ny, c3.x * nz)), fma(a.y, nx, fma(b2.y, ny, c3.y * nz)), fma(a.z, nx, fma(b2.z, ny, c3.z * nz))};
+    const v16 inv = rsqrt_nr(fma(n.x, n.x, fma(n.y, n.y, n.z * n.z)));
+    o[3] = n.x * inv;
+    o[4] = n.y * inv;
+    o[5] = n.z * inv;
+    out.put(v, o);
   }
 }
 
-template <void (*F)(const Peer&, std::uint32_t)>
+// The peer's block 0 against the double reference (lanes 0 and 7, every vertex): a benchmark of a
+// wrong peer would prove nothing. Returns the largest position error.
+double verify(const Peer& p, bool dlb, bool instance_major) {
+  dlb ? (instance_major ? dlb_block<true>(p, 0) : dlb_block<false>(p, 0)) : (instance_major ? lbs_block<true>(p, 0) : lbs_block<false>(p, 0));
+  _mm_sfence();
+  const std::uint32_t V = p.rest.vertex_count;
+  double e = 0;
+  for (std::uint32_t l : {0u, 7u}) {
+    const auto want = dlb ? cs::ref::skin_dlb(p.mesh, p.dq_pal[l].dqs) : cs::ref::skin_lbs(p.mesh, p.lbs_pal[l].matrices);
+    for (std::uint32_t v = 0; v < V; ++v) {
+      glm::dvec3 got;
+      for (int k = 0; k < 3; ++k)
+        got[k] = p.out[cs::cl::output_index(instance_major ? cs::cl::Layout::kInstanceMajor : cs::cl::Layout::kVertexMajor, l, v,
+                                            std::uint32_t(k), V, 6)];
+      e = std::max(e, glm::length(got - want.positions[v]));
+    }
+  }
+  return e;
+}
+
+template <void (*F)(const Peer&, std::uint32_t), bool kDlb, bool kInstanceMajor>
 void BM_NativePeer(benchmark::State& st) {
   Peer& p = peer(std::uint32_t(st.range(0)));
+  if (const double e = verify(p, kDlb, kInstanceMajor); !(e < 1e-4)) {
+    st.SkipWithError(("native peer differs from the reference by " + std::to_string(e)).c_str());
+    return;
+  }
   const std::uint32_t blocks = p.lanes / L;
   for (auto _ : st) {
     std::thread t([&] {
@@ -138,9 +262,24 @@ void BM_NativePeer(benchmark::State& st) {
     _mm_sfence();
   }
   st.counters["vertices/s"] = benchmark::Counter(double(p.rest.vertex_count) * double(st.range(0)), benchmark::Counter::kIsIterationInvariantRate);
-  st.SetLabel("native C++ -O3 -march=native, 2 threads, synthetic:5002,54,4, vertex-major lanes");
 }
-BENCHMARK_TEMPLATE(BM_NativePeer, dlb_block)->Arg(256)->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_TEMPLATE(BM_NativePeer, lbs_block)->Arg(256)->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
+void dlb_vm(const Peer& p, std::uint32_t b) { dlb_block<false>(p, b); }
+void dlb_im(const Peer& p, std::uint32_t b) { dlb_block<true>(p, b); }
+void lbs_vm(const Peer& p, std::uint32_t b) { lbs_block<false>(p, b); }
+void lbs_im(const Peer& p, std::uint32_t b) { lbs_block<true>(p, b); }
+// The output buffer is 2 MiB aligned with huge pages advised, as the Service's on PoCL.
+BENCHMARK_TEMPLATE(BM_NativePeer, dlb_im, true, true)->Name("BM_NativePeer/dlb/instance-major")->Arg(256)->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_NativePeer, lbs_im, false, true)->Name("BM_NativePeer/lbs/instance-major")->Arg(256)->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_NativePeer, dlb_vm, true, false)->Name("BM_NativePeer/dlb/vertex-major")->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_TEMPLATE(BM_NativePeer, lbs_vm, false, false)->Name("BM_NativePeer/lbs/vertex-major")->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
+
+#else  // no AVX-512 on the build machine
+
+namespace {
+void BM_NativePeer(benchmark::State& st) { st.SkipWithError("the native peer needs AVX-512 (-march=native found none)"); }
+BENCHMARK(BM_NativePeer);
+}  // namespace
+
+#endif
