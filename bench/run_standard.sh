@@ -7,8 +7,8 @@ cd "$(dirname "$0")/.."
 [ -x build/crowdskin_bench ] || scripts/build.sh
 machine="$(nproc)vcpu-$(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //; s/([^)]*)//g; s/[^A-Za-z0-9]\+/-/g; s/-\+$//' | cut -c1-40)"
 out="bench/results/$(date +%Y-%m-%d)-${machine}.json"
-./build/crowdskin_bench --benchmark_out="$out" --benchmark_out_format=json --benchmark_repetitions=3 \
-  --benchmark_report_aggregates_only=true "$@"
+./build/crowdskin_bench --benchmark_out="$out" --benchmark_out_format=json --benchmark_repetitions=5 \
+  --benchmark_display_aggregates_only=true "$@"
 ./build/crowdskin run synthetic:5002,54,4 --instances 4096 --frames 10 --json > "${out%.json}-run.json"
 python3 bench/summarize.py "$out" "${out%.json}-run.json" > "${out%.json}.md"
 echo "wrote $out, ${out%.json}-run.json and ${out%.json}.md"

@@ -1,44 +1,94 @@
 #!/usr/bin/env python3
-"""Markdown summary of a crowdskin_bench JSON file (medians of the repetitions) and a run JSON."""
+"""Markdown summary of a crowdskin_bench JSON file and a `crowdskin run --json` file.
+
+Usage: bench/summarize.py BENCH.json [RUN.json]
+Figures are medians of the repetitions (the machines are shared and noisy); "best" is the fastest
+repetition, for comparing changes. Every rate is given with its fraction of the roofline measured
+by BM_Roofline in the same run: min(non-temporal write bandwidth / bytes per vertex, FMA peak /
+flop per vertex).
+"""
 import json
 import sys
+
+BYTES = {"f32": 24, "oct16": 16, "f16": 12}
 
 
 def main():
     bench = json.load(open(sys.argv[1]))
     run = json.load(open(sys.argv[2])) if len(sys.argv) > 2 else None
-    rows = {}
+    med, best = {}, {}
     for b in bench["benchmarks"]:
-        if b.get("aggregate_name", "median") != "median":
-            continue
-        rows[b["run_name"]] = b
+        name = b["run_name"]
+        if b.get("run_type") == "aggregate":
+            if b.get("aggregate_name") == "median":
+                med[name] = b
+        else:
+            if name not in best or b.get("vertices/s", 0) > best[name].get("vertices/s", 0):
+                best[name] = b
+    rows = med if med else best
     ctx = bench["context"]
     print(f"# crowdskin benchmarks, {ctx.get('date', '')}\n")
     print(f"Host: {ctx.get('host_name', '')}, {ctx.get('num_cpus', '')} CPUs at {ctx.get('mhz_per_cpu', '')} MHz. "
-          "Medians of 3 repetitions; kernel times are device times from OpenCL profiling events.\n")
-    roof = [b for n, b in rows.items() if n.startswith("BM_Roofline")]
+          "Medians of the repetitions (best: the fastest one); kernel times are device times from OpenCL profiling events.\n")
+    roof = next((b for n, b in rows.items() if n.startswith("BM_Roofline")), None)
+
+    def roofline(method, fmt):
+        if not roof:
+            return 0
+        flop = roof.get("flop_per_vertex_" + method, 0)
+        bw = roof["write_nt_GB/s"] * 1e9 / BYTES.get(fmt, 24)
+        return min(bw, roof["GFLOP/s"] * 1e9 / flop) if flop else bw
+
     if roof:
-        r = roof[0]
-        print(f"Roofline probes: write {r['write_GB/s']:.1f} GB/s, non-temporal write {r['write_nt_GB/s']:.1f} GB/s, "
-              f"FMA {r['GFLOP/s']:.0f} GFLOP/s; DLB roofline {r['dlb_roofline_Mv/s']:.0f} M vertices/s "
-              "(24 bytes and about 185 flop per vertex).\n")
-    print("| workload | method | layout | instances | device ms | M vertices/s | GB/s written |")
-    print("|---|---|---|---:|---:|---:|---:|")
+        print(f"Roofline probes: write {roof['write_GB/s']:.1f} GB/s, non-temporal write {roof['write_nt_GB/s']:.1f} GB/s, "
+              f"FMA {roof['GFLOP/s']:.0f} GFLOP/s; DLB roofline {roof['dlb_roofline_Mv/s']:.0f} M vertices/s "
+              f"(24 bytes and about {roof.get('flop_per_vertex_dlb', 180):.0f} flop per vertex).\n")
+    kern = {}
+    print("| workload | method | layout/format | instances | device ms | M vertices/s (median) | best | GB/s written | of roofline |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for name, b in rows.items():
         if not name.startswith("BM_Kernel"):
             continue
         label = b.get("label", "").split()
         if len(label) < 4:
             continue
-        print(f"| {label[0]} | {label[1]} | {label[2]} | {label[3][2:]} | {b['real_time']:.2f} | "
-              f"{b['vertices/s'] / 1e6:.1f} | {b['bytes_written/s'] / 1e9:.2f} |")
+        work, method, lay, n = label[0], label[1], label[2], label[3][2:]
+        fmt = lay.split("/")[1] if "/" in lay and lay.split("/")[1] in BYTES else "f32"
+        vps = b["vertices/s"]
+        bb = best.get(name, b).get("vertices/s", vps)
+        r = roofline(method, fmt)
+        kern[(work, method, lay, n)] = b
+        print(f"| {work} | {method} | {lay} | {n} | {b['real_time']:.2f} | {vps / 1e6:.0f} | {bb / 1e6:.0f} | "
+              f"{b['bytes_written/s'] / 1e9:.1f} | {vps / r:.0%} |" if r else "| |")
     print("\n| other | time ms | rate |")
     print("|---|---:|---:|")
     for name, b in rows.items():
         if name.startswith(("BM_NativePeer", "BM_ServiceFrame", "BM_Pose", "BM_Ref")):
             rate = b.get("vertices/s") or b.get("instances/s") or 0
             unit = "instances/s" if "instances/s" in b else "vertices/s"
-            print(f"| {name} ({b.get('label', '')}) | {b['real_time']:.2f} | {rate / 1e6:.2f} M {unit} |")
+            print(f"| {name} {b.get('label', '')} | {b['real_time']:.2f} | {rate / 1e6:.2f} M {unit} |")
+
+    # The issue's targets, from this run.
+    w = "synthetic:5002,54,4"
+    print("\n## Targets (issue 05), from this run\n")
+    print("| target | measured |")
+    print("|---|---|")
+    dlb = kern.get((w, "dlb", "instance-major", "4096"))
+    if dlb:
+        r = roofline("dlb", "f32")
+        print(f"| DLB >= 1,200 M v/s of kernel time, 4096 instances, instance-major | {dlb['vertices/s'] / 1e6:.0f} M v/s "
+              f"(best {best.get(dlb['run_name'], dlb)['vertices/s'] / 1e6:.0f}); {dlb['vertices/s'] / r:.0%} of this run's roofline ({r / 1e6:.0f}) |")
+    for n in ("256", "4096"):
+        a, l = kern.get((w, "dlb", "instance-major", n)), kern.get((w, "lbs", "instance-major", n))
+        if a and l:
+            print(f"| DLB / LBS time <= 1.0 at {n} instances | {a['real_time'] / l['real_time']:.2f} |")
+    if run:
+        iso = {m: kern.get((w, m, "instance-major", str(run["workload"]["instances"]))) for m in ("lbs", "dlb", "dlb-precomputed", "dlb-scale")}
+        for m in run["methods"]:
+            k, e = m["kernel_vertices_per_s"], m["end_to_end_vertices_per_s"]
+            i = iso.get(m["method"])
+            vs_iso = f"; {e / i['vertices/s']:.0%} of the kernel benchmark alone ({i['vertices/s'] / 1e6:.0f})" if i and run["workload"]["model"] == w else ""
+            print(f"| end to end >= 70 % of kernel-only, {m['method']} | {e / k:.0%} of the kernel time in the run{vs_iso} |")
     if run:
         print(f"\n`crowdskin run {run['workload']['model']} --instances {run['workload']['instances']}` on {run['device']}:\n")
         print("| method | kernel M v/s | end-to-end M v/s | end-to-end / kernel | vs LBS | of roofline |")

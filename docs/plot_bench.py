@@ -15,8 +15,9 @@ def main():
     data = json.load(open(sys.argv[1]))
     out = sys.argv[2] if len(sys.argv) > 2 else "docs/throughput.png"
     series, roof = {}, None
+    has_agg = any(b.get("run_type") == "aggregate" for b in data["benchmarks"])
     for b in data["benchmarks"]:
-        if b.get("aggregate_name", "median") != "median":
+        if has_agg and (b.get("run_type") != "aggregate" or b.get("aggregate_name") != "median"):
             continue
         if b["run_name"].startswith("BM_Roofline"):
             roof = b

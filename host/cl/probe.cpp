@@ -60,16 +60,17 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
 }
 
 double flops_per_vertex(int method) {
-  // Counted from kernels/skin.cl for 4 influences, positions + normals (FMA = 2):
-  //   LBS: blend 12 rows x 4 (96), position 3x3 FMA + add (24), cofactor normal 3 crosses + 3 FMA
-  //        rows (45), normalisation (~12), fallback cofactor (45): about 220
-  //   DLB: blend 8 x 4 (64) + Algorithm 2 dots 3 x 7 (21), norm (8), rsqrt + scale (~22),
-  //        position (~45), normal (~25): about 185 (the paper's "about 190")
-  //   two-phase: the LBS rows blend and transform (~210) plus DLB (~185): about 395
+  // Counted in the disassembly of the PoCL kernels' vertex loops (scripts/kernel_asm.py), 4
+  // influences, positions + normals, per lane: FMA = 2 flops, mul/add = 1.
+  //   LBS: 71 FMA + 75 mul/add: about 220 (blend 12 rows x 4, position, cofactor normal, rsqrt)
+  //   DLB: 73 FMA + 33 mul/add: about 180 (the paper's "about 190": blend 8 x 4, Algorithm 2 dots,
+  //        |b0|^2 and its reciprocal, Algorithm 1 scaled by 2 / |b0|^2, the normal)
+  //   dlb-precomputed: 64 FMA + 30 mul/add: about 160 (no sign dots)
+  //   two-phase: 144 FMA + 108 mul/add: about 395
   switch (Method(method)) {
     case Method::kLbs: return 220;
-    case Method::kDlb: return 185;
-    case Method::kDlbPrecomputed: return 164;
+    case Method::kDlb: return 180;
+    case Method::kDlbPrecomputed: return 160;
     case Method::kDlbScale: return 395;
   }
   return 190;
