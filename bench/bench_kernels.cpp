@@ -16,6 +16,7 @@
 
 #include "engine/crowdskin.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <map>
@@ -106,6 +107,54 @@ void Args(benchmark::internal::Benchmark* b) {
   for (int n : {256, 4096}) b->Args({1, 1, n, 1, 0, 1});
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
+
+// DLB / LBS time on the workload, measured as pairs: each iteration launches LBS then DLB on
+// the same instances and layout and keeps both device times, so that the shared machine's swings
+// (10-40 % between runs here) hit both sides of each ratio alike. Reports the median of the paired
+// ratios and the median times. Arguments: instances, layout.
+void BM_DlbLbsRatio(benchmark::State& st) {
+  const auto n = std::uint32_t(st.range(0));
+  const auto layout = cs::cl::Layout(st.range(1));
+  auto& rt = runtime();
+  const auto& c = workload(1);
+  cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
+  const std::uint32_t stride = cs::cl::palette_stride(n), joints = std::uint32_t(c.joints.size());
+  const auto specs = cs::app::varied_instances(c, n, 3, true, false);
+  cl::Buffer pal[2];
+  const cs::cl::Method methods[2] = {cs::cl::Method::kLbs, cs::cl::Method::kDlb};
+  for (int k = 0; k < 2; ++k) {
+    std::vector<cs::cl::InstancePalette> p;
+    for (const auto& s : specs) p.push_back(cs::app::instance_palette(c, s, 0.1, methods[k]));
+    const auto host = cs::cl::pack_palettes(methods[k], p, stride);
+    pal[k] = cl::Buffer(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
+  }
+  cl::Buffer out = rt.output_buffer(sk.output_floats(layout, n, stride, false) * 4, CL_MEM_WRITE_ONLY);
+  auto device_s = [&](int k) {
+    cl::Event ev = sk.enqueue(methods[k], layout, pal[k], joints, n, stride, out, false);
+    ev.wait();
+    return double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
+  };
+  device_s(0);
+  device_s(1);  // compile, first touch
+  std::vector<double> ratio, lbs, dlb;
+  for (auto _ : st) {
+    const double a = device_s(0), b = device_s(1);
+    lbs.push_back(a);
+    dlb.push_back(b);
+    ratio.push_back(b / a);
+    st.SetIterationTime(a + b);
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+  };
+  const double verts = double(sk.vertex_count()) * n;
+  st.counters["dlb_over_lbs"] = median(ratio);
+  st.counters["lbs_vertices/s"] = verts / median(lbs);
+  st.counters["dlb_vertices/s"] = verts / median(dlb);
+  st.SetLabel(std::string("synthetic:5002,54,4 ") + cs::cl::layout_name(layout) + " N=" + std::to_string(n) + ", paired launches");
+}
+BENCHMARK(BM_DlbLbsRatio)->ArgsProduct({{256, 4096}, {0, 1}})->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 }  // namespace
 

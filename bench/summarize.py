@@ -63,6 +63,9 @@ def main():
     print("\n| other | time ms | rate |")
     print("|---|---:|---:|")
     for name, b in rows.items():
+        if name.startswith("BM_DlbLbsRatio"):
+            print(f"| {name} {b.get('label', '')} | {b['real_time']:.2f} | DLB/LBS {b['dlb_over_lbs']:.3f}; DLB "
+                  f"{b['dlb_vertices/s'] / 1e6:.0f}, LBS {b['lbs_vertices/s'] / 1e6:.0f} M vertices/s |")
         if name.startswith(("BM_NativePeer", "BM_ServiceFrame", "BM_Pose", "BM_Ref")):
             rate = b.get("vertices/s") or b.get("instances/s") or 0
             unit = "instances/s" if "instances/s" in b else "vertices/s"
@@ -80,8 +83,13 @@ def main():
               f"(best {best.get(dlb['run_name'], dlb)['vertices/s'] / 1e6:.0f}); {dlb['vertices/s'] / r:.0%} of this run's roofline ({r / 1e6:.0f}) |")
     for n in ("256", "4096"):
         a, l = kern.get((w, "dlb", "instance-major", n)), kern.get((w, "lbs", "instance-major", n))
+        pair = {lay: b for name, b in rows.items() if name.startswith(f"BM_DlbLbsRatio/{n}/") for lay in [b.get("label", "").split()[1]]}
+        text = ", ".join(f"{lay}: {b['dlb_over_lbs']:.2f} (DLB {b['dlb_vertices/s'] / 1e6:.0f}, LBS {b['lbs_vertices/s'] / 1e6:.0f} M v/s)"
+                         for lay, b in sorted(pair.items()))
         if a and l:
-            print(f"| DLB / LBS time <= 1.0 at {n} instances | {a['real_time'] / l['real_time']:.2f} |")
+            text += ("; " if text else "") + f"separate BM_Kernel runs: {a['real_time'] / l['real_time']:.2f}"
+        if text:
+            print(f"| DLB / LBS time <= 1.0 at {n} instances (median of paired launches) | {text} |")
     if run:
         iso = {m: kern.get((w, m, "instance-major", str(run["workload"]["instances"]))) for m in ("lbs", "dlb", "dlb-precomputed", "dlb-scale")}
         for m in run["methods"]:
