@@ -219,7 +219,7 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
     const lf tiny_ = lo_ * (lf)(CS_COLLAPSED_NORMAL * CS_COLLAPSED_NORMAL);                           \
     const li bad_ = !(lx_ > tiny_);                                                                   \
     RESULT = scale3(x_, rsqrt_nr(lx_));                                                               \
-    if (any_lane(bad_)) {                                                                                  \
+    if (any_lane(bad_)) {                                                                             \
       const v3 y_ = TRANSFORM(M0, ORIG);                                                              \
       const lf ly_ = dot3(y_, y_);                                                                    \
       const li orig_ = bad_ & !(ly_ > tiny_);                                                         \
