@@ -82,7 +82,10 @@ CS_INLINE lf recip_est(lf x) { return __builtin_ia32_rcp14ps512_mask(x, (lf)(0.0
 /* any(m) as one vpcmpd + kortest: PoCL's any() extracts the 16 sign bits one by one (about 40
  * instructions, measured in the disassembly). */
 CS_INLINE int any_lane(li m) { return __builtin_ia32_cmpd512_mask(m, (li)(0), 4, (ushort)0xffff) != 0; }
+/* float -> int rounded to nearest even in one vcvtps2dq (the default MXCSR rounding). */
+CS_INLINE li round_int(lf x) { return __builtin_ia32_cvtps2dq512_mask(x, (li)(0), (ushort)0xffff, 4); }
 #else
+CS_INLINE li round_int(lf x) { return convert_int16_rte(x); }
 CS_INLINE lf rsqrt_est(lf x) { return native_rsqrt(x); }
 CS_INLINE lf recip_est(lf x) { return native_recip(x); }
 CS_INLINE int any_lane(li m) { return any(m); }
@@ -252,12 +255,13 @@ CS_INLINE lf oct16(v3 n) {
   const lf inv = recip_nr(fabs(n.x) + fabs(n.y) + fabs(n.z)); /* a unit normal: the sum is in [1, sqrt 3] */
   lf x = n.x * inv, y = n.y * inv;
   const li lower = n.z < 0.0f;
-  const lf fx = (1.0f - fabs(y)) * copysign((lf)(1.0f), x), fy = (1.0f - fabs(x)) * copysign((lf)(1.0f), y);
+  /* copysign(1 - |y|, x) with integer ops on the sign bit (PoCL's copysign() is a longer sequence). */
+  const li sign = (li)(0x80000000);
+  const lf fx = as_float16(as_int16(fabs(1.0f - fabs(y))) | (as_int16(x) & sign));
+  const lf fy = as_float16(as_int16(fabs(1.0f - fabs(x))) | (as_int16(y) & sign));
   x = select(x, fx, lower);
   y = select(y, fy, lower);
-  /* rint (vrndscaleps) then an exact conversion: PoCL's convert_int16_rte adds a compare-and-fix
-   * sequence per value. */
-  const int16 qx = convert_int16(rint(clamp(x, -1.0f, 1.0f) * 32767.0f)), qy = convert_int16(rint(clamp(y, -1.0f, 1.0f) * 32767.0f));
+  const int16 qx = round_int(fmin(fmax(x, -1.0f), 1.0f) * 32767.0f), qy = round_int(fmin(fmax(y, -1.0f), 1.0f) * 32767.0f);
   return as_float16((qx & 0xffff) | (qy << 16));
 }
 #endif
