@@ -14,9 +14,10 @@ Tolerance tolerance_for(cl::Method m, cl::Format f) {
   Tolerance t;
   if (m == cl::Method::kDlbScale) t.position_rel = 2e-5;  // two blends chained
   if (f == cl::Format::kOct16) t.normal_deg = 0.02;      // snorm16 octahedral quantisation (about 0.005 deg)
-  // Half rounding: 2^-12 of a coordinate; validate's instances are in model space, where no
-  // coordinate exceeds the diagonal (a crowd placed far from the origin loses more: see README).
-  if (f == cl::Format::kF16) t.position_rel = 5e-4;
+  // Half rounding: at most 2^-11 of each coordinate, so sqrt(3) 2^-11 = 8.5e-4 of the largest one
+  // for the vector; validate's instances are in model space, where no coordinate exceeds the
+  // diagonal (a crowd placed far from the origin loses more: see README).
+  if (f == cl::Format::kF16) t.position_rel = 1e-3;
   return t;
 }
 

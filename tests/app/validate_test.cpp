@@ -100,3 +100,26 @@ TEST(ValidateCommand, AWrongKernelExitsOne) {
   EXPECT_NE(r.out.find("FAIL"), std::string::npos) << r.out;
   std::filesystem::remove_all(dir);
 }
+
+// Every vertex format validates on the bundled characters within its own tolerance; f16 really is
+// half precision (its error is far above float32's, far below its tolerance's bound).
+TEST(Validate, EveryVertexFormatOnTheBundledCharacters) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  for (const auto& g : cs::asset::generated_assets()) {
+    SCOPED_TRACE(g.file);
+    const auto c = cs::asset::load_gltf(cs::asset::assets_dir() + "/" + g.file);
+    for (cs::cl::Format f : {cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
+      cs::app::ValidateOptions opt;
+      opt.instances = 9;
+      opt.frames = 2;
+      opt.format = f;
+      for (const auto& r : cs::app::validate(*rt, c, opt)) {
+        EXPECT_TRUE(r.pass()) << cs::cl::format_name(f) << " " << cs::cl::method_name(r.method) << ": max rel " << r.max_rel << ", normal "
+                              << r.max_normal_deg << " deg";
+        if (f == cs::cl::Format::kF16) {
+          EXPECT_GT(r.max_rel, 1e-5) << cs::cl::method_name(r.method);
+        }
+      }
+    }
+  }
+}
