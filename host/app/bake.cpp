@@ -143,13 +143,9 @@ BakeResult bake(const BakeOptions& opt) {
     parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset}, {"vertex_count", p.vertex_count}});
   // Each vertex's words, in order (kernels/abi.h): f32 position, normal (tangent); oct16 an f32
   // position and one word of two snorm16 octahedral coordinates; f16 six halves, two per word.
-  json streams;
-  if (opt.vertex_format == cl::Format::kOct16)
-    streams = json::array({{{"name", "position"}, {"type", "float32"}, {"components", 3}}, {{"name", "normal"}, {"type", "oct16"}, {"components", 2}}});
-  else if (opt.vertex_format == cl::Format::kF16)
-    streams = json::array({{{"name", "position"}, {"type", "float16"}, {"components", 3}}, {{"name", "normal"}, {"type", "float16"}, {"components", 3}}});
-  else
-    streams = json::array({{{"name", "position"}, {"type", "float32"}, {"components", 3}}, {{"name", "normal"}, {"type", "float32"}, {"components", 3}}});
+  const bool half = opt.vertex_format == cl::Format::kF16, oct = opt.vertex_format == cl::Format::kOct16;
+  json streams = json::array({{{"name", "position"}, {"type", half ? "float16" : "float32"}, {"components", 3}},
+                              {{"name", "normal"}, {"type", oct ? "oct16" : half ? "float16" : "float32"}, {"components", oct ? 2 : 3}}});
   if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
   json header = {{"format", opt.glb ? "crowdskin-bake-glb" : "crowdskin-bake-raw"},
                  {"version", 1},
