@@ -31,10 +31,9 @@
 #define CS_TWO_PHASE_FLOATS 20
 #define CS_STREAM_FLOATS 6
 #define CS_STREAM_FLOATS_TANGENTS 10
-/* Vertices one work-item skins, in a loop, for its CS_LANES instances, staged and written
- * CS_TILE_VERTICES at a time (a multiple of 16 keeps every flushed run 64-byte aligned). */
+/* Vertices one work-item skins, in a loop, for its CS_LANES instances (instance-major output is staged
+ * and written a tile at a time: skin.cl's CS_TILE_VERTICES). */
 #define CS_WORK_GROUP_VERTICES 128
-#define CS_TILE_VERTICES 32
 
 #define CS_LAYOUT_INSTANCE_MAJOR 0
 #define CS_LAYOUT_VERTEX_MAJOR 1

@@ -38,6 +38,15 @@
 #else
 #define CS_S CS_STREAM_FLOATS
 #endif
+/* Instance-major output is staged and written CS_TILE_VERTICES vertices at a time: 8, or 16 for f16
+ * (T * S must be a multiple of 16 so that every written run is 64-byte aligned for the streaming
+ * stores; CS_WORK_GROUP_VERTICES a multiple of T). Short tiles measured faster (paired launches, DLB at 4096 instances: 8 vertices
+ * 1.12x the speed of 32), as the burst of stores after each tile is shorter. */
+#if CS_S == CS_STREAM_FLOATS_F16
+#define CS_TILE_VERTICES 16
+#else
+#define CS_TILE_VERTICES 8
+#endif
 
 /* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the
  * float16 arrays through memory (measured: 3x slower). */
@@ -346,7 +355,7 @@ CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint 
   const uint S = CS_S;
   const uint n = (v_end - v_begin) * S;
   const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
-  /* 64-byte aligned: instance_stride and v_begin * S (v_begin a multiple of 32) are multiples of 16. */
+  /* 64-byte aligned: instance_stride and v_begin * S (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
   global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * S;
   const size_t per_instance = prm.instance_stride;
   uint g = 0;
