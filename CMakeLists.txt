@@ -108,6 +108,10 @@ if(CROWDSKIN_BUILD_BENCH)
   target_link_libraries(crowdskin_bench PRIVATE crowdskin_core benchmark::benchmark)
   # The native peer is the best plain C++ we can write for this machine.
   set_source_files_properties(bench/native_peer.cpp PROPERTIES COMPILE_OPTIONS "-O3;-march=native;-mprefer-vector-width=512")
+  # Paired A/B of kernel variants (bench/ab/kernel_ab.cpp): how kernel changes are measured here.
+  add_executable(crowdskin_kernel_ab bench/ab/kernel_ab.cpp)
+  target_compile_options(crowdskin_kernel_ab PRIVATE ${CROWDSKIN_WARNINGS})
+  target_link_libraries(crowdskin_kernel_ab PRIVATE crowdskin_core)
 endif()
 
 add_executable(crowd_example examples/crowd_example.cpp)

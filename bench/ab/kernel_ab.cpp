@@ -1,0 +1,133 @@
+// Paired A/B of skinning-kernel variants, for kernel work on a noisy shared machine.
+//
+//   crowdskin_kernel_ab [--instances N] [--method M] [--layout L] [--format F] [--rounds R]
+//                       VARIANT [VARIANT...]
+//   VARIANT: DIR[:OPTIONS] — the kernels read from DIR (as CROWDSKIN_KERNEL_DIR; "-" for the embedded
+//            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
+//            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant.
+//
+// Every round launches each variant once, in turn, on the same palette and output buffer, on the
+// synthetic:5002,54,4 workload; the speed of each variant against the first is the median over rounds
+// of the ratio of the two device times of the same round, so that the machine's swings (10-40 %
+// between runs here) hit both sides of each ratio alike. Separate BM_Kernel runs are not comparable
+// at that noise. Prints, per variant, the median and best M vertices/s and that paired median ratio.
+#include "app/workload.h"
+#include "asset/synthetic.h"
+#include "cl/skinner.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace {
+
+struct Variant {
+  std::string dir, options, label;
+  cs::cl::Layout layout;
+};
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+int usage(const char* why) {
+  std::fprintf(stderr,
+               "crowdskin_kernel_ab: %s\nusage: crowdskin_kernel_ab [--instances N] [--method lbs|dlb|dlb-precomputed|dlb-scale]\n"
+               "       [--layout instance-major|vertex-major] [--format f32|oct16|f16] [--rounds R] DIR[:OPTIONS][@LAYOUT]...\n",
+               why);
+  return 2;
+}
+
+cs::cl::Layout parse_layout(const std::string& s) {
+  if (s == "instance-major") return cs::cl::Layout::kInstanceMajor;
+  if (s == "vertex-major") return cs::cl::Layout::kVertexMajor;
+  throw std::invalid_argument("unknown layout '" + s + "' (instance-major or vertex-major)");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  std::uint32_t n = 4096;
+  int rounds = 30;
+  auto method = cs::cl::Method::kDlb;
+  auto layout = cs::cl::Layout::kInstanceMajor;
+  auto format = cs::cl::Format::kF32;
+  std::vector<std::string> specs;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    const bool has_value = a + 1 < argc;
+    if (arg == "--instances" && has_value) n = std::uint32_t(std::stoul(argv[++a]));
+    else if (arg == "--rounds" && has_value) rounds = std::stoi(argv[++a]);
+    else if (arg == "--method" && has_value) method = cs::cl::parse_method(argv[++a]);
+    else if (arg == "--layout" && has_value) layout = parse_layout(argv[++a]);
+    else if (arg == "--format" && has_value) format = cs::cl::parse_format(argv[++a]);
+    else if (arg.rfind("--", 0) == 0) return usage(("unknown or incomplete option " + arg).c_str());
+    else specs.push_back(arg);
+  }
+  if (specs.empty()) return usage("no variants given");
+  if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
+
+  std::vector<Variant> variants;
+  for (const auto& s : specs) {
+    Variant v{s, "", s, layout};
+    if (const auto at = v.dir.rfind('@'); at != std::string::npos) {
+      v.layout = parse_layout(v.dir.substr(at + 1));
+      v.dir.resize(at);
+    }
+    if (const auto colon = v.dir.find(':'); colon != std::string::npos) {
+      v.options = v.dir.substr(colon + 1);
+      v.dir.resize(colon);
+    }
+    if (v.dir.empty()) return usage(("variant '" + s + "' names no kernel directory (use - for the embedded kernels)").c_str());
+    variants.push_back(v);
+  }
+
+  cs::cl::Runtime rt("");
+  const auto c = cs::asset::make_synthetic(5002, 54, 4);
+  const std::uint32_t stride = cs::cl::palette_stride(n), joints = std::uint32_t(c.joints.size());
+  std::vector<cs::cl::InstancePalette> pal;
+  for (const auto& s : cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale))
+    pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
+  const auto host = cs::cl::pack_palettes(method, pal, stride);
+  cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
+  std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;
+  std::size_t out_floats = 0;
+  for (const auto& v : variants) {
+    skinners.emplace_back(new cs::cl::Skinner(rt, cs::cl::pack_rest(c)));
+    out_floats = std::max(out_floats, skinners.back()->output_floats(v.layout, n, stride, false, format));
+  }
+  cl::Buffer out = rt.output_buffer(out_floats * 4, CL_MEM_WRITE_ONLY);
+  auto launch = [&](std::size_t k) {
+    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palette, joints, n, stride, out, false, nullptr, format);
+    ev.wait();
+    return double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
+  };
+  // A Skinner builds its programs on its first launch, reading the kernel directory and options from
+  // the environment then (Runtime::program), so each variant's are set just before it.
+  for (std::size_t k = 0; k < variants.size(); ++k) {
+    if (variants[k].dir == "-") unsetenv("CROWDSKIN_KERNEL_DIR");
+    else setenv("CROWDSKIN_KERNEL_DIR", variants[k].dir.c_str(), 1);
+    setenv("CROWDSKIN_CL_OPTIONS", variants[k].options.c_str(), 1);
+    launch(k);
+  }
+  std::vector<std::vector<double>> t(variants.size());
+  for (int r = 0; r < rounds; ++r)
+    for (std::size_t k = 0; k < variants.size(); ++k) t[k].push_back(launch(k));
+  const double verts = double(c.mesh.vertex_count()) * n;
+  std::printf("synthetic:5002,54,4 %s %s N=%u, %d paired rounds\n", cs::cl::method_name(method), cs::cl::format_name(format), n, rounds);
+  for (std::size_t k = 0; k < variants.size(); ++k) {
+    std::vector<double> ratio;
+    for (int r = 0; r < rounds; ++r) ratio.push_back(t[0][r] / t[k][r]);
+    std::printf("  %-40s median %6.0f  best %6.0f M v/s   speed vs the first: %.3f\n", variants[k].label.c_str(),
+                verts / median(t[k]) / 1e6, verts / *std::min_element(t[k].begin(), t[k].end()) / 1e6, median(ratio));
+  }
+  return 0;
+} catch (const std::exception& e) {
+  std::fprintf(stderr, "crowdskin_kernel_ab: %s\n", e.what());
+  return 1;
+}
