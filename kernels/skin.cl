@@ -167,15 +167,19 @@ CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjo
 }
 
 /* Algorithm 1 with Lemma 4 for b = |b0| (d0 + a0, de + ae) and k = 2 / |b0|^2:
- * v' = v + k [d0 x (d0 x v + a0 v) + a0 de - ae d0 + d0 x de]. */
+ * v' = v + k [d0 x (d0 x v + a0 v) + a0 de - ae d0 + d0 x de]
+ *    = v + k [d0 x (d0 x v + a0 v + de) + a0 de - ae d0]   (the cross product is linear: one fewer),
+ * with the additions folded into the FMA chains. */
 CS_INLINE v3 dq_point(const lf b[8], lf k, v3 p) {
   const v3 d0 = mk3(b[0], b[1], b[2]), de = mk3(b[4], b[5], b[6]);
   const lf a0 = b[3], ae = b[7];
-  const v3 u = cross3(d0, p);
-  const v3 r = cross3(d0, mk3(fma(p.x, a0, u.x), fma(p.y, a0, u.y), fma(p.z, a0, u.z)));
-  const v3 c = cross3(d0, de);
-  const v3 s = mk3(fma(de.x, a0, fma(-ae, d0.x, c.x + r.x)), fma(de.y, a0, fma(-ae, d0.y, c.y + r.y)),
-                   fma(de.z, a0, fma(-ae, d0.z, c.z + r.z)));
+  /* w = d0 x p + a0 p + de */
+  const v3 w = mk3(fma(p.x, a0, fma(d0.y, p.z, fma(-d0.z, p.y, de.x))), fma(p.y, a0, fma(d0.z, p.x, fma(-d0.x, p.z, de.y))),
+                   fma(p.z, a0, fma(d0.x, p.y, fma(-d0.y, p.x, de.z))));
+  /* s = d0 x w + a0 de - ae d0 */
+  const v3 s = mk3(fma(d0.y, w.z, fma(-d0.z, w.y, fma(de.x, a0, -ae * d0.x))),
+                   fma(d0.z, w.x, fma(-d0.x, w.z, fma(de.y, a0, -ae * d0.y))),
+                   fma(d0.x, w.y, fma(-d0.y, w.x, fma(de.z, a0, -ae * d0.z))));
   return mk3(fma(s.x, k, p.x), fma(s.y, k, p.y), fma(s.z, k, p.z));
 }
 CS_INLINE v3 dq_rotate(const lf b[8], lf k, v3 n) {
