@@ -2,7 +2,7 @@
 // vectorised the same way: GCC vector extensions of 16 floats = 16 instances of one vertex, tiled
 // palettes (16 instances per block, joint-major, lanes innermost), rest data uniform across the
 // lanes, AVX-512 rcp14/rsqrt14 with a Newton step, streaming stores; instance-major output through
-// the same 32-vertex staging and 16 x 16 transposes, or vertex-major lanes.
+// the same 8-vertex staging and 16 x 16 transposes, or vertex-major lanes.
 #include "app/workload.h"
 #include "asset/synthetic.h"
 #include "cl/skinner.h"
@@ -112,13 +112,14 @@ void transpose16(v16 r[16]) {
 }
 
 // Per-vertex output of one block: vertex-major writes the 6 lanes vectors at once; instance-major
-// stages 32 vertices and writes each instance's run after 16 x 16 transposes (as the kernel).
+// stages 8 vertices and writes each instance's run after 16 x 16 transposes (as the kernel).
 struct Out {
   Out(const Peer& peer, std::uint32_t block, bool im) : p(peer), blk(block), instance_major(im) {}
   const Peer& p;
   std::uint32_t blk;
   bool instance_major;
-  alignas(64) v16 tile[32 * 6];
+  static constexpr std::uint32_t kTile = 8;  // vertices, as the kernel's CS_TILE_VERTICES
+  alignas(64) v16 tile[kTile * 6];
   std::uint32_t staged{0}, first{0};
   void put(std::uint32_t v, const v16 o[6]) {
     if (!instance_major) {
@@ -128,7 +129,7 @@ struct Out {
     }
     if (staged == 0) first = v;
     for (int k = 0; k < 6; ++k) tile[staged * 6 + std::uint32_t(k)] = o[k];
-    if (++staged == 32 || v + 1 == p.rest.vertex_count) flush();
+    if (++staged == kTile || v + 1 == p.rest.vertex_count) flush();
   }
   void flush() {
     const std::size_t stride = cs::cl::instance_stride(p.rest.vertex_count, 6);
@@ -156,34 +157,32 @@ void dlb_block(const Peer& p, std::uint32_t blk) {
     const float* wv = &p.rest.weights[std::size_t(v) * S];
     const float* q0 = pal + std::size_t(jv[0]) * 8 * L;
     v16 b[8];
-    float wabs = std::abs(wv[0]);
     for (int c = 0; c < 8; ++c) b[c] = load(q0 + c * L) * wv[0];
     for (std::uint32_t k = 1; k < S; ++k) {
       const float* q = pal + std::size_t(jv[k]) * 8 * L;
-      wabs += std::abs(wv[k]);
       const v16 d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), load(q0) * load(q))));
       const v16 w = (v16)((i16)splat(wv[k]) ^ ((i16)d & (i16)splat(-0.f)));  // -w where d < 0
       for (int c = 0; c < 8; ++c) b[c] = fma(load(q + c * L), w, b[c]);
     }
     v16 n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
-    const float thr = CS_DEGENERATE_BLEND * wabs;
-    const __mmask16 bad = _mm512_cmp_ps_mask(n2, splat(thr * thr), _CMP_NGT_UQ);
+    const float* g = &p.rest.geom[std::size_t(v) * CS_GEOM_FLOATS];
+    const __mmask16 bad = _mm512_cmp_ps_mask(n2, splat(g[CS_GEOM_THRESHOLD]), _CMP_NGT_UQ);
     if (bad) {
       for (int c = 0; c < 8; ++c) b[c] = _mm512_mask_blend_ps(bad, b[c], load(q0 + c * L));
       const v16 m = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
       n2 = _mm512_mask_blend_ps(bad, n2, m);
     }
     const v16 kk = splat(2.f) * recip_nr(n2);
-    const float* g = &p.rest.geom[std::size_t(v) * 6];
     const V3 d0{b[0], b[1], b[2]}, de{b[4], b[5], b[6]};
     const V3 pp{splat(g[0]), splat(g[1]), splat(g[2])}, nn{splat(g[3]), splat(g[4]), splat(g[5])};
+    // as the kernel: d0 x (d0 x p + a0 p + de) + a0 de - ae d0, one cross product fewer
     V3 u = cross(d0, pp);
-    const V3 r = cross(d0, {fma(pp.x, b[3], u.x), fma(pp.y, b[3], u.y), fma(pp.z, b[3], u.z)});
-    const V3 c = cross(d0, de);
+    const V3 w{fma(pp.x, b[3], u.x + de.x), fma(pp.y, b[3], u.y + de.y), fma(pp.z, b[3], u.z + de.z)};
+    const V3 r = cross(d0, w);
     v16 o[6];
-    o[0] = fma(fma(de.x, b[3], fma(-b[7], d0.x, c.x + r.x)), kk, pp.x);
-    o[1] = fma(fma(de.y, b[3], fma(-b[7], d0.y, c.y + r.y)), kk, pp.y);
-    o[2] = fma(fma(de.z, b[3], fma(-b[7], d0.z, c.z + r.z)), kk, pp.z);
+    o[0] = fma(fma(de.x, b[3], fma(-b[7], d0.x, r.x)), kk, pp.x);
+    o[1] = fma(fma(de.y, b[3], fma(-b[7], d0.y, r.y)), kk, pp.y);
+    o[2] = fma(fma(de.z, b[3], fma(-b[7], d0.z, r.z)), kk, pp.z);
     u = cross(d0, nn);
     const V3 m = cross(d0, {fma(nn.x, b[3], u.x), fma(nn.y, b[3], u.y), fma(nn.z, b[3], u.z)});
     o[3] = fma(m.x, kk, nn.x);
@@ -208,7 +207,7 @@ void lbs_block(const Peer& p, std::uint32_t blk) {
       const float* q = pal + std::size_t(jv[k]) * 12 * L;
       for (int c = 0; c < 12; ++c) m[c] = fma(load(q + c * L), splat(wv[k]), m[c]);
     }
-    const float* g = &p.rest.geom[std::size_t(v) * 6];
+    const float* g = &p.rest.geom[std::size_t(v) * CS_GEOM_FLOATS];
     const v16 px = splat(g[0]), py = splat(g[1]), pz = splat(g[2]);
     v16 o[6];
     for (int r = 0; r < 3; ++r) o[r] = fma(m[4 * r], px, fma(m[4 * r + 1], py, fma(m[4 * r + 2], pz, m[4 * r + 3])));

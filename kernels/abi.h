@@ -1,7 +1,9 @@
 /* crowdskin kernel ABI: included by the host C++ and by the OpenCL C kernels (kernels/skin.cl).
  *
  * Data layouts (floats unless stated):
- *   rest geometry   geom[v * CS_GEOM_FLOATS + k]      k: px py pz nx ny nz
+ *   rest geometry   geom[v * CS_GEOM_FLOATS + k]      k: px py pz nx ny nz t2 0, t2 = (CS_DEGENERATE_BLEND *
+ *                   sum |w|)^2 in float (summed in slot order): the DLB degenerate-blend threshold
+ *                   on |b0|^2, precomputed on the host (cs::cl::pack_rest)
  *   rest tangents   tang[v * 4 + k]                   xyzw, w = handedness (only with CS_FLAG_TANGENTS)
  *   influences      joints[v * MAXINF + k] (ushort), weights[v * MAXINF + k]; MAXINF = 4 or 8
  *                   (a build option); slots sorted by |w| descending, unused slots weight 0. Slot 0 is
@@ -25,7 +27,8 @@
 #define CROWDSKIN_KERNELS_ABI_H
 
 #define CS_LANES 16
-#define CS_GEOM_FLOATS 6
+#define CS_GEOM_FLOATS 8
+#define CS_GEOM_THRESHOLD 6
 #define CS_LBS_FLOATS 12
 #define CS_DQ_FLOATS 8
 #define CS_TWO_PHASE_FLOATS 20

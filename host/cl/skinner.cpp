@@ -100,6 +100,19 @@ void sort_by_magnitude(ref::Mesh& mesh) {
   }
 }
 
+namespace {
+// The DLB kernels' degenerate-blend threshold on |b0|^2 (abi.h: geom's t2), summed in float in slot
+// order, as the kernels did before it moved here.
+void write_blend_thresholds(RestData& r) {
+  for (std::size_t v = 0; v < r.vertex_count; ++v) {
+    float sum = 0.f;
+    for (std::uint32_t k = 0; k < r.slots; ++k) sum += std::abs(r.weights[v * r.slots + k]);
+    const float t = CS_DEGENERATE_BLEND * sum;
+    r.geom[v * CS_GEOM_FLOATS + CS_GEOM_THRESHOLD] = t * t;
+  }
+}
+}  // namespace
+
 RestData pack_rest(const ref::Mesh& mesh) {
   RestData r;
   r.vertex_count = std::uint32_t(mesh.vertex_count());
@@ -126,6 +139,7 @@ RestData pack_rest(const ref::Mesh& mesh) {
       r.weights[v * r.slots + std::size_t(k)] = float(in.weight[std::size_t(k)]);
     }
   }
+  write_blend_thresholds(r);
   return r;
 }
 
@@ -149,6 +163,7 @@ RestData pack_rest(const asset::Character& c) {
       r.weights[v * r.slots + std::size_t(k)] = m.weights[v][std::size_t(k)];
     }
   }
+  write_blend_thresholds(r);
   return r;
 }
 

@@ -183,11 +183,11 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(52);
   ref::Mesh mesh;
-  for (int v = 0; v < 4; ++v) {
+  for (int v = 0; v < 5; ++v) {
     mesh.positions.push_back(rng.vec3(1));
     mesh.normals.push_back(rng.unit3());
   }
-  ref::Influences zero_sum, cancel, collapse;
+  ref::Influences zero_sum, cancel, collapse, near_zero;
   zero_sum.count = 2;
   zero_sum.joint = {0, 0};
   zero_sum.weight = {0.5, -0.5};
@@ -197,14 +197,20 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   collapse.count = 2;  // identity + 180 degree twist at 0.5 / 0.5: LBS collapses, its normal falls back
   collapse.joint = {0, 2};
   collapse.weight = {0.5, 0.5};
-  mesh.influences = {zero_sum, cancel, collapse, cancel};
+  // |b0| = 1e-7 sum |w|: under the degenerate threshold (abi.h, precomputed by pack_rest), so slot 0's
+  // transform; normalising the float blend instead would give a direction of rounding noise.
+  near_zero.count = 2;
+  near_zero.joint = {3, 3};
+  near_zero.weight = {0.5 + 1e-7, -0.5};
+  mesh.influences = {zero_sum, cancel, collapse, cancel, near_zero};
   const auto q = rng.rigid();
   const auto twist = dq::from_rotation_translation(glm::angleAxis(glm::pi<double>(), glm::dvec3(1, 0, 0)), glm::dvec3(0.0));
   Workload s;
   s.mesh = mesh;
   cs::cl::InstancePalette p;
-  p.dqs = {q, -q, twist};
-  p.matrices = {dq::to_matrix(q), dq::to_matrix(q), dq::to_matrix(twist)};
+  const auto other = rng.rigid();
+  p.dqs = {q, -q, twist, other};
+  p.matrices = {dq::to_matrix(q), dq::to_matrix(q), dq::to_matrix(twist), dq::to_matrix(other)};
   p.matrices[0] = glm::dmat4(1.0);
   p.dqs[0] = dq::identity<double>();
   p.dqs[1] = -dq::identity<double>();
