@@ -164,6 +164,7 @@ void BM_Roofline(benchmark::State& st) {
   for (auto _ : st) r = cs::cl::measure_roofline(runtime());
   st.counters["write_GB/s"] = r.write_bytes_per_s / 1e9;
   st.counters["write_nt_GB/s"] = r.write_nt_bytes_per_s / 1e9;
+  st.counters["write_nt_lanes_GB/s"] = r.write_nt_lanes_bytes_per_s / 1e9;  // the instance-major pattern
   st.counters["GFLOP/s"] = r.flops_per_s / 1e9;
   st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))) / 1e6;
   for (cs::cl::Method m : cs::cl::kAllMethods)  // for bench/summarize.py's per-row fractions

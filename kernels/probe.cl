@@ -1,6 +1,7 @@
 /* Roofline probes, run beside the skinning kernels on the same device.
  *   probe_write: each work-item stores CS_PROBE_CHUNK float16 values (64 B each) to a contiguous
  *                range: the device's write bandwidth through OpenCL.
+ *   probe_write_nt_lanes: non-temporal stores in the instance-major output's pattern (16 streams).
  *   probe_fma:   each work-item runs `iters` rounds of 8 independent float16 FMA chains: peak
  *                float32 FMA throughput (2 flops per lane per FMA).
  * Work-groups of one work-item, like the skinning kernels. */
@@ -26,6 +27,25 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_write_nt(global
     o[k] = v;
 #endif
     v += 1.0f;
+  }
+}
+
+/* The instance-major store pattern: work-item (c, b) writes run c of 16 streams (block b), one 64-byte
+ * line to each in turn, as a skinning work-item writes its 16 instances' runs of CS_PROBE_RUN floats
+ * (128 vertices x 6 floats); `stride` floats between streams. */
+#define CS_PROBE_RUN 768
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_write_nt_lanes(global float* out, uint stride, float seed) {
+  global float* base = out + (size_t)get_global_id(1) * 16 * stride + (size_t)get_global_id(0) * CS_PROBE_RUN;
+  float16 v = (float16)(seed);
+  for (int g = 0; g < CS_PROBE_RUN; g += 16) {
+    for (int l = 0; l < 16; ++l) {
+#ifdef __clang__
+      __builtin_nontemporal_store(v, (global float16*)(base + (size_t)l * stride + g));
+#else
+      vstore16(v, 0, base + (size_t)l * stride + g);
+#endif
+      v += 1.0f;
+    }
   }
 }
 

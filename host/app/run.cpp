@@ -132,7 +132,8 @@ std::string run_json(const RunResult& r) {
   o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
     << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << cl::format_name(r.format) << "\"}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
-    << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
+    << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s
+    << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
     << "}, \"methods\": [";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {
     const auto& m = r.reports[k];
@@ -156,8 +157,11 @@ std::string run_table(const RunResult& r) {
   o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << " vertices, " << r.joints << " joints, " << r.instances
     << " instances, " << r.frames << " frames (medians per frame)\n";
   if (r.roofline.flops_per_s > 0) {
-    std::snprintf(line, sizeof line, "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s), FMA %.0f GFLOP/s\n",
-                  r.roofline.write_bytes_per_s / 1e9, r.roofline.write_nt_bytes_per_s / 1e9, r.roofline.flops_per_s / 1e9);
+    std::snprintf(line, sizeof line,
+                  "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s; in the instance-major pattern of 16 streams %.1f GB/s), "
+                  "FMA %.0f GFLOP/s\n",
+                  r.roofline.write_bytes_per_s / 1e9, r.roofline.write_nt_bytes_per_s / 1e9, r.roofline.write_nt_lanes_bytes_per_s / 1e9,
+                  r.roofline.flops_per_s / 1e9);
     o << line;
   }
   std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %10s %9s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",

@@ -23,7 +23,8 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
     ::cl::Program p = rt.program("probe", "");
     const std::size_t chunk = 256 * 16 * sizeof(float);
     const std::size_t items = std::max<std::size_t>(1, bytes / chunk);
-    ::cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY | CL_MEM_ALLOC_HOST_PTR, items * chunk);
+    // Memory like the skinning outputs' (huge pages on host-unified devices).
+    ::cl::Buffer out = rt.output_buffer(items * chunk, CL_MEM_WRITE_ONLY);
     std::vector<double> t;
     for (const char* name : {"probe_write", "probe_write_nt"}) {
       ::cl::Kernel w(p, name);
@@ -37,6 +38,23 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
         if (k) t.push_back(seconds(e));
       }
       (name[11] == 0 ? r.write_bytes_per_s : r.write_nt_bytes_per_s) = double(items * chunk) / median(t);
+    }
+    {
+      // Blocks of 16 streams of 40 runs (a 5000-vertex instance: 120 KB) in the same buffer.
+      const cl_uint run = 768, runs = 40, stride = run * runs;
+      const std::size_t blocks = std::max<std::size_t>(1, items * chunk / (std::size_t(16) * stride * sizeof(float)));
+      ::cl::Kernel w(p, "probe_write_nt_lanes");
+      w.setArg(0, out);
+      w.setArg(1, stride);
+      w.setArg(2, 1.0f);
+      t.clear();
+      for (int k = 0; k <= repeats; ++k) {
+        ::cl::Event e;
+        rt.queue().enqueueNDRangeKernel(w, ::cl::NullRange, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), nullptr, &e);
+        e.wait();
+        if (k) t.push_back(seconds(e));
+      }
+      r.write_nt_lanes_bytes_per_s = double(blocks) * 16 * stride * sizeof(float) / median(t);
     }
     const cl_uint iters = 20000;
     const std::size_t fitems = std::size_t(rt.info().compute_units) * 64;
@@ -63,15 +81,16 @@ double flops_per_vertex(int method) {
   // Counted in the disassembly of the PoCL kernels' vertex loops (scripts/kernel_asm.py), 4
   // influences, positions + normals, per lane: FMA = 2 flops, mul/add = 1.
   //   LBS: 71 FMA + 75 mul/add: about 220 (blend 12 rows x 4, position, cofactor normal, rsqrt)
-  //   DLB: 73 FMA + 33 mul/add: about 180 (the paper's "about 190": blend 8 x 4, Algorithm 2 dots,
-  //        |b0|^2 and its reciprocal, Algorithm 1 scaled by 2 / |b0|^2, the normal)
-  //   dlb-precomputed: 64 FMA + 30 mul/add: about 160 (no sign dots)
-  //   two-phase: 144 FMA + 108 mul/add: about 395
+  //   DLB: 73 FMA + 24 mul/add: about 170 (the paper's "about 190": blend 8 x 4, Algorithm 2 dots,
+  //        |b0|^2 and its reciprocal, Algorithm 1 scaled by 2 / |b0|^2 with one cross product
+  //        folded, the normal)
+  //   dlb-precomputed: 64 FMA + 21 mul/add: about 150 (no sign dots)
+  //   two-phase: 144 FMA + 99 mul/add: about 385
   switch (Method(method)) {
     case Method::kLbs: return 220;
-    case Method::kDlb: return 180;
-    case Method::kDlbPrecomputed: return 160;
-    case Method::kDlbScale: return 395;
+    case Method::kDlb: return 170;
+    case Method::kDlbPrecomputed: return 150;
+    case Method::kDlbScale: return 385;
   }
   return 190;
 }

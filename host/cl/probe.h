@@ -9,6 +9,9 @@ namespace cs::cl {
 struct Roofline {
   double write_bytes_per_s{0};     // through OpenCL float16 stores
   double write_nt_bytes_per_s{0};  // the same with non-temporal stores
+  // Non-temporal stores in the instance-major pattern: 16 streams (a work-item's 16 instances), one
+  // line to each in turn. Lower than one contiguous stream on some machines; not part of the roofline.
+  double write_nt_lanes_bytes_per_s{0};
   double flops_per_s{0};        // float32, FMA = 2 flops
 };
 

@@ -1,5 +1,6 @@
 // Device errors, each with its clear message; the program cache.
 #include "cl/runtime.h"
+#include "cl/probe.h"
 #include "cl/skinner.h"
 
 #include "support/opencl.h"
@@ -7,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 
@@ -100,4 +102,20 @@ TEST(Runtime, OutputBuffersInHugePageHostMemory) {
     rt->queue().enqueueReadBuffer(b, CL_TRUE, 0, back.size() * 4, back.data());
     EXPECT_EQ(std::count(back.begin(), back.end(), value), std::ptrdiff_t(back.size()));
   }
+}
+
+// The roofline probes (kernels/probe.cl) on a small buffer: every figure measured, finite and in a
+// range a real device gives.
+TEST(Runtime, RooflineProbesMeasureEveryFigure) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const cs::cl::Roofline r = cs::cl::measure_roofline(*rt, std::size_t(64) << 20, 1);
+  for (double x : {r.write_bytes_per_s, r.write_nt_bytes_per_s, r.write_nt_lanes_bytes_per_s}) {
+    EXPECT_TRUE(std::isfinite(x));
+    EXPECT_GT(x, 1e8);   // more than 0.1 GB/s
+    EXPECT_LT(x, 1e13);  // less than 10 TB/s
+  }
+  EXPECT_TRUE(std::isfinite(r.flops_per_s));
+  EXPECT_GT(r.flops_per_s, 1e9);
+  EXPECT_LT(r.flops_per_s, 1e15);
+  EXPECT_GT(cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))), 0.0);
 }
