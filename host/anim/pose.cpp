@@ -111,7 +111,46 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
     b.rest_inverse[k] = rigid_inverse(r);
     b.bind_scale[k] = d_bind;
   }
+  b.inverse_bind_dq.reserve(n);
+  for (const asset::Joint& jt : c.joints) {
+    const auto q = dq::from_rigid_matrix(jt.inverse_bind, kRigidTolerance);
+    if (!q.dq) {
+      b.inverse_bind_dq.clear();
+      break;
+    }
+    b.inverse_bind_dq.push_back(*q.dq);
+  }
   return b;
+}
+
+bool rigid_dq_skinning(const asset::Character& c, std::span<const Trs> locals, std::span<const dq::dualquatd> inverse_bind_dq,
+                       const dq::dualquatd& root, std::vector<dq::dualquatd>& out) {
+  if (inverse_bind_dq.size() != c.joints.size() || locals.size() != c.nodes.size()) return false;
+  std::vector<dq::dualquatd> model(c.nodes.size());
+  for (std::size_t n = 0; n < c.nodes.size(); ++n) {
+    const Trs& l = locals[n];
+    if (l.scale != glm::dvec3(1.0)) return false;
+    // glTF's T R S with S = 1: the rotation, then the translation.
+    const dq::dualquatd q = dq::from_rotation_translation(l.rotation, l.translation);
+    const int p = c.nodes[n].parent;
+    model[n] = p >= 0 ? model[std::size_t(p)] * q : q;
+  }
+  out.resize(c.joints.size());
+  const bool placed = root != dq::identity<double>();
+  for (std::size_t j = 0; j < c.joints.size(); ++j) {
+    out[j] = model[std::size_t(c.joints[j].node)] * inverse_bind_dq[j];
+    if (placed) out[j] = root * out[j];
+  }
+  return true;
+}
+
+std::vector<Trs> sample_locals(const asset::Character& c, int clip, double t, Wrap wrap) {
+  std::vector<Trs> locals = asset::rest_locals(c);
+  if (clip >= 0) {
+    const Clip& cl = c.clips.at(std::size_t(clip));
+    sample_clip(cl, wrap_time(cl, t, wrap), locals);
+  }
+  return locals;
 }
 
 TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt, const TwoPhaseBind* bind) {
@@ -159,11 +198,7 @@ void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool
 
 Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap) {
   Pose p;
-  p.locals = asset::rest_locals(c);
-  if (clip >= 0) {
-    const Clip& cl = c.clips.at(std::size_t(clip));
-    sample_clip(cl, wrap_time(cl, t, wrap), p.locals);
-  }
+  p.locals = sample_locals(c, clip, t, wrap);
   p.model.resize(c.nodes.size());
   local_to_model(c, p.locals, p.model);
   p.skinning.resize(c.joints.size());

@@ -53,17 +53,34 @@ struct TwoPhase {
 };
 // The pose-independent part of two_phase(): joints in parent order, the rigid bind-pose bones R_j and
 // the bind's own scales. Compute it once per character and pass it to every two_phase() call.
+// It also holds what the DLB palettes' dual quaternion path needs (rigid_dq_skinning).
 struct TwoPhaseBind {
   std::vector<std::size_t> order;  // palette entries, parents first
   std::vector<int> parents;        // in `order` positions
   std::vector<glm::dmat4> rest, rest_inverse;
   std::vector<glm::dvec3> bind_scale;
+  // Every palette entry's inverse bind matrix as a unit dual quaternion, when all of them are rigid
+  // (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.
+  std::vector<dq::dualquatd> inverse_bind_dq;
 };
+inline constexpr double kRigidTolerance = 1e-6;
 TwoPhaseBind two_phase_bind(const asset::Character& c);
 TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt = {},
                    const TwoPhaseBind* bind = nullptr);
 void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool sign_against_parent, float* out,
                              std::size_t stride);  // 20 floats per joint: 12 (C' rows) + 8 (C'' dq)
+
+// The local transforms of every node at time t of `clip` (-1: the rest pose).
+std::vector<Trs> sample_locals(const asset::Character& c, int clip, double t, Wrap wrap);
+
+// DLB skinning transforms composed as dual quaternions instead of matrices, for rigid rigs:
+// Q_n = Q_parent(n) Q(L_n) over the nodes, C_j = root Q_node(j) IBM_j (`inverse_bind_dq`, from
+// TwoPhaseBind). The same transforms as rigid_part(G_node(j) IBM_j) of the matrix path, up to
+// rounding, at a fraction of the cost (no 4x4 products, no square roots). Returns false, leaving `out`
+// unspecified, when some local scale is not exactly 1 or inverse_bind_dq is empty: the caller then
+// takes the matrix path. Signs: real parts as composed (callers choose them).
+bool rigid_dq_skinning(const asset::Character& c, std::span<const Trs> locals, std::span<const dq::dualquatd> inverse_bind_dq,
+                       const dq::dualquatd& root, std::vector<dq::dualquatd>& out);
 
 // Convenience: everything for one instance at one time.
 struct Pose {

@@ -33,6 +33,26 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                                      const anim::TwoPhaseBind* bind) {
+  cl::InstancePalette p;
+  auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
+    std::vector<int> parents(c.joints.size());
+    for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
+    dq::sign_against_parent<double>(parents, q);
+  };
+  auto dlb_signs = [&] {
+    for (auto& q : p.dqs)
+      if (q.real.w < 0) q = -q;
+    if (method == cl::Method::kDlbPrecomputed) sign_against_parent(p.dqs);
+  };
+  if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_dq.empty()) {
+    const auto root = spec.root == glm::dmat4(1.0) ? dq::FromMatrix<double>{dq::identity<double>(), {}}
+                                                   : dq::from_rigid_matrix(spec.root, anim::kRigidTolerance);
+    if (root.dq && anim::rigid_dq_skinning(c, anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap), bind->inverse_bind_dq,
+                                           *root.dq, p.dqs)) {
+      dlb_signs();
+      return p;
+    }
+  }
   anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
   if (spec.root != glm::dmat4(1.0)) {
     if (method == cl::Method::kDlbScale) {  // two-phase needs the placed model matrices themselves
@@ -42,24 +62,15 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
       for (auto& m : pose.skinning) m = spec.root * m;  // root (F_j B_j^-1): one product per joint
     }
   }
-  cl::InstancePalette p;
-  auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
-    std::vector<int> parents(c.joints.size());
-    for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
-    dq::sign_against_parent<double>(parents, q);
-  };
   switch (method) {
     case cl::Method::kLbs:
       p.matrices = pose.skinning;
       break;
     case cl::Method::kDlb:
     case cl::Method::kDlbPrecomputed:
-      for (const auto& m : pose.skinning) {
-        auto q = anim::rigid_part(m);
-        if (q.real.w < 0) q = -q;
-        p.dqs.push_back(q);
-      }
-      if (method == cl::Method::kDlbPrecomputed) sign_against_parent(p.dqs);
+      p.dqs.reserve(pose.skinning.size());
+      for (const auto& m : pose.skinning) p.dqs.push_back(anim::rigid_part(m));
+      dlb_signs();
       break;
     case cl::Method::kDlbScale: {
       anim::PaletteOptions opt;

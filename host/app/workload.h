@@ -31,7 +31,9 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 // The double-precision palette of one instance at time t for a method: LBS matrices; DLB dual
 // quaternions (scalar part >= 0 for kDlb, signed against the parent for kDlbPrecomputed); two-phase
 // C' matrices and C'' dual quaternions (signed against the parent).
-// `bind` (two-phase only): the character's anim::two_phase_bind(), computed once; nullptr computes it.
+// `bind`: the character's anim::two_phase_bind(), computed once (nullptr: two-phase computes it). With
+// it, the DLB methods compose dual quaternions directly where the rig is rigid (anim::rigid_dq_skinning:
+// the same palette up to rounding, about 2x faster); without it they take the matrix path.
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                                      const anim::TwoPhaseBind* bind = nullptr);
 

@@ -1,10 +1,15 @@
 // Palettes for the kernels: strides, signs, two-phase decomposition on real characters.
 #include "anim/pose.h"
+#include "app/workload.h"
 #include "asset/generate.h"
+#include "asset/synthetic.h"
 #include "asset/gltf_import.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
+#include "support/shared_assets.h"
+
+#include <glm/gtc/matrix_transform.hpp>
 #include <gtest/gtest.h>
 
 using namespace cs;
@@ -110,4 +115,70 @@ TEST(Palette, TwoPhaseOnTheScaledArm) {
     if (mesh.influences[v].count == 1 && mesh.influences[v].joint[0] == 0) {  // upper arm: does not move
       EXPECT_LT(glm::length(s.positions[v] - lbs.positions[v]), 1e-6);
     }
+}
+
+// The DLB palettes' dual quaternion path (anim::rigid_dq_skinning, taken by app::instance_palette
+// when given the bind) against the matrix path (rigid_part of G IBM, taken without it): the same
+// palette up to the rounding of the float inverse binds, for resting, animated and placed instances;
+// a scaled placement falls back to the matrix path.
+TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
+  std::vector<std::pair<std::string, asset::Character>> chars;
+  chars.emplace_back("crowd_walker", walker());
+  chars.emplace_back("synthetic", asset::make_synthetic(500, 54, 4));
+  if (test::have_shared_gltf()) {
+    chars.emplace_back("CesiumMan", asset::load_gltf(test::shared("CesiumMan/glTF-Binary/CesiumMan.glb")));
+    chars.emplace_back("RiggedFigure", asset::load_gltf(test::shared("RiggedFigure/glTF-Binary/RiggedFigure.glb")));
+  } else {
+    std::printf("SKIPPED (part): shared glTF models not found at %s\n", test::shared_gltf_dir().c_str());
+  }
+  for (const auto& [name, c] : chars) {
+    const auto bind = anim::two_phase_bind(c);
+    // Inverse binds that are not rigid (RiggedFigure's carry a scale) leave inverse_bind_dq empty.
+    if (name == "crowd_walker" || name == "synthetic") {
+      EXPECT_EQ(bind.inverse_bind_dq.size(), c.joints.size()) << name;
+    }
+    std::vector<app::InstanceSpec> specs(3);
+    specs[1].clip = specs[2].clip = c.clips.empty() ? -1 : 0;
+    specs[2].time_offset = 0.37;
+    specs[2].root = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(3, 0, -2)), 1.1, glm::dvec3(0, 1, 0));
+    for (const auto& spec : specs) {
+      for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
+        for (double t : {0.0, 0.45}) {
+          std::vector<dq::dualquatd> fast;
+          // Where a node carries a scale the dual quaternion path refuses and the matrix path gives the
+          // palette, exactly.
+          const bool rigid = anim::rigid_dq_skinning(c, anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap),
+                                                     bind.inverse_bind_dq, *dq::from_rigid_matrix(spec.root).dq, fast);
+          if (name == "crowd_walker" || name == "synthetic") {
+            EXPECT_TRUE(rigid) << name;
+          }
+          const auto a = app::instance_palette(c, spec, t, m, &bind), b = app::instance_palette(c, spec, t, m, nullptr);
+          ASSERT_EQ(a.dqs.size(), b.dqs.size());
+          for (std::size_t j = 0; j < a.dqs.size(); ++j) {
+            double e = 0;
+            for (int k = 0; k < 4; ++k) e = std::max({e, std::abs(a.dqs[j].real[k] - b.dqs[j].real[k]), std::abs(a.dqs[j].dual[k] - b.dqs[j].dual[k])});
+            EXPECT_LE(e, rigid ? 1e-6 : 0.0) << name << " joint " << j << " method " << cs::cl::method_name(m) << " t " << t;
+            EXPECT_GE(a.dqs[j].real.w, m == cs::cl::Method::kDlb ? 0.0 : -1.0);
+          }
+        }
+      }
+    }
+    // A placement with scale is not rigid: the matrix path, exactly.
+    app::InstanceSpec scaled = specs[1];
+    scaled.root = glm::scale(glm::dmat4(1.0), glm::dvec3(2.0));
+    const auto a = app::instance_palette(c, scaled, 0.2, cs::cl::Method::kDlb, &bind), b = app::instance_palette(c, scaled, 0.2, cs::cl::Method::kDlb, nullptr);
+    for (std::size_t j = 0; j < a.dqs.size(); ++j) EXPECT_EQ(a.dqs[j], b.dqs[j]) << name;
+  }
+}
+
+// Local scales that are not 1 leave the dual quaternion path (the caller takes the matrix path).
+TEST(Palette, DualQuaternionPathRefusesScaledLocals) {
+  const auto& c = walker();
+  const auto bind = anim::two_phase_bind(c);
+  auto locals = anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop);
+  std::vector<dq::dualquatd> out;
+  EXPECT_TRUE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_dq, dq::identity<double>(), out));
+  locals[locals.size() / 2].scale = glm::dvec3(1.0, 1.0, 1.0001);
+  EXPECT_FALSE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_dq, dq::identity<double>(), out));
+  EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop), {}, dq::identity<double>(), out));
 }
