@@ -37,6 +37,9 @@ def main():
         if roof:
             ax.axhline(roof["dlb_roofline_Mv/s"], color="k", linestyle="--", label="DLB roofline (measured)")
             ax.axhline(roof["write_GB/s"] * 1e3 / 24, color="gray", linestyle=":", label="normal-store bandwidth / 24 B")
+            if "write_nt_lanes_GB/s" in roof:
+                ax.axhline(roof["write_nt_lanes_GB/s"] * 1e3 / 24, color="gray", linestyle="-.",
+                           label="16-stream (instance-major) bandwidth / 24 B")
         ax.set_xscale("log", base=2)
         ax.set_xlabel("instances per launch")
         ax.set_title(workload)
