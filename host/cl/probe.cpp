@@ -15,6 +15,17 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
 }
+// Median device seconds of `repeats` launches, after one untimed launch (it touches the pages).
+double median_seconds(Runtime& rt, const ::cl::Kernel& k, const ::cl::NDRange& global, const ::cl::NDRange& local, int repeats) {
+  std::vector<double> t;
+  for (int n = 0; n <= repeats; ++n) {
+    ::cl::Event e;
+    rt.queue().enqueueNDRangeKernel(k, ::cl::NullRange, global, local, nullptr, &e);
+    e.wait();
+    if (n) t.push_back(seconds(e));
+  }
+  return median(t);
+}
 }  // namespace
 
 Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
@@ -25,19 +36,12 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
     const std::size_t items = std::max<std::size_t>(1, bytes / chunk);
     // Memory like the skinning outputs' (huge pages on host-unified devices).
     ::cl::Buffer out = rt.output_buffer(items * chunk, CL_MEM_WRITE_ONLY);
-    std::vector<double> t;
     for (const char* name : {"probe_write", "probe_write_nt"}) {
       ::cl::Kernel w(p, name);
       w.setArg(0, out);
       w.setArg(1, 1.0f);
-      t.clear();
-      for (int k = 0; k <= repeats; ++k) {  // the first run touches the pages
-        ::cl::Event e;
-        rt.queue().enqueueNDRangeKernel(w, ::cl::NullRange, ::cl::NDRange(items), ::cl::NDRange(1), nullptr, &e);
-        e.wait();
-        if (k) t.push_back(seconds(e));
-      }
-      (name[11] == 0 ? r.write_bytes_per_s : r.write_nt_bytes_per_s) = double(items * chunk) / median(t);
+      (name[11] == 0 ? r.write_bytes_per_s : r.write_nt_bytes_per_s) =
+          double(items * chunk) / median_seconds(rt, w, ::cl::NDRange(items), ::cl::NDRange(1), repeats);
     }
     {
       // Blocks of 16 streams of 40 runs (a 5000-vertex instance: 120 KB) in the same buffer.
@@ -47,14 +51,8 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
       w.setArg(0, out);
       w.setArg(1, stride);
       w.setArg(2, 1.0f);
-      t.clear();
-      for (int k = 0; k <= repeats; ++k) {
-        ::cl::Event e;
-        rt.queue().enqueueNDRangeKernel(w, ::cl::NullRange, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), nullptr, &e);
-        e.wait();
-        if (k) t.push_back(seconds(e));
-      }
-      r.write_nt_lanes_bytes_per_s = double(blocks) * 16 * stride * sizeof(float) / median(t);
+      r.write_nt_lanes_bytes_per_s = double(blocks) * 16 * stride * sizeof(float) /
+                                     median_seconds(rt, w, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), repeats);
     }
     const cl_uint iters = 20000;
     const std::size_t fitems = std::size_t(rt.info().compute_units) * 64;
@@ -63,14 +61,7 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
     f.setArg(0, fout);
     f.setArg(1, iters);
     f.setArg(2, 0.5f);
-    t.clear();
-    for (int k = 0; k <= repeats; ++k) {
-      ::cl::Event e;
-      rt.queue().enqueueNDRangeKernel(f, ::cl::NullRange, ::cl::NDRange(fitems), ::cl::NDRange(1), nullptr, &e);
-      e.wait();
-      if (k) t.push_back(seconds(e));
-    }
-    r.flops_per_s = double(fitems) * iters * 8 * 16 * 2 / median(t);
+    r.flops_per_s = double(fitems) * iters * 8 * 16 * 2 / median_seconds(rt, f, ::cl::NDRange(fitems), ::cl::NDRange(1), repeats);
   } catch (const ::cl::Error& e) {
     rt.fail(e, "running the roofline probes");
   }
