@@ -85,6 +85,11 @@ target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL PRIVATE Tiny
 add_executable(crowdskin host/cli/main.cpp)
 target_compile_options(crowdskin PRIVATE ${CROWDSKIN_WARNINGS})
 target_link_libraries(crowdskin PRIVATE crowdskin_core)
+# Paired A/B of kernel variants (bench/ab/kernel_ab.cpp): how kernel changes are measured here. Needs
+# only the core library, so it is built (and tested) with or without the benchmarks.
+add_executable(crowdskin_kernel_ab bench/ab/kernel_ab.cpp)
+target_compile_options(crowdskin_kernel_ab PRIVATE ${CROWDSKIN_WARNINGS})
+target_link_libraries(crowdskin_kernel_ab PRIVATE crowdskin_core)
 
 if(CROWDSKIN_BUILD_TESTS)
   enable_testing()
@@ -93,10 +98,11 @@ if(CROWDSKIN_BUILD_TESTS)
   target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS})
   target_compile_definitions(crowdskin_tests PRIVATE
     CROWDSKIN_BINARY="$<TARGET_FILE:crowdskin>"
+    CROWDSKIN_KERNEL_AB_BINARY="$<TARGET_FILE:crowdskin_kernel_ab>"
     CROWDSKIN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   target_include_directories(crowdskin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
   target_link_libraries(crowdskin_tests PRIVATE crowdskin_core GTest::gtest GTest::gtest_main)
-  add_dependencies(crowdskin_tests crowdskin)
+  add_dependencies(crowdskin_tests crowdskin crowdskin_kernel_ab)
   include(GoogleTest)
   gtest_discover_tests(crowdskin_tests DISCOVERY_TIMEOUT 60)
 endif()
@@ -108,10 +114,6 @@ if(CROWDSKIN_BUILD_BENCH)
   target_link_libraries(crowdskin_bench PRIVATE crowdskin_core benchmark::benchmark)
   # The native peer is the best plain C++ we can write for this machine.
   set_source_files_properties(bench/native_peer.cpp PROPERTIES COMPILE_OPTIONS "-O3;-march=native;-mprefer-vector-width=512")
-  # Paired A/B of kernel variants (bench/ab/kernel_ab.cpp): how kernel changes are measured here.
-  add_executable(crowdskin_kernel_ab bench/ab/kernel_ab.cpp)
-  target_compile_options(crowdskin_kernel_ab PRIVATE ${CROWDSKIN_WARNINGS})
-  target_link_libraries(crowdskin_kernel_ab PRIVATE crowdskin_core)
 endif()
 
 add_executable(crowd_example examples/crowd_example.cpp)

@@ -63,3 +63,38 @@ TEST(Cli, DemoShowsTheCandyWrapper) {
   EXPECT_NEAR(v[5], 3.0, 1e-6);
   EXPECT_NEAR(v[6], 1.0, 1e-6);
 }
+
+// crowdskin_kernel_ab, the paired A/B tool: a real comparison of the built-in kernels with
+// themselves and the vertex-major layout, and its bad arguments.
+TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
+  const std::string ab = CROWDSKIN_KERNEL_AB_BINARY;
+  auto r = run("--instances 16 --rounds 3 - -@vertex-major", "", ab);
+  if (r.code != 0 && r.out.find("no OpenCL platform") != std::string::npos)
+    GTEST_SKIP() << "no OpenCL platform on this machine: " << r.out;
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("dlb f32 N=16, 3 paired rounds"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("speed vs the first: 1.000"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("-@vertex-major"), std::string::npos) << r.out;
+
+  r = run("", "", ab);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("no variants given"), std::string::npos) << r.out;
+  r = run("--rounds 0 -", "", ab);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("must be positive"), std::string::npos) << r.out;
+  r = run("--bogus -", "", ab);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("unknown or incomplete option --bogus"), std::string::npos) << r.out;
+  r = run("@vertex-major", "", ab);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("names no kernel directory"), std::string::npos) << r.out;
+  r = run("- -@sideways", "", ab);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.out.find("unknown layout 'sideways'"), std::string::npos) << r.out;
+  r = run("--method nope -", "", ab);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.out.find("unknown method 'nope'"), std::string::npos) << r.out;
+  r = run("--instances 16 --rounds 1 /nonexistent/kernels", "", ab);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.out.find("/nonexistent/kernels/skin.cl cannot be read"), std::string::npos) << r.out;
+}

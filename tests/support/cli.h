@@ -13,9 +13,10 @@ struct Run {
   std::string out;
 };
 
-// `env` is prepended to the command line (e.g. "OCL_ICD_VENDORS=/nonexistent").
-inline Run run(const std::string& args, const std::string& env = "") {
-  const std::string cmd = env + " " CROWDSKIN_BINARY " " + args + " 2>&1";
+// `env` is prepended to the command line (e.g. "OCL_ICD_VENDORS=/nonexistent"); `binary` is the
+// program (default: the crowdskin command).
+inline Run run(const std::string& args, const std::string& env = "", const std::string& binary = CROWDSKIN_BINARY) {
+  const std::string cmd = env + " " + binary + " " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
