@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <memory>
 #include <sstream>
 
 namespace cs::app {
@@ -66,12 +67,22 @@ RunResult run_crowd(const RunOptions& opt) {
   res.instances = opt.instances;
   res.frames = opt.frames;
   res.format = opt.format;
-  double lbs_kernel = 0;
   if (opt.roofline) {
     const auto several = split_devices(opt.device);
     cl::Runtime probe_rt(several.empty() ? opt.device : several.front());
     res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 3);
   }
+  // One Service per method, all built first; then every frame skins with each method in turn, so
+  // that the machine's swings hit all methods of a frame alike and the ratio to LBS can be taken per
+  // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches.
+  struct PerMethod {
+    cl::Method m;
+    std::unique_ptr<crowdskin::Service> svc;
+    std::vector<double> wall, kernel, pose, overlap;
+    double sum_wall{0}, sum_kernel{0};
+    std::uint32_t batches{0};
+  };
+  std::vector<PerMethod> runs;
   for (cl::Method m : opt.methods) {
     crowdskin::ServiceOptions so;
     so.device = opt.device;
@@ -80,49 +91,62 @@ RunResult run_crowd(const RunOptions& opt) {
     so.layout = opt.layout;
     so.format = opt.format;
     so.max_batch = opt.max_batch;
-    crowdskin::Service svc(so);
-    res.device = svc.device().name;
-    const int ch = svc.add_character(c);
-    add_instances(svc, ch, varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale));
-    svc.skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
-    svc.finish();
-    std::vector<double> wall, kernel, pose, overlap;
-    double sum_wall = 0, sum_kernel = 0;
-    RunReport r;
-    r.method = m;
-    for (std::uint32_t f = 0; f < opt.frames; ++f) {
-      svc.set_time(f / opt.fps);
-      svc.skin(m);
-      const auto st = svc.finish();
-      wall.push_back(st.wall_ms);
-      kernel.push_back(st.kernel_ms);
-      pose.push_back(st.pose_ms);
-      overlap.push_back(std::max(0.0, st.pose_ms + st.kernel_ms - st.wall_ms));
-      sum_wall += st.wall_ms;
-      sum_kernel += st.kernel_ms;
-      r.batches = st.batches;
-      if (opt.progress)
-        std::fprintf(stderr, "\r%-16s frame %u/%u  %.1f ms/frame   ", cl::method_name(m), f + 1, opt.frames, st.wall_ms);
+    PerMethod pm;
+    pm.m = m;
+    pm.svc = std::make_unique<crowdskin::Service>(so);
+    res.device = pm.svc->device().name;
+    const int ch = pm.svc->add_character(c);
+    add_instances(*pm.svc, ch, varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale));
+    pm.svc->skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
+    pm.svc->finish();
+    runs.push_back(std::move(pm));
+  }
+  for (std::uint32_t f = 0; f < opt.frames; ++f) {
+    for (PerMethod& pm : runs) {
+      pm.svc->set_time(f / opt.fps);
+      pm.svc->skin(pm.m);
+      const auto st = pm.svc->finish();
+      pm.wall.push_back(st.wall_ms);
+      pm.kernel.push_back(st.kernel_ms);
+      pm.pose.push_back(st.pose_ms);
+      pm.overlap.push_back(std::max(0.0, st.pose_ms + st.kernel_ms - st.wall_ms));
+      pm.sum_wall += st.wall_ms;
+      pm.sum_kernel += st.kernel_ms;
+      pm.batches = st.batches;
     }
-    if (opt.progress) std::fprintf(stderr, "\n");
+    if (opt.progress) std::fprintf(stderr, "\rframe %u/%u  %.1f ms/frame (%s)   ", f + 1, opt.frames, runs.back().wall.back(),
+                                   cl::method_name(runs.back().m));
+  }
+  if (opt.progress) std::fprintf(stderr, "\n");
+  const PerMethod* lbs = nullptr;
+  for (const PerMethod& pm : runs)
+    if (pm.m == cl::Method::kLbs) lbs = &pm;
+  for (const PerMethod& pm : runs) {
+    RunReport r;
+    r.method = pm.m;
+    r.batches = pm.batches;
     const double verts = double(res.vertices) * opt.instances * opt.frames;
-    r.kernel_vps = sum_kernel > 0 ? verts / (sum_kernel * 1e-3) : 0;
-    r.end_to_end_vps = sum_wall > 0 ? verts / (sum_wall * 1e-3) : 0;
-    r.ms_per_frame = median(wall);
-    r.kernel_ms_per_frame = median(kernel);
-    r.pose_ms_per_frame = median(pose);
-    r.kernel_ms_total = sum_kernel;
-    r.overlap_ms_per_frame = median(overlap);
-    r.devices = svc.device_shares();
+    r.kernel_vps = pm.sum_kernel > 0 ? verts / (pm.sum_kernel * 1e-3) : 0;
+    r.end_to_end_vps = pm.sum_wall > 0 ? verts / (pm.sum_wall * 1e-3) : 0;
+    r.ms_per_frame = median(pm.wall);
+    r.kernel_ms_per_frame = median(pm.kernel);
+    r.pose_ms_per_frame = median(pm.pose);
+    r.kernel_ms_total = pm.sum_kernel;
+    r.overlap_ms_per_frame = median(pm.overlap);
+    r.devices = pm.svc->device_shares();
     if (res.roofline.flops_per_s > 0) {
-      const double bytes = 4.0 * svc.stream_floats();
-      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, cl::flops_per_vertex(int(m)));
+      const double bytes = 4.0 * pm.svc->stream_floats();
+      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, cl::flops_per_vertex(int(pm.m)));
       r.fraction_of_roofline = r.kernel_vps / r.roofline_vps;
     }
-    if (m == cl::Method::kLbs) lbs_kernel = sum_kernel;
+    if (lbs) {
+      std::vector<double> ratio;
+      for (std::size_t f = 0; f < pm.kernel.size(); ++f)
+        if (lbs->kernel[f] > 0) ratio.push_back(pm.kernel[f] / lbs->kernel[f]);
+      r.ratio_to_lbs = median(ratio);
+    }
     res.reports.push_back(r);
   }
-  for (auto& r : res.reports) r.ratio_to_lbs = lbs_kernel > 0 ? r.kernel_ms_total / lbs_kernel : 0;
   return res;
 }
 

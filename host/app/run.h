@@ -35,7 +35,8 @@ struct RunReport {
   double ms_per_frame{0};    // median wall time per frame
   double kernel_ms_per_frame{0};  // median kernel time per frame
   double pose_ms_per_frame{0};    // median pose evaluation time per frame
-  double ratio_to_lbs{0};    // this method's kernel time / LBS kernel time (0 when LBS was not run)
+  double ratio_to_lbs{0};    // median over frames of this method's kernel time / LBS's in the same frame (the
+                             // methods take turns each frame); 0 when LBS was not run
   std::size_t batches{0};
   double kernel_ms_total{0};  // over all frames
   double overlap_ms_per_frame{0};

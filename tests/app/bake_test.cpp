@@ -266,6 +266,7 @@ TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
     EXPECT_GT(m["kernel_vertices_per_s"].get<double>(), 0.0);
     EXPECT_GT(m["end_to_end_vertices_per_s"].get<double>(), 0.0);
     EXPECT_LE(m["end_to_end_vertices_per_s"].get<double>(), m["kernel_vertices_per_s"].get<double>() * 1.0001);
+    EXPECT_GT(m["time_ratio_to_lbs"].get<double>(), 0.0);  // the median of per-frame ratios
   }
   EXPECT_EQ(j["methods"][0]["time_ratio_to_lbs"].get<double>(), 1.0);
   EXPECT_EQ(j["workload"]["instances"], 40);
