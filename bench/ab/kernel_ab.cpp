@@ -1,4 +1,5 @@
-// Paired A/B of skinning-kernel variants, for kernel work on a noisy shared machine.
+// Paired A/B of skinning-kernel variants, for kernel work on a noisy shared machine. Exit codes: 0,
+// 1 (a device or build failure, with its message), 2 (bad arguments).
 //
 //   crowdskin_kernel_ab [--instances N] [--method M] [--layout L] [--format F] [--rounds R]
 //                       VARIANT [VARIANT...]
@@ -58,33 +59,36 @@ int main(int argc, char** argv) try {
   auto layout = cs::cl::Layout::kInstanceMajor;
   auto format = cs::cl::Format::kF32;
   std::vector<std::string> specs;
-  for (int a = 1; a < argc; ++a) {
-    const std::string arg = argv[a];
-    const bool has_value = a + 1 < argc;
-    if (arg == "--instances" && has_value) n = std::uint32_t(std::stoul(argv[++a]));
-    else if (arg == "--rounds" && has_value) rounds = std::stoi(argv[++a]);
-    else if (arg == "--method" && has_value) method = cs::cl::parse_method(argv[++a]);
-    else if (arg == "--layout" && has_value) layout = parse_layout(argv[++a]);
-    else if (arg == "--format" && has_value) format = cs::cl::parse_format(argv[++a]);
-    else if (arg.rfind("--", 0) == 0) return usage(("unknown or incomplete option " + arg).c_str());
-    else specs.push_back(arg);
-  }
-  if (specs.empty()) return usage("no variants given");
-  if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
-
   std::vector<Variant> variants;
-  for (const auto& s : specs) {
-    Variant v{s, "", s, layout};
-    if (const auto at = v.dir.rfind('@'); at != std::string::npos) {
-      v.layout = parse_layout(v.dir.substr(at + 1));
-      v.dir.resize(at);
+  try {  // bad arguments are usage errors (exit 2)
+    for (int a = 1; a < argc; ++a) {
+      const std::string arg = argv[a];
+      const bool has_value = a + 1 < argc;
+      if (arg == "--instances" && has_value) n = std::uint32_t(std::stoul(argv[++a]));
+      else if (arg == "--rounds" && has_value) rounds = std::stoi(argv[++a]);
+      else if (arg == "--method" && has_value) method = cs::cl::parse_method(argv[++a]);
+      else if (arg == "--layout" && has_value) layout = parse_layout(argv[++a]);
+      else if (arg == "--format" && has_value) format = cs::cl::parse_format(argv[++a]);
+      else if (arg.rfind("--", 0) == 0) return usage(("unknown or incomplete option " + arg).c_str());
+      else specs.push_back(arg);
     }
-    if (const auto colon = v.dir.find(':'); colon != std::string::npos) {
-      v.options = v.dir.substr(colon + 1);
-      v.dir.resize(colon);
+    if (specs.empty()) return usage("no variants given");
+    if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
+    for (const auto& s : specs) {
+      Variant v{s, "", s, layout};
+      if (const auto at = v.dir.rfind('@'); at != std::string::npos) {
+        v.layout = parse_layout(v.dir.substr(at + 1));
+        v.dir.resize(at);
+      }
+      if (const auto colon = v.dir.find(':'); colon != std::string::npos) {
+        v.options = v.dir.substr(colon + 1);
+        v.dir.resize(colon);
+      }
+      if (v.dir.empty()) return usage(("variant '" + s + "' names no kernel directory (use - for the embedded kernels)").c_str());
+      variants.push_back(v);
     }
-    if (v.dir.empty()) return usage(("variant '" + s + "' names no kernel directory (use - for the embedded kernels)").c_str());
-    variants.push_back(v);
+  } catch (const std::logic_error& e) {  // std::invalid_argument and std::out_of_range (stoul, stoi)
+    return usage(e.what());
   }
 
   cs::cl::Runtime rt("");

@@ -89,11 +89,14 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("names no kernel directory"), std::string::npos) << r.out;
   r = run("- -@sideways", "", ab);
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("unknown layout 'sideways'"), std::string::npos) << r.out;
   r = run("--method nope -", "", ab);
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("unknown method 'nope'"), std::string::npos) << r.out;
+  r = run("--instances many -", "", ab);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("usage:"), std::string::npos) << r.out;
   r = run("--instances 16 --rounds 1 /nonexistent/kernels", "", ab);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.out.find("/nonexistent/kernels/skin.cl cannot be read"), std::string::npos) << r.out;
