@@ -76,28 +76,24 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
   EXPECT_NE(r.out.find("speed vs the first: 1.000"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("-@vertex-major"), std::string::npos) << r.out;
 
-  r = run("", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("no variants given"), std::string::npos) << r.out;
-  r = run("--rounds 0 -", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("must be positive"), std::string::npos) << r.out;
-  r = run("--bogus -", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("unknown or incomplete option --bogus"), std::string::npos) << r.out;
-  r = run("@vertex-major", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("names no kernel directory"), std::string::npos) << r.out;
-  r = run("- -@sideways", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("unknown layout 'sideways'"), std::string::npos) << r.out;
-  r = run("--method nope -", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("unknown method 'nope'"), std::string::npos) << r.out;
-  r = run("--instances many -", "", ab);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("usage:"), std::string::npos) << r.out;
-  r = run("--instances 16 --rounds 1 /nonexistent/kernels", "", ab);
-  EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.out.find("/nonexistent/kernels/skin.cl cannot be read"), std::string::npos) << r.out;
+  // Usage errors exit 2; a kernel directory without kernels is a build failure, exit 1.
+  const struct {
+    const char* args;
+    int code;
+    const char* message;
+  } bad[] = {
+      {"", 2, "no variants given"},
+      {"--rounds 0 -", 2, "must be positive"},
+      {"--bogus -", 2, "unknown or incomplete option --bogus"},
+      {"@vertex-major", 2, "names no kernel directory"},
+      {"- -@sideways", 2, "unknown layout 'sideways'"},
+      {"--method nope -", 2, "unknown method 'nope'"},
+      {"--instances many -", 2, "usage:"},
+      {"--instances 16 --rounds 1 /nonexistent/kernels", 1, "/nonexistent/kernels/skin.cl cannot be read"},
+  };
+  for (const auto& b : bad) {
+    r = run(b.args, "", ab);
+    EXPECT_EQ(r.code, b.code) << b.args << ": " << r.out;
+    EXPECT_NE(r.out.find(b.message), std::string::npos) << b.args << ": " << r.out;
+  }
 }
