@@ -67,11 +67,16 @@ RunResult run_crowd(const RunOptions& opt) {
   res.instances = opt.instances;
   res.frames = opt.frames;
   res.format = opt.format;
-  if (opt.roofline) {
-    const auto several = split_devices(opt.device);
-    cl::Runtime probe_rt(several.empty() ? opt.device : several.front());
-    res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 3);
+  const auto several = split_devices(opt.device);
+  // The Services below live side by side, so they share the memory one Service would take (its
+  // default: 3/4 of the device's global memory), in equal parts.
+  std::size_t cap = opt.memory_cap;
+  if (opt.roofline || (cap == 0 && opt.methods.size() > 1)) {
+    cl::Runtime first(several.empty() ? opt.device : several.front());
+    if (opt.roofline) res.roofline = cl::measure_roofline(first, std::size_t(256) << 20, 3);
+    if (cap == 0) cap = std::size_t(first.info().global_mem_bytes / 4 * 3);
   }
+  if (opt.methods.size() > 1) cap /= opt.methods.size();
   // One Service per method, all built first; then every frame skins with each method in turn, so
   // that the machine's swings hit all methods of a frame alike and the ratio to LBS can be taken per
   // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches.
@@ -86,8 +91,8 @@ RunResult run_crowd(const RunOptions& opt) {
   for (cl::Method m : opt.methods) {
     crowdskin::ServiceOptions so;
     so.device = opt.device;
-    so.devices = split_devices(opt.device);
-    so.memory_cap = opt.memory_cap;
+    so.devices = several;
+    so.memory_cap = cap;
     so.layout = opt.layout;
     so.format = opt.format;
     so.max_batch = opt.max_batch;

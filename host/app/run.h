@@ -19,7 +19,8 @@ struct RunOptions {
   std::string device;  // a selector, or several separated by commas (the work is split between them)
   std::uint64_t seed{1};
   bool progress{false};  // a progress line on stderr
-  std::size_t memory_cap{0};
+  std::size_t memory_cap{0};  // bytes for all device buffers of the run, shared equally by the methods' Services
+                              // (0: 3/4 of the device's global memory)
   cl::Layout layout{cl::Layout::kInstanceMajor};
   cl::Format format{cl::Format::kF32};
   // Instances per batch: several batches per frame let the host evaluate the poses of one batch while

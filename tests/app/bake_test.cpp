@@ -1,6 +1,7 @@
 // crowdskin bake and run end to end: output against the reference, interruption and resume, shards,
 // bad arguments.
 #include "app/bake.h"
+#include "app/run.h"
 #include "app/workload.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
@@ -254,6 +255,27 @@ TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("holds a different bake"), std::string::npos) << r.out;
   std::filesystem::remove_all(dir);
+}
+
+// run keeps one Service per method alive (the methods take turns each frame), so they share the
+// memory cap: a crowd that fits one batch for one method is split into batches when four share it.
+TEST(RunCommand, MethodsShareTheMemoryCap) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  cs::app::RunOptions o;
+  o.model = "synthetic:5002,54,4";
+  o.instances = 512;  // about 64 MB of outputs and palettes per method
+  o.frames = 1;
+  o.max_batch = 0;
+  o.roofline = false;
+  o.memory_cap = std::size_t(256) << 20;
+  o.methods = {cs::cl::Method::kDlb};
+  const auto one = cs::app::run_crowd(o);
+  ASSERT_EQ(one.reports.size(), 1u);
+  EXPECT_EQ(one.reports[0].batches, 1u);
+  o.methods.assign(cs::cl::kAllMethods, cs::cl::kAllMethods + 4);  // 64 MB each
+  const auto all = cs::app::run_crowd(o);
+  ASSERT_EQ(all.reports.size(), 4u);
+  for (const auto& r : all.reports) EXPECT_GE(r.batches, 2u) << cs::cl::method_name(r.method);
 }
 
 TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
