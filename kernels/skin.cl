@@ -40,12 +40,16 @@
 #endif
 /* Instance-major output is staged and written CS_TILE_VERTICES vertices at a time: 8, or 16 for f16
  * (T * S must be a multiple of 16 so that every written run is 64-byte aligned for the streaming
- * stores; CS_WORK_GROUP_VERTICES a multiple of T). Short tiles measured faster (paired launches, DLB at 4096 instances: 8 vertices
- * 1.12x the speed of 32), as the burst of stores after each tile is shorter. */
+ * stores, and CS_WORK_GROUP_VERTICES a multiple of T). Short tiles measured faster (paired launches,
+ * DLB at 4096 instances: 8 vertices 1.12x the speed of 32): the burst of stores after each tile is
+ * shorter. */
 #if CS_S == CS_STREAM_FLOATS_F16
 #define CS_TILE_VERTICES 16
 #else
 #define CS_TILE_VERTICES 8
+#endif
+#if (CS_TILE_VERTICES * CS_S) % 16 != 0 || CS_WORK_GROUP_VERTICES % CS_TILE_VERTICES != 0
+#error "CS_TILE_VERTICES must fill whole 16-float groups and divide CS_WORK_GROUP_VERTICES"
 #endif
 
 /* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the

@@ -68,15 +68,13 @@ RunResult run_crowd(const RunOptions& opt) {
   res.frames = opt.frames;
   res.format = opt.format;
   const auto several = split_devices(opt.device);
-  // The Services below live side by side, so they share the memory one Service would take (its
-  // default: 3/4 of the device's global memory), in equal parts.
-  std::size_t cap = opt.memory_cap;
-  if (opt.roofline || (cap == 0 && opt.methods.size() > 1)) {
-    cl::Runtime first(several.empty() ? opt.device : several.front());
-    if (opt.roofline) res.roofline = cl::measure_roofline(first, std::size_t(256) << 20, 3);
-    if (cap == 0) cap = std::size_t(first.info().global_mem_bytes / 4 * 3);
+  if (opt.roofline) {
+    cl::Runtime probe_rt(several.empty() ? opt.device : several.front());
+    res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 3);
   }
-  if (opt.methods.size() > 1) cap /= opt.methods.size();
+  // The Services below live side by side, so they share the memory one Service would take, in equal
+  // parts: the given cap, or (per device) the default share of its global memory.
+  const std::size_t n = std::max<std::size_t>(1, opt.methods.size());
   // One Service per method, all built first; then every frame skins with each method in turn, so
   // that the machine's swings hit all methods of a frame alike and the ratio to LBS can be taken per
   // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches.
@@ -92,7 +90,8 @@ RunResult run_crowd(const RunOptions& opt) {
     crowdskin::ServiceOptions so;
     so.device = opt.device;
     so.devices = several;
-    so.memory_cap = cap;
+    so.memory_cap = opt.memory_cap / n;
+    so.memory_share /= double(n);
     so.layout = opt.layout;
     so.format = opt.format;
     so.max_batch = opt.max_batch;
@@ -136,7 +135,6 @@ RunResult run_crowd(const RunOptions& opt) {
     r.ms_per_frame = median(pm.wall);
     r.kernel_ms_per_frame = median(pm.kernel);
     r.pose_ms_per_frame = median(pm.pose);
-    r.kernel_ms_total = pm.sum_kernel;
     r.overlap_ms_per_frame = median(pm.overlap);
     r.devices = pm.svc->device_shares();
     if (res.roofline.flops_per_s > 0) {

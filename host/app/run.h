@@ -20,7 +20,7 @@ struct RunOptions {
   std::uint64_t seed{1};
   bool progress{false};  // a progress line on stderr
   std::size_t memory_cap{0};  // bytes for all device buffers of the run, shared equally by the methods' Services
-                              // (0: 3/4 of the device's global memory)
+                              // (0: ServiceOptions' default share of each device's global memory)
   cl::Layout layout{cl::Layout::kInstanceMajor};
   cl::Format format{cl::Format::kF32};
   // Instances per batch: several batches per frame let the host evaluate the poses of one batch while
@@ -39,7 +39,6 @@ struct RunReport {
   double ratio_to_lbs{0};    // median over frames of this method's kernel time / LBS's in the same frame (the
                              // methods take turns each frame); 0 when LBS was not run
   std::size_t batches{0};
-  double kernel_ms_total{0};  // over all frames
   double overlap_ms_per_frame{0};
   std::vector<crowdskin::Service::DeviceShare> devices;  // the split between devices after the run
   double roofline_vps{0};           // this method's roofline on the device (probes of the same run)

@@ -46,7 +46,8 @@ struct ServiceOptions {
   // Several devices: the instances of each character are split between them in proportion to their
   // measured throughput (rebalanced after the first frames). Overrides `device` when not empty.
   std::vector<std::string> devices;
-  std::size_t memory_cap{0};      // bytes for all device buffers; 0: 3/4 of the device's global memory
+  std::size_t memory_cap{0};      // bytes for all device buffers; 0: memory_share of the device's global memory
+  double memory_share{0.75};      // per device, when memory_cap is 0 (Services side by side split it)
   unsigned threads{0};            // pose evaluation threads; 0: std::thread::hardware_concurrency()
   bool tangents{false};           // also skin tangents (characters must have them)
   bool keep_previous{false};      // keep the previous frame's output (motion vectors)

@@ -46,6 +46,8 @@ struct Service::Impl {
 
   Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
       : opt(o), rts(std::move(r)), pool(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency())) {
+    if (!(opt.memory_share > 0 && opt.memory_share <= 1))
+      throw std::invalid_argument("ServiceOptions: memory_share must be in (0, 1], not " + std::to_string(opt.memory_share));
     if (opt.tangents && opt.format != Format::kF32)
       throw std::invalid_argument(std::string("ServiceOptions: the ") + cs::cl::format_name(opt.format) + " vertex format has no tangents");
     weight.assign(rts.size(), 1.0 / double(rts.size()));
@@ -128,7 +130,7 @@ struct Service::Impl {
         std::fill(share.begin(), share.end(), 0);
         for (std::size_t d = 0; d < rts.size(); ++d) {
           const std::uint64_t global = rts[d]->info().global_mem_bytes;
-          const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : global / 4 * 3;
+          const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : std::uint64_t(double(global) * opt.memory_share);
           for (std::size_t k = 0; k < chars.size(); ++k) {
             auto& c = chars[k];
             if (d == 0) c.batches.clear();

@@ -2,6 +2,7 @@
 #include "app/workload.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
+#include "asset/synthetic.h"
 #include "engine/crowdskin.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
@@ -231,6 +232,35 @@ TEST(Service, WritesIntoCallerMemory) {
 // ServiceOptions::format: the oct16 and f16 vertices through the Service decode to the f32 Service's
 // within each format's quantisation (f16: half a half-ulp of the coordinate, world space included),
 // bounds are computed from the decoded positions, and tangents are refused with a packed format.
+// ServiceOptions::memory_share: the default cap's share of each device's memory (crowdskin run gives
+// each of its side-by-side Services 1/methods of it); out of (0, 1] is rejected by name.
+TEST(Service, MemoryShareSplitsTheDefaultCap) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto c = cs::asset::make_synthetic(5002, 54, 4);
+  auto batches = [&](double share) {
+    crowdskin::ServiceOptions o;
+    o.memory_share = share;
+    crowdskin::Service svc(o);
+    add_crowd(svc, svc.add_character(c), 64);  // about 8 MB of outputs a frame
+    svc.skin(crowdskin::Method::kDlb);
+    return svc.finish().batches;
+  };
+  EXPECT_EQ(batches(0.75), 1u);
+  // A share that leaves about 12 MB (the crowd needs about 16 MB with two output buffers): batched.
+  const double tiny = double(std::size_t(12) << 20) / double(rt->info().global_mem_bytes);
+  EXPECT_GE(batches(tiny), 2u);
+  for (double bad : {0.0, -0.5, 1.5}) {
+    crowdskin::ServiceOptions o;
+    o.memory_share = bad;
+    try {
+      crowdskin::Service svc(o);
+      ADD_FAILURE() << "memory_share " << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("memory_share must be in (0, 1]"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Service, ReducedPrecisionVertexFormats) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service f32;
