@@ -200,18 +200,21 @@ void BM_ServiceFrame(benchmark::State& st) {
 BENCHMARK(BM_ServiceFrame)->ArgsProduct({{0, 1, 2, 3}, {256, 4096}})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.3);
 
 // Pose evaluation alone: clip sampling, local-to-model and palette building for N instances, 1 thread.
+// Second argument 1: without the character's bind, so DLB takes the matrix path instead of the dual
+// quaternion one (anim::rigid_dq_skinning), for the comparison.
 void BM_Pose(benchmark::State& st) {
   const auto method = cs::cl::kAllMethods[st.range(0)];
+  const bool matrix_path = st.range(1) != 0;
   const auto& c = workload(1);
   const auto specs = cs::app::varied_instances(c, 256, 3, true, method == cs::cl::Method::kDlbScale);
   const auto bind = cs::anim::two_phase_bind(c);
   double t = 0;
   for (auto _ : st) {
     t += 1.0 / 30;
-    for (const auto& s : specs) benchmark::DoNotOptimize(cs::app::instance_palette(c, s, t, method, &bind));
+    for (const auto& s : specs) benchmark::DoNotOptimize(cs::app::instance_palette(c, s, t, method, matrix_path ? nullptr : &bind));
   }
   st.counters["instances/s"] = benchmark::Counter(256.0, benchmark::Counter::kIsIterationInvariantRate);
-  st.SetLabel(std::string("pose evaluation, 1 thread, 54 joints, ") + cs::cl::method_name(method));
+  st.SetLabel(std::string("pose evaluation, 1 thread, 54 joints, ") + cs::cl::method_name(method) + (matrix_path ? ", matrix path" : ""));
 }
-BENCHMARK(BM_Pose)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Pose)->ArgsProduct({{0, 1, 2, 3}, {0}})->Args({1, 1})->Args({2, 1})->Unit(benchmark::kMillisecond);
 }  // namespace
