@@ -154,19 +154,19 @@ void dlb_block(const Peer& p, std::uint32_t blk) {
   Out out{p, blk, kInstanceMajor};
   for (std::uint32_t v = 0; v < V; ++v) {
     const std::uint16_t* jv = &p.rest.joints[std::size_t(v) * S];
-    const float* wv = &p.rest.weights[std::size_t(v) * S];
+    const float* wv = &p.rest.relative_weights[std::size_t(v) * S];  // w_k / w_0, as the kernel
     const float* q0 = pal + std::size_t(jv[0]) * 8 * L;
     v16 b[8];
-    for (int c = 0; c < 8; ++c) b[c] = load(q0 + c * L) * wv[0];
+    for (int c = 0; c < 8; ++c) b[c] = load(q0 + c * L);
     for (std::uint32_t k = 1; k < S; ++k) {
       const float* q = pal + std::size_t(jv[k]) * 8 * L;
-      const v16 d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), load(q0) * load(q))));
+      const v16 d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), fma(load(q0), load(q), splat(0.f)))));
       const v16 w = (v16)((i16)splat(wv[k]) ^ ((i16)d & (i16)splat(-0.f)));  // -w where d < 0
       for (int c = 0; c < 8; ++c) b[c] = fma(load(q + c * L), w, b[c]);
     }
     v16 n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
     const float* g = &p.rest.geom[std::size_t(v) * CS_GEOM_FLOATS];
-    const __mmask16 bad = _mm512_cmp_ps_mask(n2, splat(g[CS_GEOM_THRESHOLD]), _CMP_NGT_UQ);
+    const __mmask16 bad = _mm512_cmp_ps_mask(n2, splat(g[CS_GEOM_THRESHOLD_RELATIVE]), _CMP_NGT_UQ);
     if (bad) {
       for (int c = 0; c < 8; ++c) b[c] = _mm512_mask_blend_ps(bad, b[c], load(q0 + c * L));
       const v16 m = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));

@@ -1,13 +1,17 @@
 /* crowdskin kernel ABI: included by the host C++ and by the OpenCL C kernels (kernels/skin.cl).
  *
  * Data layouts (floats unless stated):
- *   rest geometry   geom[v * CS_GEOM_FLOATS + k]      k: px py pz nx ny nz t2 0, t2 = (CS_DEGENERATE_BLEND *
- *                   sum |w|)^2 in float (summed in slot order): the DLB degenerate-blend threshold
- *                   on |b0|^2, precomputed on the host (cs::cl::pack_rest)
+ *   rest geometry   geom[v * CS_GEOM_FLOATS + k]      k: px py pz nx ny nz t2 t2/w0^2, t2 =
+ *                   (CS_DEGENERATE_BLEND * sum |w|)^2 in float (summed in slot order): the DLB
+ *                   degenerate-blend threshold on |b0|^2, precomputed on the host (cs::cl::pack_rest);
+ *                   t2/w0^2 is the same threshold for the blend of relative weights (below)
  *   rest tangents   tang[v * 4 + k]                   xyzw, w = handedness (only with CS_FLAG_TANGENTS)
  *   influences      joints[v * MAXINF + k] (ushort), weights[v * MAXINF + k]; MAXINF = 4 or 8
  *                   (a build option); slots sorted by |w| descending, unused slots weight 0. Slot 0 is
  *                   the heaviest influence: Algorithm 2 pivots on it and degenerate blends fall back to it.
+ *                   The DLB kernels (skin_dlb, skin_dlb_precomputed) get relative weights instead:
+ *                   w_k / w_0, so slot 0 is 1 (all 0 where w_0 is 0). DLB normalises the blend, so
+ *                   the common factor w_0 cancels, and the kernel skips slot 0's 8 multiplies.
  *   palette         tiled by blocks of CS_LANES instances (SIMD lanes = instances):
  *                   pal[((i / CS_LANES * joint_count + j) * COMPONENTS + c) * CS_LANES + i % CS_LANES]
  *                   so one block's palette is contiguous (joint-major, lanes innermost; a work-item
@@ -29,6 +33,7 @@
 #define CS_LANES 16
 #define CS_GEOM_FLOATS 8
 #define CS_GEOM_THRESHOLD 6
+#define CS_GEOM_THRESHOLD_RELATIVE 7
 #define CS_LBS_FLOATS 12
 #define CS_DQ_FLOATS 8
 #define CS_TWO_PHASE_FLOATS 20

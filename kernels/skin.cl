@@ -136,32 +136,41 @@ CS_INLINE void load_dq(global const float* pal, uint comps, uint offset, uint jo
 /* b = DLB of the vertex's influences (Eq. 11), NOT normalised, with Algorithm 2 signs when per_vertex,
  * else the palette's signs; returns k = 2 / |b0|^2, the factor dq_point and dq_rotate apply instead of
  * normalising b: every term of Algorithm 1 is a product of two components of b / |b0|, so scaling
- * the sum once by 1 / |b0|^2 is the same transform without a square root and 8 multiplies. Degenerate
- * lanes (|b0| <= CS_DEGENERATE_BLEND * sum |w|) take slot 0's transform, selected only when a lane
- * needs it. */
+ * the sum once by 1 / |b0|^2 is the same transform without a square root and 8 multiplies. For the
+ * same reason b may be scaled by any factor: with `relative` weights (w_k / w_0, abi.h) b is the blend
+ * divided by w_0 and slot 0 needs no multiplies. Degenerate lanes (|b0| <= CS_DEGENERATE_BLEND *
+ * sum |w|, scaled alike) take slot 0's transform, selected only when a lane needs it. */
 CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjoints, global const float* geom,
-                      global const ushort* joints, global const float* weights, uint v, uint i0, int per_vertex, lf b[8]) {
+                      global const ushort* joints, global const float* weights, uint v, uint i0, int per_vertex, int relative,
+                      lf b[8]) {
   global const ushort* jv = joints + (size_t)v * CS_MAXINF;
   global const float* wv = weights + (size_t)v * CS_MAXINF;
   lf q0[8];
   load_dq(pal, comps, offset, pjoints, jv[0], i0, q0);
-  const float w0 = wv[0];
-  _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = q0[c] * w0;
+  if (relative) {
+    _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = q0[c];
+  } else {
+    const float w0 = wv[0];
+    _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = q0[c] * w0;
+  }
   _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
     const float w = wv[k];
     lf q[8];
     load_dq(pal, comps, offset, pjoints, jv[k], i0, q);
     lf wk = (lf)(w);
     if (per_vertex) {
-      const lf d = fma(q0[3], q[3], fma(q0[2], q[2], fma(q0[1], q[1], q0[0] * q[0])));
-      wk = select(wk, -wk, d < 0.0f);
+      /* -w where q0 . q < 0, as the sign bit of the dot product xored in (one vpternlogd instead of a
+       * compare and a masked xor). The sum starts from +0 so that it is never -0: a zero dot product
+       * (not < 0) keeps w, as in the reference. */
+      const lf d = fma(q0[3], q[3], fma(q0[2], q[2], fma(q0[1], q[1], fma(q0[0], q[0], (lf)(0.0f)))));
+      wk = as_float16(as_int16(wk) ^ (as_int16(d) & (li)(0x80000000)));
     }
     _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk, b[c]);
   }
   lf n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
   /* (CS_DEGENERATE_BLEND * sum |w|)^2, from the host: summing |w| here took a dozen scalar and
    * broadcast instructions per vertex. */
-  const li degenerate = !(n2 > (lf)(geom[(size_t)v * CS_GEOM_FLOATS + CS_GEOM_THRESHOLD]));
+  const li degenerate = !(n2 > (lf)(geom[(size_t)v * CS_GEOM_FLOATS + (relative ? CS_GEOM_THRESHOLD_RELATIVE : CS_GEOM_THRESHOLD)]));
   if (any_lane(degenerate)) {
     _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = select(b[c], q0[c], degenerate);
     n2 = select(n2, q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] + q0[3] * q0[3], degenerate);
@@ -408,9 +417,10 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
     flush(out, prm, i0, v_begin, v_end CS_TILE_ARG);                                          \
   }
 
+/* `weights` are the relative weights here (abi.h). */
 CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf b[8];
-  const lf k = blend_dq(pal, comps, offset, prm.joint_count, geom, joints, weights, v, i0, per_vertex, b);
+  const lf k = blend_dq(pal, comps, offset, prm.joint_count, geom, joints, weights, v, i0, per_vertex, 1, b);
   v3 t;
   lf tw;
   rest_tangent(tang, prm, v, &t, &tw);
@@ -448,7 +458,7 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_AR
 CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf m[12], m0[12], b[8];
   blend_rows(pal, CS_TWO_PHASE_FLOATS, prm.joint_count, joints, weights, v, i0, m, m0);
-  const lf k = blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, geom, joints, weights, v, i0, 1, b);
+  const lf k = blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, geom, joints, weights, v, i0, 1, 0, b);
   const v3 n = rest_normal(geom, v);
   const v3 p1 = rows_point(m, rest_position(geom, v));
   v3 n1;

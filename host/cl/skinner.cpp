@@ -102,13 +102,23 @@ void sort_by_magnitude(ref::Mesh& mesh) {
 
 namespace {
 // The DLB kernels' degenerate-blend threshold on |b0|^2 (abi.h: geom's t2), summed in float in slot
-// order, as the kernels did before it moved here.
-void write_blend_thresholds(RestData& r) {
+// order, as the kernels did before it moved here; the relative weights w_k / w_0 and the threshold
+// for their blend, t2 / w_0^2 (0 where w_0 is 0: every weight is then 0, and slot 0's transform,
+// which the degenerate fallback would give, is what the relative blend gives).
+void write_dq_blend(RestData& r) {
+  r.relative_weights.assign(r.weights.size(), 0.f);
   for (std::size_t v = 0; v < r.vertex_count; ++v) {
+    const float* w = &r.weights[v * r.slots];
     float sum = 0.f;
-    for (std::uint32_t k = 0; k < r.slots; ++k) sum += std::abs(r.weights[v * r.slots + k]);
+    for (std::uint32_t k = 0; k < r.slots; ++k) sum += std::abs(w[k]);
     const float t = CS_DEGENERATE_BLEND * sum;
-    r.geom[v * CS_GEOM_FLOATS + CS_GEOM_THRESHOLD] = t * t;
+    float* g = &r.geom[v * CS_GEOM_FLOATS];
+    g[CS_GEOM_THRESHOLD] = t * t;
+    g[CS_GEOM_THRESHOLD_RELATIVE] = 0.f;
+    if (w[0] == 0.f) continue;
+    for (std::uint32_t k = 0; k < r.slots; ++k) r.relative_weights[v * r.slots + k] = k == 0 ? 1.f : w[k] / w[0];
+    const float tr = t / std::abs(w[0]);
+    g[CS_GEOM_THRESHOLD_RELATIVE] = tr * tr;
   }
 }
 }  // namespace
@@ -139,7 +149,7 @@ RestData pack_rest(const ref::Mesh& mesh) {
       r.weights[v * r.slots + std::size_t(k)] = float(in.weight[std::size_t(k)]);
     }
   }
-  write_blend_thresholds(r);
+  write_dq_blend(r);
   return r;
 }
 
@@ -163,7 +173,7 @@ RestData pack_rest(const asset::Character& c) {
       r.weights[v * r.slots + std::size_t(k)] = m.weights[v][std::size_t(k)];
     }
   }
-  write_blend_thresholds(r);
+  write_dq_blend(r);
   return r;
 }
 
@@ -211,6 +221,7 @@ Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
     geom_ = upload(rest_.geom);
     joints_ = upload(rest_.joints);
     weights_ = upload(rest_.weights);
+    relative_weights_ = upload(rest_.relative_weights);
     tangents_ = rest_.has_tangents ? upload(rest_.tangents) : ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY, 16);
   } catch (const ::cl::Error& e) {
     rt_.fail(e, "uploading the rest data");
@@ -259,10 +270,10 @@ cs_skin_params Skinner::params(std::uint32_t joints, std::uint32_t instances, st
   return prm;
 }
 
-void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl::Buffer& out) {
+void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl::Buffer& palette, const ::cl::Buffer& out) {
   k.setArg(0, geom_);
   k.setArg(1, joints_);
-  k.setArg(2, weights_);
+  k.setArg(2, weights);
   k.setArg(3, tangents_);
   k.setArg(4, palette);
   k.setArg(5, out);
@@ -275,7 +286,8 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl:
   const cs_skin_params prm = params(joints, instances, stride, tangents, format);
   ::cl::Kernel k = kernel(method, layout, format, tangents);
   try {
-    set_args(k, palette, out);
+    const bool relative = method == Method::kDlb || method == Method::kDlbPrecomputed;
+    set_args(k, relative ? relative_weights_ : weights_, palette, out);
     k.setArg(6, sizeof(prm), &prm);
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
     ::cl::Event ev;
@@ -298,7 +310,7 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl:
     }
   }
   try {
-    set_args(implicit_, palette, out);
+    set_args(implicit_, weights_, palette, out);
     implicit_.setArg(6, prm.vertex_count);
     implicit_.setArg(7, prm.joint_count);
     ::cl::Event ev;

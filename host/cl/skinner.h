@@ -66,6 +66,9 @@ struct RestData {
   std::vector<float> tangents;   // vertex_count * 4, empty without tangents
   std::vector<std::uint16_t> joints;
   std::vector<float> weights;
+  // weights / slot 0's weight (slot 0 is 1; all 0 where slot 0 is 0): the DLB kernels' weights
+  // (abi.h), written by pack_rest with the thresholds in geom.
+  std::vector<float> relative_weights;
 };
 
 // Packs a reference mesh. Its influences must be sorted by |w| descending (slot 0 the heaviest; see
@@ -138,11 +141,12 @@ class Skinner {
  private:
   Runtime& rt_;
   RestData rest_;
-  ::cl::Buffer geom_, tangents_, joints_, weights_;
+  ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
   std::map<std::tuple<int, int, int, bool>, ::cl::Kernel> kernels_;
   ::cl::Kernel implicit_;
   cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
-  void set_args(::cl::Kernel& k, const ::cl::Buffer& palette, const ::cl::Buffer& out);  // the buffers, arguments 0-5
+  // The buffers, arguments 0-5; `weights` is weights_ or relative_weights_ (the DLB kernels).
+  void set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl::Buffer& palette, const ::cl::Buffer& out);
 };
 
 }  // namespace cs::cl

@@ -229,6 +229,41 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   }
 }
 
+// The DLB kernels blend relative weights w_k / w_0 (abi.h), so their degenerate threshold is scaled
+// by 1 / w_0 as well (geom's t2 / w_0^2). Two joints with the same rotation and different
+// translations, weights 0.25 + e and -0.25: the real part is e q, the dual part is not small, so
+// normalising that blend throws the vertex far away. With e = 0.4 of the threshold the blend is
+// degenerate and slot 0's transform is right; compared against the unscaled threshold, the relative
+// blend (|b0| = e / w_0, 1.6 of it) would not be, and the test fails by metres.
+TEST(Kernels, RelativeWeightsKeepTheDegenerateThreshold) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(55);
+  ref::Mesh mesh;
+  ref::Influences near;
+  near.count = 2;
+  near.joint = {0, 1};
+  const double e = 0.4 * 1e-6 * 0.5;  // 0.4 * CS_DEGENERATE_BLEND * sum |w|
+  near.weight = {0.25 + e, -0.25};
+  for (int v = 0; v < 3; ++v) {
+    mesh.positions.push_back(rng.vec3(1));
+    mesh.normals.push_back(rng.unit3());
+    mesh.influences.push_back(near);
+  }
+  const auto r = rng.rotation();
+  Workload s;
+  s.mesh = mesh;
+  cs::cl::InstancePalette p;
+  p.dqs = {dq::from_rotation_translation(r, glm::dvec3(0.5, 0, 0)), dq::from_rotation_translation(r, glm::dvec3(0, 0.5, 0))};
+  s.pal = {p, p};
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
+  for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
+    const Errors err = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
+    EXPECT_EQ(err.non_finite, 0u) << cs::cl::method_name(m);
+    EXPECT_LT(err.pos, kPositionTol) << cs::cl::method_name(m);
+    EXPECT_LT(err.nrm, kNormalTolDeg) << cs::cl::method_name(m);
+  }
+}
+
 TEST(Kernels, ABatchTooLargeForTheDeviceIsReported) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(53);
