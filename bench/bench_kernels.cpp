@@ -165,6 +165,7 @@ void BM_Roofline(benchmark::State& st) {
   st.counters["write_GB/s"] = r.write_bytes_per_s / 1e9;
   st.counters["write_nt_GB/s"] = r.write_nt_bytes_per_s / 1e9;
   st.counters["write_nt_lanes_GB/s"] = r.write_nt_lanes_bytes_per_s / 1e9;  // the instance-major pattern
+  st.counters["write_nt_lanes_even_GB/s"] = r.write_nt_lanes_even_bytes_per_s / 1e9;  // the same, an even line count apart
   st.counters["GFLOP/s"] = r.flops_per_s / 1e9;
   st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))) / 1e6;
   for (cs::cl::Method m : cs::cl::kAllMethods)  // for bench/summarize.py's per-row fractions

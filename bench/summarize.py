@@ -41,11 +41,13 @@ def main():
 
     if roof:
         lanes = roof.get("write_nt_lanes_GB/s", 0)
+        even = roof.get("write_nt_lanes_even_GB/s", 0)
         print(f"Roofline probes: write {roof['write_GB/s']:.1f} GB/s, non-temporal write {roof['write_nt_GB/s']:.1f} GB/s, "
               f"FMA {roof['GFLOP/s']:.0f} GFLOP/s; DLB roofline {roof['dlb_roofline_Mv/s']:.0f} M vertices/s "
               f"(24 bytes and about {roof.get('flop_per_vertex_dlb', 170):.0f} flop per vertex). "
               f"Non-temporal writes in the instance-major pattern (16 interleaved streams) reach {lanes:.1f} GB/s "
-              f"({lanes * 1e9 / 24 / 1e6:.0f} M vertices/s at 24 bytes); the roofline above does not use this.\n")
+              f"({lanes * 1e9 / 24 / 1e6:.0f} M vertices/s at 24 bytes) with the instances an odd number of 64-byte lines "
+              f"apart, as the outputs are, and {even:.1f} GB/s an even number apart; the roofline above uses neither.\n")
     kern = {}
     print("| workload | method | layout/format | instances | device ms | M vertices/s (median) | best | GB/s written | of roofline |")
     print("|---|---|---|---:|---:|---:|---:|---:|---:|")

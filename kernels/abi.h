@@ -21,8 +21,10 @@
  *                   to CS_LANES (padding lanes hold copies).
  *   output          CS_LAYOUT_INSTANCE_MAJOR: out[i * instance_stride + v * S + k]  (each instance's
  *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw;
- *                   instance_stride = vertex_count * S rounded up to 16 floats, so every instance
- *                   starts 64-byte aligned and the kernels can use non-temporal stores)
+ *                   instance_stride = vertex_count * S rounded up to an odd number of 16-float
+ *                   lines, so every instance starts 64-byte aligned and the kernels can use
+ *                   non-temporal stores, and a work-item's 16 store streams are an odd number of
+ *                   lines apart: cs::cl::instance_stride)
  *                   CS_LAYOUT_VERTEX_MAJOR:   out[((i / CS_LANES * vertex_count + v) * S + k) * CS_LANES
  *                                              + i % CS_LANES]  (lanes, tiled like the palette)
  *                   S = CS_STREAM_FLOATS or CS_STREAM_FLOATS_TANGENTS.

@@ -160,7 +160,8 @@ std::string run_json(const RunResult& r) {
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
     << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << cl::format_name(r.format) << "\"}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
     << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s
-    << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
+    << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s
+    << ", \"write_nt_lanes_even_bytes_per_s\": " << r.roofline.write_nt_lanes_even_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
     << "}, \"methods\": [";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {
     const auto& m = r.reports[k];
@@ -185,10 +186,10 @@ std::string run_table(const RunResult& r) {
     << " instances, " << r.frames << " frames (medians per frame)\n";
   if (r.roofline.flops_per_s > 0) {
     std::snprintf(line, sizeof line,
-                  "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s; in the instance-major pattern of 16 streams %.1f GB/s), "
-                  "FMA %.0f GFLOP/s\n",
+                  "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s; in the instance-major pattern of 16 streams %.1f GB/s, "
+                  "%.1f GB/s an even number of lines apart), FMA %.0f GFLOP/s\n",
                   r.roofline.write_bytes_per_s / 1e9, r.roofline.write_nt_bytes_per_s / 1e9, r.roofline.write_nt_lanes_bytes_per_s / 1e9,
-                  r.roofline.flops_per_s / 1e9);
+                  r.roofline.write_nt_lanes_even_bytes_per_s / 1e9, r.roofline.flops_per_s / 1e9);
     o << line;
   }
   std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %10s %9s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",

@@ -43,16 +43,18 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
       (name[11] == 0 ? r.write_bytes_per_s : r.write_nt_bytes_per_s) =
           double(items * chunk) / median_seconds(rt, w, ::cl::NDRange(items), ::cl::NDRange(1), repeats);
     }
-    {
-      // Blocks of 16 streams of 40 runs (a 5000-vertex instance: 120 KB) in the same buffer.
-      const cl_uint run = 768, runs = 40, stride = run * runs;
+    // Blocks of 16 streams of 40 runs (a 5000-vertex instance: 120 KB) in the same buffer, 1921 lines
+    // apart (odd, as instance_stride() gives) and 1920 (even). Only the runs count as bytes written.
+    const cl_uint run = 768, runs = 40;
+    for (const cl_uint lines : {1921u, 1920u}) {
+      const cl_uint stride = lines * 16;
       const std::size_t blocks = std::max<std::size_t>(1, items * chunk / (std::size_t(16) * stride * sizeof(float)));
       ::cl::Kernel w(p, "probe_write_nt_lanes");
       w.setArg(0, out);
       w.setArg(1, stride);
       w.setArg(2, 1.0f);
-      r.write_nt_lanes_bytes_per_s = double(blocks) * 16 * stride * sizeof(float) /
-                                     median_seconds(rt, w, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), repeats);
+      (lines % 2 ? r.write_nt_lanes_bytes_per_s : r.write_nt_lanes_even_bytes_per_s) =
+          double(blocks) * 16 * run * runs * sizeof(float) / median_seconds(rt, w, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), repeats);
     }
     const cl_uint iters = 20000;
     const std::size_t fitems = std::size_t(rt.info().compute_units) * 64;

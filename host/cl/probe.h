@@ -10,8 +10,11 @@ struct Roofline {
   double write_bytes_per_s{0};     // through OpenCL float16 stores
   double write_nt_bytes_per_s{0};  // the same with non-temporal stores
   // Non-temporal stores in the instance-major pattern: 16 streams (a work-item's 16 instances), one
-  // line to each in turn. Lower than one contiguous stream on some machines; not part of the roofline.
+  // line to each in turn, an odd number of lines apart (as instance_stride() places the instances),
+  // and the same an even number apart. Even strides lose about a quarter on some machines (this one);
+  // neither is part of the roofline.
   double write_nt_lanes_bytes_per_s{0};
+  double write_nt_lanes_even_bytes_per_s{0};
   double flops_per_s{0};        // float32, FMA = 2 flops
 };
 

@@ -87,7 +87,15 @@ inline std::size_t palette_index(std::uint32_t j, std::uint32_t c, std::uint32_t
   return ((std::size_t(i / CS_LANES) * joints + j) * components + c) * CS_LANES + i % CS_LANES;
 }
 // Floats between instances in the instance-major output: V * S rounded up to 16 (64-byte aligned).
-inline std::size_t instance_stride(std::uint32_t V, std::uint32_t S) { return (std::size_t(V) * S + 15) / 16 * 16; }
+// Floats from one instance's output to the next (instance-major): V * S rounded up to an odd number
+// of 64-byte lines. Whole lines keep every instance 64-byte aligned for the streaming stores; an odd
+// count of them keeps a work-item's 16 interleaved store streams off the same memory banks. Measured
+// (16 streams of non-temporal stores, 2 threads): 31 GB/s at 1876 lines apart, 42 at 1877, as fast as
+// one contiguous stream; every even count tried (1876-1880, 1920, 1892, 1940) gave 31-32.
+inline std::size_t instance_stride(std::uint32_t V, std::uint32_t S) {
+  const std::size_t lines = (std::size_t(V) * S + 15) / 16;
+  return (lines | 1) * 16;
+}
 // Where output float k of vertex v of instance i lives (V vertices, S floats per vertex).
 inline std::size_t output_index(Layout layout, std::uint32_t i, std::uint32_t v, std::uint32_t k, std::uint32_t V, std::uint32_t S) {
   return layout == Layout::kInstanceMajor ? std::size_t(i) * instance_stride(V, S) + std::size_t(v) * S + k

@@ -109,7 +109,7 @@ TEST(Runtime, OutputBuffersInHugePageHostMemory) {
 TEST(Runtime, RooflineProbesMeasureEveryFigure) {
   CROWDSKIN_REQUIRE_OPENCL();
   const cs::cl::Roofline r = cs::cl::measure_roofline(*rt, std::size_t(64) << 20, 1);
-  for (double x : {r.write_bytes_per_s, r.write_nt_bytes_per_s, r.write_nt_lanes_bytes_per_s}) {
+  for (double x : {r.write_bytes_per_s, r.write_nt_bytes_per_s, r.write_nt_lanes_bytes_per_s, r.write_nt_lanes_even_bytes_per_s}) {
     EXPECT_TRUE(std::isfinite(x));
     EXPECT_GT(x, 1e8);   // more than 0.1 GB/s
     EXPECT_LT(x, 1e13);  // less than 10 TB/s

@@ -126,6 +126,22 @@ Errors compare(cs::cl::Skinner& sk, cs::cl::Method m, cs::cl::Layout layout, con
 
 }  // namespace
 
+// Instances in the instance-major output start on whole 64-byte lines (the streaming stores), an odd
+// number of lines apart (a work-item's 16 store streams then reach the contiguous bandwidth: the
+// roofline probe's write_nt_lanes against write_nt_lanes_even), with the fewest lines that hold V * S.
+TEST(Layout, InstanceStrideIsTheFewestOddLinesThatHoldAnInstance) {
+  for (std::uint32_t V : {1u, 2u, 5u, 8u, 500u, 5002u, 4096u})
+    for (std::uint32_t S : {3u, 4u, 6u, 10u}) {
+      const std::size_t stride = cs::cl::instance_stride(V, S), lines = stride / 16;
+      EXPECT_EQ(stride % 16, 0u) << V << "x" << S;
+      EXPECT_EQ(lines % 2, 1u) << V << "x" << S;
+      EXPECT_GE(stride, std::size_t(V) * S) << V << "x" << S;
+      if (lines > 1) EXPECT_LT((lines - 2) * 16, std::size_t(V) * S) << V << "x" << S;  // no smaller odd count holds it
+    }
+  EXPECT_EQ(cs::cl::instance_stride(5002, 6), 1877u * 16);  // 30012 floats: 1876 lines, made odd
+  EXPECT_EQ(cs::cl::instance_stride(8, 6), 3u * 16);        // 48 floats: 3 lines already
+}
+
 TEST(Kernels, EveryMethodMatchesTheReference) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(51);

@@ -64,7 +64,7 @@ TEST(Plan, BatchesCoverEveryInstanceOnce) {
         }
         EXPECT_GE(b.stride, b.count);
         EXPECT_EQ(b.stride % 16, 0u);
-        EXPECT_EQ(b.output_bytes, std::size_t(b.count) * 3008 * 4);  // 500 * 6 floats rounded up to 16
+        EXPECT_EQ(b.output_bytes, std::size_t(b.count) * 3024 * 4);  // 500 * 6 floats rounded up to an odd number of 16-float lines (189)
         EXPECT_EQ(b.palette_bytes, std::size_t(52) * 8 * b.stride * 4);
         EXPECT_LE(2 * (b.palette_bytes + b.output_bytes), budget);
         next += b.count;
