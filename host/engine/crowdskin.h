@@ -95,7 +95,8 @@ class Service {
 
   int add_character(cs::asset::Character c);            // returns the character id
   // Floats between consecutive instances of `character` in the (instance-major) output: its vertex
-  // count times stream_floats(), rounded up to 16 (64-byte aligned).
+  // count times stream_floats(), rounded up to an odd number of 16-float (64-byte) lines: every
+  // instance 64-byte aligned, and the kernels' 16 interleaved store streams off the same banks.
   std::size_t instance_stride(int character) const;
   // Have the kernels write `character`'s results into caller memory: its k-th instance (in the order
   // added) at memory + k * instance_stride(character). `memory` must be 64-byte aligned, hold
