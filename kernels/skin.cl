@@ -264,12 +264,10 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
  * 16 x 16 in-register transpose (clang's __builtin_shufflevector). Other compilers store scalars. */
 #if CS_LAYOUT == CS_LAYOUT_INSTANCE_MAJOR && defined(__clang__)
 #define CS_TILED 1
-#define CS_TILE_DECL lf tile[CS_TILE_VERTICES * CS_S];
 #define CS_TILE_ARG , tile
 #define CS_TILE_PARAM , lf* tile
 #else
 #define CS_TILED 0
-#define CS_TILE_DECL
 #define CS_TILE_ARG
 #define CS_TILE_PARAM
 #endif
@@ -365,29 +363,37 @@ CS_INLINE void transpose16(lf r[16]) {
 }
 #endif
 
-/* Writes a work-item's staged chunk (instance-major layout). */
-CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end CS_TILE_PARAM) {
 #if CS_TILED
-  const uint S = CS_S;
-  const uint n = (v_end - v_begin) * S;
+/* Staged vectors of a full tile, in groups of 16 (one transpose each). */
+#define CS_TILE_GROUPS (CS_TILE_VERTICES * CS_S / 16)
+
+/* Writes group g (staged vectors 16g..16g+15) of a tile staged from vertex v_begin: one 16 x 16
+ * transpose, then one 64-byte line to each instance. 64-byte aligned: instance_stride and v_begin * S
+ * (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
+CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
   const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
-  /* 64-byte aligned: instance_stride and v_begin * S (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
-  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * S;
-  const size_t per_instance = prm.instance_stride;
-  uint g = 0;
-  for (; g + 16 <= n; g += 16) {
-    lf r[16];
-    _Pragma("unroll") for (int q = 0; q < 16; ++q) r[q] = tile[g + q];
-    transpose16(r);
-    _Pragma("unroll") for (uint l = 0; l < CS_LANES; ++l) if (l < lanes) store_stream(r[l], base + l * per_instance + g);
-  }
-  for (; g < n; ++g) {
-    float tmp[CS_LANES];
-    vstore16(tile[g], 0, tmp);
-    for (uint l = 0; l < lanes; ++l) base[l * per_instance + g] = tmp[l];
-  }
-#endif
+  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S + g * 16;
+  lf r[16];
+  _Pragma("unroll") for (int q = 0; q < 16; ++q) r[q] = tile[g * 16 + q];
+  transpose16(r);
+  _Pragma("unroll") for (uint l = 0; l < CS_LANES; ++l) if (l < lanes) store_stream(r[l], base + (size_t)l * prm.instance_stride);
 }
+
+/* Writes a tile of v_end - v_begin vertices at once: the whole groups, then the rest value by value
+ * (a short tile, the last of a work-item's range). */
+CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, const lf* tile) {
+  const uint n = (v_end - v_begin) * CS_S;
+  const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
+  uint g = 0;
+  for (; (g + 1) * 16 <= n; ++g) flush_group(out, prm, i0, v_begin, g, tile);
+  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S;
+  for (uint f = g * 16; f < n; ++f) {
+    float tmp[CS_LANES];
+    vstore16(tile[f], 0, tmp);
+    for (uint l = 0; l < lanes; ++l) base[(size_t)l * prm.instance_stride + f] = tmp[l];
+  }
+}
+#endif
 
 CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, uint v, v3* t, lf* tw) {
   if (CS_TANGENTS) {
@@ -406,16 +412,58 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
   global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
       global const float *pal, global float *out, const cs_skin_params prm
 
-#define CS_CHUNK(BODY)                                                                        \
-  const uint i0 = get_global_id(1) * CS_LANES;                                                \
-  const uint wg_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                            \
-  const uint wg_end = min(wg_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count);         \
-  CS_TILE_DECL                                                                                \
-  for (uint v_begin = wg_begin; v_begin < wg_end; v_begin += CS_TILE_VERTICES) {              \
-    const uint v_end = min(v_begin + (uint)CS_TILE_VERTICES, wg_end);                         \
-    for (uint v = v_begin; v < v_end; ++v) BODY;                                              \
-    flush(out, prm, i0, v_begin, v_end CS_TILE_ARG);                                          \
+/* A work-item's loop over its CS_WORK_GROUP_VERTICES vertices, BODY skinning vertex v (staging it at
+ * tile position v - v_begin when tiled). Tiled with INTERLEAVE, two tiles are staged in turn: while one
+ * is filled, the previous one is written a group at a time, after vertices 0, T/G, 2T/G... of the new
+ * one (T vertices, G groups), so that the shuffles and streaming stores interleave with the arithmetic
+ * instead of coming in one burst per tile (paired launches at 4096 instances: DLB 1.06x, dlb-scale
+ * 1.04x; LBS, whose two 12-row matrices leave fewer registers, 0.98x, so it writes each tile at once,
+ * as does every short tile, the last of a range). */
+/* The work-item's 16 instances (from i0) and vertices [wg_begin, wg_end). */
+#define CS_RANGE                                                                      \
+  const uint i0 = get_global_id(1) * CS_LANES;                                        \
+  const uint wg_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                    \
+  const uint wg_end = min(wg_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count);
+#if CS_TILED
+#define CS_CHUNK_0(BODY)                                                                          \
+  CS_RANGE                                                                                        \
+  lf tile[CS_TILE_VERTICES * CS_S];                                                               \
+  for (uint v_begin = wg_begin; v_begin < wg_end; v_begin += CS_TILE_VERTICES) {                  \
+    const uint v_end = min(v_begin + (uint)CS_TILE_VERTICES, wg_end);                             \
+    for (uint v = v_begin; v < v_end; ++v) BODY;                                                  \
+    flush(out, prm, i0, v_begin, v_end, tile);                                                    \
   }
+#define CS_CHUNK_1(BODY)                                                                          \
+  CS_RANGE                                                                                        \
+  lf tiles[2][CS_TILE_VERTICES * CS_S];                                                           \
+  uint prev_begin = 0, has_prev = 0, t = 0;                                                       \
+  for (uint v_begin = wg_begin; v_begin < wg_end; v_begin += CS_TILE_VERTICES, t ^= 1) {          \
+    const uint v_end = min(v_begin + (uint)CS_TILE_VERTICES, wg_end);                             \
+    lf* tile = tiles[t];                                                                          \
+    const lf* prev = tiles[t ^ 1];                                                                \
+    uint g = 0;                                                                                   \
+    for (uint v = v_begin; v < v_end; ++v) {                                                      \
+      BODY;                                                                                       \
+      if (has_prev && g < CS_TILE_GROUPS && v - v_begin == g * CS_TILE_VERTICES / CS_TILE_GROUPS) \
+        flush_group(out, prm, i0, prev_begin, g++, prev);                                         \
+    }                                                                                             \
+    if (has_prev)                                                                                 \
+      for (; g < CS_TILE_GROUPS; ++g) flush_group(out, prm, i0, prev_begin, g, prev);             \
+    has_prev = v_end - v_begin == CS_TILE_VERTICES;                                               \
+    prev_begin = v_begin;                                                                         \
+    if (!has_prev) flush(out, prm, i0, v_begin, v_end, tile);                                     \
+  }                                                                                               \
+  if (has_prev)                                                                                   \
+    for (uint g = 0; g < CS_TILE_GROUPS; ++g) flush_group(out, prm, i0, prev_begin, g, tiles[t ^ 1]);
+#define CS_CHUNK(INTERLEAVE, BODY) CS_CHUNK_##INTERLEAVE(BODY)
+#else
+#define CS_CHUNK(INTERLEAVE, BODY)                                                                \
+  CS_RANGE                                                                                        \
+  for (uint v = wg_begin; v < wg_end; ++v) {                                                      \
+    const uint v_begin = wg_begin;                                                                \
+    BODY;                                                                                         \
+  }
+#endif
 
 /* `weights` are the relative weights here (abi.h). */
 CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
@@ -429,11 +477,11 @@ CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_verte
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb(CS_KERNEL_ARGS) {
-  CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 1, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(1, dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 1, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed(CS_KERNEL_ARGS) {
-  CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(1, dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
@@ -450,7 +498,7 @@ CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_ARGS) {
-  CS_CHUNK(lbs_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(0, lbs_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 /* Two-phase (Section 4.2): phase one blends the scale/shear rows C'_i linearly, phase two is DLB of
@@ -475,5 +523,5 @@ CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_scale(CS_KERNEL_ARGS) {
-  CS_CHUNK(dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(1, dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
 }
