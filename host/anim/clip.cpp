@@ -39,6 +39,8 @@ SlerpSegment slerp_segment(const glm::dvec4& a, const glm::dvec4& b) {
   SlerpSegment s;
   const double d = glm::dot(a, b);
   s.flip = d < 0;
+  s.a = a;
+  s.b = s.flip ? -b : b;
   const double c = std::abs(d);
   if (c > 1.0 - 1e-9) return s;  // (almost) equal keys: lerp
   s.angle = std::acos(c);
@@ -47,15 +49,42 @@ SlerpSegment slerp_segment(const glm::dvec4& a, const glm::dvec4& b) {
   return s;
 }
 
-glm::dvec4 slerp_short(const glm::dvec4& a, glm::dvec4 b, double u, const SlerpSegment& s) {
-  if (s.flip) b = -b;
+// b: already negated where s.flip.
+glm::dvec4 slerp_short(const glm::dvec4& a, const glm::dvec4& b, double u, const SlerpSegment& s) {
   if (s.angle == 0.0) return glm::normalize(a + (b - a) * u);
   // sin((1-u) th) / sin th = cos(u th) - cos th sin(u th) / sin th: one sin and cos of u th.
-  const double su = std::sin(u * s.angle) * s.inv_sin, cu = std::cos(u * s.angle);
+  double su, cu;
+  sincos_quarter(u * s.angle, su, cu);
+  su *= s.inv_sin;
   return a * (cu - s.cos_angle * su) + b * su;
 }
 
 }  // namespace
+
+void sincos_quarter(double x, double& s, double& c) {
+  // The coefficients (-1)^k / (2k+1)! and (-1)^k / (2k)!, evaluated in y = x^2 by Estrin's scheme
+  // (pairs, then pairs of pairs: a dependency chain of 5 steps, where Horner's is 10).
+  static constexpr auto k = [] {
+    struct {
+      double sin[10], cos[11];
+    } r{};
+    double f = 1;  // n!
+    for (int n = 0; n <= 20; ++n) {
+      if (n > 0) f *= n;
+      const double v = ((n / 2) % 2 ? -1.0 : 1.0) / f;
+      if (n % 2) r.sin[n / 2] = v;
+      else r.cos[n / 2] = v;
+    }
+    return r;
+  }();
+  const double y = x * x, y2 = y * y, y4 = y2 * y2, y8 = y4 * y4;
+  const double ps = (k.sin[0] + k.sin[1] * y) + y2 * (k.sin[2] + k.sin[3] * y) +
+                    y4 * ((k.sin[4] + k.sin[5] * y) + y2 * (k.sin[6] + k.sin[7] * y)) + y8 * (k.sin[8] + k.sin[9] * y);
+  const double pc = (k.cos[0] + k.cos[1] * y) + y2 * (k.cos[2] + k.cos[3] * y) +
+                    y4 * ((k.cos[4] + k.cos[5] * y) + y2 * (k.cos[6] + k.cos[7] * y)) + y8 * ((k.cos[8] + k.cos[9] * y) + y2 * k.cos[10]);
+  s = x * ps;
+  c = pc;
+}
 
 glm::dvec4 sample_channel(const Channel& ch, double t) {
   const std::size_t n = ch.times.size();
@@ -75,8 +104,12 @@ glm::dvec4 sample_channel(const Channel& ch, double t) {
       return finish(key(ch, k, 1));
     case Interpolation::kLinear:
       if (rot) {
-        const glm::dvec4 a = glm::normalize(key(ch, k, 1)), b = glm::normalize(key(ch, k + 1, 1));
-        return slerp_short(a, b, u, ch.segments.size() + 1 == n ? ch.segments[k] : slerp_segment(a, b));
+        // Prepared segments hold the keys normalised (and flipped) once.
+        SlerpSegment computed;
+        const SlerpSegment& s = ch.segments.size() + 1 == n
+                                    ? ch.segments[k]
+                                    : (computed = slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1))));
+        return slerp_short(s.a, s.b, u, s);
       }
       return key(ch, k, 1) * (1 - u) + key(ch, k + 1, 1) * u;
     case Interpolation::kCubicSpline: {

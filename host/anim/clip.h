@@ -16,6 +16,7 @@ namespace cs::anim {
 struct SlerpSegment {
   double angle{0}, cos_angle{1}, inv_sin{0};
   bool flip{false};
+  glm::dvec4 a{0.0}, b{0.0};  // the normalised keys, b already negated where flip (prepare_segments)
 };
 
 // A node's local transform: T * R * S (glTF, Section 3.5.3).
@@ -61,6 +62,11 @@ void prepare_segments(Clip& clip);
 
 // The time at which a clip is sampled for playback time t.
 double wrap_time(const Clip& clip, double t, Wrap wrap);
+
+// sin x and cos x for x in [0, pi/2] (the slerp angles of the short path), within 4.5e-16 of std::sin
+// and std::cos there: their Taylor series to x^19 and x^20 (the next terms are below 2.5e-16), a
+// third of the time of glibc's sincos, which reduces arguments of any size.
+void sincos_quarter(double x, double& s, double& c);
 
 // Samples one channel at time t (already wrapped), with the interpolation rules of glTF Appendix C.
 // LINEAR rotation is slerp along the short path (C.4): exact at the keys and constant angular speed

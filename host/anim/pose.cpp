@@ -111,46 +111,50 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
     b.rest_inverse[k] = rigid_inverse(r);
     b.bind_scale[k] = d_bind;
   }
-  b.inverse_bind_dq.reserve(n);
+  b.inverse_bind_rigid.reserve(n);
   for (const asset::Joint& jt : c.joints) {
     const auto q = dq::from_rigid_matrix(jt.inverse_bind, kRigidTolerance);
     if (!q.dq) {
-      b.inverse_bind_dq.clear();
+      b.inverse_bind_rigid.clear();
       break;
     }
-    b.inverse_bind_dq.push_back(*q.dq);
+    b.inverse_bind_rigid.push_back(dq::to_rigid(*q.dq));
   }
   return b;
 }
 
-bool rigid_dq_skinning(const asset::Character& c, std::span<const Trs> locals, std::span<const dq::dualquatd> inverse_bind_dq,
-                       const dq::dualquatd& root, std::vector<dq::dualquatd>& out) {
-  if (inverse_bind_dq.size() != c.joints.size() || locals.size() != c.nodes.size()) return false;
-  std::vector<dq::dualquatd> model(c.nodes.size());
+bool rigid_dq_skinning(const asset::Character& c, std::span<const Trs> locals,
+                       std::span<const dq::RigidTransform<double>> inverse_bind, const dq::RigidTransform<double>& root,
+                       std::vector<dq::dualquatd>& out) {
+  if (inverse_bind.size() != c.joints.size() || locals.size() != c.nodes.size()) return false;
+  thread_local std::vector<dq::RigidTransform<double>> model;  // per node; reused (one crowd, many calls)
+  model.resize(c.nodes.size());
   for (std::size_t n = 0; n < c.nodes.size(); ++n) {
     const Trs& l = locals[n];
     if (l.scale != glm::dvec3(1.0)) return false;
     // glTF's T R S with S = 1: the rotation, then the translation.
-    const dq::dualquatd q = dq::from_rotation_translation(l.rotation, l.translation);
+    const dq::RigidTransform<double> q{l.rotation, l.translation};
     const int p = c.nodes[n].parent;
-    model[n] = p >= 0 ? model[std::size_t(p)] * q : q;
+    model[n] = (p >= 0 ? model[std::size_t(p)] : root) * q;
   }
   out.resize(c.joints.size());
-  const bool placed = root != dq::identity<double>();
-  for (std::size_t j = 0; j < c.joints.size(); ++j) {
-    out[j] = model[std::size_t(c.joints[j].node)] * inverse_bind_dq[j];
-    if (placed) out[j] = root * out[j];
-  }
+  for (std::size_t j = 0; j < c.joints.size(); ++j) out[j] = dq::to_dualquat(model[std::size_t(c.joints[j].node)] * inverse_bind[j]);
   return true;
 }
 
 std::vector<Trs> sample_locals(const asset::Character& c, int clip, double t, Wrap wrap) {
-  std::vector<Trs> locals = asset::rest_locals(c);
+  std::vector<Trs> locals;
+  sample_locals(c, clip, t, wrap, locals);
+  return locals;
+}
+
+void sample_locals(const asset::Character& c, int clip, double t, Wrap wrap, std::vector<Trs>& out) {
+  out.resize(c.nodes.size());
+  for (std::size_t n = 0; n < c.nodes.size(); ++n) out[n] = c.nodes[n].rest;
   if (clip >= 0) {
     const Clip& cl = c.clips.at(std::size_t(clip));
-    sample_clip(cl, wrap_time(cl, t, wrap), locals);
+    sample_clip(cl, wrap_time(cl, t, wrap), out);
   }
-  return locals;
 }
 
 TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt, const TwoPhaseBind* bind) {

@@ -59,9 +59,9 @@ struct TwoPhaseBind {
   std::vector<int> parents;        // in `order` positions
   std::vector<glm::dmat4> rest, rest_inverse;
   std::vector<glm::dvec3> bind_scale;
-  // Every palette entry's inverse bind matrix as a unit dual quaternion, when all of them are rigid
-  // (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.
-  std::vector<dq::dualquatd> inverse_bind_dq;
+  // Every palette entry's inverse bind matrix as a rotation and translation, when all of them are
+  // rigid (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.
+  std::vector<dq::RigidTransform<double>> inverse_bind_rigid;
 };
 inline constexpr double kRigidTolerance = 1e-6;
 TwoPhaseBind two_phase_bind(const asset::Character& c);
@@ -70,17 +70,22 @@ TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model,
 void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool sign_against_parent, float* out,
                              std::size_t stride);  // 20 floats per joint: 12 (C' rows) + 8 (C'' dq)
 
-// The local transforms of every node at time t of `clip` (-1: the rest pose).
+// The local transforms of every node at time t of `clip` (-1: the rest pose); the second form
+// reuses `out`'s memory.
 std::vector<Trs> sample_locals(const asset::Character& c, int clip, double t, Wrap wrap);
+void sample_locals(const asset::Character& c, int clip, double t, Wrap wrap, std::vector<Trs>& out);
 
-// DLB skinning transforms composed as dual quaternions instead of matrices, for rigid rigs:
-// Q_n = Q_parent(n) Q(L_n) over the nodes, C_j = root Q_node(j) IBM_j (`inverse_bind_dq`, from
-// TwoPhaseBind). The same transforms as rigid_part(G_node(j) IBM_j) of the matrix path, up to
-// rounding, at a fraction of the cost (no 4x4 products, no square roots). Returns false, leaving `out`
-// unspecified, when some local scale is not exactly 1 or inverse_bind_dq is empty: the caller then
-// takes the matrix path. Signs: real parts as composed (callers choose them).
-bool rigid_dq_skinning(const asset::Character& c, std::span<const Trs> locals, std::span<const dq::dualquatd> inverse_bind_dq,
-                       const dq::dualquatd& root, std::vector<dq::dualquatd>& out);
+// DLB skinning transforms composed as rigid transforms instead of matrices, for rigid rigs:
+// Q_n = Q_parent(n) Q(L_n) over the nodes (Q_n = root Q(L_n) for the top ones), C_j = Q_node(j) IBM_j
+// (`inverse_bind`, TwoPhaseBind::inverse_bind_rigid), as unit dual quaternions. The same transforms
+// as rigid_part(root G_node(j) IBM_j) of the matrix path, up to rounding, at a fraction of the cost
+// (no 4x4 products, no square roots, rotation-translation pairs rather than dual quaternion products
+// along the chain). Returns false, leaving `out` unspecified, when some local scale is not exactly 1
+// or inverse_bind is empty: the caller then takes the matrix path. Signs: real parts as composed
+// (callers choose them).
+bool rigid_dq_skinning(const asset::Character& c, std::span<const Trs> locals,
+                       std::span<const dq::RigidTransform<double>> inverse_bind, const dq::RigidTransform<double>& root,
+                       std::vector<dq::dualquatd>& out);
 
 // Convenience: everything for one instance at one time.
 struct Pose {

@@ -44,11 +44,12 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
       if (q.real.w < 0) q = -q;
     if (method == cl::Method::kDlbPrecomputed) sign_against_parent(p.dqs);
   };
-  if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_dq.empty()) {
+  if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_rigid.empty()) {
     const auto root = spec.root == glm::dmat4(1.0) ? dq::FromMatrix<double>{dq::identity<double>(), {}}
                                                    : dq::from_rigid_matrix(spec.root, anim::kRigidTolerance);
-    if (root.dq && anim::rigid_dq_skinning(c, anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap), bind->inverse_bind_dq,
-                                           *root.dq, p.dqs)) {
+    thread_local std::vector<anim::Trs> locals;  // reused: a crowd calls this per instance per frame
+    if (root.dq) anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
+    if (root.dq && anim::rigid_dq_skinning(c, locals, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
       dlb_signs();
       return p;
     }

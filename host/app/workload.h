@@ -33,7 +33,7 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 // C' matrices and C'' dual quaternions (signed against the parent).
 // `bind`: the character's anim::two_phase_bind(), computed once (nullptr: two-phase computes it). With
 // it, the DLB methods compose dual quaternions directly where the rig is rigid (anim::rigid_dq_skinning:
-// the same palette up to rounding, 1.6-1.7x the speed: BM_Pose/1/0 against /1/1); without it, the matrix path.
+// the same palette up to rounding, about 2x the speed: BM_Pose/1/0 against /1/1); without it, the matrix path.
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                                      const anim::TwoPhaseBind* bind = nullptr);
 

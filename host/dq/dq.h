@@ -140,6 +140,27 @@ template <class T> inline Vec3<T> rotate_vector(const Quat<T>& q, const Vec3<T>&
   return v + T(2) * glm::cross(d0, glm::cross(d0, v) + q.w * v);
 }
 
+// A rigid transform kept as its rotation r (unit) and translation t, x -> r x r* + t: the transform
+// of from_rotation_translation(r, t), cheaper to compose along a joint chain (a quaternion product and
+// a rotation, about 60 flops, against about 90 for the dual quaternion product). (a * b) applies b
+// first, as the dual quaternion product does.
+template <class T> struct RigidTransform {
+  Quat<T> r{T(1), T(0), T(0), T(0)};
+  Vec3<T> t{T(0)};
+};
+template <class T> inline RigidTransform<T> operator*(const RigidTransform<T>& a, const RigidTransform<T>& b) {
+  return {a.r * b.r, a.t + rotate_vector(a.r, b.t)};
+}
+// As from_rotation_translation(x.r, x.t), with the product by the pure quaternion t written out:
+// (t/2) r = (-(t/2) . v, w t/2 + (t/2) x v) for r = (w, v).
+template <class T> inline DualQuat<T> to_dualquat(const RigidTransform<T>& x) {
+  const Vec3<T> h = T(0.5) * x.t, v = vec(x.r);
+  const Vec3<T> d = x.r.w * h + glm::cross(h, v);
+  return DualQuat<T>(x.r, Quat<T>(-glm::dot(h, v), d.x, d.y, d.z));
+}
+// The rotation and translation of a dual quaternion with a non-zero real part.
+template <class T> inline RigidTransform<T> to_rigid(const DualQuat<T>& q) { return {rotation(q), translation(q)}; }
+
 // Point transform as the sandwich sigma (1 + eps v) sigma<> (Jia, Eq. 25). Slower; a cross-check.
 template <class T> inline Vec3<T> transform_point_sandwich(const DualQuat<T>& s, const Vec3<T>& v) {
   const DualQuat<T> p(Quat<T>(T(1), T(0), T(0), T(0)), pure(v));

@@ -149,3 +149,19 @@ TEST(Clip, PreparedSegmentsSampleLikeUnprepared) {
     EXPECT_NEAR(glm::length(a), 1.0, 1e-12) << "t " << t;
   }
 }
+
+// The slerp's sin and cos over the short path's angles [0, pi/2] are std::sin and std::cos to two units in the last place of 1;
+// past pi/2 the truncated series drifts away (the bound is the range's, not the series').
+TEST(Clip, QuarterSinCosMatchesTheLibrary) {
+  double worst = 0;
+  for (int i = 0; i <= 100000; ++i) {
+    const double x = 1.5707963267948966 * i / 100000;
+    double s, c;
+    anim::sincos_quarter(x, s, c);
+    worst = std::max({worst, std::abs(s - std::sin(x)), std::abs(c - std::cos(x))});
+  }
+  EXPECT_LE(worst, 2 * std::numeric_limits<double>::epsilon());  // two units in the last place of 1
+  double s, c;
+  anim::sincos_quarter(3.0, s, c);
+  EXPECT_GT(std::abs(c - std::cos(3.0)), 1e-12);
+}

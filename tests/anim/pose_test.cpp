@@ -133,9 +133,9 @@ TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
   }
   for (const auto& [name, c] : chars) {
     const auto bind = anim::two_phase_bind(c);
-    // Inverse binds that are not rigid (RiggedFigure's carry a scale) leave inverse_bind_dq empty.
+    // Inverse binds that are not rigid (RiggedFigure's carry a scale) leave inverse_bind_rigid empty.
     if (name == "crowd_walker" || name == "synthetic") {
-      EXPECT_EQ(bind.inverse_bind_dq.size(), c.joints.size()) << name;
+      EXPECT_EQ(bind.inverse_bind_rigid.size(), c.joints.size()) << name;
     }
     std::vector<app::InstanceSpec> specs(3);
     specs[1].clip = specs[2].clip = c.clips.empty() ? -1 : 0;
@@ -148,7 +148,7 @@ TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
           // Where a node carries a scale the dual quaternion path refuses and the matrix path gives the
           // palette, exactly.
           const bool rigid = anim::rigid_dq_skinning(c, anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap),
-                                                     bind.inverse_bind_dq, *dq::from_rigid_matrix(spec.root).dq, fast);
+                                                     bind.inverse_bind_rigid, dq::to_rigid(*dq::from_rigid_matrix(spec.root).dq), fast);
           if (name == "crowd_walker" || name == "synthetic") {
             EXPECT_TRUE(rigid) << name;
           }
@@ -177,8 +177,8 @@ TEST(Palette, DualQuaternionPathRefusesScaledLocals) {
   const auto bind = anim::two_phase_bind(c);
   auto locals = anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop);
   std::vector<dq::dualquatd> out;
-  EXPECT_TRUE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_dq, dq::identity<double>(), out));
+  EXPECT_TRUE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_rigid, {}, out));
   locals[locals.size() / 2].scale = glm::dvec3(1.0, 1.0, 1.0001);
-  EXPECT_FALSE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_dq, dq::identity<double>(), out));
-  EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop), {}, dq::identity<double>(), out));
+  EXPECT_FALSE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_rigid, {}, out));
+  EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop), {}, {}, out));
 }

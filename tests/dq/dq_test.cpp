@@ -75,6 +75,21 @@ TEST(DualQuat, ProductIsMatrixComposition) {
   }
 }
 
+// The rotation-translation form (what the pose evaluation composes along joint chains) is the dual
+// quaternion's transform: its product is the dual quaternion product, and the round trips are exact
+// to rounding; a product order swapped fails.
+TEST(DualQuat, RigidTransformComposesAsTheDualQuaternion) {
+  test::Rng rng(4);
+  for (int i = 0; i < 300; ++i) {
+    const auto a = rng.rigid(), b = rng.rigid();
+    const dq::RigidTransform<double> ra = dq::to_rigid(a), rb = dq::to_rigid(b);
+    EXPECT_LT(test::dq_distance(dq::to_dualquat(ra), a), kExact);
+    EXPECT_LT(test::dq_distance(dq::to_dualquat(ra * rb), a * b), kExact);
+    EXPECT_LT(test::dq_distance(dq::to_dualquat(ra), dq::from_rotation_translation(ra.r, ra.t)), kExact);
+    EXPECT_GT(test::dq_distance(dq::to_dualquat(rb * ra), a * b), 1e-6);
+  }
+}
+
 TEST(DualQuat, NonRigidMatricesAreReported) {
   glm::dmat4 scaled = glm::scale(glm::dmat4(1.0), glm::dvec3(1, 2, 1));
   auto r = dq::from_rigid_matrix(scaled);
