@@ -182,15 +182,17 @@ void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, flo
   const bool need_q = method != Method::kLbs;
   const std::uint32_t comps = palette_components(method);
   const auto joints = std::uint32_t(need_m ? p.matrices.size() : p.dqs.size());
+  // palette_index(j, c, lane) walked as one pointer: component c of joint j is CS_LANES floats after
+  // component c - 1, and joint j + 1 follows joint j's last component.
+  float* o = out + palette_index(0, 0, lane, comps, joints);
   for (std::uint32_t j = 0; j < joints; ++j) {
-    std::uint32_t c = 0;
     if (need_m)
       for (int r = 0; r < 3; ++r)
-        for (int col = 0; col < 4; ++col) out[palette_index(j, c++, lane, comps, joints)] = float(p.matrices[j][col][r]);
+        for (int col = 0; col < 4; ++col, o += CS_LANES) *o = float(p.matrices[j][col][r]);
     if (need_q) {
       const dq::dualquatd& q = p.dqs[j];
       const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
-      for (double x : v) out[palette_index(j, c++, lane, comps, joints)] = float(x);
+      for (double x : v) *o = float(x), o += CS_LANES;
     }
   }
 }

@@ -86,7 +86,6 @@ std::uint32_t palette_stride(std::uint32_t instances);
 inline std::size_t palette_index(std::uint32_t j, std::uint32_t c, std::uint32_t i, std::uint32_t components, std::uint32_t joints) {
   return ((std::size_t(i / CS_LANES) * joints + j) * components + c) * CS_LANES + i % CS_LANES;
 }
-// Floats between instances in the instance-major output: V * S rounded up to 16 (64-byte aligned).
 // Floats from one instance's output to the next (instance-major): V * S rounded up to an odd number
 // of 64-byte lines. Whole lines keep every instance 64-byte aligned for the streaming stores; an odd
 // count of them keeps a work-item's 16 interleaved store streams off the same memory banks. Measured
