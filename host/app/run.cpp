@@ -4,6 +4,7 @@
 #include "asset/gltf_import.h"
 #include "asset/synthetic.h"
 #include "cl/devices.h"
+#include "cl/runtime.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -75,6 +76,14 @@ RunResult run_crowd(const RunOptions& opt) {
   // The Services below live side by side, so they share the memory one Service would take, in equal
   // parts: the given cap, or (per device) the default share of its global memory.
   const std::size_t n = std::max<std::size_t>(1, opt.methods.size());
+  std::uint32_t max_batch = 0;
+  if (opt.max_batch) {
+    max_batch = *opt.max_batch;
+  } else {
+    for (const std::string& sel : several.empty() ? std::vector<std::string>{opt.device} : several)
+      if (cl::select_device(sel).type != "CPU") max_batch = 256;
+  }
+  res.max_batch = max_batch;
   // One Service per method, all built first; then every frame skins with each method in turn, so
   // that the machine's swings hit all methods of a frame alike and the ratio to LBS can be taken per
   // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches.
@@ -94,7 +103,7 @@ RunResult run_crowd(const RunOptions& opt) {
     so.memory_share /= double(n);
     so.layout = opt.layout;
     so.format = opt.format;
-    so.max_batch = opt.max_batch;
+    so.max_batch = max_batch;
     PerMethod pm;
     pm.m = m;
     pm.svc = std::make_unique<crowdskin::Service>(so);
@@ -158,7 +167,8 @@ std::string run_json(const RunResult& r) {
   o.precision(6);
   o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
-    << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << cl::format_name(r.format) << "\"}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
+    << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << cl::format_name(r.format) << "\", \"max_batch\": " << r.max_batch
+    << "}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
     << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s
     << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s
     << ", \"write_nt_lanes_even_bytes_per_s\": " << r.roofline.write_nt_lanes_even_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
@@ -183,7 +193,9 @@ std::string run_table(const RunResult& r) {
   std::ostringstream o;
   char line[256];
   o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << " vertices, " << r.joints << " joints, " << r.instances
-    << " instances, " << r.frames << " frames (medians per frame)\n";
+    << " instances, " << r.frames << " frames (medians per frame), "
+    << (r.max_batch ? "batches of up to " + std::to_string(r.max_batch) + " instances" : std::string("batches as large as memory allows"))
+    << "\n";
   if (r.roofline.flops_per_s > 0) {
     std::snprintf(line, sizeof line,
                   "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s; in the instance-major pattern of 16 streams %.1f GB/s, "

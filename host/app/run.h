@@ -5,6 +5,7 @@
 #include "cl/probe.h"
 #include "engine/crowdskin.h"
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -23,9 +24,11 @@ struct RunOptions {
                               // (0: ServiceOptions' default share of each device's global memory)
   cl::Layout layout{cl::Layout::kInstanceMajor};
   cl::Format format{cl::Format::kF32};
-  // Instances per batch: several batches per frame let the host evaluate the poses of one batch while
-  // the device skins the previous one. 0: as large as memory allows.
-  std::uint32_t max_batch{256};
+  // Instances per batch (0: as large as memory allows). Unset: 256 where some device is not a CPU, so
+  // that the host evaluates one batch's poses while the device skins the previous one; 0 where every
+  // device is a CPU, whose cores the pose threads would take from the kernels (measured, 4096
+  // instances: DLB end to end 762 against 640 M v/s, LBS 580 against 473, medians of 3 alternated runs).
+  std::optional<std::uint32_t> max_batch;
   bool roofline{true};  // run the bandwidth and FMA probes first
 };
 
@@ -50,6 +53,7 @@ struct RunResult {
   cl::Roofline roofline;  // measured at the start of the run (roofline probes), 0 when skipped
   std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};
   cl::Format format{cl::Format::kF32};
+  std::uint32_t max_batch{0};  // instances per batch the run used (0: as large as memory allows)
   std::vector<RunReport> reports;
 };
 

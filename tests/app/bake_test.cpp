@@ -5,6 +5,7 @@
 #include "app/workload.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
+#include "cl/runtime.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
@@ -276,6 +277,29 @@ TEST(RunCommand, MethodsShareTheMemoryCap) {
   const auto all = cs::app::run_crowd(o);
   ASSERT_EQ(all.reports.size(), 4u);
   for (const auto& r : all.reports) EXPECT_GE(r.batches, 2u) << cs::cl::method_name(r.method);
+}
+
+// Unset, run's batch size follows the device: on CPU devices (PoCL here) the whole crowd at once, as
+// overlapping the pose threads with the kernels only shares the same cores; elsewhere 256, so that
+// the host evaluates a batch while the device skins the one before. Given, it is used as it is.
+TEST(RunCommand, BatchSizeFollowsTheDeviceUnlessGiven) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  cs::app::RunOptions o;
+  o.model = "synthetic:500,20,4";
+  o.instances = 64;
+  o.frames = 1;
+  o.roofline = false;
+  o.methods = {cs::cl::Method::kDlb};
+  const bool cpu = cs::cl::select_device("").type == "CPU";
+  const auto deflt = cs::app::run_crowd(o);
+  EXPECT_EQ(deflt.max_batch, cpu ? 0u : 256u);
+  if (cpu) EXPECT_EQ(deflt.reports[0].batches, 1u);
+  o.max_batch = 16;
+  const auto given = cs::app::run_crowd(o);
+  EXPECT_EQ(given.max_batch, 16u);
+  EXPECT_EQ(given.reports[0].batches, 4u);
+  EXPECT_NE(cs::app::run_json(given).find("\"max_batch\": 16"), std::string::npos);
+  EXPECT_NE(cs::app::run_table(deflt).find(cpu ? "batches as large as memory allows" : "batches of up to 256"), std::string::npos);
 }
 
 TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
