@@ -86,19 +86,35 @@ void sincos_quarter(double x, double& s, double& c) {
   c = pc;
 }
 
-glm::dvec4 sample_channel(const Channel& ch, double t) {
-  const std::size_t n = ch.times.size();
+namespace {
+
+// Where t falls among a channel's key times: on key k (before the first key, at or after the last,
+// or exactly on one), or inside segment k at fraction u of its length td.
+struct KeyPosition {
+  std::size_t k{0};
+  double u{0}, td{0};
+  bool on_key{true};
+};
+
+KeyPosition locate(const std::vector<float>& times, double t) {
+  const std::size_t n = times.size();
+  if (t <= times.front()) return {};
+  if (t >= times.back()) return {n - 1};
+  // k: the last key with times[k] <= t
+  const auto after = std::upper_bound(times.begin(), times.end(), t, [](double a, float b) { return a < double(b); });
+  const std::size_t k = std::size_t(after - times.begin()) - 1;  // in [0, n-2]: front < t < back
+  const double tk = times[k];
+  if (t == tk) return {k};  // exact keyframes are used as they are
+  const double td = double(times[k + 1]) - tk;
+  return {k, (t - tk) / td, td, false};
+}
+
+glm::dvec4 evaluate(const Channel& ch, const KeyPosition& at) {
   const bool rot = ch.path == Path::kRotation;
   auto finish = [&](glm::dvec4 v) { return rot ? glm::normalize(v) : v; };
-  if (t <= ch.times.front()) return finish(key(ch, 0, 1));
-  if (t >= ch.times.back()) return finish(key(ch, n - 1, 1));
-  // k: the last key with times[k] <= t
-  const auto after = std::upper_bound(ch.times.begin(), ch.times.end(), t, [](double a, float b) { return a < double(b); });
-  const std::size_t k = std::size_t(after - ch.times.begin()) - 1;  // in [0, n-2]: front < t < back
-  const double tk = ch.times[k];
-  if (t == tk) return finish(key(ch, k, 1));  // exact keyframes are used as they are
-  const double td = double(ch.times[k + 1]) - tk;
-  const double u = (t - tk) / td;
+  const std::size_t k = at.k;
+  if (at.on_key) return finish(key(ch, k, 1));
+  const double u = at.u, td = at.td;
   switch (ch.interpolation) {
     case Interpolation::kStep:
       return finish(key(ch, k, 1));
@@ -106,7 +122,7 @@ glm::dvec4 sample_channel(const Channel& ch, double t) {
       if (rot) {
         // Prepared segments hold the keys normalised (and flipped) once.
         SlerpSegment computed;
-        const SlerpSegment& s = ch.segments.size() + 1 == n
+        const SlerpSegment& s = ch.segments.size() + 1 == ch.times.size()
                                     ? ch.segments[k]
                                     : (computed = slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1))));
         return slerp_short(s.a, s.b, u, s);
@@ -122,8 +138,14 @@ glm::dvec4 sample_channel(const Channel& ch, double t) {
   return finish(key(ch, k, 1));
 }
 
+}  // namespace
+
+glm::dvec4 sample_channel(const Channel& ch, double t) { return evaluate(ch, locate(ch.times, t)); }
+
 void prepare_segments(Clip& clip) {
-  for (Channel& ch : clip.channels) {
+  for (std::size_t c = 0; c < clip.channels.size(); ++c) {
+    Channel& ch = clip.channels[c];
+    ch.same_times_as_previous = c > 0 && ch.times == clip.channels[c - 1].times;
     ch.segments.clear();
     if (ch.path != Path::kRotation || ch.interpolation != Interpolation::kLinear || ch.times.size() < 2) continue;
     for (std::size_t k = 0; k + 1 < ch.times.size(); ++k)
@@ -132,8 +154,14 @@ void prepare_segments(Clip& clip) {
 }
 
 void sample_clip(const Clip& clip, double t, std::vector<Trs>& locals) {
+  KeyPosition at;
+  std::size_t keys = 0;  // of the channel `at` was located in (a guard against a stale flag)
   for (const Channel& ch : clip.channels) {
-    const glm::dvec4 v = sample_channel(ch, t);
+    if (!ch.same_times_as_previous || ch.times.size() != keys) {
+      at = locate(ch.times, t);
+      keys = ch.times.size();
+    }
+    const glm::dvec4 v = evaluate(ch, at);
     Trs& l = locals[std::size_t(ch.node)];
     switch (ch.path) {
       case Path::kTranslation: l.translation = glm::dvec3(v); break;

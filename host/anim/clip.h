@@ -42,6 +42,10 @@ struct Channel {
   // sampling needs one sin and cos instead of acos and three sines. Empty: sample_channel()
   // computes the segment per call (same result).
   std::vector<SlerpSegment> segments;
+  // The previous channel of the clip has the same key times (glTF exporters mostly give a clip's
+  // channels one sampler input), so sample_clip() locates t among them once for both. Set by
+  // prepare_segments(); false is always correct.
+  bool same_times_as_previous{false};
   int components() const { return path == Path::kRotation ? 4 : 3; }
 };
 
@@ -57,7 +61,8 @@ enum class Wrap {
   kLoop,   // t is wrapped into [start, end) so the loop skips any lead-in before the first key
 };
 
-// Fills Channel::segments for the clip's LINEAR rotation channels (after they are complete).
+// Fills Channel::segments for the clip's LINEAR rotation channels and Channel::same_times_as_previous
+// (after the channels are complete).
 void prepare_segments(Clip& clip);
 
 // The time at which a clip is sampled for playback time t.

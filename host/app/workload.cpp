@@ -34,8 +34,17 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                                      const anim::TwoPhaseBind* bind) {
   cl::InstancePalette p;
+  instance_palette(c, spec, t, method, bind, p);
+  return p;
+}
+
+void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
+                      const anim::TwoPhaseBind* bind, cl::InstancePalette& p) {
+  p.matrices.clear();
+  p.dqs.clear();
   auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
-    std::vector<int> parents(c.joints.size());
+    thread_local std::vector<int> parents;
+    parents.resize(c.joints.size());
     for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
     dq::sign_against_parent<double>(parents, q);
   };
@@ -51,7 +60,7 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
     if (root.dq) anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
     if (root.dq && anim::rigid_dq_skinning(c, locals, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
       dlb_signs();
-      return p;
+      return;
     }
   }
   anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
@@ -83,7 +92,6 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
       break;
     }
   }
-  return p;
 }
 
 ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p) {

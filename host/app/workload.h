@@ -36,6 +36,9 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 // the same palette up to rounding, about 2x the speed: BM_Pose/1/0 against /1/1); without it, the matrix path.
 cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                                      const anim::TwoPhaseBind* bind = nullptr);
+// The same into `out`, reusing its memory (a crowd's pose threads call this per instance per frame).
+void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
+                      const anim::TwoPhaseBind* bind, cl::InstancePalette& out);
 
 // The double-precision reference result of a kernel method for one instance's palette (what every
 // kernel is checked against).

@@ -359,9 +359,11 @@ FrameStats Service::skin(Method method) {
         float* pal = b.staging[s].data();
         const std::uint32_t stride = b.plan.stride;
         I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
+          cs::cl::InstancePalette p;  // reused by the range's instances
           for (std::size_t k = lo; k < hi; ++k) {
             const int id = c.instances[b.plan.first + k];
-            cs::cl::write_lane(method, cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind), std::uint32_t(k), pal);
+            cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p);
+            cs::cl::write_lane(method, p, std::uint32_t(k), pal);
           }
         });
         const auto J = std::uint32_t(c.data.joints.size());  // padding lanes repeat lane 0

@@ -165,3 +165,36 @@ TEST(Clip, QuarterSinCosMatchesTheLibrary) {
   anim::sincos_quarter(3.0, s, c);
   EXPECT_GT(std::abs(c - std::cos(3.0)), 1e-12);
 }
+
+// Channels with the previous channel's key times are flagged by prepare_segments() and located once
+// by sample_clip(); the result equals sampling each channel on its own, for shared and unshared times,
+// between keys, on a key and outside the clip's range.
+TEST(Clip, SharedKeyTimesSampleLikeSeparateChannels) {
+  anim::Clip clip;
+  anim::Channel r, t, other;
+  r.node = 0;
+  r.path = anim::Path::kRotation;
+  r.times = {0.f, 1.f, 2.f};
+  const float s = float(std::sqrt(0.5));
+  r.values = {0, 0, 0, 1, 0, 0, s, s, 0, s, 0, s};
+  t.node = 1;
+  t.path = anim::Path::kTranslation;
+  t.times = r.times;
+  t.values = {0, 0, 0, 1, 2, 3, -1, 0, 4};
+  other = t;
+  other.node = 2;
+  other.times = {0.f, 0.5f, 2.f};
+  clip.channels = {r, t, other};
+  anim::prepare_segments(clip);
+  EXPECT_FALSE(clip.channels[0].same_times_as_previous);
+  EXPECT_TRUE(clip.channels[1].same_times_as_previous);
+  EXPECT_FALSE(clip.channels[2].same_times_as_previous);
+  for (double time : {-1.0, 0.0, 0.25, 0.5, 1.0, 1.75, 2.0, 3.0}) {
+    std::vector<anim::Trs> locals(3);
+    anim::sample_clip(clip, time, locals);
+    const glm::dvec4 q = anim::sample_channel(clip.channels[0], time);
+    EXPECT_EQ(locals[0].rotation, glm::dquat(q.w, q.x, q.y, q.z)) << time;
+    EXPECT_EQ(locals[1].translation, glm::dvec3(anim::sample_channel(clip.channels[1], time))) << time;
+    EXPECT_EQ(locals[2].translation, glm::dvec3(anim::sample_channel(clip.channels[2], time))) << time;
+  }
+}
