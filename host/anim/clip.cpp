@@ -120,11 +120,13 @@ glm::dvec4 evaluate(const Channel& ch, const KeyPosition& at) {
       return finish(key(ch, k, 1));
     case Interpolation::kLinear:
       if (rot) {
-        // Prepared segments hold the keys normalised (and flipped) once.
-        SlerpSegment computed;
-        const SlerpSegment& s = ch.segments.size() + 1 == ch.times.size()
-                                    ? ch.segments[k]
-                                    : (computed = slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1))));
+        // Prepared segments hold the keys normalised (and flipped) once. (A segment constructed here
+        // for both cases was zeroed on every call, a rep stos: about a quarter of the pose time.)
+        if (ch.segments.size() + 1 == ch.times.size()) {
+          const SlerpSegment& s = ch.segments[k];
+          return slerp_short(s.a, s.b, u, s);
+        }
+        const SlerpSegment s = slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1)));
         return slerp_short(s.a, s.b, u, s);
       }
       return key(ch, k, 1) * (1 - u) + key(ch, k + 1, 1) * u;
