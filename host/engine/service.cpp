@@ -28,7 +28,10 @@ struct Service::Impl {
     cs::sched::Batch plan;
     int dev{0};
     ::cl::Buffer palette[2];
-    std::vector<float> staging[2];  // host copies the palettes are written into, then sent non-blocking
+    // Devices that share host memory: palette[s] is mapped and written in place, no copy. Others: the
+    // palettes are written into host staging copies, then sent non-blocking.
+    bool mapped_palette{false};
+    std::vector<float> staging[2];
     ::cl::Event written[2];
     ::cl::Buffer out[2];
     ::cl::Event done[2];
@@ -152,9 +155,10 @@ struct Service::Impl {
               BatchBuffers b;
               b.plan = p;
               b.dev = int(d);
+              b.mapped_palette = rts[d]->info().host_unified_memory;
               for (int s = 0; s < 2; ++s) {
                 b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
-                b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+                if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
               }
               if (c.user_out) {
                 float* at = c.user_out + std::size_t(p.first) * cs::cl::instance_stride(c.skinners[d]->vertex_count(), stream_floats());
@@ -354,25 +358,41 @@ FrameStats Service::skin(Method method) {
     for (std::size_t ci = 0; ci < I.chars.size(); ++ci) {
       auto& c = I.chars[ci];
       for (auto& b : c.batches) {
+        float* pal;
+        if (b.mapped_palette) {
+          // Blocking: the in-order queue first finishes what it holds, the kernel that last read this
+          // palette included (on a CPU device the pose threads and the kernels share the cores, so
+          // there is no overlap to lose). Measured: see docs/PERFORMANCE.md, "End to end".
+          pal = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.palette[s], CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, b.plan.palette_bytes));
+        } else {
+          if (b.written[s]()) b.written[s].wait();  // the copy sent from this staging area two frames ago
+          pal = b.staging[s].data();
+        }
         const auto t0 = Clock::now();
-        if (b.written[s]()) b.written[s].wait();  // the copy sent from this staging area two frames ago
-        float* pal = b.staging[s].data();
         const std::uint32_t stride = b.plan.stride;
-        I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
-          cs::cl::InstancePalette p;  // reused by the range's instances
-          for (std::size_t k = lo; k < hi; ++k) {
-            const int id = c.instances[b.plan.first + k];
-            cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p);
-            cs::cl::write_lane(method, p, std::uint32_t(k), pal);
-          }
-        });
+        try {
+          I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
+            cs::cl::InstancePalette p;  // reused by the range's instances
+            for (std::size_t k = lo; k < hi; ++k) {
+              const int id = c.instances[b.plan.first + k];
+              cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p);
+              cs::cl::write_lane(method, p, std::uint32_t(k), pal);
+            }
+          });
+        } catch (...) {
+          if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
+          throw;
+        }
         const auto J = std::uint32_t(c.data.joints.size());  // padding lanes repeat lane 0
         for (std::uint32_t l = b.plan.count; l < stride; ++l)
           for (std::uint32_t j = 0; j < J; ++j)
             for (std::uint32_t q = 0; q < comps; ++q) pal[cs::cl::palette_index(j, q, l, comps, J)] = pal[cs::cl::palette_index(j, q, 0, comps, J)];
         pose_ms += ms_since(t0);
         // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
-        I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
+        if (b.mapped_palette)
+          I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
+        else
+          I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
         b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format);
         I.queue(b.dev).flush();
         BatchOutput o;
