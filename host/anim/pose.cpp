@@ -13,7 +13,7 @@ void local_to_model(const asset::Character& c, std::span<const Trs> locals, std:
   for (std::size_t n = 0; n < c.nodes.size(); ++n) {
     const glm::dmat4 l = locals[n].matrix();
     const int p = c.nodes[n].parent;
-    model[n] = p >= 0 ? model[std::size_t(p)] * l : l;
+    model[n] = p >= 0 ? affine_mul(model[std::size_t(p)], l) : l;
   }
 }
 
@@ -111,6 +111,7 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
     b.rest_inverse[k] = rigid_inverse(r);
     b.bind_scale[k] = d_bind;
   }
+  b.rest_absolute_inverse = rest_absolute_inverse(b.parents, b.rest);
   b.inverse_bind_rigid.reserve(n);
   for (const asset::Joint& jt : c.joints) {
     const auto q = dq::from_rigid_matrix(jt.inverse_bind, kRigidTolerance);
@@ -169,19 +170,34 @@ TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model,
   }
   std::vector<glm::dmat4> pose(n);
   std::vector<glm::dmat3> scale(n);
+  // F_p^-1 of each parent joint p, computed once however many children it has; model matrices are
+  // affine, so [L | t]^-1 = [L^-1 | -L^-1 t] (a 3x3 inverse, not a 4x4 one).
+  std::vector<glm::dmat4> parent_inverse(n);
+  std::vector<char> inverted(n, 0);
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t j = bind->order[k];
     const asset::Joint& jt = c.joints[j];
     const glm::dmat4& g = model[std::size_t(jt.node)];  // F_j
-    const glm::dmat4 rel_pose = jt.parent >= 0 ? glm::inverse(model[std::size_t(c.joints[std::size_t(jt.parent)].node)]) * g : g;
+    glm::dmat4 rel_pose = g;
+    if (jt.parent >= 0) {
+      const auto p = std::size_t(jt.parent);
+      if (!inverted[p]) {
+        const glm::dmat4& fp = model[std::size_t(c.joints[p].node)];
+        const glm::dmat3 li = glm::inverse(glm::dmat3(fp));
+        parent_inverse[p] = glm::dmat4(li);
+        parent_inverse[p][3] = glm::dvec4(-(li * glm::dvec3(fp[3])), 1.0);
+        inverted[p] = 1;
+      }
+      rel_pose = affine_mul(parent_inverse[p], g);
+    }
     const auto [pr, d_pose] = split_scale(rel_pose);  // R_j T_j and the posed scale
-    pose[k] = split_scale(bind->rest_inverse[k] * pr).first;  // T_j, re-orthonormalised against rounding
+    pose[k] = affine_mul(bind->rest_inverse[k], pr);  // T_j: a product of rigid matrices
     // The bind pose's scale is already in the rest mesh; only the change from it is a local S_j.
     const glm::dvec3 d = d_pose / bind->bind_scale[k];
     const glm::dmat3 s = opt.proportion_scale.empty() ? glm::dmat3(1.0) : opt.proportion_scale[j];
     scale[k] = glm::dmat3(glm::dvec3(d.x, 0, 0), glm::dvec3(0, d.y, 0), glm::dvec3(0, 0, d.z)) * s;
   }
-  const TwoPhasePalette tp = two_phase_palette(bind->parents, bind->rest, pose, scale, /*validate=*/false);
+  const TwoPhasePalette tp = two_phase_palette(bind->parents, bind->rest, pose, scale, /*validate=*/false, bind->rest_absolute_inverse);
   TwoPhase out;
   out.scale.resize(n);
   out.rigid.resize(n);

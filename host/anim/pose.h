@@ -58,6 +58,7 @@ struct TwoPhaseBind {
   std::vector<std::size_t> order;  // palette entries, parents first
   std::vector<int> parents;        // in `order` positions
   std::vector<glm::dmat4> rest, rest_inverse;
+  std::vector<glm::dmat4> rest_absolute_inverse;  // A_j^-1 of two_phase_palette, in `order` positions
   std::vector<glm::dvec3> bind_scale;
   // Every palette entry's inverse bind matrix as a rotation and translation, when all of them are
   // rigid (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.

@@ -11,20 +11,38 @@ glm::dmat4 rigid_inverse(const glm::dmat4& m) {
   return inv;
 }
 
+std::vector<glm::dmat4> rest_absolute_inverse(std::span<const int> parents, std::span<const glm::dmat4> rest_relative) {
+  std::vector<glm::dmat4> a(parents.size()), inv(parents.size());
+  for (std::size_t i = 0; i < parents.size(); ++i) {
+    const int p = parents[i];
+    if (p >= int(i)) throw std::invalid_argument("two-phase skeleton: joint " + std::to_string(i) + " comes before its parent " + std::to_string(p));
+    a[i] = p >= 0 ? affine_mul(a[std::size_t(p)], rest_relative[i]) : rest_relative[i];
+    inv[i] = rigid_inverse(a[i]);  // a product of rigid matrices
+  }
+  return inv;
+}
+
 TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
-                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale, bool validate) {
+                                  std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale, bool validate,
+                                  std::span<const glm::dmat4> rest_absolute_inv) {
   const std::size_t n = parents.size();
-  if (rest_relative.size() != n || joint_transform.size() != n || local_scale.size() != n)
+  if (rest_relative.size() != n || joint_transform.size() != n || local_scale.size() != n ||
+      (!rest_absolute_inv.empty() && rest_absolute_inv.size() != n))
     throw std::invalid_argument("two_phase_palette: parents, rest matrices, joint transforms and scales differ in count");
-  std::vector<glm::dmat4> a(n), ap(n), fpp(n);  // A_i, A''_i, F''_i
+  std::vector<glm::dmat4> a_inv_local;
+  if (rest_absolute_inv.empty()) {
+    a_inv_local = rest_absolute_inverse(parents, rest_relative);
+    rest_absolute_inv = a_inv_local;
+  }
+  std::vector<glm::dmat4> ap(n), fpp(n);  // A''_i, F''_i
   TwoPhasePalette out;
   out.scale.resize(n);
   out.rigid.resize(n);
   out.rigid_matrix.resize(n);
-  out.composed.resize(n);
+  if (validate) out.composed.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const int p = parents[i];
-    if (p >= int(i)) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + " comes before its parent " + std::to_string(p));
+    if (p >= int(i)) throw std::invalid_argument("two-phase skeleton: joint " + std::to_string(i) + " comes before its parent " + std::to_string(p));
     if (validate)
       for (const auto* m : {&rest_relative[i], &joint_transform[i]}) {
         const auto r = dq::from_rigid_matrix(*m, 1e-6);
@@ -32,12 +50,11 @@ TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const 
       }
     glm::dmat4 rp = rest_relative[i];  // R'_i: translation scaled by the parent's local scale
     if (p >= 0) rp[3] = glm::dvec4(local_scale[std::size_t(p)] * glm::dvec3(rp[3]), 1.0);
-    a[i] = p >= 0 ? a[std::size_t(p)] * rest_relative[i] : rest_relative[i];
-    ap[i] = p >= 0 ? ap[std::size_t(p)] * rp : rp;
-    fpp[i] = (p >= 0 ? fpp[std::size_t(p)] * rp : rp) * joint_transform[i];
-    const glm::dmat4 fp = ap[i] * glm::dmat4(local_scale[i]);
-    out.scale[i] = fp * rigid_inverse(a[i]);  // A_i and A''_i are products of rigid matrices
-    out.rigid_matrix[i] = fpp[i] * rigid_inverse(ap[i]);
+    ap[i] = p >= 0 ? affine_mul(ap[std::size_t(p)], rp) : rp;
+    fpp[i] = affine_mul(p >= 0 ? affine_mul(fpp[std::size_t(p)], rp) : rp, joint_transform[i]);
+    const glm::dmat4 fp = affine_mul(ap[i], glm::dmat4(local_scale[i]));
+    out.scale[i] = affine_mul(fp, rest_absolute_inv[i]);
+    out.rigid_matrix[i] = affine_mul(fpp[i], rigid_inverse(ap[i]));  // A''_i is a product of rigid matrices
     if (validate) {
       const auto r = dq::from_rigid_matrix(out.rigid_matrix[i], 1e-6);
       if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": phase-two matrix: " + r.error);
@@ -46,7 +63,7 @@ TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const 
       const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(out.rigid_matrix[i])));
       out.rigid[i] = dq::from_rotation_translation(q.w < 0 ? -q : q, glm::dvec3(out.rigid_matrix[i][3]));
     }
-    out.composed[i] = out.rigid_matrix[i] * out.scale[i];
+    if (validate) out.composed[i] = affine_mul(out.rigid_matrix[i], out.scale[i]);
   }
   return out;
 }

@@ -24,13 +24,26 @@ struct TwoPhasePalette {
 
 // parents[i] < i for every non-root joint (parents first), -1 for roots. Throws std::invalid_argument
 // naming the joint when the order is wrong, the sizes differ, or R_i or T_i is not rigid.
-// `validate` false skips the rigidity checks for callers that built R_i and T_i rigid themselves
-// (the per-frame path of anim::two_phase).
+// `validate` false is the per-frame path of anim::two_phase, for callers that built R_i and T_i rigid
+// themselves: no rigidity checks, and `composed` is left empty. `rest_absolute_inverse`, when given,
+// holds A_i^-1 (pose-independent: rest_absolute_inverse() computes it once per skeleton).
 TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
                                   std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale,
-                                  bool validate = true);
+                                  bool validate = true, std::span<const glm::dmat4> rest_absolute_inverse = {});
+
+// A_i^-1 = (R_1 ... R_i)^-1 for every joint (parents first, as two_phase_palette takes them).
+std::vector<glm::dmat4> rest_absolute_inverse(std::span<const int> parents, std::span<const glm::dmat4> rest_relative);
 
 // Inverse of a rigid [R | t]: [R^T | -R^T t].
 glm::dmat4 rigid_inverse(const glm::dmat4& m);
+
+// a * b for affine matrices (last row 0 0 0 1, as every TRS and joint matrix is): 36 multiplies
+// instead of a 4x4 product's 64, the same result up to rounding.
+inline glm::dmat4 affine_mul(const glm::dmat4& a, const glm::dmat4& b) {
+  const glm::dmat3 l(a);
+  glm::dmat4 r(l * glm::dmat3(b));
+  r[3] = glm::dvec4(l * glm::dvec3(b[3]) + glm::dvec3(a[3]), 1.0);
+  return r;
+}
 
 }  // namespace cs::anim
