@@ -218,12 +218,16 @@ void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool
 
 Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap) {
   Pose p;
-  p.locals = sample_locals(c, clip, t, wrap);
+  evaluate(c, clip, t, wrap, p);
+  return p;
+}
+
+void evaluate(const asset::Character& c, int clip, double t, Wrap wrap, Pose& p) {
+  sample_locals(c, clip, t, wrap, p.locals);
   p.model.resize(c.nodes.size());
   local_to_model(c, p.locals, p.model);
   p.skinning.resize(c.joints.size());
   skinning_matrices(c, p.model, p.skinning);
-  return p;
 }
 
 }  // namespace cs::anim

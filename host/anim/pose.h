@@ -95,5 +95,6 @@ struct Pose {
   std::vector<glm::dmat4> skinning;  // per palette entry
 };
 Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap);
+void evaluate(const asset::Character& c, int clip, double t, Wrap wrap, Pose& out);  // reusing out's memory
 
 }  // namespace cs::anim

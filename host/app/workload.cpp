@@ -63,7 +63,8 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
       return;
     }
   }
-  anim::Pose pose = anim::evaluate(c, spec.clip, spec.time(t), spec.wrap);
+  thread_local anim::Pose pose;  // reused, as `locals` above
+  anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose);
   if (spec.root != glm::dmat4(1.0)) {
     if (method == cl::Method::kDlbScale) {  // two-phase needs the placed model matrices themselves
       for (auto& m : pose.model) m = spec.root * m;
