@@ -69,8 +69,8 @@ void prepare_segments(Clip& clip);
 double wrap_time(const Clip& clip, double t, Wrap wrap);
 
 // sin x and cos x for x in [0, pi/2] (the slerp angles of the short path), within 4.5e-16 of std::sin
-// and std::cos there: their Taylor series to x^19 and x^20 (the next terms are below 2.5e-16), a
-// third of the time of glibc's sincos, which reduces arguments of any size.
+// and std::cos there: their Taylor series to x^19 and x^20 (the next terms are below 2.5e-16), with
+// no argument reduction. Against glibc's sincos: BM_Pose/1/0 1.07x (alternated builds).
 void sincos_quarter(double x, double& s, double& c);
 
 // Samples one channel at time t (already wrapped), with the interpolation rules of glTF Appendix C.

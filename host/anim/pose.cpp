@@ -170,8 +170,7 @@ TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model,
   }
   std::vector<glm::dmat4> pose(n);
   std::vector<glm::dmat3> scale(n);
-  // F_p^-1 of each parent joint p, computed once however many children it has; model matrices are
-  // affine, so [L | t]^-1 = [L^-1 | -L^-1 t] (a 3x3 inverse, not a 4x4 one).
+  // F_p^-1 of each parent joint p (model matrices are affine), once however many children it has.
   std::vector<glm::dmat4> parent_inverse(n);
   std::vector<char> inverted(n, 0);
   for (std::size_t k = 0; k < n; ++k) {
@@ -182,10 +181,7 @@ TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model,
     if (jt.parent >= 0) {
       const auto p = std::size_t(jt.parent);
       if (!inverted[p]) {
-        const glm::dmat4& fp = model[std::size_t(c.joints[p].node)];
-        const glm::dmat3 li = glm::inverse(glm::dmat3(fp));
-        parent_inverse[p] = glm::dmat4(li);
-        parent_inverse[p][3] = glm::dvec4(-(li * glm::dvec3(fp[3])), 1.0);
+        parent_inverse[p] = affine_inverse(model[std::size_t(c.joints[p].node)]);
         inverted[p] = 1;
       }
       rel_pose = affine_mul(parent_inverse[p], g);

@@ -150,8 +150,8 @@ TEST(Clip, PreparedSegmentsSampleLikeUnprepared) {
   }
 }
 
-// The slerp's sin and cos over the short path's angles [0, pi/2] are std::sin and std::cos to two units in the last place of 1;
-// past pi/2 the truncated series drifts away (the bound is the range's, not the series').
+// The slerp's sin and cos over the short path's angles [0, pi/2] are std::sin and std::cos to two
+// units in the last place of 1; past pi/2 the truncated series drifts away (the bound is the range's).
 TEST(Clip, QuarterSinCosMatchesTheLibrary) {
   double worst = 0;
   for (int i = 0; i <= 100000; ++i) {

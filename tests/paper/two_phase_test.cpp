@@ -98,4 +98,34 @@ TEST(TwoPhase, PaletteRejectsBadSkeletons) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("joint 1"), std::string::npos) << e.what();
   }
+  // A precomputed A^-1 of another skeleton's size, and a child before its parent named by joint.
+  const std::vector<glm::dmat4> one_inverse(1, glm::dmat4(1.0));
+  EXPECT_THROW(anim::two_phase_palette(arm.parents, arm.rest, pose, scale, false, one_inverse), std::invalid_argument);
+  try {
+    anim::rest_absolute_inverse(wrong_order, arm.rest);
+    FAIL() << "a child before its parent must be rejected";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("joint 0 comes before its parent 1"), std::string::npos) << e.what();
+  }
+}
+
+// The per-frame path (no validation, A^-1 precomputed once per skeleton) gives the validated
+// path's palette.
+TEST(TwoPhase, PrecomputedRestInverseGivesTheSamePalette) {
+  Arm arm;
+  std::vector<glm::dmat4> pose(2, glm::dmat4(1.0));
+  pose[1] = glm::rotate(glm::dmat4(1.0), 0.7, glm::dvec3(0, 0, 1));
+  std::vector<glm::dmat3> scale(2, glm::dmat3(1.0));
+  scale[0] = glm::dmat3(glm::dvec3(1.3, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.1));
+  const auto a_inv = anim::rest_absolute_inverse(arm.parents, arm.rest);
+  // A_0 = R_0, A_1 = R_0 R_1 (arm.parents: {-1, 0}).
+  EXPECT_LT(test::mat_distance(a_inv[0] * arm.rest[0], glm::dmat4(1.0)), 1e-12);
+  EXPECT_LT(test::mat_distance(a_inv[1] * arm.rest[0] * arm.rest[1], glm::dmat4(1.0)), 1e-12);
+  const auto checked = anim::two_phase_palette(arm.parents, arm.rest, pose, scale);
+  const auto fast = anim::two_phase_palette(arm.parents, arm.rest, pose, scale, false, a_inv);
+  EXPECT_TRUE(fast.composed.empty());
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_LT(test::mat_distance(fast.scale[i], checked.scale[i]), 1e-12) << i;
+    EXPECT_LT(test::dq_distance_signless(fast.rigid[i], checked.rigid[i]), 1e-12) << i;
+  }
 }
