@@ -293,7 +293,9 @@ TEST(RunCommand, BatchSizeFollowsTheDeviceUnlessGiven) {
   const bool cpu = cs::cl::select_device("").type == "CPU";
   const auto deflt = cs::app::run_crowd(o);
   EXPECT_EQ(deflt.max_batch, cpu ? 0u : 256u);
-  if (cpu) EXPECT_EQ(deflt.reports[0].batches, 1u);
+  if (cpu) {
+    EXPECT_EQ(deflt.reports[0].batches, 1u);
+  }
   o.max_batch = 16;
   const auto given = cs::app::run_crowd(o);
   EXPECT_EQ(given.max_batch, 16u);

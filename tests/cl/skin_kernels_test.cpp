@@ -136,7 +136,9 @@ TEST(Layout, InstanceStrideIsTheFewestOddLinesThatHoldAnInstance) {
       EXPECT_EQ(stride % 16, 0u) << V << "x" << S;
       EXPECT_EQ(lines % 2, 1u) << V << "x" << S;
       EXPECT_GE(stride, std::size_t(V) * S) << V << "x" << S;
-      if (lines > 1) EXPECT_LT((lines - 2) * 16, std::size_t(V) * S) << V << "x" << S;  // no smaller odd count holds it
+      if (lines > 1) {
+        EXPECT_LT((lines - 2) * 16, std::size_t(V) * S) << V << "x" << S;  // no smaller odd count holds it
+      }
     }
   EXPECT_EQ(cs::cl::instance_stride(5002, 6), 1877u * 16);  // 30012 floats: 1876 lines, made odd
   EXPECT_EQ(cs::cl::instance_stride(8, 6), 3u * 16);        // 48 floats: 3 lines already
