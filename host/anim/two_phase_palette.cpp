@@ -1,6 +1,7 @@
 #include "anim/two_phase_palette.h"
 
 #include <stdexcept>
+#include <string>
 
 namespace cs::anim {
 
@@ -11,11 +12,19 @@ glm::dmat4 rigid_inverse(const glm::dmat4& m) {
   return inv;
 }
 
+namespace {
+// Parents first: joint i's parent (or -1) comes before it.
+void check_parent_order(std::span<const int> parents, std::size_t i) {
+  if (parents[i] >= int(i))
+    throw std::invalid_argument("two-phase skeleton: joint " + std::to_string(i) + " comes before its parent " + std::to_string(parents[i]));
+}
+}  // namespace
+
 std::vector<glm::dmat4> rest_absolute_inverse(std::span<const int> parents, std::span<const glm::dmat4> rest_relative) {
   std::vector<glm::dmat4> a(parents.size()), inv(parents.size());
   for (std::size_t i = 0; i < parents.size(); ++i) {
+    check_parent_order(parents, i);
     const int p = parents[i];
-    if (p >= int(i)) throw std::invalid_argument("two-phase skeleton: joint " + std::to_string(i) + " comes before its parent " + std::to_string(p));
     a[i] = p >= 0 ? affine_mul(a[std::size_t(p)], rest_relative[i]) : rest_relative[i];
     inv[i] = rigid_inverse(a[i]);  // a product of rigid matrices
   }
@@ -41,8 +50,8 @@ TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const 
   out.rigid_matrix.resize(n);
   if (validate) out.composed.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
+    check_parent_order(parents, i);  // again where A^-1 was given
     const int p = parents[i];
-    if (p >= int(i)) throw std::invalid_argument("two-phase skeleton: joint " + std::to_string(i) + " comes before its parent " + std::to_string(p));
     if (validate)
       for (const auto* m : {&rest_relative[i], &joint_transform[i]}) {
         const auto r = dq::from_rigid_matrix(*m, 1e-6);
