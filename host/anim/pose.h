@@ -18,7 +18,7 @@ namespace cs::anim {
 // Model-space transforms of every node. `locals` has one entry per node.
 void local_to_model(const asset::Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model);
 
-// C_j = G_node(j) * IBM_j for every palette entry.
+// C_j = G_node(j) * IBM_j for every palette entry (both affine: the loader checks the IBMs' last row).
 void skinning_matrices(const asset::Character& c, std::span<const glm::dmat4> model, std::span<glm::dmat4> out);
 
 // The rigid part of an affine matrix: rotation of its orthonormalised 3x3 (scale removed by column
@@ -57,7 +57,12 @@ struct TwoPhase {
 struct TwoPhaseBind {
   std::vector<std::size_t> order;  // palette entries, parents first
   std::vector<int> parents;        // in `order` positions
-  std::vector<glm::dmat4> rest, rest_inverse;
+  std::vector<dq::RigidTransform<double>> rest, rest_inverse;  // R_j and R_j^-1
+  // The nodes whose local transforms compose joint k's relative pose F_parent^-1 F_j (for a root
+  // joint: its model matrix before placement), top first: relative_nodes[relative_begin[k]] to
+  // relative_nodes[relative_begin[k + 1] - 1]. Usually one node, the joint's own.
+  std::vector<int> relative_nodes;
+  std::vector<std::size_t> relative_begin;
   std::vector<glm::dmat4> rest_absolute_inverse;  // A_j^-1 of two_phase_palette, in `order` positions
   std::vector<glm::dvec3> bind_scale;
   // Every palette entry's inverse bind matrix as a rotation and translation, when all of them are
@@ -68,6 +73,15 @@ inline constexpr double kRigidTolerance = 1e-6;
 TwoPhaseBind two_phase_bind(const asset::Character& c);
 TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt = {},
                    const TwoPhaseBind* bind = nullptr);
+// The per-frame form, from the sampled local transforms of every node and the instance's placement
+// `root` (model = root * the node chain), without model matrices: each joint's relative pose is the
+// product of the locals in TwoPhaseBind::relative_nodes, and where that is a single local with
+// positive scales (and, for a root joint, no placement) its rotation, translation and scale are taken
+// as they are instead of split from a matrix (the same transform up to rounding). `bind` is
+// two_phase_bind(c); `out`'s memory is reused. Throws std::invalid_argument when the sizes do not
+// match the character.
+void two_phase(const asset::Character& c, std::span<const Trs> locals, const glm::dmat4& root, const PaletteOptions& opt,
+               const TwoPhaseBind& bind, TwoPhase& out);
 void write_two_phase_palette(const asset::Character& c, const TwoPhase& tp, bool sign_against_parent, float* out,
                              std::size_t stride);  // 20 floats per joint: 12 (C' rows) + 8 (C'' dq)
 
@@ -95,6 +109,8 @@ struct Pose {
   std::vector<glm::dmat4> skinning;  // per palette entry
 };
 Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap);
-void evaluate(const asset::Character& c, int clip, double t, Wrap wrap, Pose& out);  // reusing out's memory
+// Reusing out's memory; without `with_skinning`, out.skinning is left empty (two-phase palettes are
+// made from the model matrices alone).
+void evaluate(const asset::Character& c, int clip, double t, Wrap wrap, Pose& out, bool with_skinning = true);
 
 }  // namespace cs::anim

@@ -31,6 +31,33 @@ std::vector<glm::dmat4> rest_absolute_inverse(std::span<const int> parents, std:
   return inv;
 }
 
+void two_phase_chain(std::span<const int> parents, std::span<const dq::RigidTransform<double>> rest_relative,
+                     std::span<const dq::RigidTransform<double>> joint_transform, std::span<const glm::dmat3> local_scale,
+                     std::span<const glm::dmat4> rest_absolute_inv, std::span<glm::dmat4> scale, std::span<dq::dualquatd> rigid) {
+  const std::size_t n = parents.size();
+  thread_local std::vector<dq::RigidTransform<double>> ap, fpp;  // A''_i, F''_i; reused (called per instance per frame)
+  ap.resize(n);
+  fpp.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    check_parent_order(parents, i);
+    const int p = parents[i];
+    dq::RigidTransform<double> rp = rest_relative[i];  // R'_i: translation scaled by the parent's local scale
+    if (p >= 0) {
+      rp.t = local_scale[std::size_t(p)] * rp.t;
+      ap[i] = ap[std::size_t(p)] * rp;
+      fpp[i] = fpp[std::size_t(p)] * rp * joint_transform[i];
+    } else {
+      ap[i] = rp;
+      fpp[i] = rp * joint_transform[i];
+    }
+    glm::dmat4 fp(glm::mat3_cast(ap[i].r) * local_scale[i]);  // F'_i = A''_i S_i
+    fp[3] = glm::dvec4(ap[i].t, 1.0);
+    scale[i] = affine_mul(fp, rest_absolute_inv[i]);
+    const dq::dualquatd q = dq::to_dualquat(fpp[i] * dq::inverse(ap[i]));  // C''_i = F''_i A''_i^-1
+    rigid[i] = q.real.w < 0 ? -q : q;
+  }
+}
+
 TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
                                   std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale, bool validate,
                                   std::span<const glm::dmat4> rest_absolute_inv) {
@@ -43,36 +70,28 @@ TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const 
     a_inv_local = rest_absolute_inverse(parents, rest_relative);
     rest_absolute_inv = a_inv_local;
   }
-  std::vector<glm::dmat4> ap(n), fpp(n);  // A''_i, F''_i
+  std::vector<dq::RigidTransform<double>> r(n), t(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!validate) {
+      r[i] = rigid_transform(glm::dmat3(rest_relative[i]), glm::dvec3(rest_relative[i][3]));
+      t[i] = rigid_transform(glm::dmat3(joint_transform[i]), glm::dvec3(joint_transform[i][3]));
+      continue;
+    }
+    for (auto [m, x] : {std::pair{&rest_relative[i], &r[i]}, std::pair{&joint_transform[i], &t[i]}}) {
+      const auto q = dq::from_rigid_matrix(*m, 1e-6);
+      if (!q.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": " + q.error);
+      *x = dq::to_rigid(*q.dq);
+    }
+  }
   TwoPhasePalette out;
   out.scale.resize(n);
   out.rigid.resize(n);
+  two_phase_chain(parents, r, t, local_scale, rest_absolute_inv, out.scale, out.rigid);
   out.rigid_matrix.resize(n);
-  if (validate) out.composed.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    check_parent_order(parents, i);  // again where A^-1 was given
-    const int p = parents[i];
-    if (validate)
-      for (const auto* m : {&rest_relative[i], &joint_transform[i]}) {
-        const auto r = dq::from_rigid_matrix(*m, 1e-6);
-        if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": " + r.error);
-      }
-    glm::dmat4 rp = rest_relative[i];  // R'_i: translation scaled by the parent's local scale
-    if (p >= 0) rp[3] = glm::dvec4(local_scale[std::size_t(p)] * glm::dvec3(rp[3]), 1.0);
-    ap[i] = p >= 0 ? affine_mul(ap[std::size_t(p)], rp) : rp;
-    fpp[i] = affine_mul(p >= 0 ? affine_mul(fpp[std::size_t(p)], rp) : rp, joint_transform[i]);
-    const glm::dmat4 fp = affine_mul(ap[i], glm::dmat4(local_scale[i]));
-    out.scale[i] = affine_mul(fp, rest_absolute_inv[i]);
-    out.rigid_matrix[i] = affine_mul(fpp[i], rigid_inverse(ap[i]));  // A''_i is a product of rigid matrices
-    if (validate) {
-      const auto r = dq::from_rigid_matrix(out.rigid_matrix[i], 1e-6);
-      if (!r.dq) throw std::invalid_argument("two_phase_palette: joint " + std::to_string(i) + ": phase-two matrix: " + r.error);
-      out.rigid[i] = *r.dq;
-    } else {
-      const glm::dquat q = glm::normalize(glm::quat_cast(glm::dmat3(out.rigid_matrix[i])));
-      out.rigid[i] = dq::from_rotation_translation(q.w < 0 ? -q : q, glm::dvec3(out.rigid_matrix[i][3]));
-    }
-    if (validate) out.composed[i] = affine_mul(out.rigid_matrix[i], out.scale[i]);
+  for (std::size_t i = 0; i < n; ++i) out.rigid_matrix[i] = dq::to_matrix(out.rigid[i]);
+  if (validate) {
+    out.composed.resize(n);
+    for (std::size_t i = 0; i < n; ++i) out.composed[i] = affine_mul(out.rigid_matrix[i], out.scale[i]);
   }
   return out;
 }

@@ -53,22 +53,33 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
       if (q.real.w < 0) q = -q;
     if (method == cl::Method::kDlbPrecomputed) sign_against_parent(p.dqs);
   };
+  thread_local std::vector<anim::Trs> locals;  // reused: a crowd calls this per instance per frame
+  anim::PaletteOptions two_phase_opt;
+  two_phase_opt.proportion_scale = spec.proportion;
   if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_rigid.empty()) {
     const auto root = spec.root == glm::dmat4(1.0) ? dq::FromMatrix<double>{dq::identity<double>(), {}}
                                                    : dq::from_rigid_matrix(spec.root, anim::kRigidTolerance);
-    thread_local std::vector<anim::Trs> locals;  // reused: a crowd calls this per instance per frame
     if (root.dq) anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
     if (root.dq && anim::rigid_dq_skinning(c, locals, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
       dlb_signs();
       return;
     }
   }
+  if (method == cl::Method::kDlbScale && bind && bind->order.size() == c.joints.size()) {
+    // Two-phase palettes from the locals alone: no model or skinning matrices.
+    thread_local anim::TwoPhase tp;  // its memory and p's trade places instance to instance
+    anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
+    anim::two_phase(c, locals, spec.root, two_phase_opt, *bind, tp);
+    std::swap(p.matrices, tp.scale);
+    std::swap(p.dqs, tp.rigid);
+    sign_against_parent(p.dqs);
+    return;
+  }
   thread_local anim::Pose pose;  // reused, as `locals` above
-  anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose);
+  anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose, method != cl::Method::kDlbScale);
   if (spec.root != glm::dmat4(1.0)) {
     if (method == cl::Method::kDlbScale) {  // two-phase needs the placed model matrices themselves
       for (auto& m : pose.model) m = spec.root * m;
-      anim::skinning_matrices(c, pose.model, pose.skinning);
     } else {
       for (auto& m : pose.skinning) m = spec.root * m;  // root (F_j B_j^-1): one product per joint
     }
@@ -83,10 +94,8 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
       for (const auto& m : pose.skinning) p.dqs.push_back(anim::rigid_part(m));
       dlb_signs();
       break;
-    case cl::Method::kDlbScale: {
-      anim::PaletteOptions opt;
-      opt.proportion_scale = spec.proportion;
-      auto tp = anim::two_phase(c, pose.model, opt, bind);
+    case cl::Method::kDlbScale: {  // without a bind: the bind is made here, the relative poses split from the model matrices
+      auto tp = anim::two_phase(c, pose.model, two_phase_opt, bind);
       p.matrices = std::move(tp.scale);
       p.dqs = std::move(tp.rigid);
       sign_against_parent(p.dqs);

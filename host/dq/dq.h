@@ -151,6 +151,11 @@ template <class T> struct RigidTransform {
 template <class T> inline RigidTransform<T> operator*(const RigidTransform<T>& a, const RigidTransform<T>& b) {
   return {a.r * b.r, a.t + rotate_vector(a.r, b.t)};
 }
+// The inverse transform, x -> r* (x - t) r: (r*, -(r* t r)).
+template <class T> inline RigidTransform<T> inverse(const RigidTransform<T>& a) {
+  const Quat<T> c = glm::conjugate(a.r);
+  return {c, -rotate_vector(c, a.t)};
+}
 // As from_rotation_translation(x.r, x.t), with the product by the pure quaternion t written out:
 // (t/2) r = (-(t/2) . v, w t/2 + (t/2) x v) for r = (w, v).
 template <class T> inline DualQuat<T> to_dualquat(const RigidTransform<T>& x) {

@@ -7,9 +7,11 @@
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
+#include "support/random.h"
 #include "support/shared_assets.h"
 
 #include <glm/gtc/matrix_transform.hpp>
+#include <algorithm>
 #include <gtest/gtest.h>
 
 using namespace cs;
@@ -17,6 +19,25 @@ using namespace cs;
 namespace {
 const asset::Character& walker() {
   static const auto c = asset::load_gltf(asset::default_model_path());
+  return c;
+}
+// c with a node inserted between joint `joint`'s node and its parent node, carrying `t`: that joint's
+// relative pose is then the product of two locals.
+asset::Character with_node_above(asset::Character c, std::size_t joint, const anim::Trs& t) {
+  const int at = c.joints[joint].node;  // the new node's index; this node and every later one move up by one
+  auto shift = [&](int& n) {
+    if (n >= at) ++n;
+  };
+  for (auto& nd : c.nodes) shift(nd.parent);
+  for (auto& jt : c.joints) shift(jt.node);
+  for (auto& cl : c.clips)
+    for (auto& ch : cl.channels) shift(ch.node);
+  asset::Node x;
+  x.name = "inserted";
+  x.parent = c.nodes[std::size_t(at)].parent;
+  x.rest = t;
+  c.nodes.insert(c.nodes.begin() + at, x);
+  c.nodes[std::size_t(at) + 1].parent = at;
   return c;
 }
 dq::dualquatd read_dq(const float* p) {
@@ -181,4 +202,111 @@ TEST(Palette, DualQuaternionPathRefusesScaledLocals) {
   locals[locals.size() / 2].scale = glm::dvec3(1.0, 1.0, 1.0001);
   EXPECT_FALSE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_rigid, {}, out));
   EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop), {}, {}, out));
+}
+
+// Two-phase palettes from the locals (the Service's path: each relative pose the product of the
+// locals between a joint and its parent joint, a single local's TRS taken as it is) against the split
+// of the model matrices (F_p^-1 F_j): the same palettes on real and generated characters, at rest and
+// animated, with proportion scales, a placement with scale, a node between a joint and its parent, and
+// a negative local scale (which leaves the TRS shortcut). Through app::instance_palette too, with the
+// bind (the locals) and without (the model split).
+TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
+  std::vector<std::pair<std::string, asset::Character>> chars;
+  chars.emplace_back("crowd_walker", walker());
+  chars.emplace_back("scaled_arm", asset::load_gltf(asset::assets_dir() + "/scaled_arm.glb"));
+  chars.emplace_back("synthetic", asset::make_synthetic(500, 54, 4));
+  anim::Trs between;
+  between.rotation = glm::angleAxis(0.6, glm::normalize(glm::dvec3(1, 2, 0.5)));
+  between.translation = glm::dvec3(0.1, -0.2, 0.3);
+  between.scale = glm::dvec3(1.2, 0.9, 1.1);
+  const std::size_t inserted_above = 5;
+  chars.emplace_back("walker with a node above joint 5", with_node_above(walker(), inserted_above, between));
+  if (test::have_shared_gltf()) {
+    chars.emplace_back("CesiumMan", asset::load_gltf(test::shared("CesiumMan/glTF-Binary/CesiumMan.glb")));
+    chars.emplace_back("RiggedFigure", asset::load_gltf(test::shared("RiggedFigure/glTF-Binary/RiggedFigure.glb")));
+  } else {
+    std::printf("SKIPPED (part): shared glTF models not found at %s\n", test::shared_gltf_dir().c_str());
+  }
+  const glm::dmat4 placed = glm::scale(glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(3, 0, -2)), 1.1, glm::dvec3(0, 1, 0)),
+                                       glm::dvec3(1.3, 0.8, 1.1));
+  for (const auto& [name, c] : chars) {
+    const auto bind = anim::two_phase_bind(c);
+    ASSERT_EQ(bind.relative_begin.size(), c.joints.size() + 1) << name;
+    for (std::size_t k = 0; k < c.joints.size(); ++k) {
+      const std::size_t count = bind.relative_begin[k + 1] - bind.relative_begin[k];
+      const bool inserted = name.find("node above") != std::string::npos && bind.order[k] == inserted_above;
+      if (bind.parents[k] >= 0) {  // a root joint's path starts at the top: any length
+        EXPECT_EQ(count, inserted ? 2u : 1u) << name << " joint " << bind.order[k];
+      }
+      EXPECT_EQ(bind.relative_nodes[bind.relative_begin[k + 1] - 1], c.joints[bind.order[k]].node) << name;
+    }
+    auto specs = app::varied_instances(c, 3, 11, true, true);  // proportion scales on a third of the joints
+    specs[0].clip = -1;
+    specs[0].proportion.clear();
+    specs[2].root = placed;
+    for (const auto& spec : specs)
+      for (double t : {0.0, 0.45})
+        for (bool negative : {false, true}) {
+          auto locals = anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap);
+          if (negative) locals[std::size_t(c.joints[c.joints.size() / 2].node)].scale.y *= -1.0;
+          std::vector<glm::dmat4> model(c.nodes.size());
+          anim::local_to_model(c, locals, model);
+          for (auto& m : model) m = spec.root * m;
+          anim::PaletteOptions opt;
+          opt.proportion_scale = spec.proportion;
+          const anim::TwoPhase want = anim::two_phase(c, model, opt, &bind);
+          anim::TwoPhase got;
+          anim::two_phase(c, locals, spec.root, opt, bind, got);
+          ASSERT_EQ(got.scale.size(), c.joints.size());
+          for (std::size_t j = 0; j < c.joints.size(); ++j) {
+            EXPECT_LT(test::mat_distance(got.scale[j], want.scale[j]), 1e-9) << name << " joint " << j << " t " << t;
+            EXPECT_LT(test::dq_distance_signless(got.rigid[j], want.rigid[j]), 1e-9) << name << " joint " << j << " t " << t;
+          }
+          if (negative) continue;
+          const auto a = app::instance_palette(c, spec, t, cs::cl::Method::kDlbScale, &bind);
+          const auto b = app::instance_palette(c, spec, t, cs::cl::Method::kDlbScale, nullptr);
+          for (std::size_t j = 0; j < c.joints.size(); ++j) {
+            EXPECT_LT(test::mat_distance(a.matrices[j], b.matrices[j]), 1e-9) << name << " joint " << j;
+            EXPECT_LT(test::dq_distance(a.dqs[j], b.dqs[j]), 1e-9) << name << " joint " << j;  // signs chosen alike
+          }
+        }
+  }
+  anim::TwoPhase out;
+  const auto& c = walker();
+  EXPECT_THROW(anim::two_phase(c, anim::sample_locals(c, 0, 0.1, anim::Wrap::kLoop), glm::dmat4(1.0), {}, anim::TwoPhaseBind{}, out),
+               std::invalid_argument);
+}
+
+// A mirrored node (negative scale, in the bind pose as in the animation) splits into a rotation and a
+// negative scale, not a reflection: on a rig that is otherwise rigid, two-phase gives the mirrored
+// joint what DLB of its skinning matrix gives (C' = I, C'' = C), animated. A reflection taken for a
+// rotation gives a meaningless quaternion there. (Its descendants differ: glTF propagates the mirror
+// to them, the paper's local S_j does not, as for any non-uniform scale.)
+TEST(Palette, TwoPhaseWithAMirroredNodeIsDlb) {
+  asset::Character c = walker();
+  const std::size_t mirrored = std::size_t(c.joints[12].node);
+  c.nodes[mirrored].rest.scale = glm::dvec3(1.0, -1.0, 1.0);
+  for (auto& cl : c.clips)  // keep the mirror while animated
+    cl.channels.erase(std::remove_if(cl.channels.begin(), cl.channels.end(),
+                                     [&](const anim::Channel& ch) { return ch.node == int(mirrored) && ch.path == anim::Path::kScale; }),
+                      cl.channels.end());
+  const auto rest = anim::evaluate(c, -1, 0.0, anim::Wrap::kClamp);
+  for (std::size_t j = 0; j < c.joints.size(); ++j) c.joints[j].inverse_bind = glm::inverse(rest.model[std::size_t(c.joints[j].node)]);
+  const auto bind = anim::two_phase_bind(c);
+  auto below_mirror = [&](std::size_t j) {
+    for (int p = c.joints[j].parent; p >= 0; p = c.joints[std::size_t(p)].parent)
+      if (p == 12) return true;
+    return false;
+  };
+  for (double t : {0.2, 0.7}) {
+    const auto pose = anim::evaluate(c, 0, t, anim::Wrap::kLoop);
+    anim::TwoPhase from_locals;
+    anim::two_phase(c, pose.locals, glm::dmat4(1.0), {}, bind, from_locals);
+    for (const anim::TwoPhase& tp : {anim::two_phase(c, pose.model, {}, &bind), from_locals})
+      for (std::size_t j = 0; j < c.joints.size(); ++j) {
+        if (below_mirror(j)) continue;
+        EXPECT_LT(test::mat_distance(tp.scale[j], glm::dmat4(1.0)), 1e-9) << "joint " << j << " t " << t;
+        EXPECT_LT(test::mat_distance(dq::to_matrix(tp.rigid[j]), pose.skinning[j]), 1e-9) << "joint " << j << " t " << t;
+      }
+  }
 }
