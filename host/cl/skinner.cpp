@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <span>
 #include <stdexcept>
 
 namespace cs::cl {
@@ -177,23 +178,40 @@ RestData pack_rest(const asset::Character& c) {
   return r;
 }
 
-void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out) {
+namespace {
+constexpr std::uint32_t kMaxPaletteComponents = CS_TWO_PHASE_FLOATS;  // the widest palette entry
+static_assert(kMaxPaletteComponents >= CS_LBS_FLOATS && kMaxPaletteComponents >= CS_DQ_FLOATS);
+}  // namespace
+
+void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_t lane, float* out) {
+  if (p.empty()) return;
+  if (lane % CS_LANES + p.size() > CS_LANES)
+    throw std::invalid_argument("write_lanes: lanes " + std::to_string(lane) + " to " + std::to_string(lane + p.size() - 1) +
+                                " cross a tile of " + std::to_string(CS_LANES));
   const bool need_m = method == Method::kLbs || method == Method::kDlbScale;
   const bool need_q = method != Method::kLbs;
   const std::uint32_t comps = palette_components(method);
-  const auto joints = std::uint32_t(need_m ? p.matrices.size() : p.dqs.size());
-  // palette_index(j, c, lane) walked as one pointer: component c of joint j is CS_LANES floats after
-  // component c - 1, and joint j + 1 follows joint j's last component.
-  float* o = out + palette_index(0, 0, lane, comps, joints);
-  for (std::uint32_t j = 0; j < joints; ++j) {
-    if (need_m)
-      for (int r = 0; r < 3; ++r)
-        for (int col = 0; col < 4; ++col, o += CS_LANES) *o = float(p.matrices[j][col][r]);
-    if (need_q) {
-      const dq::dualquatd& q = p.dqs[j];
-      const double v[8] = {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w};
-      for (double x : v) *o = float(x), o += CS_LANES;
+  const std::size_t joints = need_m ? p[0].matrices.size() : p[0].dqs.size();
+  for (std::size_t l = 0; l < p.size(); ++l)
+    if ((need_m && p[l].matrices.size() != joints) || (need_q && p[l].dqs.size() != joints))
+      throw std::invalid_argument("write_lanes: lane " + std::to_string(lane + l) + " has a palette of another size (" +
+                                  std::to_string(joints) + " joints expected for " + method_name(method) + ")");
+  // Component c of joint j is CS_LANES floats after component c - 1, and joint j + 1 follows joint j's
+  // last component: one pointer walks the tile's rows.
+  float* o = out + palette_index(0, 0, lane, comps, std::uint32_t(joints));
+  float row[kMaxPaletteComponents][CS_LANES];  // one joint's rows for these lanes
+  for (std::size_t j = 0; j < joints; ++j) {
+    for (std::size_t l = 0; l < p.size(); ++l) {
+      std::uint32_t c = 0;
+      if (need_m)
+        for (int r = 0; r < 3; ++r)
+          for (int col = 0; col < 4; ++col) row[c++][l] = float(p[l].matrices[j][col][r]);
+      if (need_q) {
+        const dq::dualquatd& q = p[l].dqs[j];
+        for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w}) row[c++][l] = float(x);
+      }
     }
+    for (std::uint32_t c = 0; c < comps; ++c, o += CS_LANES) std::copy_n(row[c], p.size(), o);
   }
 }
 
@@ -208,7 +226,10 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
       throw std::invalid_argument("pack_palettes: instance " + std::to_string(i) + " has a palette of another size (" +
                                   std::to_string(joints) + " joints expected for " + method_name(method) + ")");
   std::vector<float> out(joints * palette_components(method) * stride);
-  for (std::uint32_t i = 0; i < stride; ++i) write_lane(method, instances[i < instances.size() ? i : 0], i, out.data());
+  const std::span<const InstancePalette> all(instances);
+  for (std::size_t i = 0; i < instances.size(); i += CS_LANES)
+    write_lanes(method, all.subspan(i, std::min<std::size_t>(CS_LANES, instances.size() - i)), std::uint32_t(i), out.data());
+  for (auto i = std::uint32_t(instances.size()); i < stride; ++i) write_lanes(method, all.first(1), i, out.data());
   return out;
 }
 

@@ -17,6 +17,7 @@
 #include <map>
 #include <tuple>
 #include <string>
+#include <span>
 #include <vector>
 
 namespace cs::cl {
@@ -110,8 +111,11 @@ struct InstancePalette {
 // Packs per-instance palettes into the kernel layout for `method`, with `stride` (>= instances);
 // padding lanes repeat instance 0. Throws std::invalid_argument on missing or uneven palettes.
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride);
-// Writes one instance's palette into lane `lane` of a batch palette at `out` (kernel layout).
-void write_lane(Method method, const InstancePalette& p, std::uint32_t lane, float* out);
+// Writes the palettes of consecutive lanes lane, lane + 1, ... (p[0] into `lane`) into a batch
+// palette at `out` (kernel layout). They must lie in one tile of CS_LANES lanes: a whole tile is then
+// written row by row, each row of CS_LANES floats once, instead of one float per row and instance.
+// Throws std::invalid_argument when the lanes cross a tile or the palettes differ in size.
+void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
 
 class Skinner {
  public:

@@ -5,6 +5,8 @@
 #include "engine/thread_pool.h"
 #include "sched/plan.h"
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -372,11 +374,17 @@ FrameStats Service::skin(Method method) {
         const std::uint32_t stride = b.plan.stride;
         try {
           I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
-            cs::cl::InstancePalette p;  // reused by the range's instances
-            for (std::size_t k = lo; k < hi; ++k) {
-              const int id = c.instances[b.plan.first + k];
-              cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p);
-              cs::cl::write_lane(method, p, std::uint32_t(k), pal);
+            // One tile's lanes at a time, so that each palette row is written once per tile: reused by
+            // the range's tiles.
+            std::array<cs::cl::InstancePalette, CS_LANES> p;
+            for (std::size_t k = lo; k < hi;) {
+              const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
+              for (std::size_t m = k; m < end; ++m) {
+                const int id = c.instances[b.plan.first + m];
+                cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p[m - k]);
+              }
+              cs::cl::write_lanes(method, std::span(p.data(), end - k), std::uint32_t(k), pal);
+              k = end;
             }
           });
         } catch (...) {

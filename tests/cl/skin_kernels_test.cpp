@@ -144,6 +144,74 @@ TEST(Layout, InstanceStrideIsTheFewestOddLinesThatHoldAnInstance) {
   EXPECT_EQ(cs::cl::instance_stride(8, 6), 3u * 16);        // 48 floats: 3 lines already
 }
 
+// Component c of joint j of one instance's palette, as abi.h lays out an entry: LBS C_j as 3 rows of
+// 4; a dual quaternion as real xyzw, dual xyzw; two-phase both, rows first.
+float palette_component(cs::cl::Method m, const cs::cl::InstancePalette& p, std::uint32_t j, std::uint32_t c) {
+  if (m == cs::cl::Method::kLbs || m == cs::cl::Method::kDlbScale) {
+    if (c < 12) return float(p.matrices[j][int(c % 4)][int(c / 4)]);
+    c -= 12;
+  }
+  const dq::dualquatd& q = p.dqs[j];
+  return float(c < 4 ? q.real[int(c)] : q.dual[int(c - 4)]);
+}
+
+// The Service's pose threads write a tile's lanes together (write_lanes, row by row); groups of
+// lanes give the palette that pack_palettes gives, and every element sits where palette_index says.
+// Lanes that cross a tile and palettes of another size are refused by name.
+TEST(Layout, WriteLanesPutsEveryLaneWherePaletteIndexSays) {
+  const std::uint32_t J = 5, n = 37, stride = cs::cl::palette_stride(n);
+  std::vector<cs::cl::InstancePalette> pal(n);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    pal[i].matrices.resize(J);
+    pal[i].dqs.resize(J);
+    for (std::uint32_t j = 0; j < J; ++j) {
+      for (int col = 0; col < 4; ++col)
+        for (int r = 0; r < 4; ++r) pal[i].matrices[j][col][r] = 1000.0 * i + 100.0 * j + 10.0 * col + r;
+      for (int k = 0; k < 4; ++k) {
+        pal[i].dqs[j].real[k] = 1000.0 * i + 100.0 * j + 50 + k;
+        pal[i].dqs[j].dual[k] = 1000.0 * i + 100.0 * j + 60 + k;
+      }
+    }
+  }
+  const std::span<const cs::cl::InstancePalette> all(pal);
+  for (cs::cl::Method m : cs::cl::kAllMethods) {
+    const std::uint32_t comps = cs::cl::palette_components(m);
+    const auto packed = cs::cl::pack_palettes(m, pal, stride);
+    ASSERT_EQ(packed.size(), std::size_t(J) * comps * stride);
+    for (std::uint32_t i = 0; i < stride; ++i)  // padding lanes repeat instance 0
+      for (std::uint32_t j = 0; j < J; ++j)
+        for (std::uint32_t c = 0; c < comps; ++c)
+          ASSERT_EQ(packed[cs::cl::palette_index(j, c, i, comps, J)], palette_component(m, pal[i < n ? i : 0], j, c))
+              << cs::cl::method_name(m) << " lane " << i << " joint " << j << " component " << c;
+    std::vector<float> grouped(packed.size(), -1.f);
+    for (std::uint32_t k = 0; k < n;) {  // groups of up to 3, split at tile ends
+      const std::uint32_t end = std::min({n, k + 3, (k / CS_LANES + 1) * CS_LANES});
+      cs::cl::write_lanes(m, all.subspan(k, end - k), k, grouped.data());
+      k = end;
+    }
+    for (std::uint32_t i = 0; i < n; ++i)
+      for (std::uint32_t j = 0; j < J; ++j)
+        for (std::uint32_t c = 0; c < comps; ++c) {
+          const std::size_t at = cs::cl::palette_index(j, c, i, comps, J);
+          ASSERT_EQ(grouped[at], packed[at]) << cs::cl::method_name(m) << " lane " << i;
+        }
+  }
+  std::vector<float> buf(std::size_t(J) * CS_TWO_PHASE_FLOATS * stride);
+  auto refused = [&](std::span<const cs::cl::InstancePalette> p, std::uint32_t lane) -> std::string {
+    try {
+      cs::cl::write_lanes(cs::cl::Method::kDlb, p, lane, buf.data());
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  EXPECT_NE(refused(all.subspan(14, 3), 14).find("lanes 14 to 16 cross a tile of 16"), std::string::npos) << refused(all.subspan(14, 3), 14);
+  auto uneven = pal;
+  uneven[2].dqs.pop_back();
+  const std::string msg = refused(std::span<const cs::cl::InstancePalette>(uneven).first(4), 0);
+  EXPECT_NE(msg.find("lane 2 has a palette of another size"), std::string::npos) << msg;
+}
+
 TEST(Kernels, EveryMethodMatchesTheReference) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(51);
