@@ -109,7 +109,9 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
     const std::size_t first = b.relative_nodes.size();
     int node = jt.node;
     for (; node != stop; node = c.nodes[std::size_t(node)].parent) {
-      if (node < 0) throw std::logic_error("two_phase_bind: joint " + std::to_string(b.order[k]) + "'s parent joint is not an ancestor of it");
+      if (node < 0)
+        throw std::invalid_argument("two_phase_bind: " + (c.source.empty() ? std::string("generated character") : c.source) + ": joint " +
+                                    std::to_string(b.order[k]) + ": its parent joint " + std::to_string(p) + " is not an ancestor of its node");
       b.relative_nodes.push_back(node);
     }
     std::reverse(b.relative_nodes.begin() + std::ptrdiff_t(first), b.relative_nodes.end());

@@ -25,8 +25,9 @@ struct TwoPhasePalette {
 // parents[i] < i for every non-root joint (parents first), -1 for roots. Throws std::invalid_argument
 // naming the joint when the order is wrong, the sizes differ, or R_i or T_i is not rigid.
 // `validate` false is for callers that built R_i and T_i rigid themselves: no rigidity checks (the
-// rotations are taken from the matrices as they are), and `composed` is left empty. `rest_absolute_inverse`, when given,
-// holds A_i^-1 (pose-independent: rest_absolute_inverse() computes it once per skeleton).
+// rotations are taken from the matrices as they are), and `composed` is left empty.
+// `rest_absolute_inverse`, when given, holds A_i^-1 (pose-independent: rest_absolute_inverse()
+// computes it once per skeleton).
 TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const glm::dmat4> rest_relative,
                                   std::span<const glm::dmat4> joint_transform, std::span<const glm::dmat3> local_scale,
                                   bool validate = true, std::span<const glm::dmat4> rest_absolute_inverse = {});

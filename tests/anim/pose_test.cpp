@@ -271,10 +271,29 @@ TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
           }
         }
   }
+  // Bad input, named: a bind of another character, locals of another size, a parent joint that is not
+  // an ancestor.
   anim::TwoPhase out;
   const auto& c = walker();
-  EXPECT_THROW(anim::two_phase(c, anim::sample_locals(c, 0, 0.1, anim::Wrap::kLoop), glm::dmat4(1.0), {}, anim::TwoPhaseBind{}, out),
-               std::invalid_argument);
+  const auto bind = anim::two_phase_bind(c);
+  auto locals = anim::sample_locals(c, 0, 0.1, anim::Wrap::kLoop);
+  EXPECT_THROW(anim::two_phase(c, locals, glm::dmat4(1.0), {}, anim::TwoPhaseBind{}, out), std::invalid_argument);
+  locals.pop_back();
+  EXPECT_THROW(anim::two_phase(c, locals, glm::dmat4(1.0), {}, bind, out), std::invalid_argument);
+  asset::Character bad = c;
+  std::size_t leaf = 0;  // a joint that is no other joint's parent, made the parent of joint 1
+  for (std::size_t j = 0; j < bad.joints.size(); ++j)
+    if (std::none_of(bad.joints.begin(), bad.joints.end(), [&](const asset::Joint& x) { return x.parent == int(j); })) leaf = j;
+  ASSERT_GT(leaf, 1u);
+  bad.joints[1].parent = int(leaf);
+  try {
+    anim::two_phase_bind(bad);
+    FAIL() << "a parent joint that is not an ancestor must be rejected";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("crowd_walker.glb: joint 1: its parent joint " + std::to_string(leaf) + " is not an ancestor"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 // A mirrored node (negative scale, in the bind pose as in the animation) splits into a rotation and a
