@@ -112,6 +112,52 @@ TEST(Service, ResultsMatchTheReference) {
   }
 }
 
+// Every method through the Service (pose threads with the bind, palettes written a tile at a time,
+// kernels) against the double reference of each instance's palette made without the bind (the model
+// matrices): 21 instances (a whole tile and part of one), rotated and scaled placements, proportion
+// scales on some instances (two-phase reads them).
+TEST(Service, EveryMethodMatchesTheReference) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto& c = walker();
+  const auto mesh = cs::ref::to_ref_mesh(c);
+  const int n = 21;
+  crowdskin::Service svc;
+  const int ch = svc.add_character(c);
+  std::vector<cs::app::InstanceSpec> specs(n);
+  for (int i = 0; i < n; ++i) {
+    crowdskin::InstanceDesc d;
+    d.character = ch;
+    d.clip = i % 2;
+    d.time_offset = 0.13 * i;
+    d.speed = 0.9 + 0.01 * i;
+    d.root = glm::scale(glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10)), 0.3 * i, glm::dvec3(0, 1, 0)),
+                        glm::dvec3(i % 3 == 0 ? 1.25 : 1.0));
+    if (i % 4 == 1) {
+      d.proportions.assign(c.joints.size(), glm::dmat3(1.0));
+      d.proportions[std::size_t(5 + i % 7)] = glm::dmat3(glm::dvec3(1.3, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.1));
+    }
+    svc.add_instance(d);
+    specs[std::size_t(i)].clip = d.clip;
+    specs[std::size_t(i)].time_offset = d.time_offset;
+    specs[std::size_t(i)].speed = d.speed;
+    specs[std::size_t(i)].root = d.root;
+    specs[std::size_t(i)].proportion = d.proportions;
+  }
+  svc.set_time(0.4);
+  for (crowdskin::Method m : cs::cl::kAllMethods) {
+    svc.skin(m);
+    svc.finish();
+    for (int i = 0; i < n; ++i) {
+      const auto want = cs::app::reference_skin(m, mesh, cs::app::instance_palette(c, specs[std::size_t(i)], 0.4, m));
+      const float* v = svc.vertices(i);
+      double e = 0;
+      for (std::size_t k = 0; k < mesh.vertex_count(); ++k)
+        e = std::max(e, glm::length(glm::dvec3(v[k * 6], v[k * 6 + 1], v[k * 6 + 2]) - want.positions[k]));
+      EXPECT_LT(e, 1e-4) << cs::cl::method_name(m) << " instance " << i;
+    }
+  }
+}
+
 // A tiny memory cap forces many batches and still gives identical output.
 TEST(Service, TinyMemoryCapGivesManyBatchesAndTheSameOutput) {
   CROWDSKIN_REQUIRE_OPENCL();
