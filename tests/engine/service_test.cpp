@@ -30,16 +30,19 @@ std::vector<float> frame(crowdskin::Service& svc, int n) {
   return all;
 }
 
+// Instance i of the test crowds: alternating clips, spread time offsets and speeds, on a grid.
+crowdskin::InstanceDesc crowd_member(int ch, int i) {
+  crowdskin::InstanceDesc d;
+  d.character = ch;
+  d.clip = i % 2;
+  d.time_offset = 0.13 * i;
+  d.speed = 0.9 + 0.01 * i;
+  d.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
+  return d;
+}
+
 void add_crowd(crowdskin::Service& svc, int ch, int n) {
-  for (int i = 0; i < n; ++i) {
-    crowdskin::InstanceDesc d;
-    d.character = ch;
-    d.clip = i % 2;
-    d.time_offset = 0.13 * i;
-    d.speed = 0.9 + 0.01 * i;
-    d.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
-    svc.add_instance(d);
-  }
+  for (int i = 0; i < n; ++i) svc.add_instance(crowd_member(ch, i));
 }
 
 }  // namespace
@@ -125,13 +128,8 @@ TEST(Service, EveryMethodMatchesTheReference) {
   const int ch = svc.add_character(c);
   std::vector<cs::app::InstanceSpec> specs(n);
   for (int i = 0; i < n; ++i) {
-    crowdskin::InstanceDesc d;
-    d.character = ch;
-    d.clip = i % 2;
-    d.time_offset = 0.13 * i;
-    d.speed = 0.9 + 0.01 * i;
-    d.root = glm::scale(glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10)), 0.3 * i, glm::dvec3(0, 1, 0)),
-                        glm::dvec3(i % 3 == 0 ? 1.25 : 1.0));
+    crowdskin::InstanceDesc d = crowd_member(ch, i);
+    d.root = glm::scale(glm::rotate(d.root, 0.3 * i, glm::dvec3(0, 1, 0)), glm::dvec3(i % 3 == 0 ? 1.25 : 1.0));
     if (i % 4 == 1) {
       d.proportions.assign(c.joints.size(), glm::dmat3(1.0));
       d.proportions[std::size_t(5 + i % 7)] = glm::dmat3(glm::dvec3(1.3, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.1));
