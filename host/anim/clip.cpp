@@ -49,8 +49,9 @@ SlerpSegment slerp_segment(const glm::dvec4& a, const glm::dvec4& b) {
   return s;
 }
 
-// b: already negated where s.flip.
-glm::dvec4 slerp_short(const glm::dvec4& a, const glm::dvec4& b, double u, const SlerpSegment& s) {
+// From s.a to s.b (already negated where s.flip) at fraction u.
+glm::dvec4 slerp_short(const SlerpSegment& s, double u) {
+  const glm::dvec4 &a = s.a, &b = s.b;
   if (s.angle == 0.0) return glm::normalize(a + (b - a) * u);
   // sin((1-u) th) / sin th = cos(u th) - cos th sin(u th) / sin th: one sin and cos of u th.
   double su, cu;
@@ -122,12 +123,8 @@ glm::dvec4 evaluate(const Channel& ch, const KeyPosition& at) {
       if (rot) {
         // Prepared segments hold the keys normalised (and flipped) once. (A segment constructed here
         // for both cases was zeroed on every call, a rep stos: about a quarter of the pose time.)
-        if (ch.segments.size() + 1 == ch.times.size()) {
-          const SlerpSegment& s = ch.segments[k];
-          return slerp_short(s.a, s.b, u, s);
-        }
-        const SlerpSegment s = slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1)));
-        return slerp_short(s.a, s.b, u, s);
+        if (ch.segments.size() + 1 == ch.times.size()) return slerp_short(ch.segments[k], u);
+        return slerp_short(slerp_segment(glm::normalize(key(ch, k, 1)), glm::normalize(key(ch, k + 1, 1))), u);
       }
       return key(ch, k, 1) * (1 - u) + key(ch, k + 1, 1) * u;
     case Interpolation::kCubicSpline: {

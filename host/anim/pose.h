@@ -76,8 +76,8 @@ TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model,
 // The per-frame form, from the sampled local transforms of every node and the instance's placement
 // `root` (model = root * the node chain), without model matrices: each joint's relative pose is the
 // product of the locals in TwoPhaseBind::relative_nodes, and where that is a single local with
-// positive scales (and, for a root joint, no placement) its rotation, translation and scale are taken
-// as they are instead of split from a matrix (the same transform up to rounding). `bind` is
+// positive scales (and, for a root joint, no placement) its rotation (normalised), translation and
+// scale are taken instead of split from a matrix (the same transform up to rounding). `bind` is
 // two_phase_bind(c); `out`'s memory is reused. Throws std::invalid_argument when the sizes do not
 // match the character.
 void two_phase(const asset::Character& c, std::span<const Trs> locals, const glm::dmat4& root, const PaletteOptions& opt,

@@ -271,13 +271,17 @@ TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
           }
         }
   }
-  // Bad input, named: a bind of another character, locals of another size, a parent joint that is not
-  // an ancestor.
+  // Bad input, named: a bind of another character, model matrices or locals of another size, a parent
+  // joint that is not an ancestor.
   anim::TwoPhase out;
   const auto& c = walker();
   const auto bind = anim::two_phase_bind(c);
   auto locals = anim::sample_locals(c, 0, 0.1, anim::Wrap::kLoop);
   EXPECT_THROW(anim::two_phase(c, locals, glm::dmat4(1.0), {}, anim::TwoPhaseBind{}, out), std::invalid_argument);
+  std::vector<glm::dmat4> model(c.nodes.size());
+  anim::local_to_model(c, locals, model);
+  model.pop_back();
+  EXPECT_THROW(anim::two_phase(c, model, {}, &bind), std::invalid_argument);
   locals.pop_back();
   EXPECT_THROW(anim::two_phase(c, locals, glm::dmat4(1.0), {}, bind, out), std::invalid_argument);
   asset::Character bad = c;
