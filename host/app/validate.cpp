@@ -1,5 +1,6 @@
 #include "app/validate.h"
 
+#include "anim/pose.h"
 #include "cl/devices.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
@@ -38,6 +39,10 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
   const ref::Mesh mesh = ref::to_ref_mesh(c);
   cl::Skinner sk(rt, cl::pack_rest(c));
   const double diag = diagonal(mesh);
+  // The kernels run on the palettes the Service builds (its bind paths: rigid dual quaternions for
+  // DLB, the locals for two-phase); the reference skins the model-matrix palettes, a separate path,
+  // so the report covers the Service's pose evaluation as well as the kernels.
+  const anim::TwoPhaseBind bind = anim::two_phase_bind(c);
   std::vector<MethodReport> out;
   for (cl::Method m : opt.methods) {
     MethodReport r;
@@ -50,10 +55,10 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
     for (std::uint32_t f = 0; f < opt.frames; ++f) {
       const double t = f / opt.fps;
       std::vector<cl::InstancePalette> pal;
-      for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m));
+      for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m, &bind));
       const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride), opt.instances, stride, false, nullptr, opt.format);
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
-        const auto want = reference_skin(m, mesh, pal[i]);
+        const auto want = reference_skin(m, mesh, instance_palette(c, specs[i], t, m));
         for (std::uint32_t v = 0; v < V; ++v) {
           float words[CS_STREAM_FLOATS_TANGENTS];
           for (std::uint32_t k = 0; k < S; ++k) words[k] = res[cl::output_index(opt.layout, i, v, k, V, S)];
@@ -109,7 +114,7 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
   char line[512];
   o << "model " << model << "\ndevice " << rt.info().name << " (" << rt.info().platform_name << ")\n"
     << opt.instances << " instances x " << opt.frames << " frames, " << cl::layout_name(opt.layout) << " output, "
-    << cl::format_name(opt.format) << "\n";
+    << cl::format_name(opt.format) << "; the device skins the Service's palettes, the reference the model-matrix ones\n";
   std::snprintf(line, sizeof line, "%-16s %12s %12s %12s %10s %10s  %s\n", "method", "max |dp|", "mean |dp|", "max/diag", "normal deg",
                 "non-finite", "verdict (tolerance)");
   o << line;

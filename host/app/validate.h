@@ -1,5 +1,6 @@
 // `crowdskin validate`: skins a character on the device and with the double-precision reference and
-// reports the differences per method against named tolerances.
+// reports the differences per method against named tolerances. The device skins the palettes the
+// Service builds (with the character's two-phase bind); the reference skins the model-matrix palettes.
 #pragma once
 
 #include "app/workload.h"
