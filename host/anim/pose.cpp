@@ -86,6 +86,17 @@ void write_dq_palette(const asset::Character& c, std::span<const glm::dmat4> ski
   for (std::size_t j = 0; j < q.size(); ++j) write_dq(q[j], out + j * stride);
 }
 
+bool sign_against_parent(const TwoPhaseBind& bind, std::span<dq::dualquatd> q) {
+  if (q.size() != bind.order.size()) return false;
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    const int p = bind.parents[k];
+    if (p < 0) continue;
+    dq::dualquatd& x = q[bind.order[k]];
+    if (dq::dot4(q[bind.order[std::size_t(p)]].real, x.real) < 0.0) x = -x;
+  }
+  return true;
+}
+
 TwoPhaseBind two_phase_bind(const asset::Character& c) {
   const std::size_t n = c.joints.size();
   TwoPhaseBind b;

@@ -71,6 +71,10 @@ struct TwoPhaseBind {
 };
 inline constexpr double kRigidTolerance = 1e-6;
 TwoPhaseBind two_phase_bind(const asset::Character& c);
+// dq::sign_against_parent over the bind's joint order (parents first), without its bookkeeping: the
+// pose threads call it per instance. `q` holds the palette in joint order; false, leaving q untouched,
+// when its size is not the bind's.
+bool sign_against_parent(const TwoPhaseBind& bind, std::span<dq::dualquatd> q);
 TwoPhase two_phase(const asset::Character& c, std::span<const glm::dmat4> model, const PaletteOptions& opt = {},
                    const TwoPhaseBind* bind = nullptr);
 // The per-frame form, from the sampled local transforms of every node and the instance's placement

@@ -43,6 +43,7 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   p.matrices.clear();
   p.dqs.clear();
   auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
+    if (bind && anim::sign_against_parent(*bind, q)) return;
     thread_local std::vector<int> parents;
     parents.resize(c.joints.size());
     for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;

@@ -333,3 +333,38 @@ TEST(Palette, TwoPhaseWithAMirroredNodeIsDlb) {
       }
   }
 }
+
+// The bind's sign pass is dq::sign_against_parent, on characters whose joint list is and is not in
+// node order (the bind walks parents first whatever the list order), with random signs in.
+TEST(Palette, BindSignPassMatchesTheGenericOne) {
+  std::vector<std::pair<std::string, asset::Character>> chars;
+  chars.emplace_back("crowd_walker", walker());
+  chars.emplace_back("synthetic", asset::make_synthetic(50, 54, 4));
+  asset::Character reversed = walker();  // the joint list backwards: children before their parents
+  std::reverse(reversed.joints.begin(), reversed.joints.end());
+  const int n = int(reversed.joints.size());
+  for (auto& jt : reversed.joints)
+    if (jt.parent >= 0) jt.parent = n - 1 - jt.parent;
+  chars.emplace_back("walker, joints reversed", reversed);
+  test::Rng rng(7);
+  for (const auto& [name, c] : chars) {
+    const auto bind = anim::two_phase_bind(c);
+    std::vector<int> parents;
+    for (const auto& jt : c.joints) parents.push_back(jt.parent);
+    for (int trial = 0; trial < 20; ++trial) {
+      std::vector<dq::dualquatd> a(c.joints.size());
+      for (auto& q : a) q = rng.rigid();
+      auto b = a;
+      ASSERT_TRUE(anim::sign_against_parent(bind, a)) << name;
+      ASSERT_TRUE(dq::sign_against_parent<double>(parents, b)) << name;
+      for (std::size_t j = 0; j < a.size(); ++j) {
+        EXPECT_EQ(a[j], b[j]) << name << " joint " << j;
+        if (parents[j] >= 0) {
+          EXPECT_GE(dq::dot4(a[std::size_t(parents[j])].real, a[j].real), 0.0) << name << " joint " << j;
+        }
+      }
+    }
+  }
+  std::vector<dq::dualquatd> short_palette(3);
+  EXPECT_FALSE(anim::sign_against_parent(anim::two_phase_bind(walker()), short_palette));
+}
