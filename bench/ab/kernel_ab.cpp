@@ -2,13 +2,13 @@
 // 1 (a device or build failure, with its message), 2 (bad arguments).
 //
 //   crowdskin_kernel_ab [--instances N] [--method M] [--layout L] [--format F] [--rounds R]
-//                       VARIANT [VARIANT...]
+//                       [--model synthetic:V,J,K] VARIANT [VARIANT...]
 //   VARIANT: DIR[:OPTIONS] — the kernels read from DIR (as CROWDSKIN_KERNEL_DIR; "-" for the embedded
 //            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
 //            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant.
 //
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
-// synthetic:5002,54,4 workload; the speed of each variant against the first is the median over rounds
+// synthetic:5002,54,4 workload (or --model's); the speed of each variant against the first is the median over rounds
 // of the ratio of the two device times of the same round, so that the machine's swings (10-40 %
 // between runs here) hit both sides of each ratio alike. Separate BM_Kernel runs are not comparable
 // at that noise. Prints, per variant, the median and best M vertices/s and that paired median ratio.
@@ -39,7 +39,8 @@ double median(std::vector<double> v) {
 int usage(const char* why) {
   std::fprintf(stderr,
                "crowdskin_kernel_ab: %s\nusage: crowdskin_kernel_ab [--instances N] [--method lbs|dlb|dlb-precomputed|dlb-scale]\n"
-               "       [--layout instance-major|vertex-major] [--format f32|oct16|f16] [--rounds R] DIR[:OPTIONS][@LAYOUT]...\n",
+               "       [--layout instance-major|vertex-major] [--format f32|oct16|f16] [--rounds R] [--model synthetic:V,J,K]\n"
+               "       DIR[:OPTIONS][@LAYOUT]...\n",
                why);
   return 2;
 }
@@ -58,6 +59,8 @@ int main(int argc, char** argv) try {
   auto method = cs::cl::Method::kDlb;
   auto layout = cs::cl::Layout::kInstanceMajor;
   auto format = cs::cl::Format::kF32;
+  std::string model = "synthetic:5002,54,4";
+  std::uint32_t mv = 5002, mj = 54, mk = 4;
   std::vector<std::string> specs;
   std::vector<Variant> variants;
   try {  // bad arguments are usage errors (exit 2)
@@ -69,6 +72,11 @@ int main(int argc, char** argv) try {
       else if (arg == "--method" && has_value) method = cs::cl::parse_method(argv[++a]);
       else if (arg == "--layout" && has_value) layout = parse_layout(argv[++a]);
       else if (arg == "--format" && has_value) format = cs::cl::parse_format(argv[++a]);
+      else if (arg == "--model" && has_value) {
+        model = argv[++a];
+        if (!cs::asset::parse_synthetic(model, &mv, &mj, &mk))
+          throw std::invalid_argument("--model '" + model + "': only synthetic:V,J,K models are taken here");
+      }
       else if (arg.rfind("--", 0) == 0) return usage(("unknown or incomplete option " + arg).c_str());
       else specs.push_back(arg);
     }
@@ -92,7 +100,7 @@ int main(int argc, char** argv) try {
   }
 
   cs::cl::Runtime rt("");
-  const auto c = cs::asset::make_synthetic(5002, 54, 4);
+  const auto c = cs::asset::make_synthetic(mv, mj, mk);
   const std::uint32_t stride = cs::cl::palette_stride(n), joints = std::uint32_t(c.joints.size());
   std::vector<cs::cl::InstancePalette> pal;
   for (const auto& s : cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale))
@@ -123,7 +131,7 @@ int main(int argc, char** argv) try {
   for (int r = 0; r < rounds; ++r)
     for (std::size_t k = 0; k < variants.size(); ++k) t[k].push_back(launch(k));
   const double verts = double(c.mesh.vertex_count()) * n;
-  std::printf("synthetic:5002,54,4 %s %s N=%u, %d paired rounds\n", cs::cl::method_name(method), cs::cl::format_name(format), n, rounds);
+  std::printf("%s %s %s N=%u, %d paired rounds\n", model.c_str(), cs::cl::method_name(method), cs::cl::format_name(format), n, rounds);
   for (std::size_t k = 0; k < variants.size(); ++k) {
     std::vector<double> ratio;
     for (int r = 0; r < rounds; ++r) ratio.push_back(t[0][r] / t[k][r]);

@@ -75,6 +75,9 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
   EXPECT_NE(r.out.find("dlb f32 N=16, 3 paired rounds"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("speed vs the first: 1.000"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("-@vertex-major"), std::string::npos) << r.out;
+  r = run("--instances 16 --rounds 2 --model synthetic:300,20,2 -", "", ab);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("synthetic:300,20,2 dlb f32 N=16, 2 paired rounds"), std::string::npos) << r.out;
 
   // Usage errors exit 2; a kernel directory without kernels is a build failure, exit 1.
   const struct {
@@ -89,6 +92,8 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
       {"- -@sideways", 2, "unknown layout 'sideways'"},
       {"--method nope -", 2, "unknown method 'nope'"},
       {"--instances many -", 2, "usage:"},
+      {"--model walker.glb -", 2, "only synthetic:V,J,K models"},
+      {"--model synthetic:10,2,3 -", 2, "synthetic:10,2,3"},
       {"--instances 16 --rounds 1 /nonexistent/kernels", 1, "/nonexistent/kernels/skin.cl cannot be read"},
   };
   for (const auto& b : bad) {
