@@ -10,8 +10,9 @@
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
 // synthetic:5002,54,4 workload (or --model's); the speed of each variant against the first is the
 // median over rounds of the ratio of the two device times of the same round, so that the machine's
-// swings (10-40 % between runs here) hit both sides of each ratio alike. Separate BM_Kernel runs are not comparable
-// at that noise. Prints, per variant, the median and best M vertices/s and that paired median ratio.
+// swings (10-40 % between runs here) hit both sides of each ratio alike. Separate BM_Kernel runs
+// are not comparable at that noise. Prints, per variant, the median and best M vertices/s and that
+// paired median ratio.
 #include "app/workload.h"
 #include "asset/synthetic.h"
 #include "cl/skinner.h"
