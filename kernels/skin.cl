@@ -38,18 +38,18 @@
 #else
 #define CS_S CS_STREAM_FLOATS
 #endif
-/* Instance-major output is staged and written CS_TILE_VERTICES vertices at a time: 8, or 16 for f16
- * (T * S must be a multiple of 16 so that every written run is 64-byte aligned for the streaming
- * stores, and CS_WORK_GROUP_VERTICES a multiple of T). Short tiles measured faster (paired launches,
- * DLB at 4096 instances: 8 vertices 1.12x the speed of 32): the burst of stores after each tile is
- * shorter. */
+/* Instance-major output is staged CS_TILE_VERTICES vertices at a time: 8, or 16 for f16 (T * S must
+ * be a multiple of 16 so that every written run is 64-byte aligned for the streaming stores, and
+ * CS_WORK_GROUP_VERTICES a multiple of T), and written a group of 16 staged values at a time (see
+ * CS_CHUNK). When each tile was written in one burst, 8 vertices measured 1.12x the speed of 32 (paired
+ * launches, DLB at 4096 instances); with the groups written as they complete, 8 and 16 read the same. */
 #if CS_S == CS_STREAM_FLOATS_F16
 #define CS_TILE_VERTICES 16
 #else
 #define CS_TILE_VERTICES 8
 #endif
-#if (CS_TILE_VERTICES * CS_S) % 16 != 0 || CS_WORK_GROUP_VERTICES % CS_TILE_VERTICES != 0
-#error "CS_TILE_VERTICES must fill whole 16-float groups and divide CS_WORK_GROUP_VERTICES"
+#if (CS_TILE_VERTICES * CS_S) % 16 != 0 || CS_WORK_GROUP_VERTICES % CS_TILE_VERTICES != 0 || CS_S >= 16
+#error "CS_TILE_VERTICES must fill whole 16-float groups and divide CS_WORK_GROUP_VERTICES, and a vertex must have fewer than 16 values"
 #endif
 
 /* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the
@@ -364,9 +364,6 @@ CS_INLINE void transpose16(lf r[16]) {
 #endif
 
 #if CS_TILED
-/* Staged vectors of a full tile, in groups of 16 (one transpose each). */
-#define CS_TILE_GROUPS (CS_TILE_VERTICES * CS_S / 16)
-
 /* Writes group g (staged vectors 16g..16g+15) of a tile staged from vertex v_begin: one 16 x 16
  * transpose, then one 64-byte line to each instance. 64-byte aligned: instance_stride and v_begin * S
  * (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
@@ -379,13 +376,11 @@ CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0,
   _Pragma("unroll") for (uint l = 0; l < CS_LANES; ++l) if (l < lanes) store_stream(r[l], base + (size_t)l * prm.instance_stride);
 }
 
-/* Writes a tile of v_end - v_begin vertices at once: the whole groups, then the rest value by value
- * (a short tile, the last of a work-item's range). */
-CS_INLINE void flush(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, const lf* tile) {
+/* Writes the values of a tile of v_end - v_begin vertices from group g on, value by value: what a
+ * short tile (the last of a work-item's range) leaves after its whole groups; nothing for a full one. */
+CS_INLINE void flush_rest(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, uint g, const lf* tile) {
   const uint n = (v_end - v_begin) * CS_S;
   const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
-  uint g = 0;
-  for (; (g + 1) * 16 <= n; ++g) flush_group(out, prm, i0, v_begin, g, tile);
   global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S;
   for (uint f = g * 16; f < n; ++f) {
     float tmp[CS_LANES];
@@ -413,51 +408,33 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
       global const float *pal, global float *out, const cs_skin_params prm
 
 /* A work-item's loop over its CS_WORK_GROUP_VERTICES vertices, BODY skinning vertex v (staging it at
- * tile position v - v_begin when tiled). Tiled with INTERLEAVE, two tiles are staged in turn: while one
- * is filled, the previous one is written a group at a time, after vertices 0, T/G, 2T/G... of the new
- * one (T vertices, G groups), so that the shuffles and streaming stores interleave with the arithmetic
- * instead of coming in one burst per tile (paired launches at 4096 instances: DLB 1.06x, dlb-scale
- * 1.04x; LBS, whose two 12-row matrices leave fewer registers, 0.98x, so it writes each tile at once,
- * as does every short tile, the last of a range). */
+ * tile position v - v_begin when tiled). Tiled, each group of 16 staged vectors is transposed and
+ * written as soon as the vertex that completes it is staged (after vertices 2, 5 and 7 of an 8-vertex
+ * f32 tile), so that the shuffles and streaming stores interleave with the arithmetic instead of
+ * coming in one burst per tile. Paired launches at 4096 instances, against the previous schedule (two
+ * tiles in turn, the previous one written a group at a time during the next): DLB 1.034-1.053,
+ * dlb-precomputed 1.06, dlb-scale 1.04, oct16 1.03, f16 1.00, 256 instances 1.05, and LBS 1.04
+ * against its burst per tile. Not from the smaller staging area: 16-vertex tiles read the same. */
 /* The work-item's 16 instances (from i0) and vertices [wg_begin, wg_end). */
 #define CS_RANGE                                                                      \
   const uint i0 = get_global_id(1) * CS_LANES;                                        \
   const uint wg_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                    \
   const uint wg_end = min(wg_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count);
 #if CS_TILED
-#define CS_CHUNK_0(BODY)                                                                          \
+#define CS_CHUNK(BODY)                                                                            \
   CS_RANGE                                                                                        \
   lf tile[CS_TILE_VERTICES * CS_S];                                                               \
   for (uint v_begin = wg_begin; v_begin < wg_end; v_begin += CS_TILE_VERTICES) {                  \
     const uint v_end = min(v_begin + (uint)CS_TILE_VERTICES, wg_end);                             \
-    for (uint v = v_begin; v < v_end; ++v) BODY;                                                  \
-    flush(out, prm, i0, v_begin, v_end, tile);                                                    \
-  }
-#define CS_CHUNK_1(BODY)                                                                          \
-  CS_RANGE                                                                                        \
-  lf tiles[2][CS_TILE_VERTICES * CS_S];                                                           \
-  uint prev_begin = 0, has_prev = 0, t = 0;                                                       \
-  for (uint v_begin = wg_begin; v_begin < wg_end; v_begin += CS_TILE_VERTICES, t ^= 1) {          \
-    const uint v_end = min(v_begin + (uint)CS_TILE_VERTICES, wg_end);                             \
-    lf* tile = tiles[t];                                                                          \
-    const lf* prev = tiles[t ^ 1];                                                                \
-    uint g = 0;                                                                                   \
+    uint g = 0; /* the next group to write; S < 16, so a vertex completes at most one */          \
     for (uint v = v_begin; v < v_end; ++v) {                                                      \
       BODY;                                                                                       \
-      if (has_prev && g < CS_TILE_GROUPS && v - v_begin == g * CS_TILE_VERTICES / CS_TILE_GROUPS) \
-        flush_group(out, prm, i0, prev_begin, g++, prev);                                         \
+      if ((v - v_begin + 1) * CS_S >= (g + 1) * 16) flush_group(out, prm, i0, v_begin, g++, tile); \
     }                                                                                             \
-    if (has_prev)                                                                                 \
-      for (; g < CS_TILE_GROUPS; ++g) flush_group(out, prm, i0, prev_begin, g, prev);             \
-    has_prev = v_end - v_begin == CS_TILE_VERTICES;                                               \
-    prev_begin = v_begin;                                                                         \
-    if (!has_prev) flush(out, prm, i0, v_begin, v_end, tile);                                     \
-  }                                                                                               \
-  if (has_prev)                                                                                   \
-    for (uint g = 0; g < CS_TILE_GROUPS; ++g) flush_group(out, prm, i0, prev_begin, g, tiles[t ^ 1]);
-#define CS_CHUNK(INTERLEAVE, BODY) CS_CHUNK_##INTERLEAVE(BODY)
+    flush_rest(out, prm, i0, v_begin, v_end, g, tile);                                            \
+  }
 #else
-#define CS_CHUNK(INTERLEAVE, BODY)                                                                \
+#define CS_CHUNK(BODY)                                                                            \
   CS_RANGE                                                                                        \
   for (uint v = wg_begin; v < wg_end; ++v) {                                                      \
     const uint v_begin = wg_begin;                                                                \
@@ -477,11 +454,11 @@ CS_INLINE void dlb_vertex(CS_KERNEL_ARGS, uint comps, uint offset, int per_verte
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb(CS_KERNEL_ARGS) {
-  CS_CHUNK(1, dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 1, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 1, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed(CS_KERNEL_ARGS) {
-  CS_CHUNK(1, dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
@@ -498,7 +475,7 @@ CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_ARGS) {
-  CS_CHUNK(0, lbs_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(lbs_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
 }
 
 /* Two-phase (Section 4.2): phase one blends the scale/shear rows C'_i linearly, phase two is DLB of
@@ -523,5 +500,5 @@ CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_scale(CS_KERNEL_ARGS) {
-  CS_CHUNK(1, dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
 }
