@@ -71,7 +71,7 @@ RunResult run_crowd(const RunOptions& opt) {
   const auto several = split_devices(opt.device);
   if (opt.roofline) {
     cl::Runtime probe_rt(several.empty() ? opt.device : several.front());
-    res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 3);
+    res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 5);
   }
   // The Services below live side by side, so they share the memory one Service would take, in equal
   // parts: the given cap, or (per device) the default share of its global memory.

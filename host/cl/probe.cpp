@@ -2,29 +2,25 @@
 
 #include "cl/skinner.h"
 
-#include <algorithm>
-#include <vector>
-
 namespace cs::cl {
 
 namespace {
 double seconds(const ::cl::Event& e) {
   return double(e.getProfilingInfo<CL_PROFILING_COMMAND_END>() - e.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
 }
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-// Median device seconds of `repeats` launches, after one untimed launch (it touches the pages).
-double median_seconds(Runtime& rt, const ::cl::Kernel& k, const ::cl::NDRange& global, const ::cl::NDRange& local, int repeats) {
-  std::vector<double> t;
+// The fastest device seconds of `repeats` launches, after one untimed launch (it touches the pages).
+// A probe measures a ceiling, and the shared machine's swings can only slow a launch, so the fastest
+// launch is the estimate (a median of 3 read half the FMA rate and half the 16-stream bandwidth in
+// one run, which put kernels at 93-95 % of a "roofline" they had run at 60 % of minutes before).
+double fastest_seconds(Runtime& rt, const ::cl::Kernel& k, const ::cl::NDRange& global, const ::cl::NDRange& local, int repeats) {
+  double best = 0;
   for (int n = 0; n <= repeats; ++n) {
     ::cl::Event e;
     rt.queue().enqueueNDRangeKernel(k, ::cl::NullRange, global, local, nullptr, &e);
     e.wait();
-    if (n) t.push_back(seconds(e));
+    if (n && (best == 0 || seconds(e) < best)) best = seconds(e);
   }
-  return median(t);
+  return best;
 }
 }  // namespace
 
@@ -41,7 +37,7 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
       w.setArg(0, out);
       w.setArg(1, 1.0f);
       (name[11] == 0 ? r.write_bytes_per_s : r.write_nt_bytes_per_s) =
-          double(items * chunk) / median_seconds(rt, w, ::cl::NDRange(items), ::cl::NDRange(1), repeats);
+          double(items * chunk) / fastest_seconds(rt, w, ::cl::NDRange(items), ::cl::NDRange(1), repeats);
     }
     // Blocks of 16 streams of 40 runs (a 5000-vertex instance: 120 KB) in the same buffer, 1921 lines
     // apart (odd, as instance_stride() gives) and 1920 (even). Only the runs count as bytes written.
@@ -54,7 +50,7 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
       w.setArg(1, stride);
       w.setArg(2, 1.0f);
       (lines % 2 ? r.write_nt_lanes_bytes_per_s : r.write_nt_lanes_even_bytes_per_s) =
-          double(blocks) * 16 * run * runs * sizeof(float) / median_seconds(rt, w, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), repeats);
+          double(blocks) * 16 * run * runs * sizeof(float) / fastest_seconds(rt, w, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), repeats);
     }
     const cl_uint iters = 20000;
     const std::size_t fitems = std::size_t(rt.info().compute_units) * 64;
@@ -63,7 +59,7 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
     f.setArg(0, fout);
     f.setArg(1, iters);
     f.setArg(2, 0.5f);
-    r.flops_per_s = double(fitems) * iters * 8 * 16 * 2 / median_seconds(rt, f, ::cl::NDRange(fitems), ::cl::NDRange(1), repeats);
+    r.flops_per_s = double(fitems) * iters * 8 * 16 * 2 / fastest_seconds(rt, f, ::cl::NDRange(fitems), ::cl::NDRange(1), repeats);
   } catch (const ::cl::Error& e) {
     rt.fail(e, "running the roofline probes");
   }

@@ -1,5 +1,5 @@
 // Roofline probes on an OpenCL device (kernels/probe.cl): write bandwidth and peak FMA throughput,
-// measured from profiling events (medians of `repeats` runs).
+// measured from profiling events (the fastest of `repeats` runs: a probe measures a ceiling).
 #pragma once
 
 #include "cl/runtime.h"
