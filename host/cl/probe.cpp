@@ -11,14 +11,15 @@ double seconds(const ::cl::Event& e) {
 // The fastest device seconds of `repeats` launches, after one untimed launch (it touches the pages).
 // A probe measures a ceiling, and the shared machine's swings can only slow a launch, so the fastest
 // launch is the estimate (a median of 3 read half the FMA rate and half the 16-stream bandwidth in
-// one run, which put kernels at 93-95 % of a "roofline" they had run at 60 % of minutes before).
+// one run, which put kernels at 87-95 % of a "roofline" they had run at 60 % of minutes before).
 double fastest_seconds(Runtime& rt, const ::cl::Kernel& k, const ::cl::NDRange& global, const ::cl::NDRange& local, int repeats) {
   double best = 0;
   for (int n = 0; n <= repeats; ++n) {
     ::cl::Event e;
     rt.queue().enqueueNDRangeKernel(k, ::cl::NullRange, global, local, nullptr, &e);
     e.wait();
-    if (n && (best == 0 || seconds(e) < best)) best = seconds(e);
+    const double s = seconds(e);
+    if (n && (best == 0 || s < best)) best = s;
   }
   return best;
 }
