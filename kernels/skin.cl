@@ -413,7 +413,7 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
  * f32 tile), so that the shuffles and streaming stores interleave with the arithmetic instead of
  * coming in one burst per tile. Paired launches at 4096 instances, against the previous schedule (two
  * tiles in turn, the previous one written a group at a time during the next): DLB 1.034-1.053,
- * dlb-precomputed 1.06, dlb-scale 1.04, oct16 1.03, f16 1.00, 256 instances 1.05, and LBS 1.04
+ * dlb-precomputed 1.06, dlb-scale 1.04, oct16 1.03, f16 1.00-1.02, 256 instances 1.04, and LBS 1.03-1.04
  * against its burst per tile. Not from the smaller staging area: 16-vertex tiles read the same. */
 /* The work-item's 16 instances (from i0) and vertices [wg_begin, wg_end). */
 #define CS_RANGE                                                                      \
