@@ -6,6 +6,11 @@
  *                float32 FMA throughput (2 flops per lane per FMA).
  * Work-groups of one work-item, like the skinning kernels. */
 #define CS_PROBE_CHUNK 256
+/* Without AVX-512, clang warns at every float16 argument that its ABI differs (-Wpsabi) and PoCL
+ * prints "N warnings generated." to the program's stderr: the values never cross a real call. */
+#ifdef __clang__
+#pragma clang diagnostic ignored "-Wpsabi"
+#endif
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_write(global float* out, float seed) {
   global float* o = out + (size_t)get_global_id(0) * CS_PROBE_CHUNK * 16;

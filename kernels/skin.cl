@@ -16,6 +16,12 @@
  */
 #include "abi.h"
 
+/* Without AVX-512, clang warns at every float16 argument of a helper that its ABI differs (-Wpsabi)
+ * and PoCL prints "N warnings generated." to the program's stderr; the helpers are all inlined. */
+#ifdef __clang__
+#pragma clang diagnostic ignored "-Wpsabi"
+#endif
+
 #ifndef CS_MAXINF
 #define CS_MAXINF 4
 #endif

@@ -308,7 +308,7 @@ TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
   CROWDSKIN_REQUIRE_OPENCL();
   auto r = run("run --instances 40 --frames 3 --json");
   ASSERT_EQ(r.code, 0) << r.out;
-  const auto j = nlohmann::json::parse(r.out);
+  const auto j = nlohmann::json::parse(r.std_out);
   ASSERT_EQ(j["methods"].size(), 4u);
   for (const auto& m : j["methods"]) {
     EXPECT_GT(m["kernel_vertices_per_s"].get<double>(), 0.0);
@@ -325,7 +325,7 @@ TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
   }
   r = run("run synthetic:5002,54,4 --instances 16 --frames 2 --method lbs --json");
   ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_EQ(nlohmann::json::parse(r.out)["workload"]["vertices"], 5002);
+  EXPECT_EQ(nlohmann::json::parse(r.std_out)["workload"]["vertices"], 5002);
 }
 
 // Two PoCL devices of different speed (POCL_DEVICES="basic pthread"): run splits the instances by
@@ -340,8 +340,7 @@ TEST(MultiDevice, SplitByMeasuredThroughputAndSameOutput) {
   EXPECT_NE(r.out.find("is given twice"), std::string::npos) << r.out;
   const auto two = run("run --device 0,1 --instances 256 --frames 6 --method dlb --json", env);
   ASSERT_EQ(two.code, 0) << two.out;
-  const std::string& out = two.out;
-  const auto j = nlohmann::json::parse(out);
+  const auto j = nlohmann::json::parse(two.std_out);
   const auto& devs = j["methods"][0]["devices"];
   ASSERT_EQ(devs.size(), 2u);
   EXPECT_EQ(devs[0]["instances"].get<int>() + devs[1]["instances"].get<int>(), 256);

@@ -4,25 +4,38 @@
 #include <array>
 #include <cstdio>
 #include <string>
+#include <cstdlib>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace cs::test {
 
 struct Run {
   int code;
-  std::string out;
+  std::string out;      // stdout, then stderr
+  std::string std_out;  // stdout alone: what a --json command prints, whatever the driver says on stderr
 };
 
 // `env` is prepended to the command line (e.g. "OCL_ICD_VENDORS=/nonexistent"); `binary` is the
-// program (default: the crowdskin command).
+// program (default: the crowdskin command). stderr goes through a temporary file, so that a JSON
+// result can be parsed from stdout alone (PoCL's compiler may print to stderr on a cold cache).
 inline Run run(const std::string& args, const std::string& env = "", const std::string& binary = CROWDSKIN_BINARY) {
-  const std::string cmd = env + " " + binary + " " + args + " 2>&1";
+  char err_path[] = "/tmp/crowdskin-test-stderr-XXXXXX";
+  const int fd = mkstemp(err_path);
+  if (fd >= 0) close(fd);
+  const std::string cmd = env + " " + binary + " " + args + " 2>" + err_path;
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
   while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
   const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+  std::string err;
+  if (FILE* e = std::fopen(err_path, "rb")) {
+    while (std::size_t n = std::fread(buf.data(), 1, buf.size(), e)) err.append(buf.data(), n);
+    std::fclose(e);
+  }
+  std::remove(err_path);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out + err, out};
 }
 
 }  // namespace cs::test
