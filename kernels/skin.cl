@@ -1,16 +1,19 @@
 /* crowdskin skinning kernels: LBS, DLB (per-vertex antipodality or precomputed signs), two-phase DLB.
  *
- * One work-item skins one vertex for CS_LANES (16) instances at once with explicit float16
- * arithmetic: rest data and joint indices are uniform across the lanes, palettes are joint-major
- * with instances innermost (see abi.h), so every palette component is one contiguous vload16.
- * NDRange: (ceil(vertex_count / CS_WORK_GROUP_VERTICES), palette_stride / CS_LANES), local size
- * (1, 1): a work-item loops over CS_WORK_GROUP_VERTICES consecutive vertices of the same 16
+ * One work-item skins one vertex for CS_VEC instances at once with explicit float16 (CS_VEC 16)
+ * or float8 (CS_VEC 8) arithmetic: rest data and joint indices are uniform across the lanes,
+ * palettes are joint-major with instances innermost in blocks of CS_LANES (16, see abi.h), so every
+ * palette component is one contiguous vload16, or one half of a block's row for float8.
+ * NDRange: (ceil(vertex_count / CS_WORK_GROUP_VERTICES), palette_stride / CS_VEC), local size
+ * (1, 1): a work-item loops over CS_WORK_GROUP_VERTICES consecutive vertices of the same CS_VEC
  * instances. Vertex chunks are the fastest-varying dimension, so consecutive work-groups use the
  * same instance block and its (tiled, contiguous) palette stays in L1/L2 instead of being reloaded
  * from memory by every work-group. Work-groups of one work-item: PoCL's work-item loops around
  * explicit float16 code measured 2x slower.
  *
- * Build options: -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout),
+ * Build options: -DCS_VEC=16|8 (lanes per work-item: the host picks 8 on CPUs whose native float
+ * vector is 8 wide, AVX2 without AVX-512, where float16 values take two registers each and the
+ * blend spills), -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout),
  * -DCS_FORMAT (output format, abi.h), -DCS_TANGENTS=0|1 (tangent stream; must match prm.flags).
  * Every kernel follows the double-precision reference in host/ref (same fallbacks).
  */
@@ -22,6 +25,12 @@
 #pragma clang diagnostic ignored "-Wpsabi"
 #endif
 
+#ifndef CS_VEC
+#define CS_VEC 16
+#endif
+#if CS_VEC != 16 && CS_VEC != 8
+#error "CS_VEC must be 16 or 8"
+#endif
 #ifndef CS_MAXINF
 #define CS_MAXINF 4
 #endif
@@ -45,7 +54,7 @@
 #define CS_S CS_STREAM_FLOATS
 #endif
 /* Instance-major output is staged CS_TILE_VERTICES vertices at a time: 8, or 16 for f16 (T * S must
- * be a multiple of 16 so that every written run is 64-byte aligned for the streaming stores, and
+ * be a multiple of 16 so that every tile starts 64-byte aligned for the streaming stores, and
  * CS_WORK_GROUP_VERTICES a multiple of T), and written a group of 16 staged values at a time (see
  * CS_CHUNK). When each tile was written in one burst, 8 vertices measured 1.12x the speed of 32 (paired
  * launches, DLB at 4096 instances); with the groups written as they complete, 8 and 16 read the same. */
@@ -55,26 +64,47 @@
 #define CS_TILE_VERTICES 8
 #endif
 #if (CS_TILE_VERTICES * CS_S) % 16 != 0 || CS_WORK_GROUP_VERTICES % CS_TILE_VERTICES != 0 || CS_S >= 16
-#error "CS_TILE_VERTICES must fill whole 16-float groups and divide CS_WORK_GROUP_VERTICES, and a vertex must have fewer than 16 values"
+#error "CS_TILE_VERTICES must fill whole 16-float lines and divide CS_WORK_GROUP_VERTICES, and a vertex must have fewer than 16 values"
 #endif
 
 /* Every helper is force-inlined: PoCL leaves plain `inline` functions as calls, which pass the
  * float16 arrays through memory (measured: 3x slower). */
 #define CS_INLINE inline __attribute__((always_inline))
 
+#if CS_VEC == 16
 typedef float16 lf;
+typedef int16 li;
+typedef uint16 lu;
+#define CS_VLOAD vload16
+#define CS_VSTORE vstore16
+#define CS_VSTORE_HALF_RTE vstore_half16_rte
+#define as_lf as_float16
+#define as_li as_int16
+#define convert_lu convert_uint16
+#define convert_li_rte convert_int16_rte
+#else
+typedef float8 lf;
+typedef int8 li;
+typedef uint8 lu;
+#define CS_VLOAD vload8
+#define CS_VSTORE vstore8
+#define CS_VSTORE_HALF_RTE vstore_half8_rte
+#define as_lf as_float8
+#define as_li as_int8
+#define convert_lu convert_uint8
+#define convert_li_rte convert_int8_rte
+#endif
 
-/* A float16 store that bypasses the caches where the compiler can say so (the output is written once
- * and read by someone else; measured 2x the bandwidth of normal stores here). `p` must be 64-byte
- * aligned. */
+/* A vector store that bypasses the caches where the compiler can say so (the output is written once
+ * and read by someone else; measured 2x the bandwidth of normal stores here). `p` must be aligned
+ * to the vector (64 or 32 bytes). */
 CS_INLINE void store_stream(lf v, global float* p) {
 #ifdef __clang__
   __builtin_nontemporal_store(v, (global lf*)p);
 #else
-  vstore16(v, 0, p);
+  CS_VSTORE(v, 0, p);
 #endif
 }
-typedef int16 li;
 
 typedef struct {
   lf x, y, z;
@@ -92,10 +122,11 @@ CS_INLINE v3 add3(v3 a, v3 b) { return mk3(a.x + b.x, a.y + b.y, a.z + b.z); }
 CS_INLINE v3 scale3(v3 a, lf s) { return mk3(a.x * s, a.y * s, a.z * s); }
 CS_INLINE v3 cross3(v3 a, v3 b) { return mk3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
 CS_INLINE lf dot3(v3 a, v3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-/* Reciprocal (square root) estimates: on AVX-512 the 14-bit vrsqrt14ps / vrcp14ps, elsewhere the
- * device's native_ functions (PoCL lowers native_rsqrt to vsqrtps + vdivps: about 20 cycles of the
- * divider per vector, measured to cost more than the rest of the DLB vertex). */
-#if defined(__AVX512F__) && defined(__clang__)
+/* Reciprocal (square root) estimates: on AVX-512 the 14-bit vrsqrt14ps / vrcp14ps, on AVX the 12-bit
+ * vrsqrtps / vrcpps, elsewhere the device's native_ functions (PoCL lowers native_rsqrt to vsqrtps +
+ * vdivps: about 20 cycles of the divider per vector, measured to cost more than the rest of the DLB
+ * vertex). */
+#if CS_VEC == 16 && defined(__AVX512F__) && defined(__clang__)
 CS_INLINE lf rsqrt_est(lf x) { return __builtin_ia32_rsqrt14ps512_mask(x, (lf)(0.0f), (ushort)0xffff); }
 CS_INLINE lf recip_est(lf x) { return __builtin_ia32_rcp14ps512_mask(x, (lf)(0.0f), (ushort)0xffff); }
 /* any(m) as one vpcmpd + kortest: PoCL's any() extracts the 16 sign bits one by one (about 40
@@ -103,8 +134,32 @@ CS_INLINE lf recip_est(lf x) { return __builtin_ia32_rcp14ps512_mask(x, (lf)(0.0
 CS_INLINE int any_lane(li m) { return __builtin_ia32_cmpd512_mask(m, (li)(0), 4, (ushort)0xffff) != 0; }
 /* float -> int rounded to nearest even in one vcvtps2dq (the default MXCSR rounding). */
 CS_INLINE li round_int(lf x) { return __builtin_ia32_cvtps2dq512_mask(x, (li)(0), (ushort)0xffff, 4); }
+#elif defined(__AVX__) && defined(__clang__)
+/* AVX without AVX-512: the 256-bit estimates, on each half of a float16, and one Newton step as
+ * above (12 bits -> about 2e-7 relative; validate reads the same errors as with native_rsqrt).
+ * Paired launches on AMD EPYC Zen 2 against native_rsqrt / native_recip: DLB 1.03, LBS 1.04. */
+#ifdef __AVX512VL__
+CS_INLINE float8 rsqrt_est8(float8 x) { return __builtin_ia32_rsqrt14ps256_mask(x, (float8)(0.0f), (uchar)0xff); }
+CS_INLINE float8 recip_est8(float8 x) { return __builtin_ia32_rcp14ps256_mask(x, (float8)(0.0f), (uchar)0xff); }
 #else
-CS_INLINE li round_int(lf x) { return convert_int16_rte(x); }
+CS_INLINE float8 rsqrt_est8(float8 x) { return __builtin_ia32_rsqrtps256(x); }
+CS_INLINE float8 recip_est8(float8 x) { return __builtin_ia32_rcpps256(x); }
+#endif
+CS_INLINE int8 round_int8(float8 x) { return __builtin_ia32_cvtps2dq256(x); }
+#if CS_VEC == 8
+CS_INLINE lf rsqrt_est(lf x) { return rsqrt_est8(x); }
+CS_INLINE lf recip_est(lf x) { return recip_est8(x); }
+CS_INLINE li round_int(lf x) { return round_int8(x); }
+#else
+CS_INLINE lf rsqrt_est(lf x) { return (lf)(rsqrt_est8(x.lo), rsqrt_est8(x.hi)); }
+CS_INLINE lf recip_est(lf x) { return (lf)(recip_est8(x.lo), recip_est8(x.hi)); }
+CS_INLINE li round_int(lf x) { return (li)(round_int8(x.lo), round_int8(x.hi)); }
+#endif
+/* PoCL's any(): a vmovmskps of each half instead measured 1.05x for DLB but 0.89x for LBS (paired
+ * launches, AMD EPYC Zen 2), so the compiler's own is kept. */
+CS_INLINE int any_lane(li m) { return any(m); }
+#else
+CS_INLINE li round_int(lf x) { return convert_li_rte(x); }
 CS_INLINE lf rsqrt_est(lf x) { return native_rsqrt(x); }
 CS_INLINE lf recip_est(lf x) { return native_recip(x); }
 CS_INLINE int any_lane(li m) { return any(m); }
@@ -135,8 +190,8 @@ CS_INLINE v3 rest_normal(global const float* geom, uint v) {
 /* ------------------------------------------------------------------ dual quaternion blend */
 
 CS_INLINE void load_dq(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0, lf q[8]) {
-  global const float* p = pal + (((size_t)(i0 / CS_LANES) * joints + j) * comps + offset) * CS_LANES;
-  _Pragma("unroll") for (int c = 0; c < 8; ++c) q[c] = vload16(c, p);
+  global const float* p = pal + (((size_t)(i0 / CS_LANES) * joints + j) * comps + offset) * CS_LANES + i0 % CS_LANES;
+  _Pragma("unroll") for (int c = 0; c < 8; ++c) q[c] = CS_VLOAD(0, p + c * CS_LANES);
 }
 
 /* b = DLB of the vertex's influences (Eq. 11), NOT normalised, with Algorithm 2 signs when per_vertex,
@@ -169,7 +224,7 @@ CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjo
        * compare and a masked xor). The sum starts from +0 so that it is never -0: a zero dot product
        * (not < 0) keeps w, as in the reference. */
       const lf d = fma(q0[3], q[3], fma(q0[2], q[2], fma(q0[1], q[1], fma(q0[0], q[0], (lf)(0.0f)))));
-      wk = as_float16(as_int16(wk) ^ (as_int16(d) & (li)(0x80000000)));
+      wk = as_lf(as_li(wk) ^ (as_li(d) & (li)(0x80000000)));
     }
     _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk, b[c]);
   }
@@ -210,8 +265,8 @@ CS_INLINE v3 dq_rotate(const lf b[8], lf k, v3 n) {
 /* ------------------------------------------------------------------ matrix blend (LBS, phase one) */
 
 CS_INLINE void load_rows(global const float* pal, uint comps, uint joints, uint j, uint i0, lf m[12]) {
-  global const float* p = pal + ((size_t)(i0 / CS_LANES) * joints + j) * comps * CS_LANES;
-  _Pragma("unroll") for (int c = 0; c < 12; ++c) m[c] = vload16(c, p);
+  global const float* p = pal + ((size_t)(i0 / CS_LANES) * joints + j) * comps * CS_LANES + i0 % CS_LANES;
+  _Pragma("unroll") for (int c = 0; c < 12; ++c) m[c] = CS_VLOAD(0, p + c * CS_LANES);
 }
 
 /* m = sum w_k C_k (3x4 rows); m0 = slot 0's matrix (the heaviest influence, for the fallbacks). */
@@ -286,22 +341,22 @@ CS_INLINE lf oct16(v3 n) {
   const li lower = n.z < 0.0f;
   /* copysign(1 - |y|, x) with integer ops on the sign bit (PoCL's copysign() is a longer sequence). */
   const li sign = (li)(0x80000000);
-  const lf fx = as_float16(as_int16(fabs(1.0f - fabs(y))) | (as_int16(x) & sign));
-  const lf fy = as_float16(as_int16(fabs(1.0f - fabs(x))) | (as_int16(y) & sign));
+  const lf fx = as_lf(as_li(fabs(1.0f - fabs(y))) | (as_li(x) & sign));
+  const lf fy = as_lf(as_li(fabs(1.0f - fabs(x))) | (as_li(y) & sign));
   x = select(x, fx, lower);
   y = select(y, fy, lower);
-  const int16 qx = round_int(fmin(fmax(x, -1.0f), 1.0f) * 32767.0f), qy = round_int(fmin(fmax(y, -1.0f), 1.0f) * 32767.0f);
-  return as_float16((qx & 0xffff) | (qy << 16));
+  const li qx = round_int(fmin(fmax(x, -1.0f), 1.0f) * 32767.0f), qy = round_int(fmin(fmax(y, -1.0f), 1.0f) * 32767.0f);
+  return as_lf((qx & 0xffff) | (qy << 16));
 }
 #endif
 
 #if CS_FORMAT == CS_FORMAT_F16
 /* Two values as IEEE half bits in one word (a in the low half), rounded to nearest even. */
 CS_INLINE lf pack_half2(lf a, lf b) {
-  ushort ha[CS_LANES], hb[CS_LANES];
-  vstore_half16_rte(a, 0, (private half*)ha);
-  vstore_half16_rte(b, 0, (private half*)hb);
-  return as_float16(convert_uint16(vload16(0, ha)) | (convert_uint16(vload16(0, hb)) << 16));
+  ushort ha[CS_VEC], hb[CS_VEC];
+  CS_VSTORE_HALF_RTE(a, 0, (private half*)ha);
+  CS_VSTORE_HALF_RTE(b, 0, (private half*)hb);
+  return as_lf(convert_lu(CS_VLOAD(0, ha)) | (convert_lu(CS_VLOAD(0, hb)) << 16));
 }
 #endif
 
@@ -329,30 +384,32 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
   s[8] = t.z;
   s[9] = tw;
 #if CS_LAYOUT == CS_LAYOUT_VERTEX_MAJOR
-  global float* o = out + ((size_t)(i0 / CS_LANES) * prm.vertex_count + v) * S * CS_LANES;
+  global float* o = out + ((size_t)(i0 / CS_LANES) * prm.vertex_count + v) * S * CS_LANES + i0 % CS_LANES;
   for (uint k = 0; k < S; ++k) store_stream(s[k], o + k * CS_LANES);
 #elif CS_TILED
   lf* at = tile + (size_t)vl * CS_S;
   _Pragma("unroll") for (uint k = 0; k < CS_S; ++k) at[k] = s[k];
 #else
-  float tmp[CS_STREAM_FLOATS_TANGENTS * CS_LANES];
-  for (uint k = 0; k < S; ++k) vstore16(s[k], 0, tmp + k * CS_LANES);
-  const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
+  float tmp[CS_STREAM_FLOATS_TANGENTS * CS_VEC];
+  for (uint k = 0; k < S; ++k) CS_VSTORE(s[k], 0, tmp + k * CS_VEC);
+  const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
   for (uint l = 0; l < lanes; ++l) {
     global float* o = out + (size_t)(i0 + l) * prm.instance_stride + (size_t)v * S;
-    for (uint k = 0; k < S; ++k) o[k] = tmp[k * CS_LANES + l];
+    for (uint k = 0; k < S; ++k) o[k] = tmp[k * CS_VEC + l];
   }
 #endif
 }
 
 #if CS_TILED
-/* Transposes 16 float16 rows in place: r[a].s[b] <-> r[b].s[a]. Four stages of block swaps. */
+/* Transposes CS_VEC rows of CS_VEC in place: r[a].s[b] <-> r[b].s[a]. log2(CS_VEC) stages of block
+ * swaps. */
 #define CS_SWAP_STAGE(B, LO, HI)                                          \
-  _Pragma("unroll") for (int q = 0; q < 16; ++q) if ((q & B) == 0) {      \
+  _Pragma("unroll") for (int q = 0; q < CS_VEC; ++q) if ((q & B) == 0) {  \
     const lf a = r[q], c = r[q + B];                                      \
     r[q] = __builtin_shufflevector(a, c, LO);                             \
     r[q + B] = __builtin_shufflevector(a, c, HI);                         \
   }
+#if CS_VEC == 16
 #define CS_LO8 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23
 #define CS_HI8 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31
 #define CS_LO4 0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27
@@ -361,36 +418,52 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
 #define CS_HI2 2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31
 #define CS_LO1 0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30
 #define CS_HI1 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31
-CS_INLINE void transpose16(lf r[16]) {
+CS_INLINE void transpose(lf* r) {
   CS_SWAP_STAGE(8, CS_LO8, CS_HI8)
   CS_SWAP_STAGE(4, CS_LO4, CS_HI4)
   CS_SWAP_STAGE(2, CS_LO2, CS_HI2)
   CS_SWAP_STAGE(1, CS_LO1, CS_HI1)
 }
+#else
+#define CS_LO4 0, 1, 2, 3, 8, 9, 10, 11
+#define CS_HI4 4, 5, 6, 7, 12, 13, 14, 15
+#define CS_LO2 0, 1, 8, 9, 4, 5, 12, 13
+#define CS_HI2 2, 3, 10, 11, 6, 7, 14, 15
+#define CS_LO1 0, 8, 2, 10, 4, 12, 6, 14
+#define CS_HI1 1, 9, 3, 11, 5, 13, 7, 15
+CS_INLINE void transpose(lf* r) {
+  CS_SWAP_STAGE(4, CS_LO4, CS_HI4)
+  CS_SWAP_STAGE(2, CS_LO2, CS_HI2)
+  CS_SWAP_STAGE(1, CS_LO1, CS_HI1)
+}
+#endif
 #endif
 
 #if CS_TILED
 /* Writes group g (staged vectors 16g..16g+15) of a tile staged from vertex v_begin: one 16 x 16
- * transpose, then one 64-byte line to each instance. 64-byte aligned: instance_stride and v_begin * S
- * (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
+ * transpose (two 8 x 8 ones for float8), then one whole 64-byte line to each instance (the two
+ * halves back to back for float8: a streaming store of a half line measured 0.76x). Aligned:
+ * instance_stride and v_begin * S (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
 CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
-  const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
+  const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
   global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S + g * 16;
   lf r[16];
   _Pragma("unroll") for (int q = 0; q < 16; ++q) r[q] = tile[g * 16 + q];
-  transpose16(r);
-  _Pragma("unroll") for (uint l = 0; l < CS_LANES; ++l) if (l < lanes) store_stream(r[l], base + (size_t)l * prm.instance_stride);
+  _Pragma("unroll") for (int h = 0; h < 16; h += CS_VEC) transpose(r + h);
+  _Pragma("unroll") for (uint l = 0; l < CS_VEC; ++l) if (l < lanes) {
+    _Pragma("unroll") for (int h = 0; h < 16; h += CS_VEC) store_stream(r[h + l], base + (size_t)l * prm.instance_stride + h);
+  }
 }
 
 /* Writes the values of a tile of v_end - v_begin vertices from group g on, value by value: what a
  * short tile (the last of a work-item's range) leaves after its whole groups; nothing for a full one. */
 CS_INLINE void flush_rest(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, uint g, const lf* tile) {
   const uint n = (v_end - v_begin) * CS_S;
-  const uint lanes = min((uint)CS_LANES, prm.instance_count - i0);
+  const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
   global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S;
   for (uint f = g * 16; f < n; ++f) {
-    float tmp[CS_LANES];
-    vstore16(tile[f], 0, tmp);
+    float tmp[CS_VEC];
+    CS_VSTORE(tile[f], 0, tmp);
     for (uint l = 0; l < lanes; ++l) base[(size_t)l * prm.instance_stride + f] = tmp[l];
   }
 }
@@ -421,9 +494,16 @@ CS_INLINE void rest_tangent(global const float* tang, const cs_skin_params prm, 
  * tiles in turn, the previous one written a group at a time during the next): DLB 1.034-1.053,
  * dlb-precomputed 1.06, dlb-scale 1.04, oct16 1.03, f16 1.00-1.02, 256 instances 1.04, and LBS 1.03-1.04
  * against its burst per tile. Not from the smaller staging area: 16-vertex tiles read the same. */
-/* The work-item's 16 instances (from i0) and vertices [wg_begin, wg_end). */
+/* The work-item's CS_VEC instances (from i0) and vertices [wg_begin, wg_end). Instance-major output
+ * has rows for the real instances only (the host launches no work-item past them; this guards it). */
+#if CS_LAYOUT == CS_LAYOUT_INSTANCE_MAJOR
+#define CS_NO_LANES(i0) if (i0 >= prm.instance_count) return;
+#else
+#define CS_NO_LANES(i0)
+#endif
 #define CS_RANGE                                                                      \
-  const uint i0 = get_global_id(1) * CS_LANES;                                        \
+  const uint i0 = get_global_id(1) * CS_VEC;                                          \
+  CS_NO_LANES(i0)                                                                     \
   const uint wg_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                    \
   const uint wg_end = min(wg_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count);
 #if CS_TILED

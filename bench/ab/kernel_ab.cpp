@@ -5,7 +5,9 @@
 //                       [--model synthetic:V,J,K] VARIANT [VARIANT...]
 //   VARIANT: DIR[:OPTIONS] — the kernels read from DIR (as CROWDSKIN_KERNEL_DIR; "-" for the embedded
 //            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
-//            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant.
+//            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant,
+//            and a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
+//            default: cs::cl::kernel_lanes()), e.g. "-%16 -%8".
 //
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
 // synthetic:5002,54,4 workload (or --model's); the speed of each variant against the first is the
@@ -30,6 +32,7 @@ namespace {
 struct Variant {
   std::string dir, options, label;
   cs::cl::Layout layout;
+  std::string lanes;  // "" for the device's default
 };
 
 double median(std::vector<double> v) {
@@ -41,7 +44,7 @@ int usage(const char* why) {
   std::fprintf(stderr,
                "crowdskin_kernel_ab: %s\nusage: crowdskin_kernel_ab [--instances N] [--method lbs|dlb|dlb-precomputed|dlb-scale]\n"
                "       [--layout instance-major|vertex-major] [--format f32|oct16|f16] [--rounds R] [--model synthetic:V,J,K]\n"
-               "       DIR[:OPTIONS][@LAYOUT]...\n",
+               "       DIR[:OPTIONS][@LAYOUT][%%LANES]...\n",
                why);
   return 2;
 }
@@ -84,7 +87,12 @@ int main(int argc, char** argv) try {
     if (specs.empty()) return usage("no variants given");
     if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
     for (const auto& s : specs) {
-      Variant v{s, "", s, layout};
+      Variant v{s, "", s, layout, ""};
+      if (const auto pc = v.dir.rfind('%'); pc != std::string::npos) {
+        v.lanes = v.dir.substr(pc + 1);
+        if (v.lanes != "8" && v.lanes != "16") return usage(("variant '" + s + "': lanes must be 8 or 16").c_str());
+        v.dir.resize(pc);
+      }
       if (const auto at = v.dir.rfind('@'); at != std::string::npos) {
         v.layout = parse_layout(v.dir.substr(at + 1));
         v.dir.resize(at);
@@ -126,12 +134,15 @@ int main(int argc, char** argv) try {
     if (variants[k].dir == "-") unsetenv("CROWDSKIN_KERNEL_DIR");
     else setenv("CROWDSKIN_KERNEL_DIR", variants[k].dir.c_str(), 1);
     setenv("CROWDSKIN_CL_OPTIONS", variants[k].options.c_str(), 1);
+    if (variants[k].lanes.empty()) unsetenv("CROWDSKIN_KERNEL_LANES");
+    else setenv("CROWDSKIN_KERNEL_LANES", variants[k].lanes.c_str(), 1);
     launch(k);
   }
   std::vector<std::vector<double>> t(variants.size());
   for (int r = 0; r < rounds; ++r)
     for (std::size_t k = 0; k < variants.size(); ++k) t[k].push_back(launch(k));
   const double verts = double(c.mesh.vertex_count()) * n;
+  unsetenv("CROWDSKIN_KERNEL_LANES");
   std::printf("%s %s %s N=%u, %d paired rounds\n", model.c_str(), cs::cl::method_name(method), cs::cl::format_name(format), n, rounds);
   for (std::size_t k = 0; k < variants.size(); ++k) {
     std::vector<double> ratio;

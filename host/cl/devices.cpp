@@ -73,6 +73,7 @@ std::vector<DeviceInfo> list_devices() {
       i.max_alloc_bytes = dev.getInfo<CL_DEVICE_MAX_MEM_ALLOC_SIZE>();
       i.local_mem_bytes = dev.getInfo<CL_DEVICE_LOCAL_MEM_SIZE>();
       i.max_clock_mhz = dev.getInfo<CL_DEVICE_MAX_CLOCK_FREQUENCY>();
+      i.native_float_width = dev.getInfo<CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT>();
       i.max_work_group_size = dev.getInfo<CL_DEVICE_MAX_WORK_GROUP_SIZE>();
       i.host_unified_memory = dev.getInfo<CL_DEVICE_HOST_UNIFIED_MEMORY>() == CL_TRUE;
       out.push_back(std::move(i));
@@ -133,7 +134,8 @@ std::string devices_json(const std::vector<DeviceInfo>& devices) {
       << json_escape(d.vendor) << "\", \"type\": \"" << d.type << "\", \"compute_units\": " << d.compute_units
       << ", \"max_clock_mhz\": " << d.max_clock_mhz << ", \"global_mem_bytes\": " << d.global_mem_bytes
       << ", \"max_alloc_bytes\": " << d.max_alloc_bytes << ", \"local_mem_bytes\": " << d.local_mem_bytes
-      << ", \"max_work_group_size\": " << d.max_work_group_size << ", \"device_version\": \""
+      << ", \"max_work_group_size\": " << d.max_work_group_size << ", \"native_float_width\": " << d.native_float_width
+      << ", \"device_version\": \""
       << json_escape(d.device_version) << "\", \"opencl_c_version\": \"" << json_escape(d.opencl_c_version)
       << "\", \"driver_version\": \"" << json_escape(d.driver_version) << "\"}";
   }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <span>
 #include <stdexcept>
@@ -15,7 +16,7 @@ namespace cs::cl {
 static_assert(sizeof(cs_skin_params) == 32, "cs_skin_params must match the OpenCL C struct");
 static_assert(offsetof(cs_skin_params, palette_stride) == 8, "cs_skin_params layout");
 static_assert(offsetof(cs_skin_params, stream_floats) == 16, "cs_skin_params layout");
-static_assert(CS_LANES == 16, "the kernels use float16 lanes");
+static_assert(CS_LANES == 16, "palette blocks of 16 lanes: a work-item takes all 16 (float16) or one half (float8)");
 static_assert(CS_TWO_PHASE_FLOATS == CS_LBS_FLOATS + CS_DQ_FLOATS, "two-phase palette = scale rows + dq");
 
 const char* method_name(Method m) {
@@ -257,10 +258,20 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
                                           : std::size_t(stride) * rest_.vertex_count * s;
 }
 
+std::uint32_t kernel_lanes() {
+  if (const char* e = std::getenv("CROWDSKIN_KERNEL_LANES"); e && *e) {
+    const std::string s = e;
+    if (s == "8" || s == "16") return std::uint32_t(std::stoul(s));
+    throw std::invalid_argument("CROWDSKIN_KERNEL_LANES is '" + s + "': use 8 or 16");
+  }
+  return 16u;
+}
+
 ::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents) {
   const auto key = std::make_tuple(int(method), int(layout), int(format), tangents);
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second;
-  const std::string opts = "-DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout)) +
+  if (!lanes_) lanes_ = kernel_lanes();
+  const std::string opts = "-DCS_VEC=" + std::to_string(lanes_) + " -DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout)) +
                            (format == Format::kF32 ? std::string() : " -DCS_FORMAT=" + std::to_string(int(format))) +
                            (tangents ? " -DCS_TANGENTS=1" : "");
   ::cl::Program p = rt_.program("skin", opts);
@@ -313,8 +324,11 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl:
     set_args(k, relative ? relative_weights_ : weights_, palette, out);
     k.setArg(6, sizeof(prm), &prm);
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
+    // Instance-major output has rows for the real instances only: with 8 lanes, a block's upper half
+    // may hold none of them and is not launched. Vertex-major output keeps the padding lanes.
+    const std::size_t items = layout == Layout::kInstanceMajor ? (std::size_t(instances) + lanes_ - 1) / lanes_ : stride / lanes_;
     ::cl::Event ev;
-    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(chunks, stride / CS_LANES), ::cl::NDRange(1, 1), wait, &ev);
+    rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(chunks, items), ::cl::NDRange(1, 1), wait, &ev);
     return ev;
   } catch (const ::cl::Error& e) {
     rt_.fail(e, std::string("enqueueing skin_") + method_name(method));

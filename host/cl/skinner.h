@@ -117,6 +117,14 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
 // Throws std::invalid_argument when the lanes cross a tile or the palettes differ in size.
 void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
 
+// Lanes (instances) one work-item of the skinning kernels takes: its vector width (kernels/skin.cl's
+// CS_VEC), 16 (float16) on every device, or 8 (float8) with CROWDSKIN_KERNEL_LANES=8 (16 also
+// accepted; any other value is an error). Palettes and vertex-major output keep their blocks of
+// CS_LANES (16) either way. float8 was measured where it should win, AVX2 without AVX-512 (AMD EPYC
+// Zen 2: a float16 value takes two registers and the DLB loop spills, 31 instructions per skinned
+// vertex against 26 for float8), and it did not: DLB 1.01x, LBS 0.93x (docs/PERFORMANCE.md).
+std::uint32_t kernel_lanes();
+
 class Skinner {
  public:
   Skinner(Runtime& rt, const RestData& rest);
@@ -141,6 +149,9 @@ class Skinner {
 
   // The compiled kernel for a variant (programs are cached by the Runtime).
   ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents);
+  // The lanes per work-item of this Skinner's kernels: kernel_lanes(), read when the first kernel is
+  // built (so a tool may set CROWDSKIN_KERNEL_LANES per Skinner, as CROWDSKIN_KERNEL_DIR); 0 before.
+  std::uint32_t lanes() const { return lanes_; }
 
   // DLB with per-vertex antipodality in the scalar style of PoCL's implicit vectoriser
   // (kernels/skin_implicit.cl): one work-item per (vertex, instance), vertex-major output, positions
@@ -155,6 +166,7 @@ class Skinner {
   ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
   std::map<std::tuple<int, int, int, bool>, ::cl::Kernel> kernels_;
   ::cl::Kernel implicit_;
+  std::uint32_t lanes_{0};
   cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
   // The buffers, arguments 0-5; `weights` is weights_ or relative_weights_ (the DLB kernels).
   void set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl::Buffer& palette, const ::cl::Buffer& out);

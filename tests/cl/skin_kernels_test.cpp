@@ -8,6 +8,8 @@
 #include "support/random.h"
 
 #include <glm/gtc/matrix_transform.hpp>
+#include <cstdlib>
+#include <cstring>
 #include <gtest/gtest.h>
 
 using namespace cs;
@@ -235,6 +237,67 @@ TEST(Kernels, EveryMethodMatchesTheReference) {
       }
     }
   }
+}
+
+// The float8 kernels (CROWDSKIN_KERNEL_LANES=8: a work-item takes one half of a 16-lane palette
+// block) match the reference and the float16 kernels, in every layout, format and with tangents, for
+// instance counts that leave a block's upper half empty, partly filled and full. A bad value is
+// refused.
+TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  test::Rng rng(58);
+  struct Lanes {  // CROWDSKIN_KERNEL_LANES for the scope, as a tool sets it per Skinner
+    explicit Lanes(const char* v) { setenv("CROWDSKIN_KERNEL_LANES", v, 1); }
+    ~Lanes() { unsetenv("CROWDSKIN_KERNEL_LANES"); }
+  };
+  for (int n : {5, 8, 13, 37}) {
+    for (cs::cl::Method m : cs::cl::kAllMethods) {
+      const Workload s = make(rng, 131, 10, 4, n, false, m == cs::cl::Method::kDlbScale);
+      cs::cl::Skinner sk16(*rt, cs::cl::pack_rest(s.mesh)), sk8(*rt, cs::cl::pack_rest(s.mesh));
+      const auto stride = cs::cl::palette_stride(std::uint32_t(n));
+      const auto pal = cs::cl::pack_palettes(m, s.pal, stride);
+      for (cs::cl::Layout layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
+        for (cs::cl::Format f : {cs::cl::Format::kF32, cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
+          for (bool tangents : {false, true}) {
+            if (tangents && f != cs::cl::Format::kF32) continue;
+            SCOPED_TRACE(std::string(cs::cl::method_name(m)) + " " + cs::cl::layout_name(layout) + " " + cs::cl::format_name(f) +
+                         (tangents ? " tangents" : "") + ", " + std::to_string(n) + " instances");
+            const auto want = sk16.skin(m, layout, pal, std::uint32_t(n), stride, tangents, nullptr, f);
+            std::vector<float> got;
+            {
+              Lanes eight("8");
+              got = sk8.skin(m, layout, pal, std::uint32_t(n), stride, tangents, nullptr, f);
+            }
+            ASSERT_EQ(sk16.lanes(), 16u);
+            ASSERT_EQ(sk8.lanes(), 8u);
+            ASSERT_EQ(got.size(), want.size());
+            const std::uint32_t V = sk8.vertex_count(), S = sk8.stream_floats(tangents, f);
+            std::size_t differ = 0;
+            for (std::uint32_t i = 0; i < std::uint32_t(n); ++i)
+              for (std::uint32_t v = 0; v < V; ++v)
+                for (std::uint32_t k = 0; k < S; ++k) {
+                  const std::size_t at = cs::cl::output_index(layout, i, v, k, V, S);
+                  differ += f == cs::cl::Format::kF32 ? !(std::abs(got[at] - want[at]) <= 1e-6f * (1.0f + std::abs(want[at])))
+                                                      : std::memcmp(&got[at], &want[at], 4) != 0;
+                }
+            EXPECT_EQ(differ, 0u);
+          }
+        }
+        if (layout == cs::cl::Layout::kInstanceMajor) {
+          Lanes eight("8");
+          cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+          const Errors e = compare(sk, m, layout, s, true);
+          EXPECT_EQ(e.non_finite, 0u);
+          EXPECT_LT(e.pos, kPositionTol);
+          EXPECT_LT(e.nrm, kNormalTolDeg);
+          EXPECT_LT(e.tan, kNormalTolDeg);
+        }
+      }
+    }
+  }
+  Lanes bad("7");
+  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(make(rng, 4, 2, 1, 1).mesh));
+  EXPECT_THROW(sk.kernel(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, cs::cl::Format::kF32, false), std::invalid_argument);
 }
 
 // Per-vertex antipodality and precomputed signs disagree when the palette carries signs that do not
