@@ -1,8 +1,11 @@
 // The peer to beat: the kernels' DLB and LBS in native C++ (-O3 -march=native, 2 threads), hand-
-// vectorised the same way: GCC vector extensions of 16 floats = 16 instances of one vertex, tiled
+// vectorised the same way: GCC vector extensions of W floats = W instances of one vertex, tiled
 // palettes (16 instances per block, joint-major, lanes innermost), rest data uniform across the
-// lanes, AVX-512 rcp14/rsqrt14 with a Newton step, streaming stores; instance-major output through
-// the same 8-vertex staging and 16 x 16 transposes, or vertex-major lanes.
+// lanes, rcp/rsqrt estimates with a Newton step, streaming stores; instance-major output through
+// the same 8-vertex staging and transposes in groups of 16 values (whole 64-byte lines), or
+// vertex-major lanes. With AVX-512, W = 16 (rcp14/rsqrt14, one 16 x 16 transpose per group); with
+// AVX2 + FMA and no AVX-512, W = 8 (rcpps/rsqrtps, each block as two halves of 8 lanes, two 8 x 8
+// transposes per group): GCC's 64-byte vectors on AVX2 measured 20 M v/s, 15x slower.
 #include "app/workload.h"
 #include "asset/synthetic.h"
 #include "cl/skinner.h"
@@ -21,7 +24,7 @@
 // GCC 12's own AVX-512 headers trip -Wmaybe-uninitialized (_mm512_undefined_ps in rcp14/rsqrt14).
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 
-#if defined(__AVX512F__)
+#if defined(__AVX512F__) || (defined(__AVX2__) && defined(__FMA__))
 
 namespace {
 
@@ -67,34 +70,58 @@ Peer& peer(std::uint32_t n) {
   return *p;
 }
 
-// The same maths as kernels/skin.cl, in GCC vector extensions: one v16 is 16 instances of one
-// vertex, as one float16 is in the kernels, with the same AVX-512 estimates and streaming stores.
-typedef float v16 __attribute__((vector_size(64)));
-typedef int i16 __attribute__((vector_size(64)));
-
-inline v16 splat(float x) { return v16{} + x; }
-inline v16 load(const float* p) { return _mm512_loadu_ps(p); }  // std::vector data: 16-byte aligned only
-inline void stream(float* dst, v16 v) { _mm512_stream_ps(dst, v); }
-inline v16 fma(v16 a, v16 b, v16 c) { return _mm512_fmadd_ps(a, b, c); }
-inline v16 recip_nr(v16 x) {
-  const v16 y = _mm512_rcp14_ps(x);
+// The same maths as kernels/skin.cl, in GCC vector extensions: one vf is W instances of one vertex,
+// as one float16 (float8) is in the kernels, with estimates of the same precision and streaming
+// stores.
+#if defined(__AVX512F__)
+constexpr int W = 16;
+typedef float vf __attribute__((vector_size(64)));
+typedef int vi __attribute__((vector_size(64)));
+inline vf load(const float* p) { return _mm512_loadu_ps(p); }  // std::vector data: 16-byte aligned only
+inline void stream(float* dst, vf v) { _mm512_stream_ps(dst, v); }
+inline vf fma(vf a, vf b, vf c) { return _mm512_fmadd_ps(a, b, c); }
+inline vf rcp_est(vf x) { return _mm512_rcp14_ps(x); }
+inline vf rsqrt_est(vf x) { return _mm512_rsqrt14_ps(x); }
+// The lanes where !(n2 > t) (NaN included), and b with those lanes taken from q.
+typedef __mmask16 Lanes;
+inline Lanes not_greater(vf n2, vf t) { return _mm512_cmp_ps_mask(n2, t, _CMP_NGT_UQ); }
+inline bool any(Lanes m) { return m != 0; }
+inline vf blend(Lanes m, vf b, vf q) { return _mm512_mask_blend_ps(m, b, q); }
+#else
+constexpr int W = 8;
+typedef float vf __attribute__((vector_size(32)));
+typedef int vi __attribute__((vector_size(32)));
+inline vf load(const float* p) { return _mm256_loadu_ps(p); }
+inline void stream(float* dst, vf v) { _mm256_stream_ps(dst, v); }
+inline vf fma(vf a, vf b, vf c) { return _mm256_fmadd_ps(a, b, c); }
+inline vf rcp_est(vf x) { return _mm256_rcp_ps(x); }
+inline vf rsqrt_est(vf x) { return _mm256_rsqrt_ps(x); }
+typedef __m256 Lanes;
+inline Lanes not_greater(vf n2, vf t) { return _mm256_cmp_ps(n2, t, _CMP_NGT_UQ); }
+inline bool any(Lanes m) { return _mm256_movemask_ps(m) != 0; }
+inline vf blend(Lanes m, vf b, vf q) { return _mm256_blendv_ps(b, q, m); }
+#endif
+inline vf splat(float x) { return vf{} + x; }
+inline vf recip_nr(vf x) {
+  const vf y = rcp_est(x);
   return y * (splat(2.f) - x * y);
 }
-inline v16 rsqrt_nr(v16 x) {
-  const v16 y = _mm512_rsqrt14_ps(x);
+inline vf rsqrt_nr(vf x) {
+  const vf y = rsqrt_est(x);
   return y * fma(splat(-0.5f) * x * y, y, splat(1.5f));
 }
 struct V3 {
-  v16 x, y, z;
+  vf x, y, z;
 };
 inline V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 
-// 16 transposed rows of 16 (r[a][b] <-> r[b][a]), as the kernel's transpose16.
-void transpose16(v16 r[16]) {
+// W transposed rows of W (r[a][b] <-> r[b][a]), as the kernel's transpose: block swaps of B lanes.
+void transpose(vf* r) {
+#if defined(__AVX512F__)
   for (int B = 8; B >= 1; B /= 2)
     for (int q = 0; q < 16; ++q)
       if ((q & B) == 0) {
-        const v16 a = r[q], c = r[q + B];
+        const vf a = r[q], c = r[q + B];
         if (B == 8) {
           r[q] = __builtin_shufflevector(a, c, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
           r[q + B] = __builtin_shufflevector(a, c, 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31);
@@ -109,21 +136,38 @@ void transpose16(v16 r[16]) {
           r[q + B] = __builtin_shufflevector(a, c, 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
         }
       }
+#else
+  for (int B = 4; B >= 1; B /= 2)
+    for (int q = 0; q < 8; ++q)
+      if ((q & B) == 0) {
+        const vf a = r[q], c = r[q + B];
+        if (B == 4) {
+          r[q] = __builtin_shufflevector(a, c, 0, 1, 2, 3, 8, 9, 10, 11);
+          r[q + B] = __builtin_shufflevector(a, c, 4, 5, 6, 7, 12, 13, 14, 15);
+        } else if (B == 2) {
+          r[q] = __builtin_shufflevector(a, c, 0, 1, 8, 9, 4, 5, 12, 13);
+          r[q + B] = __builtin_shufflevector(a, c, 2, 3, 10, 11, 6, 7, 14, 15);
+        } else {
+          r[q] = __builtin_shufflevector(a, c, 0, 8, 2, 10, 4, 12, 6, 14);
+          r[q + B] = __builtin_shufflevector(a, c, 1, 9, 3, 11, 5, 13, 7, 15);
+        }
+      }
+#endif
 }
 
-// Per-vertex output of one block: vertex-major writes the 6 lanes vectors at once; instance-major
-// stages 8 vertices and writes each instance's run after 16 x 16 transposes (as the kernel).
+// Per-vertex output of lanes h..h+W-1 of one block: vertex-major writes the 6 lanes vectors at once;
+// instance-major stages 8 vertices and writes each instance's run after the transposes (as the kernel).
 struct Out {
-  Out(const Peer& peer, std::uint32_t block, bool im) : p(peer), blk(block), instance_major(im) {}
+  Out(const Peer& peer, std::uint32_t block, std::uint32_t half, bool im) : p(peer), blk(block), h(half), instance_major(im) {}
   const Peer& p;
-  std::uint32_t blk;
+  std::uint32_t blk, h;
   bool instance_major;
   static constexpr std::uint32_t kTile = 8;  // vertices, as the kernel's CS_TILE_VERTICES
-  alignas(64) v16 tile[kTile * 6];
+  alignas(64) vf tile[kTile * 6];
   std::uint32_t staged{0}, first{0};
-  void put(std::uint32_t v, const v16 o[6]) {
+  void put(std::uint32_t v, const vf o[6]) {
     if (!instance_major) {
-      float* dst = p.out + (std::size_t(blk) * p.rest.vertex_count + v) * 6 * L;
+      float* dst = p.out + (std::size_t(blk) * p.rest.vertex_count + v) * 6 * L + h;
       for (int k = 0; k < 6; ++k) stream(dst + k * L, o[k]);
       return;
     }
@@ -133,53 +177,54 @@ struct Out {
   }
   void flush() {
     const std::size_t stride = cs::cl::instance_stride(p.rest.vertex_count, 6);
-    float* base = p.out + std::size_t(blk) * L * stride + std::size_t(first) * 6;
+    float* base = p.out + (std::size_t(blk) * L + h) * stride + std::size_t(first) * 6;
     const std::uint32_t n = staged * 6, full = n / 16 * 16;
     for (std::uint32_t g = 0; g < full; g += 16) {
-      v16 r[16];
+      vf r[16];
       for (int q = 0; q < 16; ++q) r[q] = tile[g + std::uint32_t(q)];
-      transpose16(r);
-      for (int l = 0; l < L; ++l) stream(base + std::size_t(l) * stride + g, r[l]);
+      for (int c = 0; c < 16; c += W) transpose(r + c);
+      for (int l = 0; l < W; ++l)
+        for (int c = 0; c < 16; c += W) stream(base + std::size_t(l) * stride + g + std::size_t(c), r[c + l]);
     }
     for (std::uint32_t g = full; g < n; ++g)
-      for (int l = 0; l < L; ++l) base[std::size_t(l) * stride + g] = tile[g][l];
+      for (int l = 0; l < W; ++l) base[std::size_t(l) * stride + g] = tile[g][l];
     staged = 0;
   }
 };
 
 template <bool kInstanceMajor>
-void dlb_block(const Peer& p, std::uint32_t blk) {
+void dlb_lanes(const Peer& p, std::uint32_t blk, std::uint32_t h) {
   const std::uint32_t V = p.rest.vertex_count, S = p.rest.slots;
-  const float* pal = p.dq.data() + std::size_t(blk) * p.joints * 8 * L;
-  Out out{p, blk, kInstanceMajor};
+  const float* pal = p.dq.data() + std::size_t(blk) * p.joints * 8 * L + h;
+  Out out{p, blk, h, kInstanceMajor};
   for (std::uint32_t v = 0; v < V; ++v) {
     const std::uint16_t* jv = &p.rest.joints[std::size_t(v) * S];
     const float* wv = &p.rest.relative_weights[std::size_t(v) * S];  // w_k / w_0, as the kernel
     const float* q0 = pal + std::size_t(jv[0]) * 8 * L;
-    v16 b[8];
+    vf b[8];
     for (int c = 0; c < 8; ++c) b[c] = load(q0 + c * L);
     for (std::uint32_t k = 1; k < S; ++k) {
       const float* q = pal + std::size_t(jv[k]) * 8 * L;
-      const v16 d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), fma(load(q0), load(q), splat(0.f)))));
-      const v16 w = (v16)((i16)splat(wv[k]) ^ ((i16)d & (i16)splat(-0.f)));  // -w where d < 0
+      const vf d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), fma(load(q0), load(q), splat(0.f)))));
+      const vf w = (vf)((vi)splat(wv[k]) ^ ((vi)d & (vi)splat(-0.f)));  // -w where d < 0
       for (int c = 0; c < 8; ++c) b[c] = fma(load(q + c * L), w, b[c]);
     }
-    v16 n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
+    vf n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
     const float* g = &p.rest.geom[std::size_t(v) * CS_GEOM_FLOATS];
-    const __mmask16 bad = _mm512_cmp_ps_mask(n2, splat(g[CS_GEOM_THRESHOLD_RELATIVE]), _CMP_NGT_UQ);
-    if (bad) {
-      for (int c = 0; c < 8; ++c) b[c] = _mm512_mask_blend_ps(bad, b[c], load(q0 + c * L));
-      const v16 m = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
-      n2 = _mm512_mask_blend_ps(bad, n2, m);
+    const Lanes bad = not_greater(n2, splat(g[CS_GEOM_THRESHOLD_RELATIVE]));
+    if (any(bad)) {
+      for (int c = 0; c < 8; ++c) b[c] = blend(bad, b[c], load(q0 + c * L));
+      const vf m = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
+      n2 = blend(bad, n2, m);
     }
-    const v16 kk = splat(2.f) * recip_nr(n2);
+    const vf kk = splat(2.f) * recip_nr(n2);
     const V3 d0{b[0], b[1], b[2]}, de{b[4], b[5], b[6]};
     const V3 pp{splat(g[0]), splat(g[1]), splat(g[2])}, nn{splat(g[3]), splat(g[4]), splat(g[5])};
     // as the kernel: d0 x (d0 x p + a0 p + de) + a0 de - ae d0, one cross product fewer
     V3 u = cross(d0, pp);
     const V3 w{fma(pp.x, b[3], u.x + de.x), fma(pp.y, b[3], u.y + de.y), fma(pp.z, b[3], u.z + de.z)};
     const V3 r = cross(d0, w);
-    v16 o[6];
+    vf o[6];
     o[0] = fma(fma(de.x, b[3], fma(-b[7], d0.x, r.x)), kk, pp.x);
     o[1] = fma(fma(de.y, b[3], fma(-b[7], d0.y, r.y)), kk, pp.y);
     o[2] = fma(fma(de.z, b[3], fma(-b[7], d0.z, r.z)), kk, pp.z);
@@ -193,14 +238,14 @@ void dlb_block(const Peer& p, std::uint32_t blk) {
 }
 
 template <bool kInstanceMajor>
-void lbs_block(const Peer& p, std::uint32_t blk) {
+void lbs_lanes(const Peer& p, std::uint32_t blk, std::uint32_t h) {
   const std::uint32_t V = p.rest.vertex_count, S = p.rest.slots;
-  const float* pal = p.lbs.data() + std::size_t(blk) * p.joints * 12 * L;
-  Out out{p, blk, kInstanceMajor};
+  const float* pal = p.lbs.data() + std::size_t(blk) * p.joints * 12 * L + h;
+  Out out{p, blk, h, kInstanceMajor};
   for (std::uint32_t v = 0; v < V; ++v) {
     const std::uint16_t* jv = &p.rest.joints[std::size_t(v) * S];
     const float* wv = &p.rest.weights[std::size_t(v) * S];
-    v16 m[12];
+    vf m[12];
     const float* q0 = pal + std::size_t(jv[0]) * 12 * L;
     for (int c = 0; c < 12; ++c) m[c] = load(q0 + c * L) * wv[0];
     for (std::uint32_t k = 1; k < S; ++k) {
@@ -208,15 +253,15 @@ void lbs_block(const Peer& p, std::uint32_t blk) {
       for (int c = 0; c < 12; ++c) m[c] = fma(load(q + c * L), splat(wv[k]), m[c]);
     }
     const float* g = &p.rest.geom[std::size_t(v) * CS_GEOM_FLOATS];
-    const v16 px = splat(g[0]), py = splat(g[1]), pz = splat(g[2]);
-    v16 o[6];
+    const vf px = splat(g[0]), py = splat(g[1]), pz = splat(g[2]);
+    vf o[6];
     for (int r = 0; r < 3; ++r) o[r] = fma(m[4 * r], px, fma(m[4 * r + 1], py, fma(m[4 * r + 2], pz, m[4 * r + 3])));
     // cofactor normal n.x (c1 x c2) + n.y (c2 x c0) + n.z (c0 x c1), c the 3x3's columns
     const V3 c0{m[0], m[4], m[8]}, c1{m[1], m[5], m[9]}, c2{m[2], m[6], m[10]};
     const V3 a = cross(c1, c2), b2 = cross(c2, c0), c3 = cross(c0, c1);
-    const v16 nx = splat(g[3]), ny = splat(g[4]), nz = splat(g[5]);
+    const vf nx = splat(g[3]), ny = splat(g[4]), nz = splat(g[5]);
     const V3 n{fma(a.x, nx, fma(b2.x, ny, c3.x * nz)), fma(a.y, nx, fma(b2.y, ny, c3.y * nz)), fma(a.z, nx, fma(b2.z, ny, c3.z * nz))};
-    const v16 inv = rsqrt_nr(fma(n.x, n.x, fma(n.y, n.y, n.z * n.z)));
+    const vf inv = rsqrt_nr(fma(n.x, n.x, fma(n.y, n.y, n.z * n.z)));
     o[3] = n.x * inv;
     o[4] = n.y * inv;
     o[5] = n.z * inv;
@@ -224,14 +269,24 @@ void lbs_block(const Peer& p, std::uint32_t blk) {
   }
 }
 
-// The peer's block 0 against the double reference (lanes 0 and 7, every vertex): a benchmark of a
+// A whole block of L lanes, W at a time.
+template <bool kInstanceMajor>
+void dlb_block(const Peer& p, std::uint32_t blk) {
+  for (std::uint32_t h = 0; h < std::uint32_t(L); h += W) dlb_lanes<kInstanceMajor>(p, blk, h);
+}
+template <bool kInstanceMajor>
+void lbs_block(const Peer& p, std::uint32_t blk) {
+  for (std::uint32_t h = 0; h < std::uint32_t(L); h += W) lbs_lanes<kInstanceMajor>(p, blk, h);
+}
+
+// The peer's block 0 against the double reference (lanes 0, 7 and 11, every vertex): a benchmark of a
 // wrong peer would prove nothing. Returns the largest position error.
 double verify(const Peer& p, bool dlb, bool instance_major) {
   dlb ? (instance_major ? dlb_block<true>(p, 0) : dlb_block<false>(p, 0)) : (instance_major ? lbs_block<true>(p, 0) : lbs_block<false>(p, 0));
   _mm_sfence();
   const std::uint32_t V = p.rest.vertex_count;
   double e = 0;
-  for (std::uint32_t l : {0u, 7u}) {
+  for (std::uint32_t l : {0u, 7u, 11u}) {
     const auto want = dlb ? cs::ref::skin_dlb(p.mesh, p.dq_pal[l].dqs) : cs::ref::skin_lbs(p.mesh, p.lbs_pal[l].matrices);
     for (std::uint32_t v = 0; v < V; ++v) {
       glm::dvec3 got;
@@ -274,10 +329,10 @@ BENCHMARK_TEMPLATE(BM_NativePeer, lbs_vm, false, false)->Name("BM_NativePeer/lbs
 
 }  // namespace
 
-#else  // no AVX-512 on the build machine
+#else  // neither AVX-512 nor AVX2 + FMA on the build machine
 
 namespace {
-void BM_NativePeer(benchmark::State& st) { st.SkipWithError("the native peer needs AVX-512 (-march=native found none)"); }
+void BM_NativePeer(benchmark::State& st) { st.SkipWithError("the native peer needs AVX-512 or AVX2 + FMA (-march=native found neither)"); }
 BENCHMARK(BM_NativePeer);
 }  // namespace
 
