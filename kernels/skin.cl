@@ -4,16 +4,17 @@
  * or float8 (CS_VEC 8) arithmetic: rest data and joint indices are uniform across the lanes,
  * palettes are joint-major with instances innermost in blocks of CS_LANES (16, see abi.h), so every
  * palette component is one contiguous vload16, or one half of a block's row for float8.
- * NDRange: (ceil(vertex_count / CS_WORK_GROUP_VERTICES), palette_stride / CS_VEC), local size
+ * NDRange: (ceil(vertex_count / CS_WORK_GROUP_VERTICES), palette_stride / CS_VEC; ceil(instance_count
+ * / CS_VEC) for instance-major output, which has no padding rows), local size
  * (1, 1): a work-item loops over CS_WORK_GROUP_VERTICES consecutive vertices of the same CS_VEC
  * instances. Vertex chunks are the fastest-varying dimension, so consecutive work-groups use the
  * same instance block and its (tiled, contiguous) palette stays in L1/L2 instead of being reloaded
  * from memory by every work-group. Work-groups of one work-item: PoCL's work-item loops around
  * explicit float16 code measured 2x slower.
  *
- * Build options: -DCS_VEC=16|8 (lanes per work-item: the host picks 8 on CPUs whose native float
- * vector is 8 wide, AVX2 without AVX-512, where float16 values take two registers each and the
- * blend spills), -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout),
+ * Build options: -DCS_VEC=16|8 (lanes per work-item: 16 unless CROWDSKIN_KERNEL_LANES=8, see
+ * cs::cl::kernel_lanes; float8 measured no faster even on AVX2, where a float16 value takes two
+ * registers and the blend spills), -DCS_MAXINF=4|8 (influence slots per vertex), -DCS_LAYOUT=0|1 (output layout),
  * -DCS_FORMAT (output format, abi.h), -DCS_TANGENTS=0|1 (tangent stream; must match prm.flags).
  * Every kernel follows the double-precision reference in host/ref (same fallbacks).
  */
@@ -137,7 +138,8 @@ CS_INLINE li round_int(lf x) { return __builtin_ia32_cvtps2dq512_mask(x, (li)(0)
 #elif defined(__AVX__) && defined(__clang__)
 /* AVX without AVX-512: the 256-bit estimates, on each half of a float16, and one Newton step as
  * above (12 bits -> about 2e-7 relative; validate reads the same errors as with native_rsqrt).
- * Paired launches on AMD EPYC Zen 2 against native_rsqrt / native_recip: DLB 1.03, LBS 1.04. */
+ * Paired launches on AMD EPYC Zen 2 against native_rsqrt / native_recip and convert_int16_rte:
+ * DLB 1.01-1.03, LBS 1.03-1.04, dlb-scale 1.04, oct16 1.29. */
 #ifdef __AVX512VL__
 CS_INLINE float8 rsqrt_est8(float8 x) { return __builtin_ia32_rsqrt14ps256_mask(x, (float8)(0.0f), (uchar)0xff); }
 CS_INLINE float8 recip_est8(float8 x) { return __builtin_ia32_rcp14ps256_mask(x, (float8)(0.0f), (uchar)0xff); }
@@ -155,7 +157,7 @@ CS_INLINE lf rsqrt_est(lf x) { return (lf)(rsqrt_est8(x.lo), rsqrt_est8(x.hi)); 
 CS_INLINE lf recip_est(lf x) { return (lf)(recip_est8(x.lo), recip_est8(x.hi)); }
 CS_INLINE li round_int(lf x) { return (li)(round_int8(x.lo), round_int8(x.hi)); }
 #endif
-/* PoCL's any(): a vmovmskps of each half instead measured 1.05x for DLB but 0.89x for LBS (paired
+/* PoCL's any(): a vmovmskps of each half instead measured 1.05-1.08x for DLB but 0.88-0.89x for LBS (paired
  * launches, AMD EPYC Zen 2), so the compiler's own is kept. */
 CS_INLINE int any_lane(li m) { return any(m); }
 #else
@@ -322,7 +324,7 @@ CS_INLINE v3 rows_cofactor(const lf m[12], v3 n) {
 
 /* Instance-major output is staged per work-item: a chunk's values go into `tile` (f = vertex in chunk
  * * S + k, one float16 over the lanes per f) and are written per instance as contiguous runs after a
- * 16 x 16 in-register transpose (clang's __builtin_shufflevector). Other compilers store scalars. */
+ * 16 x 16 in-register transpose (two 8 x 8 for float8; clang's __builtin_shufflevector). Other compilers store scalars. */
 #if CS_LAYOUT == CS_LAYOUT_INSTANCE_MAJOR && defined(__clang__)
 #define CS_TILED 1
 #define CS_TILE_ARG , tile
@@ -442,7 +444,7 @@ CS_INLINE void transpose(lf* r) {
 #if CS_TILED
 /* Writes group g (staged vectors 16g..16g+15) of a tile staged from vertex v_begin: one 16 x 16
  * transpose (two 8 x 8 ones for float8), then one whole 64-byte line to each instance (the two
- * halves back to back for float8: a streaming store of a half line measured 0.76x). Aligned:
+ * halves back to back for float8: a streaming store of a half line measured 0.76-0.90x). Aligned:
  * instance_stride and v_begin * S (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
 CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
   const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);

@@ -32,7 +32,7 @@ namespace {
 struct Variant {
   std::string dir, options, label;
   cs::cl::Layout layout;
-  std::string lanes;  // "" for the device's default
+  std::string lanes;  // "8" or "16"; "" for cs::cl::kernel_lanes()
 };
 
 double median(std::vector<double> v) {

@@ -75,6 +75,9 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
   EXPECT_NE(r.out.find("dlb f32 N=16, 3 paired rounds"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("speed vs the first: 1.000"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("-@vertex-major"), std::string::npos) << r.out;
+  r = run("--instances 13 --rounds 2 -%16 -%8", "", ab);  // float16 against float8 work-items
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("-%8"), std::string::npos) << r.out;
   r = run("--instances 16 --rounds 2 --model synthetic:300,20,2 -", "", ab);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("synthetic:300,20,2 dlb f32 N=16, 2 paired rounds"), std::string::npos) << r.out;
@@ -90,6 +93,7 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
       {"--bogus -", 2, "unknown or incomplete option --bogus"},
       {"@vertex-major", 2, "names no kernel directory"},
       {"- -@sideways", 2, "unknown layout 'sideways'"},
+      {"- -%4", 2, "lanes must be 8 or 16"},
       {"--method nope -", 2, "unknown method 'nope'"},
       {"--instances many -", 2, "usage:"},
       {"--model walker.glb -", 2, "only synthetic:V,J,K models"},
