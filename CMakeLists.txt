@@ -105,6 +105,9 @@ if(CROWDSKIN_BUILD_TESTS)
   add_dependencies(crowdskin_tests crowdskin crowdskin_kernel_ab)
   include(GoogleTest)
   gtest_discover_tests(crowdskin_tests DISCOVERY_TIMEOUT 60)
+  # The kernels' code paths for the machines the suite does not run on (AVX-512, AVX2, x86-64, PTX).
+  add_test(NAME KernelTargets.CompileForAvx512Avx2X86AndPtx COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/kernel_targets.sh)
+  set_tests_properties(KernelTargets.CompileForAvx512Avx2X86AndPtx PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 
 if(CROWDSKIN_BUILD_BENCH)

@@ -363,7 +363,6 @@ CS_INLINE lf pack_half2(lf a, lf b) {
 #endif
 
 CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw, uint vl CS_TILE_PARAM) {
-  const uint S = CS_S;
   lf s[CS_STREAM_FLOATS_TANGENTS];
   s[0] = p.x;
   s[1] = p.y;
@@ -386,18 +385,18 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
   s[8] = t.z;
   s[9] = tw;
 #if CS_LAYOUT == CS_LAYOUT_VERTEX_MAJOR
-  global float* o = out + ((size_t)(i0 / CS_LANES) * prm.vertex_count + v) * S * CS_LANES + i0 % CS_LANES;
-  for (uint k = 0; k < S; ++k) store_stream(s[k], o + k * CS_LANES);
+  global float* o = out + ((size_t)(i0 / CS_LANES) * prm.vertex_count + v) * CS_S * CS_LANES + i0 % CS_LANES;
+  for (uint k = 0; k < CS_S; ++k) store_stream(s[k], o + k * CS_LANES);
 #elif CS_TILED
   lf* at = tile + (size_t)vl * CS_S;
   _Pragma("unroll") for (uint k = 0; k < CS_S; ++k) at[k] = s[k];
 #else
   float tmp[CS_STREAM_FLOATS_TANGENTS * CS_VEC];
-  for (uint k = 0; k < S; ++k) CS_VSTORE(s[k], 0, tmp + k * CS_VEC);
+  for (uint k = 0; k < CS_S; ++k) CS_VSTORE(s[k], 0, tmp + k * CS_VEC);
   const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
   for (uint l = 0; l < lanes; ++l) {
-    global float* o = out + (size_t)(i0 + l) * prm.instance_stride + (size_t)v * S;
-    for (uint k = 0; k < S; ++k) o[k] = tmp[k * CS_VEC + l];
+    global float* o = out + (size_t)(i0 + l) * prm.instance_stride + (size_t)v * CS_S;
+    for (uint k = 0; k < CS_S; ++k) o[k] = tmp[k * CS_VEC + l];
   }
 #endif
 }
