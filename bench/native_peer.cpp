@@ -5,7 +5,7 @@
 // the same 8-vertex staging and transposes in groups of 16 values (whole 64-byte lines), or
 // vertex-major lanes. With AVX-512, W = 16 (rcp14/rsqrt14, one 16 x 16 transpose per group); with
 // AVX2 + FMA and no AVX-512, W = 8 (rcpps/rsqrtps, each block as two halves of 8 lanes, two 8 x 8
-// transposes per group): GCC's 64-byte vectors on AVX2 measured 20 M v/s, 15x slower.
+// transposes per group): GCC's 64-byte vectors on AVX2 measured 20 M v/s, against 228-241.
 #include "app/workload.h"
 #include "asset/synthetic.h"
 #include "cl/skinner.h"

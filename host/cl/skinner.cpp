@@ -261,7 +261,8 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
 std::uint32_t kernel_lanes() {
   if (const char* e = std::getenv("CROWDSKIN_KERNEL_LANES"); e && *e) {
     const std::string s = e;
-    if (s == "8" || s == "16") return std::uint32_t(std::stoul(s));
+    if (s == "8") return 8u;
+    if (s == "16") return 16u;
     throw std::invalid_argument("CROWDSKIN_KERNEL_LANES is '" + s + "': use 8 or 16");
   }
   return 16u;

@@ -246,9 +246,13 @@ TEST(Kernels, EveryMethodMatchesTheReference) {
 TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(58);
-  struct Lanes {  // CROWDSKIN_KERNEL_LANES for the scope, as a tool sets it per Skinner
-    explicit Lanes(const char* v) { setenv("CROWDSKIN_KERNEL_LANES", v, 1); }
-    ~Lanes() { unsetenv("CROWDSKIN_KERNEL_LANES"); }
+  struct Lanes {  // CROWDSKIN_KERNEL_LANES for the scope, as a tool sets it per Skinner; restored after
+    explicit Lanes(const char* v) {
+      if (const char* e = std::getenv("CROWDSKIN_KERNEL_LANES")) before = e;
+      setenv("CROWDSKIN_KERNEL_LANES", v, 1);
+    }
+    ~Lanes() { before.empty() ? unsetenv("CROWDSKIN_KERNEL_LANES") : setenv("CROWDSKIN_KERNEL_LANES", before.c_str(), 1); }
+    std::string before;
   };
   for (int n : {5, 8, 13, 37}) {
     for (cs::cl::Method m : cs::cl::kAllMethods) {
@@ -262,8 +266,11 @@ TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
             if (tangents && f != cs::cl::Format::kF32) continue;
             SCOPED_TRACE(std::string(cs::cl::method_name(m)) + " " + cs::cl::layout_name(layout) + " " + cs::cl::format_name(f) +
                          (tangents ? " tangents" : "") + ", " + std::to_string(n) + " instances");
-            const auto want = sk16.skin(m, layout, pal, std::uint32_t(n), stride, tangents, nullptr, f);
-            std::vector<float> got;
+            std::vector<float> want, got;
+            {
+              Lanes sixteen("16");  // whatever the environment says
+              want = sk16.skin(m, layout, pal, std::uint32_t(n), stride, tangents, nullptr, f);
+            }
             {
               Lanes eight("8");
               got = sk8.skin(m, layout, pal, std::uint32_t(n), stride, tangents, nullptr, f);
@@ -297,7 +304,12 @@ TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
   }
   Lanes bad("7");
   cs::cl::Skinner sk(*rt, cs::cl::pack_rest(make(rng, 4, 2, 1, 1).mesh));
-  EXPECT_THROW(sk.kernel(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, cs::cl::Format::kF32, false), std::invalid_argument);
+  try {
+    sk.kernel(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, cs::cl::Format::kF32, false);
+    ADD_FAILURE() << "CROWDSKIN_KERNEL_LANES=7 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "CROWDSKIN_KERNEL_LANES is '7': use 8 or 16");
+  }
 }
 
 // Per-vertex antipodality and precomputed signs disagree when the palette carries signs that do not
