@@ -167,6 +167,7 @@ void BM_Roofline(benchmark::State& st) {
   st.counters["write_nt_lanes_GB/s"] = r.write_nt_lanes_bytes_per_s / 1e9;  // the instance-major pattern
   st.counters["write_nt_lanes_even_GB/s"] = r.write_nt_lanes_even_bytes_per_s / 1e9;  // the same, an even line count apart
   st.counters["GFLOP/s"] = r.flops_per_s / 1e9;
+  st.counters["fma_chains"] = r.fma_chains;  // the probe's accumulator count that gave it
   st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))) / 1e6;
   for (cs::cl::Method m : cs::cl::kAllMethods)  // for bench/summarize.py's per-row fractions
     st.counters[std::string("flop_per_vertex_") + cs::cl::method_name(m)] = cs::cl::flops_per_vertex(int(m));

@@ -2,7 +2,7 @@
  *   probe_write: each work-item stores CS_PROBE_CHUNK float16 values (64 B each) to a contiguous
  *                range: the device's write bandwidth through OpenCL.
  *   probe_write_nt_lanes: non-temporal stores in the instance-major output's pattern (16 streams).
- *   probe_fma:   each work-item runs `iters` rounds of 8 independent float16 FMA chains: peak
+ *   probe_fma:   each work-item runs `iters` rounds of CS_FMA_CHAINS independent float16 FMA chains: peak
  *                float32 FMA throughput (2 flops per lane per FMA).
  * Work-groups of one work-item, like the skinning kernels. */
 #define CS_PROBE_CHUNK 256
@@ -54,19 +54,23 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_write_nt_lanes(
   }
 }
 
+/* CS_FMA_CHAINS independent accumulators: enough to cover the FMA latency times the FMA pipes, and few
+ * enough to stay in registers. The host builds 3, 6 and 12 and keeps the fastest (12 float16 are 12 zmm on
+ * AVX-512, 6 are 12 ymm on AVX2, 3 are 12 xmm on SSE). The fixed 8 chains this probe had before are 16
+ * ymm on AVX2, which with the two constants spill (3 stack slots and 17 register moves per round): on a
+ * 2-core AMD EPYC Zen 2 they read 89 GFLOP/s where 6 chains read 165, Zen 2's 32 flops per cycle per
+ * core at the 2.5 GHz a chain of dependent adds measures (a C loop of 12 ymm chains per thread: 150-160). */
+#ifndef CS_FMA_CHAINS
+#define CS_FMA_CHAINS 6
+#endif
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void probe_fma(global float* out, uint iters, float seed) {
-  float16 a0 = (float16)(seed), a1 = a0 + 1.0f, a2 = a0 + 2.0f, a3 = a0 + 3.0f, a4 = a0 + 4.0f, a5 = a0 + 5.0f,
-          a6 = a0 + 6.0f, a7 = a0 + 7.0f;
+  float16 a[CS_FMA_CHAINS];
+  _Pragma("unroll") for (int j = 0; j < CS_FMA_CHAINS; ++j) a[j] = (float16)(seed + (float)j);
   const float16 m = (float16)(0.999999f), c = (float16)(1e-7f);
   for (uint k = 0; k < iters; ++k) {
-    a0 = fma(a0, m, c);
-    a1 = fma(a1, m, c);
-    a2 = fma(a2, m, c);
-    a3 = fma(a3, m, c);
-    a4 = fma(a4, m, c);
-    a5 = fma(a5, m, c);
-    a6 = fma(a6, m, c);
-    a7 = fma(a7, m, c);
+    _Pragma("unroll") for (int j = 0; j < CS_FMA_CHAINS; ++j) a[j] = fma(a[j], m, c);
   }
-  vstore16(a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7, get_global_id(0), out);
+  float16 s = a[0];
+  _Pragma("unroll") for (int j = 1; j < CS_FMA_CHAINS; ++j) s += a[j];
+  vstore16(s, get_global_id(0), out);
 }

@@ -172,7 +172,7 @@ std::string run_json(const RunResult& r) {
     << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s
     << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s
     << ", \"write_nt_lanes_even_bytes_per_s\": " << r.roofline.write_nt_lanes_even_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
-    << "}, \"methods\": [";
+    << ", \"fma_chains\": " << r.roofline.fma_chains << "}, \"methods\": [";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {
     const auto& m = r.reports[k];
     o << (k ? ", " : "") << "{\"method\": \"" << cl::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
@@ -199,9 +199,9 @@ std::string run_table(const RunResult& r) {
   if (r.roofline.flops_per_s > 0) {
     std::snprintf(line, sizeof line,
                   "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s; in the instance-major pattern of 16 streams %.1f GB/s, "
-                  "%.1f GB/s an even number of lines apart), FMA %.0f GFLOP/s\n",
+                  "%.1f GB/s an even number of lines apart), FMA %.0f GFLOP/s (%d chains)\n",
                   r.roofline.write_bytes_per_s / 1e9, r.roofline.write_nt_bytes_per_s / 1e9, r.roofline.write_nt_lanes_bytes_per_s / 1e9,
-                  r.roofline.write_nt_lanes_even_bytes_per_s / 1e9, r.roofline.flops_per_s / 1e9);
+                  r.roofline.write_nt_lanes_even_bytes_per_s / 1e9, r.roofline.flops_per_s / 1e9, r.roofline.fma_chains);
     o << line;
   }
   std::snprintf(line, sizeof line, "%-16s %14s %14s %10s %10s %10s %10s %9s %9s\n", "method", "kernel Mv/s", "end-to-end Mv/s", "ms/frame",

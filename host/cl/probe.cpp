@@ -53,14 +53,23 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
       (lines % 2 ? r.write_nt_lanes_bytes_per_s : r.write_nt_lanes_even_bytes_per_s) =
           double(blocks) * 16 * run * runs * sizeof(float) / fastest_seconds(rt, w, ::cl::NDRange(runs, blocks), ::cl::NDRange(1, 1), repeats);
     }
-    const cl_uint iters = 20000;
+    // The fastest of 3, 6 and 12 accumulator chains (probe.cl): the count that covers the FMA latency
+    // without spilling depends on the vector registers (SSE, AVX2, AVX-512), so it is measured.
     const std::size_t fitems = std::size_t(rt.info().compute_units) * 64;
     ::cl::Buffer fout(rt.context(), CL_MEM_WRITE_ONLY, fitems * 16 * sizeof(float));
-    ::cl::Kernel f(p, "probe_fma");
-    f.setArg(0, fout);
-    f.setArg(1, iters);
-    f.setArg(2, 0.5f);
-    r.flops_per_s = double(fitems) * iters * 8 * 16 * 2 / fastest_seconds(rt, f, ::cl::NDRange(fitems), ::cl::NDRange(1), repeats);
+    for (const cl_uint chains : {3u, 6u, 12u}) {
+      const cl_uint iters = 160000 / chains;
+      ::cl::Kernel f(rt.program("probe", "-DCS_FMA_CHAINS=" + std::to_string(chains)), "probe_fma");
+      f.setArg(0, fout);
+      f.setArg(1, iters);
+      f.setArg(2, 0.5f);
+      const double flops = double(fitems) * iters * chains * 16 * 2 /
+                           fastest_seconds(rt, f, ::cl::NDRange(fitems), ::cl::NDRange(1), repeats);
+      if (flops > r.flops_per_s) {
+        r.flops_per_s = flops;
+        r.fma_chains = int(chains);
+      }
+    }
   } catch (const ::cl::Error& e) {
     rt.fail(e, "running the roofline probes");
   }

@@ -16,6 +16,7 @@ struct Roofline {
   double write_nt_lanes_bytes_per_s{0};
   double write_nt_lanes_even_bytes_per_s{0};
   double flops_per_s{0};        // float32, FMA = 2 flops
+  int fma_chains{0};            // the probe's accumulator chains that gave flops_per_s
 };
 
 // bytes: size of the written buffer (default 512 MiB, about a 4096-instance frame).

@@ -117,5 +117,6 @@ TEST(Runtime, RooflineProbesMeasureEveryFigure) {
   EXPECT_TRUE(std::isfinite(r.flops_per_s));
   EXPECT_GT(r.flops_per_s, 1e9);
   EXPECT_LT(r.flops_per_s, 1e15);
+  EXPECT_TRUE(r.fma_chains == 3 || r.fma_chains == 6 || r.fma_chains == 12) << r.fma_chains;  // the fastest probe variant
   EXPECT_GT(cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))), 0.0);
 }
