@@ -401,7 +401,15 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
 #endif
 }
 
-#if CS_TILED
+/* How a tiled group is transposed: on AVX without AVX-512 from 4-float pieces of the staged tile
+ * (flush_group below), elsewhere in registers by transpose(). */
+#if CS_TILED && defined(__AVX__) && !defined(__AVX512F__)
+#define CS_QUAD_FLUSH 1
+#else
+#define CS_QUAD_FLUSH 0
+#endif
+
+#if CS_TILED && !CS_QUAD_FLUSH
 /* Transposes CS_VEC rows of CS_VEC in place: r[a].s[b] <-> r[b].s[a]. log2(CS_VEC) stages of block
  * swaps. */
 #define CS_SWAP_STAGE(B, LO, HI)                                          \
@@ -440,7 +448,48 @@ CS_INLINE void transpose(lf* r) {
 #endif
 #endif
 
-#if CS_TILED
+#if CS_QUAD_FLUSH
+/* Writes group g (staged vectors 16g..16g+15) of a tile staged from vertex v_begin, on AVX without
+ * AVX-512: one whole 64-byte line to each instance, as two 32-byte streaming stores back to back
+ * (aligned as in the version below).
+ * Lane l's line is column l of the 16 staged rows. Each ymm of 8 of those values, for 4 lanes, is
+ * built from 4-float pieces of the tile (in memory), so that the 128-bit halves come from the loads
+ * (vmovups xmm + vinsertf128 from memory) and only a 4 x 4 transpose within the halves is shuffled:
+ * 2 unpack instructions per ymm written, where the 16 x 16 transpose in registers took 4 (vperm2f128,
+ * vshufps, vunpck*pd, vpermilps). Paired launches on AMD EPYC Zen 2 at 4096 instances: DLB 1.062-1.081,
+ * LBS 1.053, dlb-precomputed 1.10, dlb-scale 1.02, oct16 1.06, f16 1.04; at 256 DLB 1.06, LBS 1.15;
+ * float8 work-items DLB 1.04. The flush is the costliest part after the arithmetic: with
+ * its stores skipped (not a kernel, a measurement) DLB read 1.28-1.36, with ordinary stores to a small
+ * cached area instead of streaming ones to the output 1.02. */
+#define CS_UNPCK_LO_PS 0, 8, 1, 9, 4, 12, 5, 13
+#define CS_UNPCK_HI_PS 2, 10, 3, 11, 6, 14, 7, 15
+#define CS_UNPCK_LO_PD 0, 1, 8, 9, 4, 5, 12, 13
+#define CS_UNPCK_HI_PD 2, 3, 10, 11, 6, 7, 14, 15
+CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
+  const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
+  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S + g * 16;
+  const float* t = (const float*)(tile + g * 16); /* row q (staged value q of the group), lane l: t[q * CS_VEC + l] */
+  _Pragma("unroll") for (int a = 0; a < CS_VEC; a += 4) {
+    float8 o[2][4]; /* o[h][i]: lane a + i, values 8h..8h+7 */
+    _Pragma("unroll") for (int h = 0; h < 2; ++h) {
+      float8 y[4]; /* y[q] = rows 8h + q (low half) and 8h + q + 4 (high half), lanes a..a+3 */
+      _Pragma("unroll") for (int q = 0; q < 4; ++q)
+        y[q] = (float8)(vload4(0, t + (8 * h + q) * CS_VEC + a), vload4(0, t + (8 * h + q + 4) * CS_VEC + a));
+      const float8 u0 = __builtin_shufflevector(y[0], y[1], CS_UNPCK_LO_PS), u1 = __builtin_shufflevector(y[0], y[1], CS_UNPCK_HI_PS);
+      const float8 u2 = __builtin_shufflevector(y[2], y[3], CS_UNPCK_LO_PS), u3 = __builtin_shufflevector(y[2], y[3], CS_UNPCK_HI_PS);
+      o[h][0] = __builtin_shufflevector(u0, u2, CS_UNPCK_LO_PD);
+      o[h][1] = __builtin_shufflevector(u0, u2, CS_UNPCK_HI_PD);
+      o[h][2] = __builtin_shufflevector(u1, u3, CS_UNPCK_LO_PD);
+      o[h][3] = __builtin_shufflevector(u1, u3, CS_UNPCK_HI_PD);
+    }
+    _Pragma("unroll") for (int i = 0; i < 4; ++i) if (a + i < lanes) {
+      global float8* p = (global float8*)(base + (size_t)(a + i) * prm.instance_stride);
+      __builtin_nontemporal_store(o[0][i], p);
+      __builtin_nontemporal_store(o[1][i], p + 1);
+    }
+  }
+}
+#elif CS_TILED
 /* Writes group g (staged vectors 16g..16g+15) of a tile staged from vertex v_begin: one 16 x 16
  * transpose (two 8 x 8 ones for float8), then one whole 64-byte line to each instance (the two
  * halves back to back for float8: a streaming store of a half line measured 0.76-0.90x). Aligned:
@@ -455,7 +504,9 @@ CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0,
     _Pragma("unroll") for (int h = 0; h < 16; h += CS_VEC) store_stream(r[h + l], base + (size_t)l * prm.instance_stride + h);
   }
 }
+#endif
 
+#if CS_TILED
 /* Writes the values of a tile of v_end - v_begin vertices from group g on, value by value: what a
  * short tile (the last of a work-item's range) leaves after its whole groups; nothing for a full one. */
 CS_INLINE void flush_rest(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, uint g, const lf* tile) {
