@@ -133,6 +133,7 @@ CS_INLINE lf recip_est(lf x) { return __builtin_ia32_rcp14ps512_mask(x, (lf)(0.0
 /* any(m) as one vpcmpd + kortest: PoCL's any() extracts the 16 sign bits one by one (about 40
  * instructions, measured in the disassembly). */
 CS_INLINE int any_lane(li m) { return __builtin_ia32_cmpd512_mask(m, (li)(0), 4, (ushort)0xffff) != 0; }
+CS_INLINE int any_lane_dq(li m) { return any_lane(m); }
 /* float -> int rounded to nearest even in one vcvtps2dq (the default MXCSR rounding). */
 CS_INLINE li round_int(lf x) { return __builtin_ia32_cvtps2dq512_mask(x, (li)(0), (ushort)0xffff, 4); }
 #elif defined(__AVX__) && defined(__clang__)
@@ -157,14 +158,22 @@ CS_INLINE lf rsqrt_est(lf x) { return (lf)(rsqrt_est8(x.lo), rsqrt_est8(x.hi)); 
 CS_INLINE lf recip_est(lf x) { return (lf)(recip_est8(x.lo), recip_est8(x.hi)); }
 CS_INLINE li round_int(lf x) { return (li)(round_int8(x.lo), round_int8(x.hi)); }
 #endif
-/* PoCL's any(): a vmovmskps of each half instead measured 1.05-1.08x for DLB but 0.88-0.89x for LBS (paired
- * launches, AMD EPYC Zen 2), so the compiler's own is kept. */
+/* any() of a mask: a vmovmskps of each half in the dual quaternion blend (any_lane_dq), PoCL's any()
+ * in the matrix paths (any_lane). Paired launches on AMD EPYC Zen 2 at 4096 instances, with vmovmskps
+ * in the blend only: DLB 1.03-1.07, dlb-precomputed 1.06-1.09, dlb-scale 1.05, LBS 1.00 (untouched);
+ * vmovmskps in the LBS normal's fallback test too read LBS 0.88-0.89 (why was not found). */
 CS_INLINE int any_lane(li m) { return any(m); }
+#if CS_VEC == 8
+CS_INLINE int any_lane_dq(li m) { return __builtin_ia32_movmskps256(as_float8(m)) != 0; }
+#else
+CS_INLINE int any_lane_dq(li m) { return (__builtin_ia32_movmskps256(as_float8(m.lo)) | __builtin_ia32_movmskps256(as_float8(m.hi))) != 0; }
+#endif
 #else
 CS_INLINE li round_int(lf x) { return convert_li_rte(x); }
 CS_INLINE lf rsqrt_est(lf x) { return native_rsqrt(x); }
 CS_INLINE lf recip_est(lf x) { return native_recip(x); }
 CS_INLINE int any_lane(li m) { return any(m); }
+CS_INLINE int any_lane_dq(li m) { return any(m); }
 #endif
 /* 1/sqrt(x) and 1/x: the estimate refined by one Newton step (2^-14 -> about 1e-8 relative, below
  * float's rounding), instead of sqrt + divide. */
@@ -234,7 +243,7 @@ CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjo
   /* (CS_DEGENERATE_BLEND * sum |w|)^2, from the host: summing |w| here took a dozen scalar and
    * broadcast instructions per vertex. */
   const li degenerate = !(n2 > (lf)(geom[(size_t)v * CS_GEOM_FLOATS + (relative ? CS_GEOM_THRESHOLD_RELATIVE : CS_GEOM_THRESHOLD)]));
-  if (any_lane(degenerate)) {
+  if (any_lane_dq(degenerate)) {
     _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = select(b[c], q0[c], degenerate);
     n2 = select(n2, q0[0] * q0[0] + q0[1] * q0[1] + q0[2] * q0[2] + q0[3] * q0[3], degenerate);
   }

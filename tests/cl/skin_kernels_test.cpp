@@ -388,6 +388,31 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
     EXPECT_LT(e.pos, kPositionTol) << cs::cl::method_name(m);
     EXPECT_LT(e.nrm, kNormalTolDeg) << cs::cl::method_name(m);
   }
+  // A block whose only degenerate lane is in its upper half (lane 11 of 16): the test of whether any
+  // lane needs the fallback must see every lane (on AVX2 each half of a float16 is tested apart).
+  // +0.5 / -0.5 on joints 0 and 1: with p's q and -q, Algorithm 2 flips the second sign and the dual
+  // quaternion blend is zero; with p2's unrelated joint 1 it is not. The matrix blends (LBS, phase one)
+  // are (I - R) / 2 there, of rank 2, whose normals float and double resolve differently, so only the
+  // dual quaternion methods' normals are compared.
+  ref::Influences opposed;
+  opposed.count = 2;
+  opposed.joint = {0, 1};
+  opposed.weight = {0.5, -0.5};
+  Workload upper;
+  upper.mesh.positions = {mesh.positions[0], mesh.positions[1]};
+  upper.mesh.normals = {mesh.normals[0], mesh.normals[1]};
+  upper.mesh.influences = {opposed, opposed};
+  upper.pal.assign(16, p2);
+  upper.pal[11] = p;
+  cs::cl::Skinner sk_upper(*rt, cs::cl::pack_rest(upper.mesh));
+  for (cs::cl::Layout layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor})
+    for (cs::cl::Method m : cs::cl::kAllMethods) {
+      const Errors e = compare(sk_upper, m, layout, upper, false);
+      const std::string what = std::string(cs::cl::method_name(m)) + (layout == cs::cl::Layout::kInstanceMajor ? ", instance-major" : ", vertex-major");
+      EXPECT_EQ(e.non_finite, 0u) << what;
+      EXPECT_LT(e.pos, kPositionTol) << what;
+      if (m == cs::cl::Method::kDlb || m == cs::cl::Method::kDlbPrecomputed) EXPECT_LT(e.nrm, kNormalTolDeg) << what;
+    }
 }
 
 // The DLB kernels blend relative weights w_k / w_0 (abi.h), so their degenerate threshold is scaled
