@@ -4,8 +4,10 @@
 // lanes, rcp/rsqrt estimates with a Newton step, streaming stores; instance-major output through
 // the same 8-vertex staging and transposes in groups of 16 values (whole 64-byte lines), or
 // vertex-major lanes. With AVX-512, W = 16 (rcp14/rsqrt14, one 16 x 16 transpose per group); with
-// AVX2 + FMA and no AVX-512, W = 8 (rcpps/rsqrtps, each block as two halves of 8 lanes, two 8 x 8
-// transposes per group): GCC's 64-byte vectors on AVX2 measured 20 M v/s, against 228-241.
+// AVX2 + FMA and no AVX-512, W = 8 (rcpps/rsqrtps, each block as two halves of 8 lanes, and each
+// group's lines built from 4-float pieces of the tile, as the kernels' AVX2 flush): GCC's 64-byte
+// vectors on AVX2 measured 20 M v/s; two 8 x 8 register transposes per group, 197-241; the pieces,
+// 289 (DLB, instance-major, 4096 instances, AMD EPYC Zen 2).
 #include "app/workload.h"
 #include "asset/synthetic.h"
 #include "cl/skinner.h"
@@ -18,6 +20,7 @@
 #include <sys/mman.h>
 
 #include <cmath>
+#include <limits>
 #include <thread>
 #include <vector>
 
@@ -115,9 +118,9 @@ struct V3 {
 };
 inline V3 cross(const V3& a, const V3& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 
-// W transposed rows of W (r[a][b] <-> r[b][a]), as the kernel's transpose: block swaps of B lanes.
-void transpose(vf* r) {
 #if defined(__AVX512F__)
+// 16 transposed rows of 16 (r[a][b] <-> r[b][a]), as the kernel's AVX-512 transpose: block swaps of B lanes.
+void transpose(vf* r) {
   for (int B = 8; B >= 1; B /= 2)
     for (int q = 0; q < 16; ++q)
       if ((q & B) == 0) {
@@ -136,24 +139,8 @@ void transpose(vf* r) {
           r[q + B] = __builtin_shufflevector(a, c, 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
         }
       }
-#else
-  for (int B = 4; B >= 1; B /= 2)
-    for (int q = 0; q < 8; ++q)
-      if ((q & B) == 0) {
-        const vf a = r[q], c = r[q + B];
-        if (B == 4) {
-          r[q] = __builtin_shufflevector(a, c, 0, 1, 2, 3, 8, 9, 10, 11);
-          r[q + B] = __builtin_shufflevector(a, c, 4, 5, 6, 7, 12, 13, 14, 15);
-        } else if (B == 2) {
-          r[q] = __builtin_shufflevector(a, c, 0, 1, 8, 9, 4, 5, 12, 13);
-          r[q + B] = __builtin_shufflevector(a, c, 2, 3, 10, 11, 6, 7, 14, 15);
-        } else {
-          r[q] = __builtin_shufflevector(a, c, 0, 8, 2, 10, 4, 12, 6, 14);
-          r[q + B] = __builtin_shufflevector(a, c, 1, 9, 3, 11, 5, 13, 7, 15);
-        }
-      }
-#endif
 }
+#endif
 
 // Per-vertex output of lanes h..h+W-1 of one block: vertex-major writes the 6 lanes vectors at once;
 // instance-major stages 8 vertices and writes each instance's run after the transposes (as the kernel).
@@ -180,11 +167,36 @@ struct Out {
     float* base = p.out + (std::size_t(blk) * L + h) * stride + std::size_t(first) * 6;
     const std::uint32_t n = staged * 6, full = n / 16 * 16;
     for (std::uint32_t g = 0; g < full; g += 16) {
+#if defined(__AVX512F__)
       vf r[16];
       for (int q = 0; q < 16; ++q) r[q] = tile[g + std::uint32_t(q)];
       for (int c = 0; c < 16; c += W) transpose(r + c);
       for (int l = 0; l < W; ++l)
         for (int c = 0; c < 16; c += W) stream(base + std::size_t(l) * stride + g + std::size_t(c), r[c + l]);
+#else
+      // As the kernel's AVX2 flush: ymm built from 4-float pieces of the tile, a 4 x 4 transpose
+      // within the halves, each instance's line as two streaming stores back to back.
+      const float* t = reinterpret_cast<const float*>(tile + g);
+      for (int a = 0; a < W; a += 4) {
+        __m256 o[2][4];
+        for (int hh = 0; hh < 2; ++hh) {
+          __m256 y[4];
+          for (int q = 0; q < 4; ++q)
+            y[q] = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(t + (8 * hh + q) * W + a)), _mm_load_ps(t + (8 * hh + q + 4) * W + a), 1);
+          const __m256 u0 = _mm256_unpacklo_ps(y[0], y[1]), u1 = _mm256_unpackhi_ps(y[0], y[1]);
+          const __m256 u2 = _mm256_unpacklo_ps(y[2], y[3]), u3 = _mm256_unpackhi_ps(y[2], y[3]);
+          o[hh][0] = _mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(u0), _mm256_castps_pd(u2)));
+          o[hh][1] = _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(u0), _mm256_castps_pd(u2)));
+          o[hh][2] = _mm256_castpd_ps(_mm256_unpacklo_pd(_mm256_castps_pd(u1), _mm256_castps_pd(u3)));
+          o[hh][3] = _mm256_castpd_ps(_mm256_unpackhi_pd(_mm256_castps_pd(u1), _mm256_castps_pd(u3)));
+        }
+        for (int i = 0; i < 4; ++i) {
+          float* dst = base + std::size_t(a + i) * stride + g;
+          _mm256_stream_ps(dst, o[0][i]);
+          _mm256_stream_ps(dst + 8, o[1][i]);
+        }
+      }
+#endif
     }
     for (std::uint32_t g = full; g < n; ++g)
       for (int l = 0; l < W; ++l) base[std::size_t(l) * stride + g] = tile[g][l];
@@ -206,7 +218,9 @@ void dlb_lanes(const Peer& p, std::uint32_t blk, std::uint32_t h) {
     for (std::uint32_t k = 1; k < S; ++k) {
       const float* q = pal + std::size_t(jv[k]) * 8 * L;
       const vf d = fma(load(q0 + 3 * L), load(q + 3 * L), fma(load(q0 + 2 * L), load(q + 2 * L), fma(load(q0 + L), load(q + L), fma(load(q0), load(q), splat(0.f)))));
-      const vf w = (vf)((vi)splat(wv[k]) ^ ((vi)d & (vi)splat(-0.f)));  // -w where d < 0
+      // -w where d < 0: d's sign bit xored in. (The mask was once splat(-0.f), that is 0.f + -0.f = +0,
+      // so the peer never flipped a sign and the compiler dropped the dots; checking every lane found it.)
+      const vf w = (vf)((vi)splat(wv[k]) ^ ((vi)d & (vi{} + std::numeric_limits<int>::min())));
       for (int c = 0; c < 8; ++c) b[c] = fma(load(q + c * L), w, b[c]);
     }
     vf n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
@@ -279,14 +293,15 @@ void lbs_block(const Peer& p, std::uint32_t blk) {
   for (std::uint32_t h = 0; h < std::uint32_t(L); h += W) lbs_lanes<kInstanceMajor>(p, blk, h);
 }
 
-// The peer's block 0 against the double reference (lanes 0, 7 and 11, every vertex): a benchmark of a
-// wrong peer would prove nothing. Returns the largest position error.
+// The peer's block 0 against the double reference (all 16 lanes, every vertex: each lane of a group
+// comes out of a different unpack): a benchmark of a wrong peer would prove nothing. Returns the
+// largest position error.
 double verify(const Peer& p, bool dlb, bool instance_major) {
   dlb ? (instance_major ? dlb_block<true>(p, 0) : dlb_block<false>(p, 0)) : (instance_major ? lbs_block<true>(p, 0) : lbs_block<false>(p, 0));
   _mm_sfence();
   const std::uint32_t V = p.rest.vertex_count;
   double e = 0;
-  for (std::uint32_t l : {0u, 7u, 11u}) {
+  for (std::uint32_t l = 0; l < std::uint32_t(L); ++l) {
     const auto want = dlb ? cs::ref::skin_dlb(p.mesh, p.dq_pal[l].dqs) : cs::ref::skin_lbs(p.mesh, p.lbs_pal[l].matrices);
     for (std::uint32_t v = 0; v < V; ++v) {
       glm::dvec3 got;
