@@ -467,9 +467,10 @@ CS_INLINE void transpose(lf* r) {
  * 2 unpack instructions per ymm written, where the 16 x 16 transpose in registers took 4 (vperm2f128,
  * vshufps, vunpck*pd, vpermilps). Paired launches on AMD EPYC Zen 2 at 4096 instances: DLB 1.062-1.081,
  * LBS 1.053, dlb-precomputed 1.10, dlb-scale 1.02, oct16 1.06, f16 1.04; at 256 DLB 1.06, LBS 1.15;
- * float8 work-items DLB 1.04. The flush is the costliest part after the arithmetic: with
- * its stores skipped (not a kernel, a measurement) DLB read 1.28-1.36, with ordinary stores to a small
- * cached area instead of streaming ones to the output 1.02. */
+ * float8 work-items DLB 1.04. The flush is the costliest part after the arithmetic. With the register
+ * transpose's flush skipped (not a kernel, a measurement) DLB read 1.28-1.36, and with ordinary stores
+ * to a small cached area instead of streaming ones to the output 1.02: its cost was the instructions,
+ * not the memory traffic. With this flush skipped DLB reads 1.20. */
 #define CS_UNPCK_LO_PS 0, 8, 1, 9, 4, 12, 5, 13
 #define CS_UNPCK_HI_PS 2, 10, 3, 11, 6, 14, 7, 15
 #define CS_UNPCK_LO_PD 0, 1, 8, 9, 4, 5, 12, 13
