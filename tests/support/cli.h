@@ -23,18 +23,21 @@ inline Run run(const std::string& args, const std::string& env = "", const std::
   char err_path[] = "/tmp/crowdskin-test-stderr-XXXXXX";
   const int fd = mkstemp(err_path);
   if (fd >= 0) close(fd);
-  const std::string cmd = env + " " + binary + " " + args + " 2>" + err_path;
+  // Without a temporary file, stderr joins stdout (std_out then holds both, as `out` does).
+  const std::string cmd = env + " " + binary + " " + args + (fd >= 0 ? std::string(" 2>") + err_path : std::string(" 2>&1"));
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 4096> buf{};
   while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) out.append(buf.data(), n);
   const int st = pclose(p);
   std::string err;
-  if (FILE* e = std::fopen(err_path, "rb")) {
-    while (std::size_t n = std::fread(buf.data(), 1, buf.size(), e)) err.append(buf.data(), n);
-    std::fclose(e);
+  if (fd >= 0) {
+    if (FILE* e = std::fopen(err_path, "rb")) {
+      while (std::size_t n = std::fread(buf.data(), 1, buf.size(), e)) err.append(buf.data(), n);
+      std::fclose(e);
+    }
+    std::remove(err_path);
   }
-  std::remove(err_path);
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out + err, out};
 }
 
