@@ -200,8 +200,23 @@ CS_INLINE v3 rest_normal(global const float* geom, uint v) {
 
 /* ------------------------------------------------------------------ dual quaternion blend */
 
+/* A compiler barrier on x86 CPUs: memory is read again after it. In the blend it makes the sums load
+ * each palette component again (from L1, or as an FMA's memory operand) instead of keeping the
+ * values loaded for the sign dots: with 16 ymm registers clang kept them by spilling each to the
+ * stack and reloading it (a store and a load more per value; 447 instructions per 16-lane vertex
+ * against 405). Devices with more registers keep the values. */
+#if defined(__clang__) && defined(__x86_64__)
+#define CS_RELOAD_BARRIER() __asm__ volatile("" ::: "memory")
+#else
+#define CS_RELOAD_BARRIER()
+#endif
+
+/* Component 0 of joint j's dual quaternion for instance i0 (component c is CS_LANES floats on). */
+CS_INLINE global const float* dq_at(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0) {
+  return pal + (((size_t)(i0 / CS_LANES) * joints + j) * comps + offset) * CS_LANES + i0 % CS_LANES;
+}
 CS_INLINE void load_dq(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0, lf q[8]) {
-  global const float* p = pal + (((size_t)(i0 / CS_LANES) * joints + j) * comps + offset) * CS_LANES + i0 % CS_LANES;
+  global const float* p = dq_at(pal, comps, offset, joints, j, i0);
   _Pragma("unroll") for (int c = 0; c < 8; ++c) q[c] = CS_VLOAD(0, p + c * CS_LANES);
 }
 
@@ -225,21 +240,30 @@ CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjo
     const float w0 = wv[0];
     _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = q0[c] * w0;
   }
+  /* Algorithm 2's signs first, then the sums: every influence's loads and sign dot are independent
+   * of the others, so the last influence's no longer waits behind the first ones' sums, and the
+   * dots and |b|^2 are two pairs each (shorter chains). -w where q0 . q < 0, as the sign bit of the
+   * dot product xored in (one vpternlogd instead of a compare and a masked xor). The first pair
+   * starts from +0 so that the dot is never -0: a zero dot product (not < 0) keeps w, as in the
+   * reference. Paired launches on AMD EPYC Zen 2 (DLB, 4096 instances): the pairs 1.04, with the
+   * signs first 1.06, with CS_RELOAD_BARRIER as well 1.11 (see docs/PERFORMANCE.md). */
+  lf wk[CS_MAXINF];
   _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
-    const float w = wv[k];
+    wk[k] = (lf)(wv[k]);
+    if (per_vertex) {
+      global const float* p = dq_at(pal, comps, offset, pjoints, jv[k], i0);
+      const lf d = fma(q0[1], CS_VLOAD(0, p + CS_LANES), fma(q0[0], CS_VLOAD(0, p), (lf)(0.0f))) +
+                   fma(q0[3], CS_VLOAD(0, p + 3 * CS_LANES), q0[2] * CS_VLOAD(0, p + 2 * CS_LANES));
+      wk[k] = as_lf(as_li(wk[k]) ^ (as_li(d) & (li)(0x80000000)));
+    }
+  }
+  if (per_vertex) CS_RELOAD_BARRIER();
+  _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
     lf q[8];
     load_dq(pal, comps, offset, pjoints, jv[k], i0, q);
-    lf wk = (lf)(w);
-    if (per_vertex) {
-      /* -w where q0 . q < 0, as the sign bit of the dot product xored in (one vpternlogd instead of a
-       * compare and a masked xor). The sum starts from +0 so that it is never -0: a zero dot product
-       * (not < 0) keeps w, as in the reference. */
-      const lf d = fma(q0[3], q[3], fma(q0[2], q[2], fma(q0[1], q[1], fma(q0[0], q[0], (lf)(0.0f)))));
-      wk = as_lf(as_li(wk) ^ (as_li(d) & (li)(0x80000000)));
-    }
-    _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk, b[c]);
+    _Pragma("unroll") for (int c = 0; c < 8; ++c) b[c] = fma(q[c], wk[k], b[c]);
   }
-  lf n2 = fma(b[3], b[3], fma(b[2], b[2], fma(b[1], b[1], b[0] * b[0])));
+  lf n2 = fma(b[1], b[1], b[0] * b[0]) + fma(b[3], b[3], b[2] * b[2]);
   /* (CS_DEGENERATE_BLEND * sum |w|)^2, from the host: summing |w| here took a dozen scalar and
    * broadcast instructions per vertex. */
   const li degenerate = !(n2 > (lf)(geom[(size_t)v * CS_GEOM_FLOATS + (relative ? CS_GEOM_THRESHOLD_RELATIVE : CS_GEOM_THRESHOLD)]));
