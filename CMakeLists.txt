@@ -108,6 +108,11 @@ if(CROWDSKIN_BUILD_TESTS)
   # The kernels' code paths for the machines the suite does not run on (AVX-512, AVX2, x86-64, PTX).
   add_test(NAME KernelTargets.CompileForAvx512Avx2X86AndPtx COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/kernel_targets.sh)
   set_tests_properties(KernelTargets.CompileForAvx512Avx2X86AndPtx PROPERTIES SKIP_RETURN_CODE 77)
+  # scripts/kernel_mca.py's parsers (the analysis itself needs valgrind and llvm-mca, and minutes).
+  find_program(CROWDSKIN_PYTHON3 python3)
+  if(CROWDSKIN_PYTHON3)
+    add_test(NAME KernelMca.ParsesCallgrindAndSchedulesTheTile COMMAND ${CROWDSKIN_PYTHON3} ${CMAKE_SOURCE_DIR}/scripts/kernel_mca.py --self-test)
+  endif()
 endif()
 
 if(CROWDSKIN_BUILD_BENCH)
