@@ -224,10 +224,11 @@ def analyse(method, args, tmp):
     lanes = 16
     S, T = FORMATS[args.format]
     flushes_per_vertex = (T * S // 16) / T
-    vertex = [(a, mn, ops) for a, mn, ops, n in counted if 0.9 * iters <= n <= 1.1 * iters]
-    flush = [(a, mn, ops) for a, mn, ops, n in counted if abs(n / iters - flushes_per_vertex) <= 0.15 * flushes_per_vertex]
-    covered = sum(n for a, mn, ops, n in counted if 0.9 * iters <= n <= 1.1 * iters) + \
-        sum(n for a, mn, ops, n in counted if abs(n / iters - flushes_per_vertex) <= 0.15 * flushes_per_vertex)
+    on_vertex = lambda n: 0.9 * iters <= n <= 1.1 * iters  # ran once per iteration
+    on_flush = lambda n: abs(n / iters - flushes_per_vertex) <= 0.15 * flushes_per_vertex  # once per group written
+    vertex = [(a, mn, ops) for a, mn, ops, n in counted if on_vertex(n)]
+    flush = [(a, mn, ops) for a, mn, ops, n in counted if on_flush(n)]
+    covered = sum(n for *_, n in counted if on_vertex(n) or on_flush(n))
     tile, g = [], 0
     for flush_after in tile_schedule(S, T):
         tile += vertex + (flush if flush_after else [])
