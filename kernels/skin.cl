@@ -212,12 +212,13 @@ CS_INLINE v3 rest_normal(global const float* geom, uint v) {
 #define CS_RELOAD_BARRIER()
 #endif
 
-/* Component 0 of joint j's dual quaternion for instance i0 (component c is CS_LANES floats on). */
-CS_INLINE global const float* dq_at(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0) {
+/* Component `offset` of joint j's palette entry (comps floats per joint) for instance i0; component
+ * offset + c is c * CS_LANES floats on. The palette is joint-major in blocks of CS_LANES instances. */
+CS_INLINE global const float* palette_at(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0) {
   return pal + (((size_t)(i0 / CS_LANES) * joints + j) * comps + offset) * CS_LANES + i0 % CS_LANES;
 }
 CS_INLINE void load_dq(global const float* pal, uint comps, uint offset, uint joints, uint j, uint i0, lf q[8]) {
-  global const float* p = dq_at(pal, comps, offset, joints, j, i0);
+  global const float* p = palette_at(pal, comps, offset, joints, j, i0);
   _Pragma("unroll") for (int c = 0; c < 8; ++c) q[c] = CS_VLOAD(0, p + c * CS_LANES);
 }
 
@@ -252,7 +253,7 @@ CS_INLINE lf blend_dq(global const float* pal, uint comps, uint offset, uint pjo
   _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
     wk[k] = (lf)(wv[k]);
     if (per_vertex) {
-      global const float* p = dq_at(pal, comps, offset, pjoints, jv[k], i0);
+      global const float* p = palette_at(pal, comps, offset, pjoints, jv[k], i0);
       const lf d = fma(q0[1], CS_VLOAD(0, p + CS_LANES), fma(q0[0], CS_VLOAD(0, p), (lf)(0.0f))) +
                    fma(q0[3], CS_VLOAD(0, p + 3 * CS_LANES), q0[2] * CS_VLOAD(0, p + 2 * CS_LANES));
       wk[k] = as_lf(as_li(wk[k]) ^ (as_li(d) & (li)(0x80000000)));
@@ -301,7 +302,7 @@ CS_INLINE v3 dq_rotate(const lf b[8], lf k, v3 n) {
 /* ------------------------------------------------------------------ matrix blend (LBS, phase one) */
 
 CS_INLINE void load_rows(global const float* pal, uint comps, uint joints, uint j, uint i0, lf m[12]) {
-  global const float* p = pal + ((size_t)(i0 / CS_LANES) * joints + j) * comps * CS_LANES + i0 % CS_LANES;
+  global const float* p = palette_at(pal, comps, 0, joints, j, i0);
   _Pragma("unroll") for (int c = 0; c < 12; ++c) m[c] = CS_VLOAD(0, p + c * CS_LANES);
 }
 

@@ -22,8 +22,8 @@ For each method (default: lbs dlb dlb-precomputed dlb-scale):
 llvm-mca is a static model (no caches, no branch misses, its own scheduler sizes): a prediction to set
 beside the measured rate of the same build (bench/, crowdskin_kernel_ab), not a measurement.
 Needs valgrind, llvm-mca (llvm-14-tools) and a Release build with the benchmarks (scripts/build.sh).
-Takes 1-4 minutes per method (PoCL compiles the kernels under valgrind once; they are cached in
-$CROWDSKIN_CACHE_DIR). valgrind has no AVX-512, so the counts are of the AVX2 build.
+Takes about 10 seconds per method once the kernels are in PoCL's cache, up to 4 minutes on a cold
+one (PoCL compiles them under valgrind; they are cached in $CROWDSKIN_CACHE_DIR). valgrind has no AVX-512, so the counts are of the AVX2 build.
 """
 import argparse, collections, os, re, shutil, subprocess, sys, tempfile
 
@@ -66,7 +66,7 @@ def parse_callgrind(path):
     with open(path) as f:
         for line in f:
             line = line.rstrip("\n")
-            m = re.match(r"^(c?)(ob|fn|fl|fi|fe|cfi|cfl)=\((\d+)\)\s*(.*)$", line)
+            m = re.match(r"^(c?)(ob|fn|fl|fi|fe)=\((\d+)\)\s*(.*)$", line)
             if m:
                 kind = m.group(2)
                 if kind in ("ob", "fn"):
@@ -122,10 +122,10 @@ def stand_in(mn, ops):
     return mn, ops
 
 
-def mca_input(instrs, stand_ins=True):
+def mca_input(instrs):
     """llvm-mca text for straight-line execution: branches and nops dropped (the path is already chosen)."""
     keep = [(mn, ops) for _, mn, ops in instrs if not mn.startswith(("j", "nop", "data16", "cs", "ret", "call"))]
-    return "\n".join("%s %s" % (stand_in(mn, ops) if stand_ins else (mn, ops)) for mn, ops in keep)
+    return "\n".join("%s %s" % stand_in(mn, ops) for mn, ops in keep)
 
 
 def run_mca(text, mcpu, iterations, extra=()):
@@ -147,7 +147,6 @@ def mca_summary(text, mcpu):
     one = run_mca(text, mcpu, 1)
     cyc = lambda out: int(re.search(r"Total Cycles:\s+(\d+)", out).group(1))
     res = {"steady": cyc(many) / 100, "alone": cyc(one),
-           "rthroughput": float(re.search(r"Block RThroughput:\s+(\S+)", many).group(1)),
            "uops": int(re.search(r"Total uOps:\s+(\d+)", many).group(1)) / 100,
            "width": int(re.search(r"Dispatch Width:\s+(\d+)", many).group(1))}
     stalls = {}
@@ -245,7 +244,7 @@ def analyse(method, args, tmp):
     per_iter = tm["steady"] / T
     rate = args.cores * args.ghz * 1e9 * lanes / per_iter / 1e6
     mx = mix(vertex)
-    fp_pipes = {k: v for k, v in vm["pressure"].items() if "FPU" in k or "FP" in k}
+    fp_pipes = {k: v for k, v in vm["pressure"].items() if "FP" in k}
     busiest = max(fp_pipes.items(), key=lambda kv: kv[1]) if fp_pipes else ("?", 0)
     print(f"\n{method} ({args.format}, {os.path.basename(so)}, {func})")
     print(f"  executed: {total / (iters * lanes):.2f} instructions per skinned vertex; the vertex path and the flush "
@@ -265,7 +264,6 @@ def analyse(method, args, tmp):
         print(f"  {stood_in} instructions of the vertex path and the flush modelled by a stand-in (see stand_in)")
     if odd:
         print(f"  warning: llvm-mca gives {', '.join(odd)} a placeholder latency (>= 100 cycles); the prediction overstates them")
-    return {"method": method, "cycles_per_iteration": per_iter, "predicted_mvps": rate}
 
 
 SAMPLE = """# callgrind format
