@@ -205,7 +205,7 @@ CS_INLINE v3 rest_normal(global const float* geom, uint v) {
  * instead of keeping the values loaded for the sign dots: with 16 ymm registers clang kept them by
  * spilling each to the stack and reloading it (a store and a load more per value; 447 instructions
  * per 16-lane vertex against 405). AVX-512 (32 registers) and other devices keep the values: the
- * spills it removes are AVX2's, and no AVX-512 machine was at hand to measure it on. */
+ * spills it removes were seen on AVX2, and no AVX-512 machine was at hand to measure it on. */
 #if defined(__clang__) && defined(__x86_64__) && defined(__AVX__) && !defined(__AVX512F__)
 #define CS_RELOAD_BARRIER() __asm__ volatile("" ::: "memory")
 #else

@@ -112,7 +112,7 @@ def disassemble(so, func):
 def stand_in(mn, ops):
     """LLVM 14's znver2 model has no cost for the register forms of vbroadcastss/vbroadcastsd and for
     vperm2f128/vperm2i128 (a latency of 100, a placeholder): they are modelled as vshufps on the same
-    registers, a one-uop shuffle of one cycle's latency (Zen 2 runs them as one uop of 1-3 cycles)."""
+    registers, a one-uop shuffle of one cycle's latency: a stand-in, not a measured cost."""
     if mn in ("vbroadcastss", "vbroadcastsd") and "(" not in ops:
         src, dst = [o.strip() for o in ops.split(",")]
         src = src.replace("%xmm", "%ymm") if dst.startswith("%ymm") else src
