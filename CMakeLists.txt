@@ -59,6 +59,7 @@ add_library(crowdskin_core
   host/cl/errors.cpp
   host/demo/candy_wrapper.cpp
   host/anim/two_phase_palette.cpp
+  host/anim/scale_split.cpp
   host/anim/clip.cpp
   host/anim/pose.cpp
   host/asset/gltf_import.cpp

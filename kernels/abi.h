@@ -9,15 +9,18 @@
  *   influences      joints[v * MAXINF + k] (ushort), weights[v * MAXINF + k]; MAXINF = 4 or 8
  *                   (a build option); slots sorted by |w| descending, unused slots weight 0. Slot 0 is
  *                   the heaviest influence: Algorithm 2 pivots on it and degenerate blends fall back to it.
- *                   The DLB kernels (skin_dlb, skin_dlb_precomputed) get relative weights instead:
- *                   w_k / w_0, so slot 0 is 1 (all 0 where w_0 is 0). DLB normalises the blend, so
- *                   the common factor w_0 cancels, and the kernel skips slot 0's 8 multiplies.
+ *                   The rigid and uniform DLB kernels (skin_dlb[_precomputed][_uniform]) get relative
+ *                   weights instead: w_k / w_0 for k > 0, and slot 0 holds w_0 itself (all 0 where
+ *                   w_0 is 0). DLB normalises the blend, so the common factor w_0 cancels, and the
+ *                   kernel skips slot 0's 8 multiplies; the uniform kernels' scale blend multiplies
+ *                   its relative sum by w_0 once.
  *   palette         tiled by blocks of CS_LANES instances (SIMD lanes = instances):
  *                   pal[((i / CS_LANES * joint_count + j) * COMPONENTS + c) * CS_LANES + i % CS_LANES]
  *                   so one block's palette is contiguous (joint-major, lanes innermost; a work-item
  *                   touches a few pages, not one per component row). COMPONENTS: CS_LBS_FLOATS (3x4
- *                   rows), CS_DQ_FLOATS (real xyzw, dual xyzw), CS_TWO_PHASE_FLOATS (12 scale/shear
- *                   rows, then 8 dq). palette_stride = the batch's lanes: the instance count rounded up
+ *                   rows), CS_DQ_FLOATS (real xyzw, dual xyzw), CS_DQ_UNIFORM_FLOATS (the dq, then
+ *                   s, (1 - s) c xyz: a uniform scale s about the joint's bind position c),
+ *                   CS_TWO_PHASE_FLOATS (12 scale/shear rows, then 8 dq). palette_stride = the batch's lanes: the instance count rounded up
  *                   to CS_LANES (padding lanes hold copies).
  *   output          CS_LAYOUT_INSTANCE_MAJOR: out[i * instance_stride + v * S + k]  (each instance's
  *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw;
@@ -38,6 +41,7 @@
 #define CS_GEOM_THRESHOLD_RELATIVE 7
 #define CS_LBS_FLOATS 12
 #define CS_DQ_FLOATS 8
+#define CS_DQ_UNIFORM_FLOATS 12
 #define CS_TWO_PHASE_FLOATS 20
 #define CS_STREAM_FLOATS 6
 #define CS_STREAM_FLOATS_TANGENTS 10

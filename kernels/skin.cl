@@ -635,6 +635,47 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed(
   CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
 }
 
+/* Uniform scale (anim/scale_split.h): each joint scales by s_j about its bind position c_j before its
+ * rigid motion, components 8..11 of its entry: s_j and o_j = (1 - s_j) c_j. Phase one is
+ * p1 = sum w_k (s_k p + o_k), with relative weights w_0 (sum_k w_k / w_0 (s_k p + o_k)); a uniform
+ * scale leaves normal directions alone, so the normal and tangent take the rigid blend only. */
+CS_INLINE v3 uniform_point(global const float* pal, uint pjoints, global const ushort* joints, global const float* weights, uint v, uint i0,
+                           v3 p) {
+  global const ushort* jv = joints + (size_t)v * CS_MAXINF;
+  global const float* wv = weights + (size_t)v * CS_MAXINF;
+  global const float* q = palette_at(pal, CS_DQ_UNIFORM_FLOATS, CS_DQ_FLOATS, pjoints, jv[0], i0);
+  lf s = CS_VLOAD(0, q), ox = CS_VLOAD(0, q + CS_LANES), oy = CS_VLOAD(0, q + 2 * CS_LANES), oz = CS_VLOAD(0, q + 3 * CS_LANES);
+  _Pragma("unroll") for (int k = 1; k < CS_MAXINF; ++k) {
+    const lf w = (lf)(wv[k]);
+    q = palette_at(pal, CS_DQ_UNIFORM_FLOATS, CS_DQ_FLOATS, pjoints, jv[k], i0);
+    s = fma(CS_VLOAD(0, q), w, s);
+    ox = fma(CS_VLOAD(0, q + CS_LANES), w, ox);
+    oy = fma(CS_VLOAD(0, q + 2 * CS_LANES), w, oy);
+    oz = fma(CS_VLOAD(0, q + 3 * CS_LANES), w, oz);
+  }
+  const lf w0 = (lf)(wv[0]);
+  return mk3(w0 * fma(s, p.x, ox), w0 * fma(s, p.y, oy), w0 * fma(s, p.z, oz));
+}
+
+CS_INLINE void dlb_uniform_vertex(CS_KERNEL_ARGS, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
+  lf b[8];
+  const lf k = blend_dq(pal, CS_DQ_UNIFORM_FLOATS, 0, prm.joint_count, geom, joints, weights, v, i0, per_vertex, 1, b);
+  const v3 p1 = uniform_point(pal, prm.joint_count, joints, weights, v, i0, rest_position(geom, v));
+  v3 t;
+  lf tw;
+  rest_tangent(tang, prm, v, &t, &tw);
+  if (CS_TANGENTS) t = dq_rotate(b, k, t);
+  store(out, prm, v, i0, dq_point(b, k, p1), dq_rotate(b, k, rest_normal(geom, v)), t, tw, vl CS_TILE_ARG);
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_uniform(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_uniform_vertex(geom, joints, weights, tang, pal, out, prm, 1, i0, v, v - v_begin CS_TILE_ARG))
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed_uniform(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_uniform_vertex(geom, joints, weights, tang, pal, out, prm, 0, i0, v, v - v_begin CS_TILE_ARG))
+}
+
 CS_INLINE void lbs_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf m[12], m0[12];
   blend_rows(pal, CS_LBS_FLOATS, prm.joint_count, joints, weights, v, i0, m, m0);
@@ -653,11 +694,12 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs(CS_KERNEL_AR
 }
 
 /* Two-phase (Section 4.2): phase one blends the scale/shear rows C'_i linearly, phase two is DLB of
- * the rigid C''_i (components 12..19 of each joint), per-vertex antipodality. */
-CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE_PARAM) {
+ * the rigid C''_i (components 12..19 of each joint), with per-vertex antipodality or the palette's
+ * signs. dlb-scale, and the general scale path of DLB and dlb-precomputed (anim/scale_split.h). */
+CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
   lf m[12], m0[12], b[8];
   blend_rows(pal, CS_TWO_PHASE_FLOATS, prm.joint_count, joints, weights, v, i0, m, m0);
-  const lf k = blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, geom, joints, weights, v, i0, 1, 0, b);
+  const lf k = blend_dq(pal, CS_TWO_PHASE_FLOATS, CS_LBS_FLOATS, prm.joint_count, geom, joints, weights, v, i0, per_vertex, 0, b);
   const v3 n = rest_normal(geom, v);
   const v3 p1 = rows_point(m, rest_position(geom, v));
   v3 n1;
@@ -674,5 +716,9 @@ CS_INLINE void dlb_scale_vertex(CS_KERNEL_ARGS, uint i0, uint v, uint vl CS_TILE
 }
 
 kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_scale(CS_KERNEL_ARGS) {
-  CS_CHUNK(dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, i0, v, v - v_begin CS_TILE_ARG))
+  CS_CHUNK(dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, 1, i0, v, v - v_begin CS_TILE_ARG))
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_scale_precomputed(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_scale_vertex(geom, joints, weights, tang, pal, out, prm, 0, i0, v, v - v_begin CS_TILE_ARG))
 }

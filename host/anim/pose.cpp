@@ -137,6 +137,12 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
   }
   b.relative_begin[n] = b.relative_nodes.size();
   b.rest_absolute_inverse = rest_absolute_inverse(b.parents, rest);
+  b.bind_matrix.resize(n);
+  b.bind_position.resize(n);
+  for (std::size_t j = 0; j < n; ++j) {
+    b.bind_matrix[j] = affine_inverse(c.joints[j].inverse_bind);
+    b.bind_position[j] = glm::dvec3(b.bind_matrix[j][3]);
+  }
   b.inverse_bind_rigid.reserve(n);
   for (const asset::Joint& jt : c.joints) {
     const auto q = dq::from_rigid_matrix(jt.inverse_bind, kRigidTolerance);

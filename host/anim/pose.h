@@ -68,6 +68,10 @@ struct TwoPhaseBind {
   // Every palette entry's inverse bind matrix as a rotation and translation, when all of them are
   // rigid (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.
   std::vector<dq::RigidTransform<double>> inverse_bind_rigid;
+  // Per palette entry (joint order): the bind matrix A_j = IBM_j^-1 and its translation c_j, the
+  // joint's bind position, about which anim/scale_split.h expresses the joint's scale.
+  std::vector<glm::dmat4> bind_matrix;
+  std::vector<glm::dvec3> bind_position;
 };
 inline constexpr double kRigidTolerance = 1e-6;
 TwoPhaseBind two_phase_bind(const asset::Character& c);

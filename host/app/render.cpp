@@ -29,9 +29,8 @@ cl::Method palette_method(const std::string& m) {
 }
 
 ref::Skinned skin_ref(const std::string& m, const ref::Mesh& mesh, const cl::InstancePalette& p) {
-  if (m == "qlb") return ref::skin_qlb(mesh, p.dqs);
-  if (m == "dib") return ref::skin_dib(mesh, p.dqs);
-  return reference_skin(palette_method(m), mesh, p);
+  const ref::RigidBlend blend = m == "qlb" ? ref::RigidBlend::kQlb : m == "dib" ? ref::RigidBlend::kDib : ref::RigidBlend::kDlb;
+  return reference_skin(palette_method(m), mesh, p, blend);
 }
 
 std::string upper(std::string s) {
@@ -77,6 +76,7 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
   auto moved = [&](cl::InstancePalette p) {
     for (auto& m : p.matrices) m = shift * m * unshift;
     for (auto& q : p.dqs) q = dshift * q * dq::conjugate_quat(dshift);
+    for (auto& u : p.uniform) u = glm::dvec4(u.x, glm::dvec3(u.y, u.z, u.w) + (1.0 - u.x) * opt.root_offset);  // T s T^-1
     return p;
   };
   const std::size_t V = mesh.vertex_count();
@@ -122,7 +122,9 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
         if (m == "qlb" || m == "dib") throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
         const cl::Method km = palette_method(m);
         const auto stride = cl::palette_stride(opt.instances);
-        const auto out = sk->skin(km, cl::Layout::kInstanceMajor, cl::pack_palettes(km, pals, stride), opt.instances, stride, false);
+        const auto path = cl::batch_path(km, pals);
+        const auto out = sk->skin(km, cl::Layout::kInstanceMajor, cl::pack_palettes(km, pals, stride, path), opt.instances, stride, false,
+                                  nullptr, cl::Format::kF32, path);
         for (std::uint32_t i = 0; i < opt.instances; ++i)
           for (std::size_t v = 0; v < V; ++v) {
             const std::size_t at = cl::output_index(cl::Layout::kInstanceMajor, i, std::uint32_t(v), 0, std::uint32_t(V), 6);

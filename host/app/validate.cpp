@@ -56,7 +56,8 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
       const double t = f / opt.fps;
       std::vector<cl::InstancePalette> pal;
       for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m, &bind));
-      const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride), opt.instances, stride, false, nullptr, opt.format);
+      const auto path = cl::batch_path(m, pal);
+      const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride, path), opt.instances, stride, false, nullptr, opt.format, path);
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
         const auto want = reference_skin(m, mesh, instance_palette(c, specs[i], t, m));
         for (std::uint32_t v = 0; v < V; ++v) {

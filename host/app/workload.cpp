@@ -1,6 +1,11 @@
 #include "app/workload.h"
 
+#include "anim/two_phase_palette.h"
 #include "dq/blend.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
 
 #include <random>
 
@@ -38,10 +43,76 @@ cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSp
   return p;
 }
 
+namespace {
+
+// The character's bind: the caller's, or computed into `local` (the tools' reference path).
+const anim::TwoPhaseBind& bind_of(const asset::Character& c, const anim::TwoPhaseBind* bind, anim::TwoPhaseBind& local) {
+  if (bind && bind->bind_position.size() == c.joints.size()) return *bind;
+  local = anim::two_phase_bind(c);
+  return local;
+}
+
+// lin(a) s lin(a)^-1 applied to d: a bone vector d in the frame of the affine a, scaled by s in a's
+// local frame. A singular a leaves d as it is (no elongation through a zero scale).
+glm::dvec3 elongate(const glm::dmat4& a, const glm::dmat3& s, const glm::dvec3& d) {
+  const glm::dmat3 l(a);
+  const double det = glm::determinant(l);
+  if (!(std::abs(det) > anim::kSingularScale * std::pow(std::max({glm::length(l[0]), glm::length(l[1]), glm::length(l[2])}), 3.0)))
+    return d;
+  return l * (s * (glm::inverse(l) * d));
+}
+
+}  // namespace
+
+void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind_in,
+                    std::vector<glm::dmat4>& out, std::vector<glm::dvec3>* moved) {
+  thread_local anim::Pose pose;  // reused: a crowd calls this per instance per frame
+  anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose, true);
+  const std::size_t n = c.joints.size();
+  out.resize(n);
+  const bool proportions = method == cl::Method::kDlbScale && !spec.proportion.empty();
+  if (!proportions) {
+    const bool placed = spec.root != glm::dmat4(1.0);
+    for (std::size_t j = 0; j < n; ++j) out[j] = placed ? anim::affine_mul(spec.root, pose.skinning[j]) : pose.skinning[j];
+    if (moved) {
+      anim::TwoPhaseBind local;
+      const auto& b = bind_of(c, bind_in, local);
+      moved->assign(b.bind_position.begin(), b.bind_position.end());
+    }
+    return;
+  }
+  if (spec.proportion.size() != n)
+    throw std::invalid_argument("proportion scales: " + std::to_string(spec.proportion.size()) + " given for " + std::to_string(n) + " joints");
+  anim::TwoPhaseBind local;
+  const anim::TwoPhaseBind& bind = bind_of(c, bind_in, local);
+  thread_local std::vector<glm::dmat4> posed;      // G''_j, in joint order
+  thread_local std::vector<glm::dvec3> bind_moved;  // a''_j
+  posed.resize(n);
+  bind_moved.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {  // parents first
+    const std::size_t j = bind.order[k];
+    const glm::dmat4 g = anim::affine_mul(spec.root, pose.model[std::size_t(c.joints[j].node)]);
+    posed[j] = g;
+    bind_moved[j] = bind.bind_position[j];
+    const int pk = bind.parents[k];
+    if (pk >= 0) {
+      const std::size_t p = bind.order[std::size_t(pk)];
+      const glm::dmat4 gp = anim::affine_mul(spec.root, pose.model[std::size_t(c.joints[p].node)]);
+      posed[j][3] = glm::dvec4(glm::dvec3(posed[p][3]) + elongate(gp, spec.proportion[p], glm::dvec3(g[3]) - glm::dvec3(gp[3])), 1.0);
+      bind_moved[j] = bind_moved[p] + elongate(bind.bind_matrix[p], spec.proportion[p], bind.bind_position[j] - bind.bind_position[p]);
+    }
+  }
+  for (std::size_t j = 0; j < n; ++j) out[j] = anim::affine_mul(anim::affine_mul(posed[j], glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
+  if (moved) moved->assign(bind_moved.begin(), bind_moved.end());
+}
+
 void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
                       const anim::TwoPhaseBind* bind, cl::InstancePalette& p) {
   p.matrices.clear();
   p.dqs.clear();
+  p.uniform.clear();
+  p.path = anim::ScalePath::kRigid;
+  p.deciding_joint = p.singular_joint = -1;
   auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
     if (bind && anim::sign_against_parent(*bind, q)) return;
     thread_local std::vector<int> parents;
@@ -52,12 +123,12 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   auto dlb_signs = [&] {
     for (auto& q : p.dqs)
       if (q.real.w < 0) q = -q;
-    if (method == cl::Method::kDlbPrecomputed) sign_against_parent(p.dqs);
+    if (method != cl::Method::kDlb) sign_against_parent(p.dqs);
   };
   thread_local std::vector<anim::Trs> locals;  // reused: a crowd calls this per instance per frame
-  anim::PaletteOptions two_phase_opt;
-  two_phase_opt.proportion_scale = spec.proportion;
   if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_rigid.empty()) {
+    // A rigid rig (every local scale exactly 1, rigid inverse binds): the rigid path, composed as
+    // rotation-translation pairs without matrices.
     const auto root = spec.root == glm::dmat4(1.0) ? dq::FromMatrix<double>{dq::identity<double>(), {}}
                                                    : dq::from_rigid_matrix(spec.root, anim::kRigidTolerance);
     if (root.dq) anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
@@ -66,53 +137,42 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
       return;
     }
   }
-  if (method == cl::Method::kDlbScale && bind && bind->order.size() == c.joints.size()) {
-    // Two-phase palettes from the locals alone: no model or skinning matrices.
-    thread_local anim::TwoPhase tp;  // its memory and p's trade places instance to instance
-    anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
-    anim::two_phase(c, locals, spec.root, two_phase_opt, *bind, tp);
-    std::swap(p.matrices, tp.scale);
-    std::swap(p.dqs, tp.rigid);
-    sign_against_parent(p.dqs);
+  thread_local std::vector<glm::dmat4> m;
+  thread_local std::vector<glm::dvec3> moved;
+  anim::TwoPhaseBind local;
+  const anim::TwoPhaseBind& b = bind_of(c, bind, local);
+  truth_matrices(c, spec, t, method, &b, m, &moved);
+  if (method == cl::Method::kLbs) {
+    p.matrices = m;
     return;
   }
-  thread_local anim::Pose pose;  // reused, as `locals` above
-  anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose, method != cl::Method::kDlbScale);
-  if (spec.root != glm::dmat4(1.0)) {
-    if (method == cl::Method::kDlbScale) {  // two-phase needs the placed model matrices themselves
-      for (auto& m : pose.model) m = spec.root * m;
-    } else {
-      for (auto& m : pose.skinning) m = spec.root * m;  // root (F_j B_j^-1): one product per joint
-    }
-  }
-  switch (method) {
-    case cl::Method::kLbs:
-      p.matrices = pose.skinning;
-      break;
-    case cl::Method::kDlb:
-    case cl::Method::kDlbPrecomputed:
-      p.dqs.reserve(pose.skinning.size());
-      for (const auto& m : pose.skinning) p.dqs.push_back(anim::rigid_part(m));
-      dlb_signs();
-      break;
-    case cl::Method::kDlbScale: {  // without a bind: the bind is made here, the relative poses split from the model matrices
-      auto tp = anim::two_phase(c, pose.model, two_phase_opt, bind);
-      p.matrices = std::move(tp.scale);
-      p.dqs = std::move(tp.rigid);
-      sign_against_parent(p.dqs);
-      break;
-    }
-  }
+  thread_local anim::SplitPalette split;
+  anim::split_palette(m, b.bind_position, moved,
+                      method == cl::Method::kDlbScale ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split);
+  p.path = split.path;
+  p.deciding_joint = split.deciding_joint;
+  p.deciding = split.deciding;
+  p.singular_joint = split.singular_joint;
+  std::swap(p.dqs, split.rigid);  // the memory trades places instance to instance
+  std::swap(p.uniform, split.uniform);
+  std::swap(p.matrices, split.scale);
+  dlb_signs();
 }
 
-ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p) {
-  switch (method) {
-    case cl::Method::kLbs: return ref::skin_lbs(mesh, p.matrices);
-    case cl::Method::kDlb: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kPerVertex);
-    case cl::Method::kDlbPrecomputed: return ref::skin_dlb(mesh, p.dqs, dq::Antipodality::kAsGiven);
-    case cl::Method::kDlbScale: return ref::skin_two_phase(mesh, p.matrices, p.dqs);
+ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p, ref::RigidBlend blend) {
+  const auto signs = method == cl::Method::kDlbPrecomputed ? dq::Antipodality::kAsGiven : dq::Antipodality::kPerVertex;
+  if (method == cl::Method::kLbs) return ref::skin_lbs(mesh, p.matrices);
+  if (method == cl::Method::kDlbScale) return ref::skin_two_phase(mesh, p.matrices, p.dqs, signs, blend);
+  if (p.path == anim::ScalePath::kRigid) {
+    switch (blend) {
+      case ref::RigidBlend::kDib: return ref::skin_dib(mesh, p.dqs);
+      case ref::RigidBlend::kQlb: return ref::skin_qlb(mesh, p.dqs);
+      default: return ref::skin_dlb(mesh, p.dqs, signs);
+    }
   }
-  return {};
+  std::vector<glm::dmat4> scale(p.dqs.size());
+  for (std::size_t j = 0; j < scale.size(); ++j) scale[j] = p.scale_matrix(j);
+  return ref::skin_two_phase(mesh, scale, p.dqs, signs, blend);
 }
 
 }  // namespace cs::app

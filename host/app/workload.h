@@ -28,9 +28,19 @@ struct InstanceSpec {
 std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint32_t n, std::uint64_t seed, bool vary,
                                            bool proportions);
 
-// The double-precision palette of one instance at time t for a method: LBS matrices; DLB dual
-// quaternions (scalar part >= 0 for kDlb, signed against the parent for kDlbPrecomputed); two-phase
-// C' matrices and C'' dual quaternions (signed against the parent).
+// The skinning matrices that define the result of one instance at time t (glTF: LBS of them):
+// M_j = root G_j IBM_j, and for dlb-scale with proportions Z_j = G''_j S_j IBM_j, where S_j is the
+// instance's proportion of joint j (in the joint's local frame, after its node scale) and G''_j is
+// G_j with each bone from the parent joint elongated by the parent's proportion (the paper's
+// Section 4.2 elongation, composed with the rig's own, propagating, scale). `moved`, when given,
+// gets the bind positions so elongated (c''_j; c_j without proportions). `bind`: as below.
+void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind,
+                    std::vector<glm::dmat4>& out, std::vector<glm::dvec3>* moved = nullptr);
+
+// The double-precision palette of one instance at time t for a method: LBS matrices M_j; for the
+// dual quaternion methods the split of truth_matrices (anim/scale_split.h: rigid parts with scalar
+// part >= 0 for kDlb, signed against the parent for kDlbPrecomputed and kDlbScale, and the scale
+// phase of the palette's path; dlb-scale always takes the general path).
 // `bind`: the character's anim::two_phase_bind(), computed once (nullptr: two-phase computes it). With
 // it, the DLB methods compose dual quaternions directly where the rig is rigid (anim::rigid_dq_skinning:
 // the same palette up to rounding, about 2x the speed: BM_Pose/1/0 against /1/1); without it, the matrix path.
@@ -41,7 +51,10 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
                       const anim::TwoPhaseBind* bind, cl::InstancePalette& out);
 
 // The double-precision reference result of a kernel method for one instance's palette (what every
-// kernel is checked against).
-ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p);
+// kernel is checked against): LBS; DLB (per-vertex or precomputed signs) of the rigid parts after
+// the palette's scale phase (two-phase where it is not rigid).
+// `blend` DIB or QLB (no kernels; render and the tests) replace the rigid blend of a DLB palette.
+ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p,
+                            ref::RigidBlend blend = ref::RigidBlend::kDlb);
 
 }  // namespace cs::app

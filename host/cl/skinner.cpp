@@ -35,11 +35,38 @@ Method parse_method(const std::string& s) {
   throw std::invalid_argument("unknown method '" + s + "' (use lbs, dlb, dlb-precomputed, dlb-scale or all)");
 }
 
-std::uint32_t palette_components(Method m) {
+ScalePath kernel_path(Method m, ScalePath path) {
   switch (m) {
-    case Method::kLbs: return CS_LBS_FLOATS;
-    case Method::kDlbScale: return CS_TWO_PHASE_FLOATS;
-    default: return CS_DQ_FLOATS;
+    case Method::kLbs: return ScalePath::kRigid;
+    case Method::kDlbScale: return ScalePath::kGeneral;
+    default: return path;
+  }
+}
+
+std::uint32_t max_palette_components(Method m) { return m == Method::kLbs ? CS_LBS_FLOATS : CS_TWO_PHASE_FLOATS; }
+
+std::string kernel_name(Method m, ScalePath path) {
+  switch (m) {
+    case Method::kLbs: return "skin_lbs";
+    case Method::kDlbScale: return "skin_dlb_scale";
+    default: {
+      const std::string base = m == Method::kDlb ? "skin_dlb" : "skin_dlb_precomputed";
+      switch (path) {
+        case ScalePath::kRigid: return base;
+        case ScalePath::kUniform: return base + "_uniform";
+        case ScalePath::kGeneral: return m == Method::kDlb ? "skin_dlb_scale" : "skin_dlb_scale_precomputed";
+      }
+    }
+  }
+  return "?";
+}
+
+std::uint32_t palette_components(Method m, ScalePath path) {
+  if (m == Method::kLbs) return CS_LBS_FLOATS;
+  switch (kernel_path(m, path)) {
+    case ScalePath::kRigid: return CS_DQ_FLOATS;
+    case ScalePath::kUniform: return CS_DQ_UNIFORM_FLOATS;
+    default: return CS_TWO_PHASE_FLOATS;
   }
 }
 
@@ -118,7 +145,7 @@ void write_dq_blend(RestData& r) {
     g[CS_GEOM_THRESHOLD] = t * t;
     g[CS_GEOM_THRESHOLD_RELATIVE] = 0.f;
     if (w[0] == 0.f) continue;
-    for (std::uint32_t k = 0; k < r.slots; ++k) r.relative_weights[v * r.slots + k] = k == 0 ? 1.f : w[k] / w[0];
+    for (std::uint32_t k = 0; k < r.slots; ++k) r.relative_weights[v * r.slots + k] = k == 0 ? w[0] : w[k] / w[0];
     const float tr = t / std::abs(w[0]);
     g[CS_GEOM_THRESHOLD_RELATIVE] = tr * tr;
   }
@@ -184,19 +211,49 @@ constexpr std::uint32_t kMaxPaletteComponents = CS_TWO_PHASE_FLOATS;  // the wid
 static_assert(kMaxPaletteComponents >= CS_LBS_FLOATS && kMaxPaletteComponents >= CS_DQ_FLOATS);
 }  // namespace
 
-void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_t lane, float* out) {
+glm::dmat4 InstancePalette::scale_matrix(std::size_t j) const {
+  switch (path) {
+    case ScalePath::kRigid: return glm::dmat4(1.0);
+    case ScalePath::kUniform: return anim::uniform_matrix(uniform.at(j));
+    default: return matrices.at(j);
+  }
+}
+
+ScalePath batch_path(Method method, std::span<const InstancePalette> instances) {
+  ScalePath p = ScalePath::kRigid;
+  for (const auto& x : instances) p = std::max(p, x.path);
+  return kernel_path(method, p);
+}
+
+namespace {
+// Checks one lane's palette against the batch's: sizes for `joints` entries, and a path the batch's covers.
+void check_lane(Method method, ScalePath path, const InstancePalette& p, std::size_t joints, const std::string& where) {
+  bool ok = method == Method::kLbs ? p.matrices.size() == joints : p.dqs.size() == joints;
+  if (method == Method::kDlbScale) ok = ok && p.matrices.size() == joints;
+  if (ok && method != Method::kLbs && method != Method::kDlbScale) {
+    if (kernel_path(method, p.path) > path) {
+      throw std::invalid_argument(where + " needs the " + anim::scale_path_name(p.path) + " path, the batch is packed for " +
+                                  anim::scale_path_name(path));
+    }
+    ok = (p.path != ScalePath::kUniform || p.uniform.size() == joints) && (p.path != ScalePath::kGeneral || p.matrices.size() == joints);
+  }
+  if (!ok)
+    throw std::invalid_argument(where + " has a palette of another size (" + std::to_string(joints) + " joints expected for " +
+                                method_name(method) + ")");
+}
+std::size_t palette_joints(Method method, const InstancePalette& p) { return method == Method::kLbs ? p.matrices.size() : p.dqs.size(); }
+}  // namespace
+
+void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out) {
   if (p.empty()) return;
   if (lane % CS_LANES + p.size() > CS_LANES)
     throw std::invalid_argument("write_lanes: lanes " + std::to_string(lane) + " to " + std::to_string(lane + p.size() - 1) +
                                 " cross a tile of " + std::to_string(CS_LANES));
-  const bool need_m = method == Method::kLbs || method == Method::kDlbScale;
-  const bool need_q = method != Method::kLbs;
-  const std::uint32_t comps = palette_components(method);
-  const std::size_t joints = need_m ? p[0].matrices.size() : p[0].dqs.size();
-  for (std::size_t l = 0; l < p.size(); ++l)
-    if ((need_m && p[l].matrices.size() != joints) || (need_q && p[l].dqs.size() != joints))
-      throw std::invalid_argument("write_lanes: lane " + std::to_string(lane + l) + " has a palette of another size (" +
-                                  std::to_string(joints) + " joints expected for " + method_name(method) + ")");
+  path = kernel_path(method, path);
+  const std::uint32_t comps = palette_components(method, path);
+  const std::size_t joints = palette_joints(method, p[0]);
+  for (std::size_t l = 0; l < p.size(); ++l) check_lane(method, path, p[l], joints, "write_lanes: lane " + std::to_string(lane + l));
+  const bool rows = method == Method::kLbs || path == ScalePath::kGeneral;  // 12 matrix rows first
   // Component c of joint j is CS_LANES floats after component c - 1, and joint j + 1 follows joint j's
   // last component: one pointer walks the tile's rows.
   float* o = out + palette_index(0, 0, lane, comps, std::uint32_t(joints));
@@ -204,12 +261,18 @@ void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_
   for (std::size_t j = 0; j < joints; ++j) {
     for (std::size_t l = 0; l < p.size(); ++l) {
       std::uint32_t c = 0;
-      if (need_m)
+      if (rows) {
+        const glm::dmat4 m = method == Method::kLbs || method == Method::kDlbScale ? p[l].matrices[j] : p[l].scale_matrix(j);
         for (int r = 0; r < 3; ++r)
-          for (int col = 0; col < 4; ++col) row[c++][l] = float(p[l].matrices[j][col][r]);
-      if (need_q) {
+          for (int col = 0; col < 4; ++col) row[c++][l] = float(m[col][r]);
+      }
+      if (method != Method::kLbs) {
         const dq::dualquatd& q = p[l].dqs[j];
         for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w}) row[c++][l] = float(x);
+      }
+      if (path == ScalePath::kUniform) {
+        const glm::dvec4 u = p[l].path == ScalePath::kUniform ? p[l].uniform[j] : glm::dvec4(1.0, 0.0, 0.0, 0.0);
+        for (int k = 0; k < 4; ++k) row[c++][l] = float(u[k]);
       }
     }
     for (std::uint32_t c = 0; c < comps; ++c, o += CS_LANES) std::copy_n(row[c], p.size(), o);
@@ -217,20 +280,20 @@ void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_
 }
 
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride) {
+  return pack_palettes(method, instances, stride, batch_path(method, instances));
+}
+
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride, ScalePath path) {
   if (instances.empty()) throw std::invalid_argument("pack_palettes: no instances");
   if (stride < instances.size()) throw std::invalid_argument("pack_palettes: stride smaller than the instance count");
-  const bool need_m = method == Method::kLbs || method == Method::kDlbScale;
-  const bool need_q = method != Method::kLbs;
-  const std::size_t joints = need_m ? instances[0].matrices.size() : instances[0].dqs.size();
-  for (std::size_t i = 0; i < instances.size(); ++i)
-    if ((need_m && instances[i].matrices.size() != joints) || (need_q && instances[i].dqs.size() != joints))
-      throw std::invalid_argument("pack_palettes: instance " + std::to_string(i) + " has a palette of another size (" +
-                                  std::to_string(joints) + " joints expected for " + method_name(method) + ")");
-  std::vector<float> out(joints * palette_components(method) * stride);
+  path = kernel_path(method, path);
+  const std::size_t joints = palette_joints(method, instances[0]);
+  for (std::size_t i = 0; i < instances.size(); ++i) check_lane(method, path, instances[i], joints, "pack_palettes: instance " + std::to_string(i));
+  std::vector<float> out(joints * palette_components(method, path) * stride);
   const std::span<const InstancePalette> all(instances);
   for (std::size_t i = 0; i < instances.size(); i += CS_LANES)
-    write_lanes(method, all.subspan(i, std::min<std::size_t>(CS_LANES, instances.size() - i)), std::uint32_t(i), out.data());
-  for (auto i = std::uint32_t(instances.size()); i < stride; ++i) write_lanes(method, all.first(1), i, out.data());
+    write_lanes(method, path, all.subspan(i, std::min<std::size_t>(CS_LANES, instances.size() - i)), std::uint32_t(i), out.data());
+  for (auto i = std::uint32_t(instances.size()); i < stride; ++i) write_lanes(method, path, all.first(1), i, out.data());
   return out;
 }
 
@@ -268,16 +331,16 @@ std::uint32_t kernel_lanes() {
   return 16u;
 }
 
-::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents) {
-  const auto key = std::make_tuple(int(method), int(layout), int(format), tangents);
+::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path) {
+  path = kernel_path(method, path);
+  const auto key = std::make_tuple(int(method), int(layout), int(format), tangents, int(path));
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second;
   if (!lanes_) lanes_ = kernel_lanes();
   const std::string opts = "-DCS_VEC=" + std::to_string(lanes_) + " -DCS_MAXINF=" + std::to_string(rest_.slots) + " -DCS_LAYOUT=" + std::to_string(int(layout)) +
                            (format == Format::kF32 ? std::string() : " -DCS_FORMAT=" + std::to_string(int(format))) +
                            (tangents ? " -DCS_TANGENTS=1" : "");
   ::cl::Program p = rt_.program("skin", opts);
-  std::string name = std::string("skin_") + method_name(method);
-  std::replace(name.begin(), name.end(), '-', '_');
+  const std::string name = kernel_name(method, path);
   try {
     ::cl::Kernel k(p, name.c_str());
     kernels_[key] = k;
@@ -316,12 +379,14 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl:
 
 ::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                              std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
-                             Format format) {
+                             Format format, ScalePath path) {
   if (tangents && format != Format::kF32) throw std::invalid_argument(std::string("the ") + format_name(format) + " output format has no tangents");
   const cs_skin_params prm = params(joints, instances, stride, tangents, format);
-  ::cl::Kernel k = kernel(method, layout, format, tangents);
+  path = kernel_path(method, path);
+  ::cl::Kernel k = kernel(method, layout, format, tangents, path);
   try {
-    const bool relative = method == Method::kDlb || method == Method::kDlbPrecomputed;
+    // The rigid and uniform DLB kernels blend relative weights (abi.h); LBS and the two-phase ones the weights.
+    const bool relative = (method == Method::kDlb || method == Method::kDlbPrecomputed) && path != ScalePath::kGeneral;
     set_args(k, relative ? relative_weights_ : weights_, palette, out);
     k.setArg(6, sizeof(prm), &prm);
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
@@ -332,7 +397,7 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl:
     rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(chunks, items), ::cl::NDRange(1, 1), wait, &ev);
     return ev;
   } catch (const ::cl::Error& e) {
-    rt_.fail(e, std::string("enqueueing skin_") + method_name(method));
+    rt_.fail(e, "enqueueing " + kernel_name(method, path));
   }
 }
 
@@ -361,10 +426,10 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl:
 }
 
 std::vector<float> Skinner::skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
-                                 std::uint32_t stride, bool tangents, double* kernel_ms, Format format) {
+                                 std::uint32_t stride, bool tangents, double* kernel_ms, Format format, ScalePath path) {
   const std::size_t pal_bytes = palette.size() * sizeof(float);
   const std::size_t out_bytes = output_floats(layout, instances, stride, tangents, format) * sizeof(float);
-  const std::size_t want_pal = std::size_t(palette_components(method)) * stride * sizeof(float);
+  const std::size_t want_pal = std::size_t(palette_components(method, path)) * stride * sizeof(float);
   if (pal_bytes == 0 || pal_bytes % want_pal != 0)
     throw std::invalid_argument("palette has " + std::to_string(palette.size()) + " floats, not a multiple of " +
                                 std::to_string(want_pal / sizeof(float)) + " (components x stride)");
@@ -380,12 +445,12 @@ std::vector<float> Skinner::skin(Method method, Layout layout, const std::vector
   try {
     ::cl::Buffer pal(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, pal_bytes, const_cast<float*>(palette.data()));
     ::cl::Buffer out(rt_.context(), CL_MEM_WRITE_ONLY, out_bytes);
-    ::cl::Event ev = enqueue(method, layout, pal, std::uint32_t(pal_bytes / want_pal), instances, stride, out, tangents, nullptr, format);
+    ::cl::Event ev = enqueue(method, layout, pal, std::uint32_t(pal_bytes / want_pal), instances, stride, out, tangents, nullptr, format, path);
     rt_.queue().enqueueReadBuffer(out, CL_TRUE, 0, out_bytes, result.data());
     if (kernel_ms && rt_.profiling())
       *kernel_ms = double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
   } catch (const ::cl::Error& e) {
-    rt_.fail(e, std::string("skinning a batch with skin_") + method_name(method));
+    rt_.fail(e, "skinning a batch with " + kernel_name(method, path));
   }
   return result;
 }

@@ -5,6 +5,7 @@
 // shares the Runtime's queue).
 #pragma once
 
+#include "anim/scale_split.h"
 #include "asset/character.h"
 #include "cl/runtime.h"
 #include "dq/dq.h"
@@ -27,8 +28,18 @@ inline constexpr Method kAllMethods[] = {Method::kLbs, Method::kDlb, Method::kDl
 const char* method_name(Method m);  // "lbs", "dlb", "dlb-precomputed", "dlb-scale"
 // Parses a method name; throws std::invalid_argument listing the valid names.
 Method parse_method(const std::string& s);
-// Floats per joint in the palette: 12 (LBS), 8 (DLB), 20 (two-phase).
-std::uint32_t palette_components(Method m);
+using anim::ScalePath;
+// Floats per joint in the palette: 12 (LBS), 20 (two-phase, dlb-scale); DLB and dlb-precomputed by
+// the palette's scale path (anim/scale_split.h): 8 rigid, 12 uniform (dq + s, (1 - s) c), 20 general
+// (the two-phase layout: scale/shear rows, then the dq).
+std::uint32_t palette_components(Method m, ScalePath path = ScalePath::kRigid);
+// The most a method's palette may need per joint (buffers are planned with it).
+std::uint32_t max_palette_components(Method m);
+// The path a method's kernels take for a palette of `path`: LBS has none (kRigid), dlb-scale is
+// always kGeneral.
+ScalePath kernel_path(Method m, ScalePath path);
+// The kernel for a method and path: skin_lbs, skin_dlb[_precomputed][_uniform], skin_dlb_scale[_precomputed].
+std::string kernel_name(Method m, ScalePath path);
 
 enum class Layout {
   kInstanceMajor = CS_LAYOUT_INSTANCE_MAJOR,  // each instance's vertices contiguous (what engines want)
@@ -67,8 +78,8 @@ struct RestData {
   std::vector<float> tangents;   // vertex_count * 4, empty without tangents
   std::vector<std::uint16_t> joints;
   std::vector<float> weights;
-  // weights / slot 0's weight (slot 0 is 1; all 0 where slot 0 is 0): the DLB kernels' weights
-  // (abi.h), written by pack_rest with the thresholds in geom.
+  // weights / slot 0's weight, with slot 0 holding that weight itself (all 0 where slot 0 is 0): the
+  // DLB kernels' weights (abi.h), written by pack_rest with the thresholds in geom.
   std::vector<float> relative_weights;
 };
 
@@ -102,20 +113,36 @@ inline std::size_t output_index(Layout layout, std::uint32_t i, std::uint32_t v,
                                           : ((std::size_t(i / CS_LANES) * V + v) * S + k) * CS_LANES + i % CS_LANES;
 }
 
-// One instance's palette in double precision: `matrices` are C_j for LBS and C'_j (scale/shear) for
-// two-phase; `dqs` are the unit dual quaternions for DLB (signs used as given) and C''_j for two-phase.
+// One instance's palette in double precision. LBS: `matrices` are C_j. The dual quaternion methods
+// (anim/scale_split.h): `dqs` are the rigid parts X_j (signs used as given), and by `path`: nothing
+// more (rigid), `uniform` (s_j, (1 - s_j) c_j) per joint, or `matrices` the scale/shear phases P_j
+// (general; always for dlb-scale, whose P_j and X_j are the paper's C'_j and C''_j).
 struct InstancePalette {
   std::vector<glm::dmat4> matrices;
   std::vector<dq::dualquatd> dqs;
+  std::vector<glm::dvec4> uniform;
+  ScalePath path{ScalePath::kRigid};
+  int deciding_joint{-1};       // the joint that set `path` (-1: rigid), and its split
+  anim::JointSplit deciding;
+  int singular_joint{-1};       // the first joint with a singular matrix, -1 if none
+  // The scale phase of joint j as a matrix, whatever the path (identity when rigid).
+  glm::dmat4 scale_matrix(std::size_t j) const;
 };
-// Packs per-instance palettes into the kernel layout for `method`, with `stride` (>= instances);
-// padding lanes repeat instance 0. Throws std::invalid_argument on missing or uneven palettes.
+// The path a batch of palettes takes: the most general of its instances' (kernel_path of it).
+ScalePath batch_path(Method method, std::span<const InstancePalette> instances);
+// Packs per-instance palettes into the kernel layout for `method` and `path` (at least
+// batch_path(method, instances); lanes of a lower path are promoted: s = 1, o = 0, or [s I | o]),
+// with `stride` (>= instances); padding lanes repeat instance 0. Throws std::invalid_argument on
+// missing or uneven palettes, or a path below an instance's.
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride, ScalePath path);
+// As above, with path = batch_path(method, instances).
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride);
 // Writes the palettes of consecutive lanes lane, lane + 1, ... (p[0] into `lane`) into a batch
-// palette at `out` (kernel layout). They must lie in one tile of CS_LANES lanes: a whole tile is then
-// written row by row, each row of CS_LANES floats once, instead of one float per row and instance.
-// Throws std::invalid_argument when the lanes cross a tile or the palettes differ in size.
-void write_lanes(Method method, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
+// palette at `out` (kernel layout of `method` and `path`). They must lie in one tile of CS_LANES lanes:
+// a whole tile is then written row by row, each row of CS_LANES floats once, instead of one float per
+// row and instance. Throws std::invalid_argument when the lanes cross a tile, the palettes differ in
+// size or one needs a more general path than `path`.
+void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
 
 // Lanes (instances) one work-item of the skinning kernels takes: its vector width (kernels/skin.cl's
 // CS_VEC), 16 (float16) on every device, or 8 (float8) with CROWDSKIN_KERNEL_LANES=8 (16 also
@@ -137,18 +164,21 @@ class Skinner {
 
   // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
   // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
+  // `path` picks the kernel of the dual quaternion methods (kernel_path; the palette must be packed
+  // for it).
   ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                       std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr,
-                      Format format = Format::kF32);
+                      Format format = Format::kF32, ScalePath path = ScalePath::kRigid);
 
   // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
   // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)
   // naming the batch when one does not fit. kernel_ms gets the kernel's profiled time.
   std::vector<float> skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
-                          std::uint32_t stride, bool tangents, double* kernel_ms = nullptr, Format format = Format::kF32);
+                          std::uint32_t stride, bool tangents, double* kernel_ms = nullptr, Format format = Format::kF32,
+                          ScalePath path = ScalePath::kRigid);
 
   // The compiled kernel for a variant (programs are cached by the Runtime).
-  ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents);
+  ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path = ScalePath::kRigid);
   // The lanes per work-item of this Skinner's kernels: kernel_lanes(), read when the first kernel is
   // built (so a tool may set CROWDSKIN_KERNEL_LANES per Skinner, as CROWDSKIN_KERNEL_DIR); 0 before.
   std::uint32_t lanes() const { return lanes_; }
@@ -164,7 +194,7 @@ class Skinner {
   Runtime& rt_;
   RestData rest_;
   ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
-  std::map<std::tuple<int, int, int, bool>, ::cl::Kernel> kernels_;
+  std::map<std::tuple<int, int, int, bool, int>, ::cl::Kernel> kernels_;
   ::cl::Kernel implicit_;
   std::uint32_t lanes_{0};
   cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;

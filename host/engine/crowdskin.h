@@ -137,6 +137,15 @@ class Service {
   // how many times an allocation failure made the Service halve its batches.
   std::vector<std::vector<std::uint32_t>> batch_sizes() const;
   int allocation_retries() const;
+  // How the dual quaternion methods treated each character's scale in the last frame
+  // (anim/scale_split.h): the most general path of its batches and why (the joint that decided it),
+  // and the first joint whose matrix was singular (a zero scale; "" if none). LBS: kRigid, "lbs".
+  struct ScaleReport {
+    cs::anim::ScalePath path{cs::anim::ScalePath::kRigid};
+    std::string reason;
+    std::string singular_joint;
+  };
+  std::vector<ScaleReport> scale_paths() const;
 
  private:
   struct Impl;

@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <mutex>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -38,6 +40,8 @@ struct Service::Impl {
     ::cl::Buffer out[2];
     ::cl::Event done[2];
     float* mapped[2]{nullptr, nullptr};
+    cs::anim::ScalePath path{cs::anim::ScalePath::kRigid};  // the last frame's (tried first)
+    cs::cl::InstancePalette decided;                        // the palette that set it (its report)
   };
   struct Character {
     cs::asset::Character data;
@@ -126,7 +130,7 @@ struct Service::Impl {
     for (std::size_t k = 0; k < chars.size(); ++k) {
       const auto& c = chars[k];
       need[k] = std::uint64_t(c.instances.size()) *
-                (std::uint64_t(c.data.joints.size()) * cs::cl::palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
+                (std::uint64_t(c.data.joints.size()) * cs::cl::max_palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
       need_total += need[k];
     }
     std::uint32_t limit = opt.max_batch;
@@ -145,7 +149,7 @@ struct Service::Impl {
             cs::sched::PlanInput in;
             in.instances = parts[d];
             in.vertex_count = c.skinners[d]->vertex_count();
-            in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::cl::palette_components(m);
+            in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::cl::max_palette_components(m);
             in.stream_floats = stream_floats();
             in.vertex_major = opt.layout == Layout::kVertexMajor;
             in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
@@ -327,6 +331,33 @@ std::vector<Service::DeviceShare> Service::device_shares() const {
   return v;
 }
 
+std::vector<Service::ScaleReport> Service::scale_paths() const {
+  std::vector<ScaleReport> out;
+  for (const auto& c : impl_->chars) {
+    ScaleReport r;
+    auto name = [&](int j) {
+      const std::string& n = c.data.nodes[std::size_t(c.data.joints[std::size_t(j)].node)].name;
+      return n.empty() ? "#" + std::to_string(j) : n;
+    };
+    if (impl_->planned_method == Method::kLbs) r.reason = "lbs";
+    const cs::cl::InstancePalette* decided = nullptr;
+    for (const auto& b : c.batches) {
+      if (!decided || b.path > r.path) {
+        r.path = b.path;
+        decided = &b.decided;
+      }
+      if (b.decided.singular_joint >= 0 && r.singular_joint.empty()) r.singular_joint = name(b.decided.singular_joint);
+    }
+    if (decided && impl_->planned_method != Method::kLbs) {
+      r.reason = decided->deciding_joint < 0 ? cs::anim::rigid_reason()
+                                             : cs::anim::describe_split(decided->deciding) + " on joint '" + name(decided->deciding_joint) + "'";
+      if (impl_->planned_method == Method::kDlbScale) r.reason = "dlb-scale always takes the two-phase path; " + r.reason;
+    }
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
 std::vector<std::vector<std::uint32_t>> Service::batch_sizes() const {
   std::vector<std::vector<std::uint32_t>> out;
   for (const auto& c : impl_->chars) {
@@ -355,7 +386,6 @@ FrameStats Service::skin(Method method) {
   I.outputs.clear();
   I.stats = FrameStats{};
   double pose_ms = 0;
-  const std::uint32_t comps = cs::cl::palette_components(method);
   try {
     for (std::size_t ci = 0; ci < I.chars.size(); ++ci) {
       auto& c = I.chars[ci];
@@ -372,25 +402,56 @@ FrameStats Service::skin(Method method) {
         }
         const auto t0 = Clock::now();
         const std::uint32_t stride = b.plan.stride;
+        // The batch's path: the one its palettes took last frame, tried first; when an instance needs
+        // a more general one (a scale appeared), the batch is evaluated again with that path.
+        using cs::anim::ScalePath;
+        ScalePath path = cs::cl::kernel_path(method, b.path);
         try {
-          I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
-            // One tile's lanes at a time, so that each palette row is written once per tile: reused by
-            // the range's tiles.
-            std::array<cs::cl::InstancePalette, CS_LANES> p;
-            for (std::size_t k = lo; k < hi;) {
-              const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
-              for (std::size_t m = k; m < end; ++m) {
-                const int id = c.instances[b.plan.first + m];
-                cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p[m - k]);
+          for (;;) {
+            std::atomic<int> seen{int(ScalePath::kRigid)};
+            std::atomic<bool> singular{false};
+            std::mutex decided_lock;
+            cs::cl::InstancePalette decided;
+            I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
+              // One tile's lanes at a time, so that each palette row is written once per tile: reused by
+              // the range's tiles.
+              std::array<cs::cl::InstancePalette, CS_LANES> p;
+              for (std::size_t k = lo; k < hi;) {
+                const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
+                ScalePath tile = ScalePath::kRigid;
+                for (std::size_t m = k; m < end; ++m) {
+                  const int id = c.instances[b.plan.first + m];
+                  cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p[m - k]);
+                  const ScalePath q = cs::cl::kernel_path(method, p[m - k].path);
+                  if (q > tile) tile = q;
+                  const bool first_singular = p[m - k].singular_joint >= 0 && !singular.load();
+                  if (int(q) > seen.load() || first_singular) {
+                    std::lock_guard<std::mutex> g(decided_lock);
+                    if (int(q) > seen.load()) {
+                      const int keep = decided.singular_joint;
+                      decided = p[m - k];
+                      decided.path = q;
+                      if (decided.singular_joint < 0) decided.singular_joint = keep;
+                      seen = int(q);
+                    }
+                    if (p[m - k].singular_joint >= 0 && decided.singular_joint < 0) decided.singular_joint = p[m - k].singular_joint;
+                    if (decided.singular_joint >= 0) singular = true;
+                  }
+                }
+                if (tile <= path) cs::cl::write_lanes(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
+                k = end;
               }
-              cs::cl::write_lanes(method, std::span(p.data(), end - k), std::uint32_t(k), pal);
-              k = end;
-            }
-          });
+            });
+            b.path = ScalePath(seen.load());
+            b.decided = std::move(decided);
+            if (b.path <= path) break;
+            path = b.path;
+          }
         } catch (...) {
           if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
           throw;
         }
+        const std::uint32_t comps = cs::cl::palette_components(method, path);
         const auto J = std::uint32_t(c.data.joints.size());  // padding lanes repeat lane 0
         for (std::uint32_t l = b.plan.count; l < stride; ++l)
           for (std::uint32_t j = 0; j < J; ++j)
@@ -401,7 +462,7 @@ FrameStats Service::skin(Method method) {
           I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
         else
           I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format);
+        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format, path);
         I.queue(b.dev).flush();
         BatchOutput o;
         o.character = int(ci);

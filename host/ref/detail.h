@@ -23,6 +23,9 @@ inline Gathered gather(const Influences& in, std::span<const dualquatd> palette)
   return g;
 }
 
+// The rigid blend of one vertex's gathered influences (ref::RigidBlend), as a unit dual quaternion.
+dualquatd blend_rigid(const Gathered& g, RigidBlend blend, Antipodality mode);
+
 // sum w_i C_i over the vertex's influences (3x4 affine part; last row 0 0 0 1).
 glm::dmat4 blend_matrices(const Influences& in, std::span<const glm::dmat4> palette);
 

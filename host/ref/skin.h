@@ -36,10 +36,17 @@ Skinned skin_qlb(const Mesh& mesh, std::span<const dualquatd> palette);
 // DIB skinning, the gold standard (Algorithm 3), per vertex with `options`.
 Skinned skin_dib(const Mesh& mesh, std::span<const dualquatd> palette, const dq::DibOptions& options = {});
 
+// The rigid blend of the dual quaternion methods: DLB (Eq. 11), DIB (Algorithm 3) or QLB.
+enum class RigidBlend { kDlb, kDib, kQlb };
+
 // Two-phase scale/shear skinning (paper, Section 4.2): phase one blends the scale/shear matrices C'_i
-// linearly, v1 = (sum w_i C'_i) v, normals by its cofactor; phase two is DLB of the rigid C''_i.
+// linearly, v1 = (sum w_i C'_i) v, normals by its cofactor; phase two is the rigid blend (DLB by
+// default; DIB and QLB as their functions above) of the rigid C''_i. It is how every dual quaternion
+// method skins a rig with scale (anim/scale_split.h): where a vertex has one influence the result is
+// C''_i C'_i v exactly.
 Skinned skin_two_phase(const Mesh& mesh, std::span<const glm::dmat4> scale_palette,
-                       std::span<const dualquatd> rigid_palette, Antipodality mode = Antipodality::kPerVertex);
+                       std::span<const dualquatd> rigid_palette, Antipodality mode = Antipodality::kPerVertex,
+                       RigidBlend blend = RigidBlend::kDlb);
 
 // Palette checks shared by the methods: finite entries; unit dual quaternions within 1e-6.
 void validate_palette(std::span<const glm::dmat4> palette, const char* what);

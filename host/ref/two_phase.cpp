@@ -3,7 +3,7 @@
 namespace cs::ref {
 
 Skinned skin_two_phase(const Mesh& mesh, std::span<const glm::dmat4> scale_palette,
-                       std::span<const dualquatd> rigid_palette, Antipodality mode) {
+                       std::span<const dualquatd> rigid_palette, Antipodality mode, RigidBlend blend) {
   if (scale_palette.size() != rigid_palette.size())
     throw InvalidInput("two-phase palettes differ in size: " + std::to_string(scale_palette.size()) +
                        " scale/shear matrices, " + std::to_string(rigid_palette.size()) + " dual quaternions");
@@ -19,8 +19,8 @@ Skinned skin_two_phase(const Mesh& mesh, std::span<const glm::dmat4> scale_palet
     const glm::dmat4 m = detail::blend_matrices(in, scale_palette);
     const glm::dmat3 heavy(scale_palette[in.joint[dq::heaviest(w)]]);
     const glm::dvec3 p1 = glm::dvec3(m * glm::dvec4(mesh.positions[v], 1.0));
-    // Phase two: DLB of the rigid parts.
-    const auto b = dq::dlb<double>(w, {g.q.data(), std::size_t(g.n)}, mode).q;
+    // Phase two: the rigid blend of the rigid parts.
+    const dualquatd b = detail::blend_rigid(g, blend, mode);
     out.positions[v] = dq::transform_point(b, p1);
     if (!mesh.normals.empty())
       out.normals[v] = dq::rotate_vector(b.real, detail::transform_normal(glm::dmat3(m), heavy, mesh.normals[v]));

@@ -188,7 +188,7 @@ TEST(Layout, WriteLanesPutsEveryLaneWherePaletteIndexSays) {
     std::vector<float> grouped(packed.size(), -1.f);
     for (std::uint32_t k = 0; k < n;) {  // groups of up to 3, split at tile ends
       const std::uint32_t end = std::min({n, k + 3, (k / CS_LANES + 1) * CS_LANES});
-      cs::cl::write_lanes(m, all.subspan(k, end - k), k, grouped.data());
+      cs::cl::write_lanes(m, cs::anim::ScalePath::kRigid, all.subspan(k, end - k), k, grouped.data());
       k = end;
     }
     for (std::uint32_t i = 0; i < n; ++i)
@@ -201,7 +201,7 @@ TEST(Layout, WriteLanesPutsEveryLaneWherePaletteIndexSays) {
   std::vector<float> buf(std::size_t(J) * CS_TWO_PHASE_FLOATS * stride);
   auto refused = [&](std::span<const cs::cl::InstancePalette> p, std::uint32_t lane) -> std::string {
     try {
-      cs::cl::write_lanes(cs::cl::Method::kDlb, p, lane, buf.data());
+      cs::cl::write_lanes(cs::cl::Method::kDlb, cs::anim::ScalePath::kRigid, p, lane, buf.data());
     } catch (const std::invalid_argument& e) {
       return e.what();
     }

@@ -3,6 +3,8 @@
 
 #include "dq/dq.h"
 
+#include <glm/gtc/constants.hpp>
+
 #include <random>
 
 namespace cs::test {
@@ -23,6 +25,33 @@ struct Rng {
   }
   glm::dvec3 vec3(double s) { return {uniform(-s, s), uniform(-s, s), uniform(-s, s)}; }
   glm::dvec3 unit3() { return glm::normalize(glm::dvec3(normal(), normal(), normal())); }
+  // A random affine skinning matrix of the kinds exporters write: rotations (a quarter of them within
+  // 0.01 rad of 180 degrees), scales from 0.001 to 1000 (log-uniform): none, uniform, per-axis, a
+  // shear (a rotated axis-scaled matrix times a non-uniform scale), or mirrored (one axis negated);
+  // translation in [-s, s]^3.
+  glm::dmat4 affine(double s = 5.0) {
+    auto rot = [&] {
+      if (uniform() < 0.25) return glm::angleAxis(glm::pi<double>() - uniform(0.0, 0.01), unit3());
+      return rotation();
+    };
+    auto sc = [&] { return std::exp(uniform(std::log(1e-3), std::log(1e3))); };
+    glm::dmat3 l = glm::mat3_cast(rot());
+    const double kind = uniform();
+    if (kind < 0.2) {
+    } else if (kind < 0.45) {
+      l *= sc();
+    } else if (kind < 0.65) {
+      l = l * glm::dmat3(glm::dvec3(sc(), 0, 0), glm::dvec3(0, sc(), 0), glm::dvec3(0, 0, sc()));
+    } else if (kind < 0.85) {
+      const glm::dmat3 d(glm::dvec3(sc(), 0, 0), glm::dvec3(0, sc(), 0), glm::dvec3(0, 0, sc()));
+      l = l * d * glm::mat3_cast(rotation());
+    } else {
+      l = l * glm::dmat3(glm::dvec3(-sc(), 0, 0), glm::dvec3(0, sc(), 0), glm::dvec3(0, 0, sc()));
+    }
+    glm::dmat4 m(l);
+    m[3] = glm::dvec4(vec3(s), 1.0);
+    return m;
+  }
   // Random rigid transform, translation in [-s, s]^3, random sign.
   dq::dualquatd rigid(double s = 5.0) {
     auto q = dq::from_rotation_translation(rotation(), vec3(s));

@@ -1,0 +1,190 @@
+#include "anim/scale_split.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace cs::anim {
+
+const char* scale_path_name(ScalePath p) {
+  switch (p) {
+    case ScalePath::kRigid: return "rigid";
+    case ScalePath::kUniform: return "uniform";
+    case ScalePath::kGeneral: return "general";
+  }
+  return "?";
+}
+
+namespace {
+
+// Eigen-decomposition of a symmetric N x N matrix by cyclic Jacobi rotations: `a` is destroyed, its
+// diagonal left holding the eigenvalues; the columns of v are the eigenvectors.
+template <int N> void jacobi(double a[N][N], double v[N][N]) {
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j) v[i][j] = i == j ? 1.0 : 0.0;
+  for (int sweep = 0; sweep < 50; ++sweep) {
+    double off = 0, diag = 0;
+    for (int i = 0; i < N; ++i) {
+      diag += a[i][i] * a[i][i];
+      for (int j = i + 1; j < N; ++j) off += a[i][j] * a[i][j];
+    }
+    if (off <= 1e-30 * diag || off == 0.0) return;
+    for (int p = 0; p < N; ++p)
+      for (int q = p + 1; q < N; ++q) {
+        if (a[p][q] == 0.0) continue;
+        const double theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+        const double t = (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+        const double c = 1.0 / std::sqrt(t * t + 1.0), s = t * c;
+        for (int k = 0; k < N; ++k) {  // a <- J^T a J, columns then rows
+          const double akp = a[k][p], akq = a[k][q];
+          a[k][p] = c * akp - s * akq;
+          a[k][q] = s * akp + c * akq;
+        }
+        for (int k = 0; k < N; ++k) {
+          const double apk = a[p][k], aqk = a[q][k];
+          a[p][k] = c * apk - s * aqk;
+          a[q][k] = s * apk + c * aqk;
+        }
+        for (int k = 0; k < N; ++k) {
+          const double vkp = v[k][p], vkq = v[k][q];
+          v[k][p] = c * vkp - s * vkq;
+          v[k][q] = s * vkp + c * vkq;
+        }
+      }
+  }
+}
+
+double max_abs_diff(const glm::dmat3& a, const glm::dmat3& b) {
+  double e = 0;
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) e = std::max(e, std::abs(a[c][r] - b[c][r]));
+  return e;
+}
+
+// Eigenvalues of the symmetric part of k, largest |value| first.
+glm::dvec3 symmetric_eigenvalues(const glm::dmat3& k) {
+  double a[3][3], v[3][3];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) a[r][c] = 0.5 * (k[c][r] + k[r][c]);
+  jacobi<3>(a, v);
+  double e[3] = {a[0][0], a[1][1], a[2][2]};
+  std::sort(e, e + 3, [](double x, double y) { return std::abs(x) > std::abs(y); });
+  return {e[0], e[1], e[2]};
+}
+
+}  // namespace
+
+glm::dquat nearest_rotation(const glm::dmat3& m) {
+  // trace(R(q)^T L) = q^T N q for unit q = (w, x, y, z); L(i, j) = row i, column j = m[j][i].
+  auto L = [&](int i, int j) { return m[j][i]; };
+  double n[4][4] = {
+      {L(0, 0) + L(1, 1) + L(2, 2), L(2, 1) - L(1, 2), L(0, 2) - L(2, 0), L(1, 0) - L(0, 1)},
+      {L(2, 1) - L(1, 2), L(0, 0) - L(1, 1) - L(2, 2), L(0, 1) + L(1, 0), L(0, 2) + L(2, 0)},
+      {L(0, 2) - L(2, 0), L(0, 1) + L(1, 0), -L(0, 0) + L(1, 1) - L(2, 2), L(1, 2) + L(2, 1)},
+      {L(1, 0) - L(0, 1), L(0, 2) + L(2, 0), L(1, 2) + L(2, 1), -L(0, 0) - L(1, 1) + L(2, 2)},
+  };
+  double v[4][4];
+  jacobi<4>(n, v);
+  int best = 0;
+  for (int k = 1; k < 4; ++k)
+    if (n[k][k] > n[best][best]) best = k;
+  glm::dquat q(v[0][best], v[1][best], v[2][best], v[3][best]);
+  q = glm::normalize(q);
+  return q.w < 0 ? -q : q;
+}
+
+JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved) {
+  JointSplit s;
+  const glm::dmat3 l(m);
+  const glm::dmat3 ltl = glm::transpose(l) * l;
+  const double det = glm::determinant(l);
+  // Orthogonal up to a scale s (L^T L = s^2 I, det > 0): the rotation is L / s, no eigen solve.
+  const double s2 = (ltl[0][0] + ltl[1][1] + ltl[2][2]) / 3.0;
+  glm::dquat r;
+  if (det > 0 && s2 > 0 && max_abs_diff(ltl / s2, glm::dmat3(1.0)) <= kRigidScaleTolerance) {
+    r = glm::normalize(glm::quat_cast(l / std::sqrt(s2)));
+    if (r.w < 0) r = -r;
+  } else {
+    r = nearest_rotation(l);
+  }
+  const glm::dmat3 rm = glm::mat3_cast(r);
+  s.scale = glm::transpose(rm) * l;  // K = R^T L
+  s.uniform = (s.scale[0][0] + s.scale[1][1] + s.scale[2][2]) / 3.0;
+  s.mirrored = det < 0;
+  if (max_abs_diff(s.scale, glm::dmat3(1.0)) <= kRigidScaleTolerance && !s.mirrored) {
+    s.path = ScalePath::kRigid;
+    s.singular = glm::dvec3(1.0);
+  } else {
+    s.singular = glm::abs(symmetric_eigenvalues(s.scale));
+    s.degenerate = !(std::abs(det) > kSingularScale * s.singular.x * s.singular.x * s.singular.x);
+    const bool uniform = !s.mirrored && !s.degenerate && s.uniform > 0 &&
+                         max_abs_diff(s.scale / s.uniform, glm::dmat3(1.0)) <= kRigidScaleTolerance;
+    s.path = uniform ? ScalePath::kUniform : ScalePath::kGeneral;
+  }
+  // X maps the moved bind position to where M takes the bind position.
+  const glm::dvec3 mc = glm::dvec3(m * glm::dvec4(c, 1.0));
+  s.rigid = {r, mc - rm * moved};
+  return s;
+}
+
+std::string rigid_reason() {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "every joint's scale within %g of 1", kRigidScaleTolerance);
+  return buf;
+}
+
+std::string describe_split(const JointSplit& j) {
+  char buf[160];
+  switch (j.path) {
+    case ScalePath::kRigid: return "no scale";
+    case ScalePath::kUniform: std::snprintf(buf, sizeof buf, "uniform scale %.6g", j.uniform); return buf;
+    case ScalePath::kGeneral:
+      if (j.degenerate)
+        std::snprintf(buf, sizeof buf, "singular scale (singular values %.3g, %.3g, %.3g)", j.singular.x, j.singular.y, j.singular.z);
+      else if (j.mirrored)
+        std::snprintf(buf, sizeof buf, "mirror (det < 0; singular values %.4g, %.4g, %.4g)", j.singular.x, j.singular.y, j.singular.z);
+      else
+        std::snprintf(buf, sizeof buf, "non-uniform scale or shear (singular values %.4g, %.4g, %.4g)", j.singular.x, j.singular.y,
+                      j.singular.z);
+      return buf;
+  }
+  return "?";
+}
+
+void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const glm::dvec3> moved,
+                   ScalePath at_least, SplitPalette& out) {
+  const std::size_t n = m.size();
+  thread_local std::vector<JointSplit> js;  // reused: a crowd calls this per instance per frame
+  js.resize(n);
+  out.path = ScalePath::kRigid;
+  out.deciding_joint = -1;
+  out.singular_joint = -1;
+  for (std::size_t j = 0; j < n; ++j) {
+    js[j] = split_joint(m[j], bind_position[j], moved.empty() ? bind_position[j] : moved[j]);
+    if (js[j].path > out.path) {
+      out.path = js[j].path;
+      out.deciding_joint = int(j);
+      out.deciding = js[j];
+    }
+    if (js[j].degenerate && out.singular_joint < 0) out.singular_joint = int(j);
+  }
+  out.path = std::max(out.path, at_least);
+  out.rigid.resize(n);
+  for (std::size_t j = 0; j < n; ++j) out.rigid[j] = dq::to_dualquat(js[j].rigid);
+  out.uniform.clear();
+  out.scale.clear();
+  if (out.path == ScalePath::kUniform) {
+    out.uniform.resize(n);
+    for (std::size_t j = 0; j < n; ++j) out.uniform[j] = glm::dvec4(js[j].uniform, (1.0 - js[j].uniform) * bind_position[j]);
+  } else if (out.path == ScalePath::kGeneral) {
+    out.scale.resize(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      const glm::dvec3 to = moved.empty() ? bind_position[j] : moved[j];
+      glm::dmat4 p(js[j].scale);
+      p[3] = glm::dvec4(to - js[j].scale * bind_position[j], 1.0);
+      out.scale[j] = p;
+    }
+  }
+}
+
+}  // namespace cs::anim

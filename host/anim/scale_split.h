@@ -1,0 +1,108 @@
+// Skinning matrices with scale, for the dual quaternion methods (issue 08).
+//
+// glTF defines the skinned result as LBS of M_j = G_j IBM_j, and M_j may be any affine matrix:
+// uniform scale (an armature scaled by 0.01), per-joint or animated non-uniform scale, shear (a
+// non-uniformly scaled parent of a rotated child), a mirror (det < 0). A unit dual quaternion holds
+// only a rigid motion, so each M_j is split here into two maps, the paper's two phases (Section 4.2),
+// generalised to matrices that already carry glTF's propagated scale:
+//
+//   M_j = X_j P_j,   P_j(p) = c''_j + K_j (p - c_j)   (scale/shear about the joint's bind position)
+//                    X_j(x) = R_j x + (M_j c_j - R_j c''_j)   (rigid)
+//
+// R_j is the proper rotation nearest to M_j's linear part L_j (Horn's quaternion: the eigenvector of
+// the largest eigenvalue of a symmetric 4x4 built from L_j), K_j = R_j^T L_j, c_j is the joint's
+// position in the bind pose (translation of IBM_j^-1) and c''_j is where phase one puts it (c_j
+// itself unless per-instance proportions elongate the bones, dlb-scale). Both maps are exact: a
+// vertex with one influence, or whose influences all have the same matrix, gets M_j p under every
+// method, and its normal the cofactor of M_j.
+//
+// Why about the bind position and not the model origin: then R_j and the translation describe how
+// the joint itself moves, as for an unscaled rig, and the blend of a scaled limb with its unscaled
+// parent scales the vertices around the elbow instead of around the origin. Scaling about the origin
+// (a plain polar split of M_j) leaves the scale's translation in the rigid part; blending that
+// between a bent scaled forearm and its upper arm drifts the elbow by an amount that grows with the
+// limb's distance from the origin (tests/anim/scale_split_test.cpp measures both on a bent arm).
+//
+// Mirrors: R_j is still a rotation (the nearest one) and the reflection stays in K_j, which then has
+// one negative eigenvalue (K_j is symmetric: the split is a polar decomposition with the reflection
+// carried in the scale phase). Blending a mirrored joint with an unmirrored one passes through a
+// singular scale phase, as LBS does. Where the reflection axis is ambiguous (equal singular values),
+// the eigen solver's order picks one: single-influence vertices are exact whichever it picks.
+//
+// The path a palette takes follows its most general joint: rigid (every K_j within
+// kRigidScaleTolerance of I), uniform (every K_j within the tolerance of s_j I, s_j > 0: the kernels
+// fold the scalar into the blend, 12 floats per joint), or general (the two-phase kernel, 20 floats).
+#pragma once
+
+#include "dq/dq.h"
+
+#include <span>
+#include <string>
+#include <vector>
+
+namespace cs::anim {
+
+enum class ScalePath : int { kRigid = 0, kUniform = 1, kGeneral = 2 };
+const char* scale_path_name(ScalePath p);  // "rigid", "uniform", "general"
+
+// Largest |K - I| (rigid) or |K - s I| / s (uniform) element treated as no scale / uniform scale.
+// Treating such a joint as rigid (uniform) moves a vertex by at most this times its distance from
+// the joint's bind position.
+inline constexpr double kRigidScaleTolerance = 1e-5;
+// A linear part whose |det| is below this times its largest singular value cubed is singular (a
+// zero scale on some axis): reported, and skinned through the general path (finite output).
+inline constexpr double kSingularScale = 1e-12;
+
+// The proper rotation nearest to `l` (the maximiser of trace(R^T l); for det l > 0 the rotation of
+// its polar decomposition), as a unit quaternion with w >= 0. Defined for singular l too.
+glm::dquat nearest_rotation(const glm::dmat3& l);
+
+// One joint's split.
+struct JointSplit {
+  dq::RigidTransform<double> rigid;  // X_j
+  glm::dmat3 scale{1.0};             // K_j
+  ScalePath path{ScalePath::kRigid};
+  double uniform{1.0};               // s_j = trace(K_j) / 3
+  glm::dvec3 singular{1.0};          // singular values of L_j, largest first
+  bool mirrored{false};              // det L_j < 0
+  bool degenerate{false};            // singular (kSingularScale)
+};
+// Splits M (affine) about the bind position c, phase one moving c to `moved` (c itself when no
+// proportions).
+JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved);
+
+// A palette's split in the form the kernels of its path read.
+struct SplitPalette {
+  ScalePath path{ScalePath::kRigid};
+  std::vector<dq::dualquatd> rigid;   // X_j (scalar part >= 0)
+  std::vector<glm::dvec4> uniform;    // kUniform: (s_j, (1 - s_j) c_j)
+  std::vector<glm::dmat4> scale;      // kGeneral: P_j = [K_j | c''_j - K_j c_j]
+  int deciding_joint{-1};             // the joint that set the path (-1: all rigid)
+  JointSplit deciding;                // its split
+  int singular_joint{-1};             // the first singular joint, -1 if none
+};
+// Splits every M_j about bind_position[j] (moved[j] when given, proportions). `at_least` raises the
+// path (a batch whose other instances need more; dlb-scale always kGeneral).
+void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const glm::dvec3> moved,
+                   ScalePath at_least, SplitPalette& out);
+
+// Why the path was taken, for run / validate / inspect: "every joint's scale within 1e-05 of 1",
+// "uniform scale 0.01 on joint 'Hips'", "non-uniform scale or shear on joint 'forearm' (singular
+// values 1.5, 1, 1)", "mirrored joint 'x'". `joint_name(j)` names palette entry j.
+template <class Name> std::string split_reason(const SplitPalette& s, Name joint_name);
+std::string describe_split(const JointSplit& j);
+std::string rigid_reason();
+
+// The scale phase of a uniform entry as the general path's matrix [s I | o].
+inline glm::dmat4 uniform_matrix(const glm::dvec4& u) {
+  glm::dmat4 m(u.x);
+  m[3] = glm::dvec4(u.y, u.z, u.w, 1.0);
+  return m;
+}
+
+template <class Name> std::string split_reason(const SplitPalette& s, Name joint_name) {
+  if (s.deciding_joint < 0) return rigid_reason();
+  return describe_split(s.deciding) + " on joint '" + joint_name(s.deciding_joint) + "'";
+}
+
+}  // namespace cs::anim

@@ -1,0 +1,131 @@
+// The split of a skinning matrix into a scale phase about the joint's bind position and a rigid
+// phase (anim/scale_split.h): exact for any affine matrix, and the path it chooses.
+#include "anim/scale_split.h"
+#include "dq/blend.h"
+
+#include "support/random.h"
+
+#include <glm/gtc/matrix_transform.hpp>
+#include <gtest/gtest.h>
+
+using namespace cs;
+
+namespace {
+glm::dvec3 apply_split(const dq::dualquatd& x, const glm::dmat4& p, const glm::dvec3& v) {
+  return dq::transform_point(x, glm::dvec3(p * glm::dvec4(v, 1.0)));
+}
+}  // namespace
+
+TEST(ScaleSplit, NearestRotationOfARotationIsItself) {
+  test::Rng rng(3);
+  for (int k = 0; k < 500; ++k) {
+    glm::dquat q = k % 4 == 0 ? glm::angleAxis(glm::pi<double>() - rng.uniform(0.0, 1e-3), rng.unit3()) : rng.rotation();
+    if (q.w < 0) q = -q;
+    const glm::dquat r = anim::nearest_rotation(glm::mat3_cast(q));
+    EXPECT_LT(std::min(glm::length(glm::dvec4(r.x - q.x, r.y - q.y, r.z - q.z, r.w - q.w)),
+                       glm::length(glm::dvec4(r.x + q.x, r.y + q.y, r.z + q.z, r.w + q.w))),
+              1e-9)
+        << k;
+    // Scaled (any positive factor, per-axis too) the rotation is the polar one.
+    const glm::dmat3 scaled = glm::mat3_cast(q) * glm::dmat3(glm::dvec3(3, 0, 0), glm::dvec3(0, 3, 0), glm::dvec3(0, 0, 3));
+    EXPECT_LT(test::mat_distance(glm::dmat4(glm::mat3_cast(anim::nearest_rotation(scaled))), glm::dmat4(glm::mat3_cast(q))), 1e-9);
+  }
+}
+
+// Rule 1: for any affine M (scales 1e-3 to 1e3, near-180-degree rotations, shear, mirrors) X P = M
+// at every point, whatever the path, with K = R^T L symmetric (a polar decomposition, the reflection
+// in K), and R a proper rotation.
+TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
+  test::Rng rng(11);
+  for (int k = 0; k < 2000; ++k) {
+    const glm::dmat4 m = rng.affine();
+    const glm::dvec3 c = rng.vec3(3.0), moved = k % 2 ? c : c + rng.vec3(0.5);
+    const anim::JointSplit s = anim::split_joint(m, c, moved);
+    EXPECT_NEAR(glm::length(s.rigid.r), 1.0, 1e-12);
+    const glm::dmat3 k3 = s.scale;
+    const double norm = std::max({std::abs(k3[0][0]), std::abs(k3[1][1]), std::abs(k3[2][2]), 1e-300});
+    EXPECT_LT(test::mat_distance(glm::dmat4(k3), glm::dmat4(glm::transpose(k3))) / norm, 1e-9) << k;
+    EXPECT_EQ(s.mirrored, glm::determinant(glm::dmat3(m)) < 0);
+    glm::dmat4 p(s.scale);
+    p[3] = glm::dvec4(moved - s.scale * c, 1.0);
+    const dq::dualquatd x = dq::to_dualquat(s.rigid);
+    for (int t = 0; t < 4; ++t) {
+      const glm::dvec3 v = rng.vec3(4.0);
+      const glm::dvec3 want(m * glm::dvec4(v, 1.0));
+      EXPECT_LT(glm::length(apply_split(x, p, v) - want), 1e-9 * (1.0 + glm::length(want))) << k;
+    }
+  }
+}
+
+TEST(ScaleSplit, PathFollowsTheMostGeneralJoint) {
+  const glm::dvec3 c(0.3, 1.2, -0.4);
+  const glm::dmat4 rigid = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(1, 2, 3)), 2.0, glm::dvec3(0, 1, 0));
+  EXPECT_EQ(anim::split_joint(rigid, c, c).path, anim::ScalePath::kRigid);
+  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1 + 5e-6)), c, c).path, anim::ScalePath::kRigid);  // an exporter's 1 +- 5e-6
+  const auto u = anim::split_joint(glm::scale(rigid, glm::dvec3(0.01)), c, c);
+  EXPECT_EQ(u.path, anim::ScalePath::kUniform);
+  EXPECT_NEAR(u.uniform, 0.01, 1e-12);
+  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1, 1.5, 1)), c, c).path, anim::ScalePath::kGeneral);
+  const auto mirror = anim::split_joint(glm::scale(rigid, glm::dvec3(-1, 1, 1)), c, c);
+  EXPECT_EQ(mirror.path, anim::ScalePath::kGeneral);
+  EXPECT_TRUE(mirror.mirrored);
+  EXPECT_NE(anim::describe_split(mirror).find("mirror"), std::string::npos);
+  const auto zero = anim::split_joint(glm::scale(rigid, glm::dvec3(1, 0, 1)), c, c);
+  EXPECT_TRUE(zero.degenerate);
+  EXPECT_NE(anim::describe_split(zero).find("singular"), std::string::npos);
+
+  std::vector<glm::dmat4> pal = {rigid, glm::scale(rigid, glm::dvec3(0.01)), rigid};
+  const std::vector<glm::dvec3> bind(3, c);
+  anim::SplitPalette sp;
+  anim::split_palette(pal, bind, {}, anim::ScalePath::kRigid, sp);
+  EXPECT_EQ(sp.path, anim::ScalePath::kUniform);
+  EXPECT_EQ(sp.deciding_joint, 1);
+  ASSERT_EQ(sp.uniform.size(), 3u);
+  EXPECT_TRUE(sp.scale.empty());
+  EXPECT_EQ(anim::split_reason(sp, [](int j) { return "j" + std::to_string(j); }), "uniform scale 0.01 on joint 'j1'");
+  pal[2] = glm::scale(rigid, glm::dvec3(1, 0, 1));
+  anim::split_palette(pal, bind, {}, anim::ScalePath::kRigid, sp);
+  EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
+  EXPECT_EQ(sp.singular_joint, 2);
+  pal = {rigid, rigid};
+  anim::split_palette(std::span(pal), std::span(bind).first(2), {}, anim::ScalePath::kRigid, sp);
+  EXPECT_EQ(sp.path, anim::ScalePath::kRigid);
+  EXPECT_EQ(anim::split_reason(sp, [](int) { return std::string(); }), "every joint's scale within 1e-05 of 1");
+  anim::split_palette(std::span(pal), std::span(bind).first(2), {}, anim::ScalePath::kGeneral, sp);  // raised by the caller
+  EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
+  EXPECT_EQ(sp.scale.size(), 2u);
+}
+
+// The choice of centre, measured on a bent limb far from the origin: an upper arm (unscaled, fixed)
+// and a forearm scaled 1.5x about the elbow and bent 90 degrees there. The elbow vertex, weighted
+// half and half, should stay at the elbow as LBS keeps it. Scaled about the bind position it does
+// (the rigid parts are the upper arm's identity and a rotation about the elbow). Scaled about the
+// model origin (a plain polar split of M) the forearm's rigid part carries the scale's translation,
+// and the half-way screw misplaces the elbow by a distance that grows with the arm's distance from
+// the origin.
+TEST(ScaleSplit, AboutTheBindPositionKeepsABentScaledElbowInPlace) {
+  for (double far : {1.0, 10.0, 100.0}) {
+    const glm::dvec3 elbow(far, 1.0, 0.0);
+    const glm::dmat4 upper(1.0);
+    const glm::dmat4 fore = glm::translate(glm::dmat4(1.0), elbow) * glm::rotate(glm::dmat4(1.0), glm::half_pi<double>(), glm::dvec3(0, 0, 1)) *
+                            glm::scale(glm::dmat4(1.0), glm::dvec3(1.5)) * glm::translate(glm::dmat4(1.0), -elbow);
+    const double w[2] = {0.5, 0.5};
+    auto skin = [&](const glm::dvec3& cu, const glm::dvec3& cf) {
+      const auto su = anim::split_joint(upper, cu, cu), sf = anim::split_joint(fore, cf, cf);
+      const dq::dualquatd q[2] = {dq::to_dualquat(su.rigid), dq::to_dualquat(sf.rigid)};
+      glm::dmat4 pu(su.scale), pf(sf.scale);
+      pu[3] = glm::dvec4(cu - su.scale * cu, 1.0);
+      pf[3] = glm::dvec4(cf - sf.scale * cf, 1.0);
+      const glm::dmat4 p = pu * 0.5 + pf * 0.5;
+      const auto b = dq::dlb<double>(std::span<const double>(w, 2), std::span<const dq::dualquatd>(q, 2));
+      return dq::transform_point(b.q, glm::dvec3(p * glm::dvec4(elbow, 1.0)));
+    };
+    const glm::dvec3 lbs = glm::dvec3((upper * 0.5 + fore * 0.5) * glm::dvec4(elbow, 1.0));
+    EXPECT_LT(glm::length(lbs - elbow), 1e-12);
+    const glm::dvec3 shoulder(0.0, 1.0, 0.0);  // the upper arm's bind position
+    EXPECT_LT(glm::length(skin(shoulder, elbow) - elbow), 1e-9) << "far " << far;
+    const double drift = glm::length(skin(glm::dvec3(0.0), glm::dvec3(0.0)) - elbow);
+    EXPECT_GT(drift, 0.05 * far) << "far " << far;
+    std::printf("bent scaled elbow at %g from the origin: about the bind position 0, about the origin %.4g off\n", far, drift);
+  }
+}
