@@ -146,9 +146,14 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
     p.matrices = m;
     return;
   }
+  split_to_palette(method, m, b.bind_position, moved, p);
+  if (method != cl::Method::kDlb) sign_against_parent(p.dqs);
+}
+
+void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, std::span<const glm::dvec3> moved,
+                      cl::InstancePalette& p) {
   thread_local anim::SplitPalette split;
-  anim::split_palette(m, b.bind_position, moved,
-                      method == cl::Method::kDlbScale ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split);
+  anim::split_palette(m, c, moved, method == cl::Method::kDlbScale ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split);
   p.path = split.path;
   p.deciding_joint = split.deciding_joint;
   p.deciding = split.deciding;
@@ -156,7 +161,8 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   std::swap(p.dqs, split.rigid);  // the memory trades places instance to instance
   std::swap(p.uniform, split.uniform);
   std::swap(p.matrices, split.scale);
-  dlb_signs();
+  for (auto& q : p.dqs)
+    if (q.real.w < 0) q = -q;
 }
 
 ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p, ref::RigidBlend blend) {

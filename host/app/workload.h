@@ -37,6 +37,13 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind,
                     std::vector<glm::dmat4>& out, std::vector<glm::dvec3>* moved = nullptr);
 
+// The palette of a dual quaternion method from skinning matrices `m` (anim::split_palette about the
+// bind positions `c`, phase one moving them to `moved` when given): the path, the scale phase of that
+// path (kGeneral at least for dlb-scale), the rigid parts with scalar part >= 0 and the joint that
+// decided. Signs against the parent are the caller's (instance_palette makes them).
+void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, std::span<const glm::dvec3> moved,
+                      cl::InstancePalette& out);
+
 // The double-precision palette of one instance at time t for a method: LBS matrices M_j; for the
 // dual quaternion methods the split of truth_matrices (anim/scale_split.h: rigid parts with scalar
 // part >= 0 for kDlb, signed against the parent for kDlbPrecomputed and kDlbScale, and the scale
