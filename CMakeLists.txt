@@ -66,6 +66,7 @@ add_library(crowdskin_core
   host/asset/gltf_export.cpp
   host/ref/character_mesh.cpp
   host/asset/generate.cpp
+  host/asset/scaled_rigs.cpp
   host/asset/synthetic.cpp
   host/app/workload.cpp
   host/app/validate.cpp

@@ -93,7 +93,7 @@ glm::dquat nearest_rotation(const glm::dmat3& m) {
   return q.w < 0 ? -q : q;
 }
 
-JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved) {
+JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved, const glm::dquat& toward) {
   JointSplit s;
   const glm::dmat3 l(m);
   const glm::dmat3 ltl = glm::transpose(l) * l;
@@ -104,6 +104,9 @@ JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec
   if (det > 0 && s2 > 0 && max_abs_diff(ltl / s2, glm::dmat3(1.0)) <= kRigidScaleTolerance) {
     r = glm::normalize(glm::quat_cast(l / std::sqrt(s2)));
     if (r.w < 0) r = -r;
+  } else if (det < 0) {
+    const double norm = std::sqrt(std::max(s2, 0.0));
+    r = nearest_rotation(l + glm::mat3_cast(toward) * (kMirrorPull * norm));
   } else {
     r = nearest_rotation(l);
   }
@@ -152,15 +155,30 @@ std::string describe_split(const JointSplit& j) {
 }
 
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const glm::dvec3> moved,
-                   ScalePath at_least, SplitPalette& out) {
+                   ScalePath at_least, SplitPalette& out, std::span<const int> parents) {
   const std::size_t n = m.size();
   thread_local std::vector<JointSplit> js;  // reused: a crowd calls this per instance per frame
+  thread_local std::vector<char> done;
   js.resize(n);
+  done.assign(n, 0);
   out.path = ScalePath::kRigid;
   out.deciding_joint = -1;
   out.singular_joint = -1;
+  // Parents before children where a mirror needs its parent's rotation (a chain under a mirror).
+  auto split = [&](auto&& self, std::size_t j) -> void {
+    if (done[j]) return;
+    done[j] = 2;  // in progress: a cycle in `parents` pulls towards the identity instead
+    glm::dquat toward(1, 0, 0, 0);
+    const int p = parents.empty() ? -1 : parents[j];
+    if (p >= 0 && std::size_t(p) < n && glm::determinant(glm::dmat3(m[j])) < 0) {
+      if (!done[std::size_t(p)]) self(self, std::size_t(p));
+      if (done[std::size_t(p)] == 1) toward = js[std::size_t(p)].rigid.r;
+    }
+    js[j] = split_joint(m[j], bind_position[j], moved.empty() ? bind_position[j] : moved[j], toward);
+    done[j] = 1;
+  };
+  for (std::size_t j = 0; j < n; ++j) split(split, j);
   for (std::size_t j = 0; j < n; ++j) {
-    js[j] = split_joint(m[j], bind_position[j], moved.empty() ? bind_position[j] : moved[j]);
     if (js[j].path > out.path) {
       out.path = js[j].path;
       out.deciding_joint = int(j);

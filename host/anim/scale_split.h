@@ -23,11 +23,15 @@
 // between a bent scaled forearm and its upper arm drifts the elbow by an amount that grows with the
 // limb's distance from the origin (tests/anim/scale_split_test.cpp measures both on a bent arm).
 //
-// Mirrors: R_j is still a rotation (the nearest one) and the reflection stays in K_j, which then has
-// one negative eigenvalue (K_j is symmetric: the split is a polar decomposition with the reflection
-// carried in the scale phase). Blending a mirrored joint with an unmirrored one passes through a
-// singular scale phase, as LBS does. Where the reflection axis is ambiguous (equal singular values),
-// the eigen solver's order picks one: single-influence vertices are exact whichever it picks.
+// Mirrors: R_j is still a rotation and the reflection stays in K_j, which then has one negative
+// eigenvalue. A mirror with equal singular values (scale -1, 1, 1) has no nearest rotation: every
+// reflection axis gives one, up to 180 degrees apart, and one 180 degrees from the parent joint's
+// would make DLB's sign choice across the mirror boundary a tie. So a mirrored joint takes the
+// rotation nearest to L_j + kMirrorPull |L_j| R_parent: among the near-tied rotations the one nearest
+// its parent joint's (the identity for a root), which for a mirror at rest is the identity with the
+// reflection in K_j; K_j is then R_j^T L_j, symmetric up to that pull. Single-influence vertices are
+// exact whatever R_j is. Blending a mirrored joint with an unmirrored one passes through a singular
+// scale phase, as LBS does.
 //
 // The path a palette takes follows its most general joint: rigid (every K_j within
 // kRigidScaleTolerance of I), uniform (every K_j within the tolerance of s_j I, s_j > 0: the kernels
@@ -52,6 +56,8 @@ inline constexpr double kRigidScaleTolerance = 1e-5;
 // A linear part whose |det| is below this times its largest singular value cubed is singular (a
 // zero scale on some axis): reported, and skinned through the general path (finite output).
 inline constexpr double kSingularScale = 1e-12;
+// How strongly a mirrored joint's rotation is pulled towards its parent's (relative to |L|).
+inline constexpr double kMirrorPull = 1e-3;
 
 // The proper rotation nearest to `l` (the maximiser of trace(R^T l); for det l > 0 the rotation of
 // its polar decomposition), as a unit quaternion with w >= 0. Defined for singular l too.
@@ -68,8 +74,8 @@ struct JointSplit {
   bool degenerate{false};            // singular (kSingularScale)
 };
 // Splits M (affine) about the bind position c, phase one moving c to `moved` (c itself when no
-// proportions).
-JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved);
+// proportions). `toward`: the rotation a mirrored M's is pulled to (the parent joint's).
+JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved, const glm::dquat& toward = glm::dquat(1, 0, 0, 0));
 
 // A palette's split in the form the kernels of its path read.
 struct SplitPalette {
@@ -82,9 +88,10 @@ struct SplitPalette {
   int singular_joint{-1};             // the first singular joint, -1 if none
 };
 // Splits every M_j about bind_position[j] (moved[j] when given, proportions). `at_least` raises the
-// path (a batch whose other instances need more; dlb-scale always kGeneral).
+// path (a batch whose other instances need more; dlb-scale always kGeneral). `parents` (palette
+// parent of each joint, -1 for roots; empty: all roots) give mirrored joints their pull.
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const glm::dvec3> moved,
-                   ScalePath at_least, SplitPalette& out);
+                   ScalePath at_least, SplitPalette& out, std::span<const int> parents = {});
 
 // Why the path was taken, for run / validate / inspect: "every joint's scale within 1e-05 of 1",
 // "uniform scale 0.01 on joint 'Hips'", "non-uniform scale or shear on joint 'forearm' (singular

@@ -35,31 +35,85 @@ double diagonal(const ref::Mesh& m) {
 
 }  // namespace
 
+std::string MethodReport::failure() const {
+  char buf[256];
+  std::string why;
+  if (non_finite) why += std::to_string(non_finite) + " non-finite vertices; ";
+  if (max_rel > tolerance.position_rel) {
+    std::snprintf(buf, sizeof buf, "position %.3g of the diagonal from the reference (tolerance %.0e); ", max_rel, tolerance.position_rel);
+    why += buf;
+  }
+  if (max_normal_deg > tolerance.normal_deg) {
+    std::snprintf(buf, sizeof buf, "normal %.3g deg from the reference (tolerance %.2f); ", max_normal_deg, tolerance.normal_deg);
+    why += buf;
+  }
+  if (rigid_vs_lbs > tolerance.position_rel) {
+    std::snprintf(buf, sizeof buf, "vertices with one matrix %.3g of the diagonal from glTF's LBS (tolerance %.0e); ", rigid_vs_lbs,
+                  tolerance.position_rel);
+    why += buf;
+  }
+  if (scaled_blend_vs_lbs > tolerance.blend_rel) {
+    std::snprintf(buf, sizeof buf, "blended vertices with a scaled joint %.3g of the diagonal from glTF's LBS (limit %.3g): ", scaled_blend_vs_lbs,
+                  tolerance.blend_rel);
+    why += buf + worst_blend + "; ";
+  }
+  if (why.size() >= 2) why.resize(why.size() - 2);
+  return why;
+}
+
 std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, const ValidateOptions& opt) {
   const ref::Mesh mesh = ref::to_ref_mesh(c);
   cl::Skinner sk(rt, cl::pack_rest(c));
   const double diag = diagonal(mesh);
   // The kernels run on the palettes the Service builds (its bind paths: rigid dual quaternions for
   // DLB, the locals for two-phase); the reference skins the model-matrix palettes, a separate path,
-  // so the report covers the Service's pose evaluation as well as the kernels.
+  // so the report covers the Service's pose evaluation as well as the kernels. Both are also checked
+  // against glTF's own result, LBS of the truth matrices in double.
   const anim::TwoPhaseBind bind = anim::two_phase_bind(c);
+  auto joint_name = [&](std::size_t j) {
+    const std::string& n = c.nodes[std::size_t(c.joints[j].node)].name;
+    return n.empty() ? "#" + std::to_string(j) : n;
+  };
+  std::vector<char> influencing(c.joints.size(), 0);
+  for (const auto& in : mesh.influences)
+    for (int k = 0; k < in.count; ++k) influencing[in.joint[std::size_t(k)]] = 1;
   std::vector<MethodReport> out;
+  std::vector<glm::dmat4> truth;
+  std::vector<char> joint_scaled;
   for (cl::Method m : opt.methods) {
     MethodReport r;
     r.method = m;
     r.tolerance = tolerance_for(m, opt.format);
+    r.tolerance.blend_rel = opt.blend_rel;
     const auto specs = varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale);
     const std::uint32_t stride = cl::palette_stride(opt.instances);
     const std::uint32_t S = sk.stream_floats(false, opt.format), V = sk.vertex_count();
     double sum = 0;
+    const cl::InstancePalette* decided = nullptr;
+    std::vector<cl::InstancePalette> keep(1);
     for (std::uint32_t f = 0; f < opt.frames; ++f) {
       const double t = f / opt.fps;
       std::vector<cl::InstancePalette> pal;
       for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m, &bind));
       const auto path = cl::batch_path(m, pal);
+      for (const auto& p : pal)
+        if (m != cl::Method::kLbs && (!decided || cl::kernel_path(m, p.path) > r.path)) {
+          r.path = cl::kernel_path(m, p.path);
+          keep[0] = p;
+          decided = &keep[0];
+        }
       const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride, path), opt.instances, stride, false, nullptr, opt.format, path);
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
         const auto want = reference_skin(m, mesh, instance_palette(c, specs[i], t, m));
+        truth_matrices(c, specs[i], t, m, &bind, truth);
+        const auto gltf = ref::skin_lbs(mesh, truth);
+        joint_scaled.assign(truth.size(), 0);
+        for (std::size_t j = 0; j < truth.size(); ++j) {
+          if (!influencing[j]) continue;
+          const auto js = anim::split_joint(truth[j], bind.bind_position[j], bind.bind_position[j]);
+          joint_scaled[j] = js.path != anim::ScalePath::kRigid;
+          if (r.singular_joint.empty() && js.degenerate) r.singular_joint = joint_name(j);
+        }
         for (std::uint32_t v = 0; v < V; ++v) {
           float words[CS_STREAM_FLOATS_TANGENTS];
           for (std::uint32_t k = 0; k < S; ++k) words[k] = res[cl::output_index(opt.layout, i, v, k, V, S)];
@@ -77,11 +131,46 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
           const double ang = glm::degrees(std::atan2(glm::length(glm::cross(n, want.normals[v])), glm::dot(n, want.normals[v])));
           r.max_normal_deg = std::max(r.max_normal_deg, ang);
           ++r.vertices_checked;
+          // Against glTF: one matrix (rule 1) or a blend.
+          const ref::Influences& in = mesh.influences[v];
+          bool one = true;
+          for (int k = 1; k < in.count && one; ++k) one = truth[in.joint[std::size_t(k)]] == truth[in.joint[0]];
+          const double g = glm::length(p - gltf.positions[v]) / diag;
+          if (one) {
+            ++r.rigid_vertices;
+            r.rigid_vs_lbs = std::max(r.rigid_vs_lbs, g);
+          } else {
+            ++r.blend_vertices;
+            r.blend_vs_lbs = std::max(r.blend_vs_lbs, g);
+            bool scaled = false;
+            for (int k = 0; k < in.count && !scaled; ++k) scaled = joint_scaled[in.joint[std::size_t(k)]];
+            if (!scaled) continue;
+            ++r.scaled_blend_vertices;
+            if (g > r.scaled_blend_vs_lbs) {
+              r.scaled_blend_vs_lbs = g;
+              std::string w = "vertex " + std::to_string(v) + " of instance " + std::to_string(i) + " at t " + std::to_string(t).substr(0, 5) + ", joints";
+              for (int k = 0; k < in.count; ++k) {
+                const std::size_t j = in.joint[std::size_t(k)];
+                const auto js = anim::split_joint(truth[j], bind.bind_position[j], bind.bind_position[j]);
+                char buf[160];
+                std::snprintf(buf, sizeof buf, " '%s' (weight %.3g, scale %.4g %.4g %.4g%s)", joint_name(j).c_str(), in.weight[std::size_t(k)],
+                              js.singular.x, js.singular.y, js.singular.z, js.mirrored ? ", mirrored" : "");
+                w += buf;
+              }
+              r.worst_blend = w;
+            }
+          }
         }
       }
     }
     r.mean_abs = r.vertices_checked ? sum / double(r.vertices_checked) : 0.0;
     r.max_rel = r.max_abs / diag;
+    if (m == cl::Method::kLbs) r.path_reason = "lbs";
+    else if (decided)
+      r.path_reason = (m == cl::Method::kDlbScale ? std::string("dlb-scale always takes the two-phase path; ") : std::string()) +
+                      (decided->deciding_joint < 0 ? anim::rigid_reason()
+                                                   : anim::describe_split(decided->deciding) + " on joint '" +
+                                                         joint_name(std::size_t(decided->deciding_joint)) + "'");
     out.push_back(r);
   }
   return out;
@@ -102,8 +191,14 @@ std::string validate_json(const cl::Runtime& rt, const std::string& model, const
     o << (k ? ", " : "") << "\"" << cl::method_name(r.method) << "\": {\"max_abs_position_error\": " << r.max_abs
       << ", \"mean_abs_position_error\": " << r.mean_abs << ", \"max_rel_position_error\": " << r.max_rel
       << ", \"max_normal_angle_deg\": " << r.max_normal_deg << ", \"non_finite\": " << r.non_finite
-      << ", \"vertices_checked\": " << r.vertices_checked << ", \"tolerance\": {\"max_rel_position_error\": " << r.tolerance.position_rel
-      << ", \"max_normal_angle_deg\": " << r.tolerance.normal_deg << "}, \"pass\": " << (r.pass() ? "true" : "false") << "}";
+      << ", \"vertices_checked\": " << r.vertices_checked << ", \"rigid_vs_lbs\": " << r.rigid_vs_lbs << ", \"blend_vs_lbs\": " << r.blend_vs_lbs
+      << ", \"scaled_blend_vs_lbs\": " << r.scaled_blend_vs_lbs << ", \"rigid_vertices\": " << r.rigid_vertices << ", \"blend_vertices\": "
+      << r.blend_vertices << ", \"scaled_blend_vertices\": " << r.scaled_blend_vertices << ", \"worst_blend\": \""
+      << cl::json_escape(r.worst_blend) << "\", \"scale_path\": \"" << anim::scale_path_name(r.path) << "\", \"scale_path_reason\": \""
+      << cl::json_escape(r.path_reason) << "\", \"singular_joint\": \"" << cl::json_escape(r.singular_joint)
+      << "\", \"tolerance\": {\"max_rel_position_error\": " << r.tolerance.position_rel << ", \"max_normal_angle_deg\": " << r.tolerance.normal_deg
+      << ", \"rigid_vs_lbs\": " << r.tolerance.position_rel << ", \"scaled_blend_vs_lbs\": " << r.tolerance.blend_rel << "}, \"pass\": "
+      << (r.pass() ? "true" : "false") << ", \"failure\": \"" << cl::json_escape(r.failure()) << "\"}";
   }
   o << "}, \"pass\": " << (all ? "true" : "false") << "}\n";
   return o.str();
@@ -116,14 +211,22 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
   o << "model " << model << "\ndevice " << rt.info().name << " (" << rt.info().platform_name << ")\n"
     << opt.instances << " instances x " << opt.frames << " frames, " << cl::layout_name(opt.layout) << " output, "
     << cl::format_name(opt.format) << "; the device skins the Service's palettes, the reference the model-matrix ones\n";
-  std::snprintf(line, sizeof line, "%-16s %12s %12s %12s %10s %10s  %s\n", "method", "max |dp|", "mean |dp|", "max/diag", "normal deg",
-                "non-finite", "verdict (tolerance)");
+  std::snprintf(line, sizeof line, "%-16s %10s %10s %10s %9s %9s %10s %10s %10s %8s  %s\n", "method", "max |dp|", "mean |dp|", "max/diag",
+                "normal deg", "non-fin.", "1-mat/lbs", "blend/lbs", "scaled/lbs", "path", "verdict (tolerances)");
   o << line;
   for (const auto& r : reports) {
-    std::snprintf(line, sizeof line, "%-16s %12.3e %12.3e %12.3e %10.4f %10zu  %s (%.0e of diagonal, %.2f deg)\n", cl::method_name(r.method),
-                  r.max_abs, r.mean_abs, r.max_rel, r.max_normal_deg, r.non_finite, r.pass() ? "pass" : "FAIL", r.tolerance.position_rel,
-                  r.tolerance.normal_deg);
+    std::snprintf(line, sizeof line, "%-16s %10.3e %10.3e %10.3e %9.4f %9zu %10.3e %10.3e %10.3e %8s  %s (%.0e, %.2f deg; scaled blends %.3g)\n",
+                  cl::method_name(r.method), r.max_abs, r.mean_abs, r.max_rel, r.max_normal_deg, r.non_finite, r.rigid_vs_lbs, r.blend_vs_lbs,
+                  r.scaled_blend_vs_lbs, anim::scale_path_name(r.path), r.pass() ? "pass" : "FAIL", r.tolerance.position_rel, r.tolerance.normal_deg,
+                  r.tolerance.blend_rel);
     o << line;
+  }
+  o << "max/diag: against the double reference of the same method. Against glTF's LBS (double), of the diagonal: 1-mat = vertices\n"
+       "with one matrix (must match), blend = the others (DLB differs there by design), scaled = blended vertices with a scaled joint\n";
+  for (const auto& r : reports) {
+    if (r.method != cl::Method::kLbs) o << cl::method_name(r.method) << " path " << anim::scale_path_name(r.path) << ": " << r.path_reason << "\n";
+    if (!r.singular_joint.empty()) o << cl::method_name(r.method) << ": singular matrix (zero scale) on joint '" << r.singular_joint << "'\n";
+    if (!r.pass()) o << cl::method_name(r.method) << " FAILED: " << r.failure() << "\n";
   }
   return o.str();
 }

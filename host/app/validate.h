@@ -15,6 +15,16 @@ namespace cs::app {
 struct Tolerance {
   double position_rel{1e-5};   // max |p - p_ref| / bounding-box diagonal
   double normal_deg{0.05};     // max angle between kernel and reference normals
+  // Against glTF's own result (LBS of the truth matrices, app::truth_matrices, in double): vertices
+  // with one matrix (one influence, or all influences the same matrix) within position_rel; blended
+  // vertices with a scaled joint within blend_rel of the diagonal. DLB differs from LBS on blends by
+  // design (that is its point: no candy wrapper): 0.5-1.6 % of the diagonal on the bundled walking
+  // and flexing characters, 10.8 % on the candy wrapper's 180-degree twist (rigid joints, where the
+  // blend is the paper's DLB by definition and is checked against the reference instead) and 5.9 %
+  // there with dlb-scale's proportions. A wrong treatment of scale put vertices 53 and 0.53
+  // diagonals away (issue 08), so 10 % separates the two.
+  double blend_rel{kBlendVsLbs};
+  static constexpr double kBlendVsLbs = 0.10;
 };
 Tolerance tolerance_for(cl::Method m, cl::Format f = cl::Format::kF32);
 
@@ -24,7 +34,22 @@ struct MethodReport {
   std::size_t non_finite{0};
   std::size_t vertices_checked{0};
   Tolerance tolerance;
-  bool pass() const { return non_finite == 0 && max_rel <= tolerance.position_rel && max_normal_deg <= tolerance.normal_deg; }
+  // The kernel against glTF's LBS (relative to the diagonal): on vertices with one matrix, and on
+  // blended ones, with the worst blended vertex named (its joints and their scales).
+  // blend_vs_lbs over every blended vertex; scaled_blend_vs_lbs over those with a joint whose matrix
+  // has scale (the one that fails), and its worst vertex.
+  double rigid_vs_lbs{0}, blend_vs_lbs{0}, scaled_blend_vs_lbs{0};
+  std::size_t rigid_vertices{0}, blend_vertices{0}, scaled_blend_vertices{0};
+  std::string worst_blend;
+  // The scale path the kernels took (the most general over instances and frames) and why; the first
+  // singular joint that influences vertices ("" if none).
+  anim::ScalePath path{anim::ScalePath::kRigid};
+  std::string path_reason, singular_joint;
+  bool pass_reference() const { return non_finite == 0 && max_rel <= tolerance.position_rel && max_normal_deg <= tolerance.normal_deg; }
+  bool pass_truth() const { return rigid_vs_lbs <= tolerance.position_rel && scaled_blend_vs_lbs <= tolerance.blend_rel; }
+  bool pass() const { return pass_reference() && pass_truth(); }
+  // Why it failed, naming the vertex and joints ("" when it passed).
+  std::string failure() const;
 };
 
 struct ValidateOptions {
@@ -35,6 +60,7 @@ struct ValidateOptions {
   std::uint64_t seed{1};
   cl::Layout layout{cl::Layout::kInstanceMajor};
   cl::Format format{cl::Format::kF32};
+  double blend_rel{Tolerance::kBlendVsLbs};  // --blend-limit
 };
 
 std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, const ValidateOptions& opt);

@@ -146,14 +146,17 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
     p.matrices = m;
     return;
   }
-  split_to_palette(method, m, b.bind_position, moved, p);
+  thread_local std::vector<int> parents;
+  parents.resize(c.joints.size());
+  for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
+  split_to_palette(method, m, b.bind_position, moved, p, parents);
   if (method != cl::Method::kDlb) sign_against_parent(p.dqs);
 }
 
 void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, std::span<const glm::dvec3> moved,
-                      cl::InstancePalette& p) {
+                      cl::InstancePalette& p, std::span<const int> parents) {
   thread_local anim::SplitPalette split;
-  anim::split_palette(m, c, moved, method == cl::Method::kDlbScale ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split);
+  anim::split_palette(m, c, moved, method == cl::Method::kDlbScale ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split, parents);
   p.path = split.path;
   p.deciding_joint = split.deciding_joint;
   p.deciding = split.deciding;

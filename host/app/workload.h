@@ -40,9 +40,10 @@ void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double 
 // The palette of a dual quaternion method from skinning matrices `m` (anim::split_palette about the
 // bind positions `c`, phase one moving them to `moved` when given): the path, the scale phase of that
 // path (kGeneral at least for dlb-scale), the rigid parts with scalar part >= 0 and the joint that
-// decided. Signs against the parent are the caller's (instance_palette makes them).
+// decided. Signs against the parent are the caller's (instance_palette makes them). `parents`: the
+// palette parents (anim::split_palette's mirror pull).
 void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, std::span<const glm::dvec3> moved,
-                      cl::InstancePalette& out);
+                      cl::InstancePalette& out, std::span<const int> parents = {});
 
 // The double-precision palette of one instance at time t for a method: LBS matrices M_j; for the
 // dual quaternion methods the split of truth_matrices (anim/scale_split.h: rigid parts with scalar

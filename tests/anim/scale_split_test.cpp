@@ -33,8 +33,8 @@ TEST(ScaleSplit, NearestRotationOfARotationIsItself) {
 }
 
 // Rule 1: for any affine M (scales 1e-3 to 1e3, near-180-degree rotations, shear, mirrors) X P = M
-// at every point, whatever the path, with K = R^T L symmetric (a polar decomposition, the reflection
-// in K), and R a proper rotation.
+// at every point, whatever the path, with R a proper rotation and, without a mirror, K = R^T L
+// symmetric (a polar decomposition; a mirror's rotation is pulled towards its parent's instead).
 TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
   test::Rng rng(11);
   for (int k = 0; k < 2000; ++k) {
@@ -44,7 +44,9 @@ TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
     EXPECT_NEAR(glm::length(s.rigid.r), 1.0, 1e-12);
     const glm::dmat3 k3 = s.scale;
     const double norm = std::max({std::abs(k3[0][0]), std::abs(k3[1][1]), std::abs(k3[2][2]), 1e-300});
-    EXPECT_LT(test::mat_distance(glm::dmat4(k3), glm::dmat4(glm::transpose(k3))) / norm, 1e-9) << k;
+    if (!s.mirrored) {
+      EXPECT_LT(test::mat_distance(glm::dmat4(k3), glm::dmat4(glm::transpose(k3))) / norm, 1e-9) << k;
+    }
     EXPECT_EQ(s.mirrored, glm::determinant(glm::dmat3(m)) < 0);
     glm::dmat4 p(s.scale);
     p[3] = glm::dvec4(moved - s.scale * c, 1.0);
@@ -54,6 +56,29 @@ TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
       const glm::dvec3 want(m * glm::dvec4(v, 1.0));
       EXPECT_LT(glm::length(apply_split(x, p, v) - want), 1e-9 * (1.0 + glm::length(want))) << k;
     }
+  }
+}
+
+// A mirror with equal singular values has no nearest rotation (every reflection axis ties); the
+// mirrored joint takes the one nearest its parent joint's: at rest (parent identity) the identity,
+// with the reflection in K; posed, the parent's rotation times the mirror's own rotation part.
+TEST(ScaleSplit, MirrorTakesTheRotationNearestItsParents) {
+  const glm::dvec3 c(0.2, 1.4, 0.1);
+  for (const glm::dvec3 axis : {glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::normalize(glm::dvec3(1, 2, 3))}) {
+    const glm::dmat3 f = glm::dmat3(1.0) - 2.0 * glm::outerProduct(axis, axis);  // a reflection
+    const std::vector<glm::dmat4> m = {glm::dmat4(1.0), glm::dmat4(f)};
+    const std::vector<glm::dvec3> bind = {c, c};
+    const std::vector<int> parents = {-1, 0};
+    anim::SplitPalette sp;
+    anim::split_palette(m, bind, {}, anim::ScalePath::kRigid, sp, parents);
+    EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
+    EXPECT_NEAR(std::abs(sp.rigid[1].real.w), 1.0, 1e-9) << "the identity";
+    EXPECT_LT(test::mat_distance(sp.scale[1], glm::dmat4(glm::dmat3(f)) * glm::translate(glm::dmat4(1.0), -c) + glm::translate(glm::dmat4(1.0), c) - glm::dmat4(1.0)), 1e-9);
+    // Posed: the parent and the mirrored child rotated alike by q; the child's rotation is q.
+    const glm::dquat q = glm::angleAxis(2.5, glm::normalize(glm::dvec3(0.3, -1, 0.4)));
+    const std::vector<glm::dmat4> posed = {glm::dmat4(glm::mat3_cast(q)), glm::dmat4(glm::mat3_cast(q) * f)};
+    anim::split_palette(posed, bind, {}, anim::ScalePath::kRigid, sp, parents);
+    EXPECT_NEAR(std::abs(dq::dot4(sp.rigid[1].real, sp.rigid[0].real)), 1.0, 1e-9);
   }
 }
 
