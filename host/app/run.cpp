@@ -146,9 +146,10 @@ RunResult run_crowd(const RunOptions& opt) {
     r.pose_ms_per_frame = median(pm.pose);
     r.overlap_ms_per_frame = median(pm.overlap);
     r.devices = pm.svc->device_shares();
+    r.scale = pm.svc->scale_paths().at(0);
     if (res.roofline.flops_per_s > 0) {
       const double bytes = 4.0 * pm.svc->stream_floats();
-      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, cl::flops_per_vertex(int(pm.m)));
+      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, cl::flops_per_vertex(int(pm.m), int(r.scale.path)));
       r.fraction_of_roofline = r.kernel_vps / r.roofline_vps;
     }
     if (lbs) {
@@ -179,7 +180,9 @@ std::string run_json(const RunResult& r) {
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
       << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs
-      << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches << ", \"devices\": [";
+      << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches
+      << ", \"scale_path\": \"" << anim::scale_path_name(m.scale.path) << "\", \"scale_path_reason\": \"" << cl::json_escape(m.scale.reason)
+      << "\", \"singular_joint\": \"" << cl::json_escape(m.scale.singular_joint) << "\", \"devices\": [";
     for (std::size_t d = 0; d < m.devices.size(); ++d)
       o << (d ? ", " : "") << "{\"name\": \"" << cl::json_escape(m.devices[d].name) << "\", \"instances\": " << m.devices[d].instances
         << ", \"vertices_per_s\": " << m.devices[d].vertices_per_s << "}";
@@ -215,6 +218,9 @@ std::string run_table(const RunResult& r) {
     std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9s %9s\n", cl::method_name(m.method), m.kernel_vps / 1e6,
                   m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, ratio, roof);
     o << line;
+    if (m.method != cl::Method::kLbs && (m.scale.path != anim::ScalePath::kRigid || !m.scale.singular_joint.empty()))
+      o << "    scale path " << anim::scale_path_name(m.scale.path) << ": " << m.scale.reason
+        << (m.scale.singular_joint.empty() ? "" : "; singular (zero scale) joint '" + m.scale.singular_joint + "'") << "\n";
     if (m.devices.size() > 1)
       for (const auto& d : m.devices) {
         std::snprintf(line, sizeof line, "    %-40s %6zu instances  %8.1f Mv/s\n", d.name.c_str(), d.instances, d.vertices_per_s / 1e6);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include <random>
@@ -166,6 +167,98 @@ void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::spa
   std::swap(p.matrices, split.scale);
   for (auto& q : p.dqs)
     if (q.real.w < 0) q = -q;
+}
+
+RigScale rig_scale(const asset::Character& c) {
+  RigScale out;
+  const anim::TwoPhaseBind bind = anim::two_phase_bind(c);
+  std::vector<int> parents(c.joints.size());
+  for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
+  std::vector<char> influencing(c.joints.size(), 0);
+  for (std::size_t v = 0; v < c.mesh.vertex_count(); ++v)
+    for (int k = 0; k < c.mesh.influence_count[v]; ++k) influencing[c.mesh.joints[v][std::size_t(k)]] = 1;
+  auto name = [&](std::size_t j) {
+    const std::string& n = c.nodes[std::size_t(c.joints[j].node)].name;
+    return n.empty() ? "#" + std::to_string(j) : n;
+  };
+  std::vector<glm::dvec3> first(c.joints.size());
+  std::vector<char> mirrored(c.joints.size(), 0), singular(c.joints.size(), 0);
+  bool any_general = false, any_scale = false, seen = false;
+  double s_min = 1e300, s_max = -1e300;
+  std::vector<glm::dmat4> m;
+  anim::SplitPalette split;
+  auto sample = [&](int clip, double t, const std::string& where) {
+    InstanceSpec spec;
+    spec.clip = clip;
+    spec.wrap = anim::Wrap::kClamp;
+    truth_matrices(c, spec, t, cl::Method::kDlb, &bind, m);
+    anim::split_palette(m, bind.bind_position, {}, anim::ScalePath::kRigid, split, parents);
+    if (split.deciding_joint >= 0 && (split.path > out.path || out.path_reason.empty())) {  // the first sample of the most general path
+      out.path = split.path;
+      out.path_reason = anim::describe_split(split.deciding) + " on joint '" + name(std::size_t(split.deciding_joint)) + "' (" + where + ")";
+    }
+    for (std::size_t j = 0; j < m.size(); ++j) {
+      if (!influencing[j]) continue;
+      const anim::JointSplit js = anim::split_joint(m[j], bind.bind_position[j], bind.bind_position[j]);
+      if (js.mirrored) mirrored[j] = 1;
+      if (js.degenerate && !singular[j]) {
+        singular[j] = 1;
+        if (out.singular_where.empty()) out.singular_where = where;
+      }
+      if (js.path == anim::ScalePath::kGeneral) any_general = true;
+      if (js.path != anim::ScalePath::kRigid) any_scale = true;
+      if (js.path == anim::ScalePath::kUniform) {
+        s_min = std::min(s_min, js.uniform);
+        s_max = std::max(s_max, js.uniform);
+      } else if (js.path == anim::ScalePath::kRigid) {
+        s_min = std::min(s_min, 1.0);
+        s_max = std::max(s_max, 1.0);
+      }
+      if (!seen) first[j] = js.singular;
+      else if (glm::length(js.singular - first[j]) > anim::kRigidScaleTolerance * std::max(1.0, glm::length(first[j])))
+        out.animated = true;
+    }
+    seen = true;
+  };
+  sample(-1, 0.0, "the rest pose");
+  for (std::size_t k = 0; k < c.clips.size(); ++k) {
+    const auto& cl = c.clips[k];
+    for (int i = 0; i <= 64; ++i) {
+      const double t = cl.start + (cl.end - cl.start) * i / 64.0;
+      char where[160];
+      std::snprintf(where, sizeof where, "clip '%s' at %.4g s", cl.name.c_str(), t);
+      sample(int(k), t, where);
+    }
+  }
+  if (!any_scale) out.kind = "none";
+  else if (any_general) out.kind = "non-uniform";
+  else if (s_max - s_min <= anim::kRigidScaleTolerance * s_max) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "global uniform %.6g", s_max);
+    out.kind = buf;
+  } else out.kind = "per-joint uniform";
+  if (out.path == anim::ScalePath::kRigid) out.path_reason = anim::rigid_reason();
+  for (std::size_t j = 0; j < c.joints.size(); ++j) {
+    if (mirrored[j]) out.mirrored.push_back(name(j));
+    if (singular[j]) out.singular.push_back(name(j));
+  }
+  return out;
+}
+
+std::string RigScale::summary() const {
+  std::string s = kind + (animated ? ", animated" : "") + "; the dual quaternion methods take the " + anim::scale_path_name(path) +
+                  " path (" + path_reason + ")";
+  auto list = [](const std::vector<std::string>& v) {
+    std::string r;
+    for (std::size_t k = 0; k < v.size() && k < 8; ++k) r += (k ? ", '" : "'") + v[k] + "'";
+    if (v.size() > 8) r += " and " + std::to_string(v.size() - 8) + " more";
+    return r;
+  };
+  if (!mirrored.empty()) s += "; mirrored joints: " + list(mirrored);
+  if (!singular.empty())
+    s += "; SINGULAR (zero scale) joints influencing vertices: " + list(singular) + ", first in " + singular_where +
+         " (their vertices collapse; the output stays finite)";
+  return s;
 }
 
 ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p, ref::RigidBlend blend) {

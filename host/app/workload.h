@@ -7,6 +7,7 @@
 #include "ref/skin.h"
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace cs::app {
@@ -64,5 +65,20 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
 // `blend` DIB or QLB (no kernels; render and the tests) replace the rigid blend of a DLB palette.
 ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p,
                             ref::RigidBlend blend = ref::RigidBlend::kDlb);
+
+// The scale a rig carries (crowdskin inspect), from its skinning matrices at rest and at 64 times of
+// each clip: `kind` is "none", "global uniform S", "per-joint uniform", or "non-uniform" (shear
+// included), with "animated" where the scales change over a clip; the mirrored and the singular
+// (zero-scale) joints that influence vertices are named, with where the singular one was seen.
+struct RigScale {
+  std::string kind;
+  bool animated{false};
+  anim::ScalePath path{anim::ScalePath::kRigid};  // the most general path any sample took (DLB)
+  std::string path_reason;
+  std::vector<std::string> mirrored, singular;
+  std::string singular_where;  // "clip 'walk' at 0.25 s" or "the rest pose"
+  std::string summary() const; // one line
+};
+RigScale rig_scale(const asset::Character& c);
 
 }  // namespace cs::app

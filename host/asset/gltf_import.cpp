@@ -458,7 +458,11 @@ class Importer {
           for (int r = 0; r < 4; ++r) ibm[k][c][r] = d.at(k, c * 4 + r);
         if (std::abs(ibm[k][0][3]) + std::abs(ibm[k][1][3]) + std::abs(ibm[k][2][3]) + std::abs(ibm[k][3][3] - 1.0) > 1e-6)
           rep_.fail(el + " inverseBindMatrices", "matrix " + std::to_string(k) + " has a 4th row other than (0, 0, 0, 1)", "ACCESSOR_INVALID_IBM");
-        if (std::abs(glm::determinant(glm::dmat3(ibm[k]))) < 1e-12)
+        // Singular relative to the matrix's own scale: an armature at x100 * x100 has inverse binds
+        // scaled by 1e-4 (|det| 1e-12), which are fine.
+        const glm::dmat3 l(ibm[k]);
+        const double size = std::max({glm::length(l[0]), glm::length(l[1]), glm::length(l[2])});
+        if (!(std::abs(glm::determinant(l)) > 1e-12 * size * size * size))
           rep_.fail(el + " inverseBindMatrices", "matrix " + std::to_string(k) + " is singular");
       }
     }

@@ -4,6 +4,8 @@
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
+#include "asset/scaled_rigs.h"
+#include "app/workload.h"
 #include "app/bake.h"
 #include "app/render.h"
 #include "app/run.h"
@@ -71,7 +73,7 @@ const char* kUsage =
     "                     a picture: one panel per method and time, same camera; --color error colours\n"
     "                     each vertex by its distance to --against (default dib; 'kernel' compares the\n"
     "                     OpenCL kernel with the reference) with a legend in model units\n"
-    "  gen-assets [--out DIR]  write the project's generated characters (.glb) to DIR (default:\n"
+    "  gen-assets [--out DIR] [--scaled-rigs DIR]  write the project's generated characters (.glb) to DIR (default:\n"
     "                     the source tree's assets/)\n"
     "\n"
     "options:\n"
@@ -167,6 +169,7 @@ int cmd_inspect(const std::vector<std::string>& args) {
     }
     for (const auto& cl : c.clips)
       std::printf("  clip '%s': %zu channels, keys %.4f..%.4f s\n", cl.name.c_str(), cl.channels.size(), cl.start, cl.end);
+    std::printf("  scale: %s\n", cs::app::rig_scale(c).summary().c_str());
     for (const auto& w : c.warnings) std::printf("  warning: %s\n", w.c_str());
     return kExitOk;
   });
@@ -417,10 +420,21 @@ int cmd_render(const std::vector<std::string>& args) {
 }
 
 int cmd_gen_assets(const std::vector<std::string>& args) {
-  std::string out = cs::asset::assets_dir();
+  std::string out = cs::asset::assets_dir(), scaled;
   for (std::size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--out" && i + 1 < args.size()) out = args[++i];
+    else if (args[i] == "--scaled-rigs" && i + 1 < args.size()) scaled = args[++i];
     else return usage_error("gen-assets: unknown option '" + args[i] + "'");
+  }
+  if (!scaled.empty()) {  // issue 08's rigs with scale (asset/scaled_rigs.h), not bundled
+    for (const auto& r : cs::asset::scaled_rigs()) {
+      const std::string path = scaled + "/" + r.name + ".glb";
+      cs::asset::save_gltf(r.character, path);
+      const auto back = cs::asset::load_gltf(path);
+      std::printf("wrote %s: %zu vertices, %zu joints; %s\n  scale: %s\n", path.c_str(), back.mesh.vertex_count(), back.joints.size(),
+                  r.description.c_str(), cs::app::rig_scale(back).summary().c_str());
+    }
+    return kExitOk;
   }
   for (const auto& g : cs::asset::generated_assets()) {
     const std::string path = out + "/" + g.file;

@@ -3,9 +3,16 @@
 #include "app/validate.h"
 #include "asset/scaled_rigs.h"
 
+#include "asset/gltf_export.h"
+#include "asset/gltf_import.h"
+
+#include "support/cli.h"
 #include "support/opencl.h"
+#include "support/shared_assets.h"
 
 #include <gtest/gtest.h>
+
+#include <map>
 
 namespace {
 const std::vector<cs::asset::ScaledRig>& rigs() {
@@ -57,4 +64,56 @@ TEST(ScaledRigs, ReasonsNameTheJointAndItsScale) {
   EXPECT_NE(reason("walker_mirrored").find("mirror"), std::string::npos) << reason("walker_mirrored");
   EXPECT_NE(reason("walker_shear").find("non-uniform scale or shear"), std::string::npos) << reason("walker_shear");
   EXPECT_NE(reason("walker_x100_compensated").find("within 1e-05 of 1"), std::string::npos) << reason("walker_x100_compensated");
+}
+
+// As a user meets them: `gen-assets --scaled-rigs DIR` writes the rigs as .glb files (through the
+// exporter and the loader, which must accept inverse binds scaled by 1e-4); `inspect` says what scale
+// each carries and which path the dual quaternion methods take; `validate` passes them, the
+// uniform one reporting its path and why in --json.
+TEST(ScaledRigs, InspectAndValidateThemAsFiles) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string dir = cs::test::temp_dir("scaled-rigs");
+  auto r = cs::test::run("gen-assets --scaled-rigs " + dir);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::map<std::string, std::string> says = {
+      {"walker_armature_0.01", "scale: global uniform 0.01; the dual quaternion methods take the uniform path"},
+      {"walker_x100_compensated", "scale: none; the dual quaternion methods take the rigid path"},
+      {"attachments_x100", "scale: per-joint uniform; the dual quaternion methods take the uniform path"},
+      {"walker_animated_scale", "scale: non-uniform, animated; the dual quaternion methods take the general path"},
+      {"walker_shear", "scale: non-uniform; the dual quaternion methods take the general path (non-uniform scale or shear (singular values 1.7, 1, 1) on joint 'shoulder_L'"},
+      {"walker_mirrored", "mirrored joints: 'shoulder_L', 'elbow_L'"}};
+  for (const auto& [name, text] : says) {
+    r = cs::test::run("inspect " + dir + "/" + name + ".glb");
+    EXPECT_EQ(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find(text), std::string::npos) << name << ":\n" << r.out;
+  }
+  r = cs::test::run("validate " + dir + "/walker_armature_0.01.glb --instances 3 --frames 2 --json");
+  EXPECT_EQ(r.code, 0) << r.out;
+  for (const char* key : {"\"scale_path\": \"uniform\"", "\"scale_path_reason\": \"uniform scale 0.01 on joint 'hips'\"", "\"rigid_vs_lbs\": ",
+                          "\"blend_vs_lbs\": ", "\"scaled_blend_vs_lbs\": ", "\"worst_blend\": \"vertex "})
+    EXPECT_NE(r.std_out.find(key), std::string::npos) << key << "\n" << r.std_out;
+}
+
+// A joint scaled to zero on one axis that influences vertices: `inspect` and `validate` name it, and
+// every kernel's output stays finite (validate counts non-finite vertices and passes).
+TEST(ScaledRigs, ASingularJointIsNamedAndSkinsFinite) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  cs::asset::Character c = rig("walker_shear").character;
+  for (auto& n : c.nodes)
+    if (n.name == "elbow_L") n.rest.scale = glm::dvec3(1.0, 0.0, 1.0);
+  const std::string dir = cs::test::temp_dir("singular-rig");
+  cs::asset::save_gltf(c, dir + "/singular.glb");
+  auto r = cs::test::run("inspect " + dir + "/singular.glb");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("SINGULAR (zero scale) joints influencing vertices: 'elbow_L'"), std::string::npos) << r.out;
+  r = cs::test::run("validate " + dir + "/singular.glb --instances 2 --frames 2");
+  EXPECT_NE(r.out.find("singular matrix (zero scale) on joint 'elbow_L'"), std::string::npos) << r.out;
+  cs::app::ValidateOptions opt;
+  opt.instances = 3;
+  opt.frames = 2;
+  for (const auto& m : cs::app::validate(*rt, cs::asset::load_gltf(dir + "/singular.glb"), opt)) {
+    EXPECT_EQ(m.non_finite, 0u) << cs::cl::method_name(m.method);
+    EXPECT_EQ(m.singular_joint, "elbow_L") << cs::cl::method_name(m.method);
+    EXPECT_LE(m.rigid_vs_lbs, m.tolerance.position_rel) << cs::cl::method_name(m.method);
+  }
 }
