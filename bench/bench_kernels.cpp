@@ -51,6 +51,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto layout = cs::cl::Layout(st.range(3));
   const auto format = cs::cl::Format(st.range(4));
   const bool implicit = st.range(5) != 0;  // skin_dlb_implicit (DLB, vertex-major, f32 only)
+  const auto path = cs::cl::ScalePath(st.range(6));
   auto& rt = runtime();
   const auto& c = workload(w);
   cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
@@ -58,7 +59,8 @@ void BM_Kernel(benchmark::State& st) {
   const auto specs = cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale);
   std::vector<cs::cl::InstancePalette> pal;
   for (const auto& s : specs) pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
-  const auto host = cs::cl::pack_palettes(method, pal, stride);
+  const auto kpath = std::max(path, cs::cl::batch_path(method, pal));
+  const auto host = cs::cl::pack_palettes(method, pal, stride, kpath);
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   const std::size_t out_bytes = sk.output_floats(layout, n, stride, false, format) * 4;
   // As the Service allocates outputs (huge pages on PoCL); CROWDSKIN_BENCH_PLAIN_OUTPUT=1 for plain
@@ -69,7 +71,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto joints = std::uint32_t(c.joints.size());
   auto launch = [&] {
     return implicit ? sk.enqueue_implicit_dlb(palette, joints, n, stride, out)
-                    : sk.enqueue(method, layout, palette, joints, n, stride, out, false, nullptr, format);
+                    : sk.enqueue(method, layout, palette, joints, n, stride, out, false, nullptr, format, kpath);
   };
   launch().wait();  // compile, first touch
   double wall_ms = 0;
@@ -88,23 +90,27 @@ void BM_Kernel(benchmark::State& st) {
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
   st.SetLabel(std::string(workload_name(w)) + " " + cs::cl::method_name(method) + " " +
               cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? std::string() : std::string("/") + cs::cl::format_name(format)) + (implicit ? "/implicit" : "") +
-              " N=" + std::to_string(n));
+              (path != cs::cl::ScalePath::kRigid ? std::string("/") + cs::anim::scale_path_name(path) : std::string()) + " N=" + std::to_string(n));
 }
 
 // Every kernel x {crowd_walker, synthetic with 4, 1, 2, 8 influences} x 1..4096 instances, instance-major;
 // the vertex-major (lanes) layout at 4096, the oct16 format, and the implicit-vectoriser DLB kernel.
-// Arguments: workload, method, instances, layout, format, implicit.
+// Arguments: workload, method, instances, layout, format, implicit, scale path.
 void Args(benchmark::internal::Benchmark* b) {
   for (int w : {0, 1, 2, 3, 4})
     for (int m = 0; m < 4; ++m)
-      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1, 0});  // 16-byte oct16 output
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 2, 0});  // 12-byte f16 output
+      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0, 0, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0, 0, 0});
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1, 0, 0});  // 16-byte oct16 output
+  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 2, 0, 0});  // 12-byte f16 output
   // DLB in the scalar style of PoCL's implicit vectoriser against the explicit float16 kernel, both
   // vertex-major (the implicit kernel's stores are only contiguous across work-items there).
-  b->Args({1, 1, 256, 1, 0, 0});  // (4096 is above)
-  for (int n : {256, 4096}) b->Args({1, 1, n, 1, 0, 1});
+  b->Args({1, 1, 256, 1, 0, 0, 0});  // (4096 is above)
+  for (int n : {256, 4096}) b->Args({1, 1, n, 1, 0, 1, 0});
+  // The scale paths of DLB and dlb-precomputed (anim/scale_split.h): uniform (12 floats per joint)
+  // and general (the two-phase kernel), the rigid palettes promoted to them.
+  for (int m : {1, 2})
+    for (int path : {1, 2}) b->Args({1, m, 4096, 0, 0, 0, path});
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 

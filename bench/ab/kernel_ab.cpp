@@ -6,8 +6,10 @@
 //   VARIANT: DIR[:OPTIONS] — the kernels read from DIR (as CROWDSKIN_KERNEL_DIR; "-" for the embedded
 //            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
 //            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant,
-//            and a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
-//            default: cs::cl::kernel_lanes()), e.g. "-%16 -%8".
+//            a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
+//            default: cs::cl::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#uniform"
+//            or "#general" the scale path of DLB and dlb-precomputed (anim/scale_split.h: the rigid
+//            synthetic palettes promoted to it, the same arithmetic as real scales), e.g. "- -#uniform".
 //
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
 // synthetic:5002,54,4 workload (or --model's); the speed of each variant against the first is the
@@ -33,7 +35,14 @@ struct Variant {
   std::string dir, options, label;
   cs::cl::Layout layout;
   std::string lanes;  // "8" or "16"; "" for cs::cl::kernel_lanes()
+  cs::cl::ScalePath path{cs::cl::ScalePath::kRigid};
 };
+
+cs::cl::ScalePath parse_path(const std::string& s) {
+  for (auto p : {cs::cl::ScalePath::kRigid, cs::cl::ScalePath::kUniform, cs::cl::ScalePath::kGeneral})
+    if (s == cs::anim::scale_path_name(p)) return p;
+  throw std::invalid_argument("unknown scale path '" + s + "' (rigid, uniform or general)");
+}
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -44,7 +53,7 @@ int usage(const char* why) {
   std::fprintf(stderr,
                "crowdskin_kernel_ab: %s\nusage: crowdskin_kernel_ab [--instances N] [--method lbs|dlb|dlb-precomputed|dlb-scale]\n"
                "       [--layout instance-major|vertex-major] [--format f32|oct16|f16] [--rounds R] [--model synthetic:V,J,K]\n"
-               "       DIR[:OPTIONS][@LAYOUT][%%LANES]...\n",
+               "       DIR[:OPTIONS][@LAYOUT][%%LANES][#PATH]...\n",
                why);
   return 2;
 }
@@ -87,7 +96,11 @@ int main(int argc, char** argv) try {
     if (specs.empty()) return usage("no variants given");
     if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
     for (const auto& s : specs) {
-      Variant v{s, "", s, layout, ""};
+      Variant v{s, "", s, layout, "", cs::cl::ScalePath::kRigid};
+      if (const auto hash = v.dir.rfind('#'); hash != std::string::npos) {
+        v.path = parse_path(v.dir.substr(hash + 1));
+        v.dir.resize(hash);
+      }
       if (const auto pc = v.dir.rfind('%'); pc != std::string::npos) {
         v.lanes = v.dir.substr(pc + 1);
         if (v.lanes != "8" && v.lanes != "16") return usage(("variant '" + s + "': lanes must be 8 or 16").c_str());
@@ -114,8 +127,11 @@ int main(int argc, char** argv) try {
   std::vector<cs::cl::InstancePalette> pal;
   for (const auto& s : cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale))
     pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
-  const auto host = cs::cl::pack_palettes(method, pal, stride);
-  cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
+  std::vector<cl::Buffer> palettes;  // per variant: packed for its path
+  for (const auto& v : variants) {
+    const auto host = cs::cl::pack_palettes(method, pal, stride, std::max(v.path, cs::cl::batch_path(method, pal)));
+    palettes.emplace_back(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
+  }
   std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;
   std::size_t out_floats = 0;
   for (const auto& v : variants) {
@@ -124,7 +140,8 @@ int main(int argc, char** argv) try {
   }
   cl::Buffer out = rt.output_buffer(out_floats * 4, CL_MEM_WRITE_ONLY);
   auto launch = [&](std::size_t k) {
-    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palette, joints, n, stride, out, false, nullptr, format);
+    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palettes[k], joints, n, stride, out, false, nullptr, format,
+                                        std::max(variants[k].path, cs::cl::batch_path(method, pal)));
     ev.wait();
     return double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
   };

@@ -93,7 +93,7 @@ glm::dquat nearest_rotation(const glm::dmat3& m) {
   return q.w < 0 ? -q : q;
 }
 
-JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved, const glm::dquat& toward) {
+JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dquat& toward) {
   JointSplit s;
   const glm::dmat3 l(m);
   const glm::dmat3 ltl = glm::transpose(l) * l;
@@ -124,9 +124,8 @@ JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec
                          max_abs_diff(s.scale / s.uniform, glm::dmat3(1.0)) <= kRigidScaleTolerance;
     s.path = uniform ? ScalePath::kUniform : ScalePath::kGeneral;
   }
-  // X maps the moved bind position to where M takes the bind position.
-  const glm::dvec3 mc = glm::dvec3(m * glm::dvec4(c, 1.0));
-  s.rigid = {r, mc - rm * moved};
+  // X maps the centre to where M takes it.
+  s.rigid = {r, glm::dvec3(m * glm::dvec4(c, 1.0)) - rm * c};
   return s;
 }
 
@@ -154,8 +153,8 @@ std::string describe_split(const JointSplit& j) {
   return "?";
 }
 
-void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const glm::dvec3> moved,
-                   ScalePath at_least, SplitPalette& out, std::span<const int> parents) {
+void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
+                   std::span<const int> parents) {
   const std::size_t n = m.size();
   thread_local std::vector<JointSplit> js;  // reused: a crowd calls this per instance per frame
   thread_local std::vector<char> done;
@@ -164,17 +163,32 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
   out.path = ScalePath::kRigid;
   out.deciding_joint = -1;
   out.singular_joint = -1;
-  // Parents before children where a mirror needs its parent's rotation (a chain under a mirror).
+  // Parents before children: a joint's centre and a mirror's pull come from its parent's split.
+  out.centre_of.resize(n);
   auto split = [&](auto&& self, std::size_t j) -> void {
     if (done[j]) return;
-    done[j] = 2;  // in progress: a cycle in `parents` pulls towards the identity instead
-    glm::dquat toward(1, 0, 0, 0);
+    done[j] = 2;  // in progress: a cycle in `parents` ends there (own centre, no pull)
     const int p = parents.empty() ? -1 : parents[j];
-    if (p >= 0 && std::size_t(p) < n && glm::determinant(glm::dmat3(m[j])) < 0) {
-      if (!done[std::size_t(p)]) self(self, std::size_t(p));
-      if (done[std::size_t(p)] == 1) toward = js[std::size_t(p)].rigid.r;
+    const bool parent = p >= 0 && std::size_t(p) < n;
+    if (parent && !done[std::size_t(p)]) self(self, std::size_t(p));
+    const bool ready = parent && done[std::size_t(p)] == 1;
+    const glm::dquat toward = ready && glm::determinant(glm::dmat3(m[j])) < 0 ? js[std::size_t(p)].rigid.r : glm::dquat(1, 0, 0, 0);
+    JointSplit sj = split_joint(m[j], bind_position[j], toward);
+    // The parent's centre where the scale phase is the parent's (R and K do not depend on the
+    // centre; only X's translation moves with it): the scale began above this joint. A root's is the
+    // model origin (-1): a scale shared from the root factors out about any centre, and at the origin
+    // the phases' terms have the output's size (a 0.01 armature about the hips' bind position, 1 m
+    // off, cancels to 1e-5 of the result in float).
+    int centre = -1;
+    if (ready) {
+      const glm::dmat3& kp = js[std::size_t(p)].scale;
+      const double size = std::max({glm::length(kp[0]), glm::length(kp[1]), glm::length(kp[2]), 1e-300});
+      centre = max_abs_diff(sj.scale, kp) <= kRigidScaleTolerance * size ? out.centre_of[std::size_t(p)] : int(j);
     }
-    js[j] = split_joint(m[j], bind_position[j], moved.empty() ? bind_position[j] : moved[j], toward);
+    const glm::dvec3 e = centre < 0 ? glm::dvec3(0.0) : bind_position[std::size_t(centre)];
+    sj.rigid.t = glm::dvec3(m[j] * glm::dvec4(e, 1.0)) - glm::mat3_cast(sj.rigid.r) * e;
+    out.centre_of[j] = centre;
+    js[j] = sj;
     done[j] = 1;
   };
   for (std::size_t j = 0; j < n; ++j) split(split, j);
@@ -187,19 +201,21 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
     if (js[j].degenerate && out.singular_joint < 0) out.singular_joint = int(j);
   }
   out.path = std::max(out.path, at_least);
+  auto centre_position = [&](std::size_t j) { return out.centre_of[j] < 0 ? glm::dvec3(0.0) : bind_position[std::size_t(out.centre_of[j])]; };
   out.rigid.resize(n);
   for (std::size_t j = 0; j < n; ++j) out.rigid[j] = dq::to_dualquat(js[j].rigid);
   out.uniform.clear();
   out.scale.clear();
   if (out.path == ScalePath::kUniform) {
     out.uniform.resize(n);
-    for (std::size_t j = 0; j < n; ++j) out.uniform[j] = glm::dvec4(js[j].uniform, (1.0 - js[j].uniform) * bind_position[j]);
+    for (std::size_t j = 0; j < n; ++j)
+      out.uniform[j] = glm::dvec4(js[j].uniform, (1.0 - js[j].uniform) * centre_position(j));
   } else if (out.path == ScalePath::kGeneral) {
     out.scale.resize(n);
     for (std::size_t j = 0; j < n; ++j) {
-      const glm::dvec3 to = moved.empty() ? bind_position[j] : moved[j];
+      const glm::dvec3 e = centre_position(j);
       glm::dmat4 p(js[j].scale);
-      p[3] = glm::dvec4(to - js[j].scale * bind_position[j], 1.0);
+      p[3] = glm::dvec4(e - js[j].scale * e, 1.0);
       out.scale[j] = p;
     }
   }

@@ -6,22 +6,29 @@
 // only a rigid motion, so each M_j is split here into two maps, the paper's two phases (Section 4.2),
 // generalised to matrices that already carry glTF's propagated scale:
 //
-//   M_j = X_j P_j,   P_j(p) = c''_j + K_j (p - c_j)   (scale/shear about the joint's bind position)
-//                    X_j(x) = R_j x + (M_j c_j - R_j c''_j)   (rigid)
+//   M_j = X_j P_j,   P_j(p) = e_j + K_j (p - e_j)   (scale/shear about the centre e_j)
+//                    X_j(x) = R_j x + (M_j e_j - R_j e_j)   (rigid)
 //
 // R_j is the proper rotation nearest to M_j's linear part L_j (Horn's quaternion: the eigenvector of
-// the largest eigenvalue of a symmetric 4x4 built from L_j), K_j = R_j^T L_j, c_j is the joint's
-// position in the bind pose (translation of IBM_j^-1) and c''_j is where phase one puts it (c_j
-// itself unless per-instance proportions elongate the bones, dlb-scale). Both maps are exact: a
-// vertex with one influence, or whose influences all have the same matrix, gets M_j p under every
-// method, and its normal the cofactor of M_j.
+// the largest eigenvalue of a symmetric 4x4 built from L_j) and K_j = R_j^T L_j. The centre e_j is
+// the bind position (translation of IBM^-1) of the joint where joint j's scale begins: its own, or,
+// where K_j equals its parent joint's (within kRigidScaleTolerance), the parent's centre; a root
+// joint's is the model origin (where the terms of both phases have the result's size). Both maps
+// are exact for any centre: a vertex with one influence, or whose influences all have the
+// same matrix, gets M_j p under every method, and its normal the cofactor of M_j.
 //
-// Why about the bind position and not the model origin: then R_j and the translation describe how
-// the joint itself moves, as for an unscaled rig, and the blend of a scaled limb with its unscaled
-// parent scales the vertices around the elbow instead of around the origin. Scaling about the origin
-// (a plain polar split of M_j) leaves the scale's translation in the rigid part; blending that
-// between a bent scaled forearm and its upper arm drifts the elbow by an amount that grows with the
-// limb's distance from the origin (tests/anim/scale_split_test.cpp measures both on a bent arm).
+// Why that centre. About a joint's own bind position (not the model origin), R_j and the translation
+// describe how the joint itself moves, as for an unscaled rig: a scaled forearm blended with its
+// unscaled upper arm scales the vertices around the elbow. Scaling about the origin (a plain polar
+// split) leaves the scale's translation in the rigid part, and blending that between a bent scaled
+// forearm and its upper arm drifts the elbow by an amount that grows with the limb's distance from
+// the origin (tests/anim/scale_split_test.cpp: 10 units at 100 from the origin). But joints that
+// share one scale (a whole rig under a 0.01 armature, the hand under that forearm) must share one
+// centre too: with a centre each, phase one blends the centres and the rigid parts rotate the
+// offsets (1 - s)(centre - own centre), a bone length, differently (measured: the walker under a 0.01
+// armature 1.6 % of its unscaled diagonal off LBS on blends, at a hundredth of that size). With the
+// shared centre, a common scale is factored out exactly: DLB of the split is the unscaled DLB
+// scaled about that centre.
 //
 // Mirrors: R_j is still a rotation and the reflection stays in K_j, which then has one negative
 // eigenvalue. A mirror with equal singular values (scale -1, 1, 1) has no nearest rotation: every
@@ -73,25 +80,27 @@ struct JointSplit {
   bool mirrored{false};              // det L_j < 0
   bool degenerate{false};            // singular (kSingularScale)
 };
-// Splits M (affine) about the bind position c, phase one moving c to `moved` (c itself when no
-// proportions). `toward`: the rotation a mirrored M's is pulled to (the parent joint's).
-JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dvec3& moved, const glm::dquat& toward = glm::dquat(1, 0, 0, 0));
+// Splits M (affine) about the centre c. `toward`: the rotation a mirrored M's is pulled to (the
+// parent joint's).
+JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dquat& toward = glm::dquat(1, 0, 0, 0));
 
 // A palette's split in the form the kernels of its path read.
 struct SplitPalette {
   ScalePath path{ScalePath::kRigid};
   std::vector<dq::dualquatd> rigid;   // X_j (scalar part >= 0)
-  std::vector<glm::dvec4> uniform;    // kUniform: (s_j, (1 - s_j) c_j)
-  std::vector<glm::dmat4> scale;      // kGeneral: P_j = [K_j | c''_j - K_j c_j]
+  std::vector<glm::dvec4> uniform;    // kUniform: (s_j, (1 - s_j) e_j)
+  std::vector<glm::dmat4> scale;      // kGeneral: P_j = [K_j | e_j - K_j e_j]
+  std::vector<int> centre_of;         // the joint whose bind position is e_j (-1: the origin)
   int deciding_joint{-1};             // the joint that set the path (-1: all rigid)
   JointSplit deciding;                // its split
   int singular_joint{-1};             // the first singular joint, -1 if none
 };
-// Splits every M_j about bind_position[j] (moved[j] when given, proportions). `at_least` raises the
-// path (a batch whose other instances need more; dlb-scale always kGeneral). `parents` (palette
-// parent of each joint, -1 for roots; empty: all roots) give mirrored joints their pull.
-void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const glm::dvec3> moved,
-                   ScalePath at_least, SplitPalette& out, std::span<const int> parents = {});
+// Splits every M_j about its centre (above: bind_position of the joint where its scale begins).
+// `at_least` raises the path (a batch whose other instances need more; dlb-scale always kGeneral).
+// `parents` (palette parent of each joint, -1 for roots; empty: all roots, every joint its own
+// centre) give the shared centres and mirrored joints their pull.
+void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
+                   std::span<const int> parents = {});
 
 // Why the path was taken, for run / validate / inspect: "every joint's scale within 1e-05 of 1",
 // "uniform scale 0.01 on joint 'Hips'", "non-uniform scale or shear on joint 'forearm' (singular

@@ -53,8 +53,9 @@ std::string MethodReport::failure() const {
     why += buf;
   }
   if (scaled_blend_vs_lbs > tolerance.blend_rel) {
-    std::snprintf(buf, sizeof buf, "blended vertices with a scaled joint %.3g of the diagonal from glTF's LBS (limit %.3g): ", scaled_blend_vs_lbs,
-                  tolerance.blend_rel);
+    std::snprintf(buf, sizeof buf,
+                  "blended vertices with a scaled joint %.3g of the diagonal from glTF's LBS beyond DLB's rotational difference (limit %.3g): ",
+                  scaled_blend_vs_lbs, tolerance.blend_rel);
     why += buf + worst_blend + "; ";
   }
   if (why.size() >= 2) why.resize(why.size() - 2);
@@ -80,6 +81,8 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
   std::vector<MethodReport> out;
   std::vector<glm::dmat4> truth;
   std::vector<char> joint_scaled;
+  std::vector<glm::dquat> joint_rotation;
+  std::vector<glm::dvec3> joint_position;
   for (cl::Method m : opt.methods) {
     MethodReport r;
     r.method = m;
@@ -107,11 +110,18 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
         const auto want = reference_skin(m, mesh, instance_palette(c, specs[i], t, m));
         truth_matrices(c, specs[i], t, m, &bind, truth);
         const auto gltf = ref::skin_lbs(mesh, truth);
+        ref::Mesh posed;  // the truth checks are relative to the skinned result's diagonal (a 0.01 armature: a hundredth)
+        posed.positions = gltf.positions;
+        const double truth_diag = diagonal(posed);
         joint_scaled.assign(truth.size(), 0);
+        joint_rotation.resize(truth.size());
+        joint_position.resize(truth.size());
         for (std::size_t j = 0; j < truth.size(); ++j) {
           if (!influencing[j]) continue;
-          const auto js = anim::split_joint(truth[j], bind.bind_position[j], bind.bind_position[j]);
+          const auto js = anim::split_joint(truth[j], bind.bind_position[j]);
           joint_scaled[j] = js.path != anim::ScalePath::kRigid;
+          joint_rotation[j] = js.rigid.r;
+          joint_position[j] = glm::dvec3(truth[j] * glm::dvec4(bind.bind_position[j], 1.0));
           if (r.singular_joint.empty() && js.degenerate) r.singular_joint = joint_name(j);
         }
         for (std::uint32_t v = 0; v < V; ++v) {
@@ -135,23 +145,35 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
           const ref::Influences& in = mesh.influences[v];
           bool one = true;
           for (int k = 1; k < in.count && one; ++k) one = truth[in.joint[std::size_t(k)]] == truth[in.joint[0]];
-          const double g = glm::length(p - gltf.positions[v]) / diag;
+          const double g = glm::length(p - gltf.positions[v]) / truth_diag;
           if (one) {
             ++r.rigid_vertices;
             r.rigid_vs_lbs = std::max(r.rigid_vs_lbs, g);
           } else {
             ++r.blend_vertices;
             r.blend_vs_lbs = std::max(r.blend_vs_lbs, g);
+            // The rotational allowance r (1 - cos(theta / 2)): r the farthest posed joint position,
+            // theta the largest relative rotation between the vertex's joints.
             bool scaled = false;
-            for (int k = 0; k < in.count && !scaled; ++k) scaled = joint_scaled[in.joint[std::size_t(k)]];
+            double radius = 0, theta = 0;
+            for (int k = 0; k < in.count; ++k) {
+              const std::size_t j = in.joint[std::size_t(k)];
+              scaled = scaled || joint_scaled[j];
+              radius = std::max(radius, glm::length(gltf.positions[v] - joint_position[j]));
+              for (int l = 0; l < k; ++l) {
+                const double dot = std::abs(dq::dot4(joint_rotation[in.joint[std::size_t(l)]], joint_rotation[j]));
+                theta = std::max(theta, 2.0 * std::acos(std::min(1.0, dot)));
+              }
+            }
             if (!scaled) continue;
             ++r.scaled_blend_vertices;
-            if (g > r.scaled_blend_vs_lbs) {
-              r.scaled_blend_vs_lbs = g;
+            const double excess = std::max(0.0, glm::length(p - gltf.positions[v]) - radius * (1.0 - std::cos(theta / 2))) / truth_diag;
+            if (excess > r.scaled_blend_vs_lbs) {
+              r.scaled_blend_vs_lbs = excess;
               std::string w = "vertex " + std::to_string(v) + " of instance " + std::to_string(i) + " at t " + std::to_string(t).substr(0, 5) + ", joints";
               for (int k = 0; k < in.count; ++k) {
                 const std::size_t j = in.joint[std::size_t(k)];
-                const auto js = anim::split_joint(truth[j], bind.bind_position[j], bind.bind_position[j]);
+                const auto js = anim::split_joint(truth[j], bind.bind_position[j]);
                 char buf[160];
                 std::snprintf(buf, sizeof buf, " '%s' (weight %.3g, scale %.4g %.4g %.4g%s)", joint_name(j).c_str(), in.weight[std::size_t(k)],
                               js.singular.x, js.singular.y, js.singular.z, js.mirrored ? ", mirrored" : "");
@@ -221,8 +243,10 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
                   r.tolerance.blend_rel);
     o << line;
   }
-  o << "max/diag: against the double reference of the same method. Against glTF's LBS (double), of the diagonal: 1-mat = vertices\n"
-       "with one matrix (must match), blend = the others (DLB differs there by design), scaled = blended vertices with a scaled joint\n";
+  o << "max/diag: against the double reference of the same method, of the rest mesh's diagonal. Against glTF's LBS (double), of\n"
+       "the skinned result's diagonal: 1-mat = vertices\n"
+       "with one matrix (must match), blend = the others (DLB differs there by design), scaled = blended vertices with a scaled joint,\n"
+       "beyond DLB's rotational difference r (1 - cos(theta / 2)) (must be within the blend limit)\n";
   for (const auto& r : reports) {
     if (r.method != cl::Method::kLbs) o << cl::method_name(r.method) << " path " << anim::scale_path_name(r.path) << ": " << r.path_reason << "\n";
     if (!r.singular_joint.empty()) o << cl::method_name(r.method) << ": singular matrix (zero scale) on joint '" << r.singular_joint << "'\n";

@@ -17,14 +17,15 @@ struct Tolerance {
   double normal_deg{0.05};     // max angle between kernel and reference normals
   // Against glTF's own result (LBS of the truth matrices, app::truth_matrices, in double): vertices
   // with one matrix (one influence, or all influences the same matrix) within position_rel; blended
-  // vertices with a scaled joint within blend_rel of the diagonal. DLB differs from LBS on blends by
-  // design (that is its point: no candy wrapper): 0.5-1.6 % of the diagonal on the bundled walking
-  // and flexing characters, 10.8 % on the candy wrapper's 180-degree twist (rigid joints, where the
-  // blend is the paper's DLB by definition and is checked against the reference instead) and 5.9 %
-  // there with dlb-scale's proportions. A wrong treatment of scale put vertices 53 and 0.53
-  // diagonals away (issue 08), so 10 % separates the two.
+  // vertices with a scaled joint within blend_rel of the diagonal beyond the rotational allowance.
+  // DLB differs from LBS on blends by design (that is its point: no candy wrapper), by up to about
+  // r (1 - cos(theta / 2)) at a distance r from joints whose rotations differ by theta (the chord of
+  // LBS against the arc of DLB): the candy wrapper's 180-degree twist reads 11 % of the diagonal, a
+  // small two-joint strip (SimpleSkin) 7 %. So the check takes what exceeds that allowance, which
+  // a wrong treatment of scale (measured 53 and 0.53 diagonals, issue 08) does by far.
+  // blend_vs_lbs reports every blended vertex without the allowance.
   double blend_rel{kBlendVsLbs};
-  static constexpr double kBlendVsLbs = 0.10;
+  static constexpr double kBlendVsLbs = 0.05;
 };
 Tolerance tolerance_for(cl::Method m, cl::Format f = cl::Format::kF32);
 
@@ -34,10 +35,11 @@ struct MethodReport {
   std::size_t non_finite{0};
   std::size_t vertices_checked{0};
   Tolerance tolerance;
-  // The kernel against glTF's LBS (relative to the diagonal): on vertices with one matrix, and on
+  // The kernel against glTF's LBS (relative to the skinned result's diagonal, per instance and frame:
+  // a rig under a 0.01 armature comes out a hundredth of its rest size): on vertices with one matrix, and on
   // blended ones, with the worst blended vertex named (its joints and their scales).
   // blend_vs_lbs over every blended vertex; scaled_blend_vs_lbs over those with a joint whose matrix
-  // has scale (the one that fails), and its worst vertex.
+  // has scale, beyond the rotational allowance (the one that fails), and its worst vertex.
   double rigid_vs_lbs{0}, blend_vs_lbs{0}, scaled_blend_vs_lbs{0};
   std::size_t rigid_vertices{0}, blend_vertices{0}, scaled_blend_vertices{0};
   std::string worst_blend;

@@ -66,7 +66,7 @@ glm::dvec3 elongate(const glm::dmat4& a, const glm::dmat3& s, const glm::dvec3& 
 }  // namespace
 
 void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind_in,
-                    std::vector<glm::dmat4>& out, std::vector<glm::dvec3>* moved) {
+                    std::vector<glm::dmat4>& out, ProportionSplit* split) {
   thread_local anim::Pose pose;  // reused: a crowd calls this per instance per frame
   anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose, true);
   const std::size_t n = c.joints.size();
@@ -75,10 +75,10 @@ void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double 
   if (!proportions) {
     const bool placed = spec.root != glm::dmat4(1.0);
     for (std::size_t j = 0; j < n; ++j) out[j] = placed ? anim::affine_mul(spec.root, pose.skinning[j]) : pose.skinning[j];
-    if (moved) {
-      anim::TwoPhaseBind local;
-      const auto& b = bind_of(c, bind_in, local);
-      moved->assign(b.bind_position.begin(), b.bind_position.end());
+    if (split) {
+      split->rig.clear();
+      split->phase.clear();
+      split->bind_position.clear();
     }
     return;
   }
@@ -104,7 +104,16 @@ void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double 
     }
   }
   for (std::size_t j = 0; j < n; ++j) out[j] = anim::affine_mul(anim::affine_mul(posed[j], glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
-  if (moved) moved->assign(bind_moved.begin(), bind_moved.end());
+  if (!split) return;
+  split->rig.resize(n);
+  split->phase.resize(n);
+  split->bind_position.assign(bind_moved.begin(), bind_moved.end());
+  for (std::size_t j = 0; j < n; ++j) {
+    glm::dmat4 a2 = bind.bind_matrix[j];  // A''_j: the bind's linear part, the elongated position
+    a2[3] = glm::dvec4(bind_moved[j], 1.0);
+    split->phase[j] = anim::affine_mul(anim::affine_mul(a2, glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
+    split->rig[j] = anim::affine_mul(posed[j], anim::affine_inverse(a2));
+  }
 }
 
 void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
@@ -139,10 +148,10 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
     }
   }
   thread_local std::vector<glm::dmat4> m;
-  thread_local std::vector<glm::dvec3> moved;
+  thread_local ProportionSplit prop;
   anim::TwoPhaseBind local;
   const anim::TwoPhaseBind& b = bind_of(c, bind, local);
-  truth_matrices(c, spec, t, method, &b, m, &moved);
+  truth_matrices(c, spec, t, method, &b, m, &prop);
   if (method == cl::Method::kLbs) {
     p.matrices = m;
     return;
@@ -150,14 +159,18 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   thread_local std::vector<int> parents;
   parents.resize(c.joints.size());
   for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
-  split_to_palette(method, m, b.bind_position, moved, p, parents);
+  if (prop.rig.empty()) split_to_palette(method, m, b.bind_position, p, parents);
+  else split_to_palette(method, prop.rig, prop.bind_position, p, parents, prop.phase);
   if (method != cl::Method::kDlb) sign_against_parent(p.dqs);
 }
 
-void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, std::span<const glm::dvec3> moved,
-                      cl::InstancePalette& p, std::span<const int> parents) {
+void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, cl::InstancePalette& p,
+                      std::span<const int> parents, std::span<const glm::dmat4> pre) {
   thread_local anim::SplitPalette split;
-  anim::split_palette(m, c, moved, method == cl::Method::kDlbScale ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split, parents);
+  anim::split_palette(m, c, method == cl::Method::kDlbScale || !pre.empty() ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split,
+                      parents);
+  if (!pre.empty())
+    for (std::size_t j = 0; j < split.scale.size(); ++j) split.scale[j] = anim::affine_mul(split.scale[j], pre[j]);
   p.path = split.path;
   p.deciding_joint = split.deciding_joint;
   p.deciding = split.deciding;
@@ -192,14 +205,14 @@ RigScale rig_scale(const asset::Character& c) {
     spec.clip = clip;
     spec.wrap = anim::Wrap::kClamp;
     truth_matrices(c, spec, t, cl::Method::kDlb, &bind, m);
-    anim::split_palette(m, bind.bind_position, {}, anim::ScalePath::kRigid, split, parents);
+    anim::split_palette(m, bind.bind_position, anim::ScalePath::kRigid, split, parents);
     if (split.deciding_joint >= 0 && (split.path > out.path || out.path_reason.empty())) {  // the first sample of the most general path
       out.path = split.path;
       out.path_reason = anim::describe_split(split.deciding) + " on joint '" + name(std::size_t(split.deciding_joint)) + "' (" + where + ")";
     }
     for (std::size_t j = 0; j < m.size(); ++j) {
       if (!influencing[j]) continue;
-      const anim::JointSplit js = anim::split_joint(m[j], bind.bind_position[j], bind.bind_position[j]);
+      const anim::JointSplit js = anim::split_joint(m[j], bind.bind_position[j]);
       if (js.mirrored) mirrored[j] = 1;
       if (js.degenerate && !singular[j]) {
         singular[j] = 1;

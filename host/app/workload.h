@@ -33,18 +33,26 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
 // M_j = root G_j IBM_j, and for dlb-scale with proportions Z_j = G''_j S_j IBM_j, where S_j is the
 // instance's proportion of joint j (in the joint's local frame, after its node scale) and G''_j is
 // G_j with each bone from the parent joint elongated by the parent's proportion (the paper's
-// Section 4.2 elongation, composed with the rig's own, propagating, scale). `moved`, when given,
-// gets the bind positions so elongated (c''_j; c_j without proportions). `bind`: as below.
+// Section 4.2 elongation, composed with the rig's own, propagating, scale). `bind`: as below.
+// With proportions, Z_j = M''_j C'_j: C'_j = A''_j S_j A_j^-1 is the paper's phase one (rest space
+// to the proportioned rest space, A''_j the bind with elongated bones) and M''_j = G''_j A''_j^-1
+// the rig's pose from there; `split` gets both and the proportioned bind positions (translations of
+// A''_j), which split_to_palette takes.
+struct ProportionSplit {
+  std::vector<glm::dmat4> rig, phase;  // M''_j, C'_j
+  std::vector<glm::dvec3> bind_position;
+};
 void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind,
-                    std::vector<glm::dmat4>& out, std::vector<glm::dvec3>* moved = nullptr);
+                    std::vector<glm::dmat4>& out, ProportionSplit* split = nullptr);
 
 // The palette of a dual quaternion method from skinning matrices `m` (anim::split_palette about the
-// bind positions `c`, phase one moving them to `moved` when given): the path, the scale phase of that
-// path (kGeneral at least for dlb-scale), the rigid parts with scalar part >= 0 and the joint that
-// decided. Signs against the parent are the caller's (instance_palette makes them). `parents`: the
-// palette parents (anim::split_palette's mirror pull).
-void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, std::span<const glm::dvec3> moved,
-                      cl::InstancePalette& out, std::span<const int> parents = {});
+// bind positions `c`; `parents`: the palette parents, for the shared centres and the mirror pull):
+// the path, the scale phase of that path (kGeneral at least for dlb-scale), the rigid parts with
+// scalar part >= 0 and the joint that decided. `pre`, when given (dlb-scale's proportion phase C'_j),
+// is applied before the scale phase: P_j C'_j. Signs against the parent are the caller's
+// (instance_palette makes them).
+void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, cl::InstancePalette& out,
+                      std::span<const int> parents = {}, std::span<const glm::dmat4> pre = {});
 
 // The double-precision palette of one instance at time t for a method: LBS matrices M_j; for the
 // dual quaternion methods the split of truth_matrices (anim/scale_split.h: rigid parts with scalar

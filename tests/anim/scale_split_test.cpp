@@ -39,8 +39,8 @@ TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
   test::Rng rng(11);
   for (int k = 0; k < 2000; ++k) {
     const glm::dmat4 m = rng.affine();
-    const glm::dvec3 c = rng.vec3(3.0), moved = k % 2 ? c : c + rng.vec3(0.5);
-    const anim::JointSplit s = anim::split_joint(m, c, moved);
+    const glm::dvec3 c = rng.vec3(3.0);
+    const anim::JointSplit s = anim::split_joint(m, c);
     EXPECT_NEAR(glm::length(s.rigid.r), 1.0, 1e-12);
     const glm::dmat3 k3 = s.scale;
     const double norm = std::max({std::abs(k3[0][0]), std::abs(k3[1][1]), std::abs(k3[2][2]), 1e-300});
@@ -49,7 +49,7 @@ TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
     }
     EXPECT_EQ(s.mirrored, glm::determinant(glm::dmat3(m)) < 0);
     glm::dmat4 p(s.scale);
-    p[3] = glm::dvec4(moved - s.scale * c, 1.0);
+    p[3] = glm::dvec4(c - s.scale * c, 1.0);
     const dq::dualquatd x = dq::to_dualquat(s.rigid);
     for (int t = 0; t < 4; ++t) {
       const glm::dvec3 v = rng.vec3(4.0);
@@ -70,14 +70,14 @@ TEST(ScaleSplit, MirrorTakesTheRotationNearestItsParents) {
     const std::vector<glm::dvec3> bind = {c, c};
     const std::vector<int> parents = {-1, 0};
     anim::SplitPalette sp;
-    anim::split_palette(m, bind, {}, anim::ScalePath::kRigid, sp, parents);
+    anim::split_palette(m, bind, anim::ScalePath::kRigid, sp, parents);
     EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
     EXPECT_NEAR(std::abs(sp.rigid[1].real.w), 1.0, 1e-9) << "the identity";
     EXPECT_LT(test::mat_distance(sp.scale[1], glm::dmat4(glm::dmat3(f)) * glm::translate(glm::dmat4(1.0), -c) + glm::translate(glm::dmat4(1.0), c) - glm::dmat4(1.0)), 1e-9);
     // Posed: the parent and the mirrored child rotated alike by q; the child's rotation is q.
     const glm::dquat q = glm::angleAxis(2.5, glm::normalize(glm::dvec3(0.3, -1, 0.4)));
     const std::vector<glm::dmat4> posed = {glm::dmat4(glm::mat3_cast(q)), glm::dmat4(glm::mat3_cast(q) * f)};
-    anim::split_palette(posed, bind, {}, anim::ScalePath::kRigid, sp, parents);
+    anim::split_palette(posed, bind, anim::ScalePath::kRigid, sp, parents);
     EXPECT_NEAR(std::abs(dq::dot4(sp.rigid[1].real, sp.rigid[0].real)), 1.0, 1e-9);
   }
 }
@@ -85,38 +85,38 @@ TEST(ScaleSplit, MirrorTakesTheRotationNearestItsParents) {
 TEST(ScaleSplit, PathFollowsTheMostGeneralJoint) {
   const glm::dvec3 c(0.3, 1.2, -0.4);
   const glm::dmat4 rigid = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(1, 2, 3)), 2.0, glm::dvec3(0, 1, 0));
-  EXPECT_EQ(anim::split_joint(rigid, c, c).path, anim::ScalePath::kRigid);
-  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1 + 5e-6)), c, c).path, anim::ScalePath::kRigid);  // an exporter's 1 +- 5e-6
-  const auto u = anim::split_joint(glm::scale(rigid, glm::dvec3(0.01)), c, c);
+  EXPECT_EQ(anim::split_joint(rigid, c).path, anim::ScalePath::kRigid);
+  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1 + 5e-6)), c).path, anim::ScalePath::kRigid);  // an exporter's 1 +- 5e-6
+  const auto u = anim::split_joint(glm::scale(rigid, glm::dvec3(0.01)), c);
   EXPECT_EQ(u.path, anim::ScalePath::kUniform);
   EXPECT_NEAR(u.uniform, 0.01, 1e-12);
-  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1, 1.5, 1)), c, c).path, anim::ScalePath::kGeneral);
-  const auto mirror = anim::split_joint(glm::scale(rigid, glm::dvec3(-1, 1, 1)), c, c);
+  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1, 1.5, 1)), c).path, anim::ScalePath::kGeneral);
+  const auto mirror = anim::split_joint(glm::scale(rigid, glm::dvec3(-1, 1, 1)), c);
   EXPECT_EQ(mirror.path, anim::ScalePath::kGeneral);
   EXPECT_TRUE(mirror.mirrored);
   EXPECT_NE(anim::describe_split(mirror).find("mirror"), std::string::npos);
-  const auto zero = anim::split_joint(glm::scale(rigid, glm::dvec3(1, 0, 1)), c, c);
+  const auto zero = anim::split_joint(glm::scale(rigid, glm::dvec3(1, 0, 1)), c);
   EXPECT_TRUE(zero.degenerate);
   EXPECT_NE(anim::describe_split(zero).find("singular"), std::string::npos);
 
   std::vector<glm::dmat4> pal = {rigid, glm::scale(rigid, glm::dvec3(0.01)), rigid};
   const std::vector<glm::dvec3> bind(3, c);
   anim::SplitPalette sp;
-  anim::split_palette(pal, bind, {}, anim::ScalePath::kRigid, sp);
+  anim::split_palette(pal, bind, anim::ScalePath::kRigid, sp);
   EXPECT_EQ(sp.path, anim::ScalePath::kUniform);
   EXPECT_EQ(sp.deciding_joint, 1);
   ASSERT_EQ(sp.uniform.size(), 3u);
   EXPECT_TRUE(sp.scale.empty());
   EXPECT_EQ(anim::split_reason(sp, [](int j) { return "j" + std::to_string(j); }), "uniform scale 0.01 on joint 'j1'");
   pal[2] = glm::scale(rigid, glm::dvec3(1, 0, 1));
-  anim::split_palette(pal, bind, {}, anim::ScalePath::kRigid, sp);
+  anim::split_palette(pal, bind, anim::ScalePath::kRigid, sp);
   EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
   EXPECT_EQ(sp.singular_joint, 2);
   pal = {rigid, rigid};
-  anim::split_palette(std::span(pal), std::span(bind).first(2), {}, anim::ScalePath::kRigid, sp);
+  anim::split_palette(std::span(pal), std::span(bind).first(2), anim::ScalePath::kRigid, sp);
   EXPECT_EQ(sp.path, anim::ScalePath::kRigid);
   EXPECT_EQ(anim::split_reason(sp, [](int) { return std::string(); }), "every joint's scale within 1e-05 of 1");
-  anim::split_palette(std::span(pal), std::span(bind).first(2), {}, anim::ScalePath::kGeneral, sp);  // raised by the caller
+  anim::split_palette(std::span(pal), std::span(bind).first(2), anim::ScalePath::kGeneral, sp);  // raised by the caller
   EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
   EXPECT_EQ(sp.scale.size(), 2u);
 }
@@ -136,7 +136,7 @@ TEST(ScaleSplit, AboutTheBindPositionKeepsABentScaledElbowInPlace) {
                             glm::scale(glm::dmat4(1.0), glm::dvec3(1.5)) * glm::translate(glm::dmat4(1.0), -elbow);
     const double w[2] = {0.5, 0.5};
     auto skin = [&](const glm::dvec3& cu, const glm::dvec3& cf) {
-      const auto su = anim::split_joint(upper, cu, cu), sf = anim::split_joint(fore, cf, cf);
+      const auto su = anim::split_joint(upper, cu), sf = anim::split_joint(fore, cf);
       const dq::dualquatd q[2] = {dq::to_dualquat(su.rigid), dq::to_dualquat(sf.rigid)};
       glm::dmat4 pu(su.scale), pf(sf.scale);
       pu[3] = glm::dvec4(cu - su.scale * cu, 1.0);

@@ -2,6 +2,7 @@
 // characters, and the command's exit codes.
 #include "app/validate.h"
 #include "asset/generate.h"
+#include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
 
 #include "support/opencl.h"
@@ -122,4 +123,54 @@ TEST(Validate, EveryVertexFormatOnTheBundledCharacters) {
       }
     }
   }
+}
+
+namespace {
+// A copy of kernels/ with `from` replaced by `to` in skin.cl (which must contain it once).
+std::string mutated_kernels(const std::string& name, const std::string& from, const std::string& to) {
+  const std::string dir = cs::test::temp_dir("kernels-" + name);
+  for (const char* f : {"skin.cl", "abi.h", "probe.cl", "skin_implicit.cl"}) {
+    std::ifstream in(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels/" + f);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (std::string(f) == "skin.cl") {
+      const auto at = text.find(from);
+      EXPECT_NE(at, std::string::npos) << from;
+      if (at != std::string::npos) text.replace(at, from.size(), to);
+    }
+    std::ofstream(dir + "/" + f) << text;
+  }
+  return dir;
+}
+}  // namespace
+
+// The truth check fails where the treatment of scale is wrong, though kernel and reference share
+// nothing then: a uniform-scale kernel that ignores the scale puts the single-influence vertices of
+// the walker under a 0.01 armature off glTF's result; one that takes slot 0's scale for the whole
+// vertex leaves them exact but puts blends between joints of different scales (a shoulder at x5)
+// off, which only the blend check sees.
+TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string rigs = cs::test::temp_dir("truth-rigs");
+  ASSERT_EQ(run("gen-assets --scaled-rigs " + rigs).code, 0);
+  const std::string no_scale = mutated_kernels("no-scale", "return mk3(w0 * fma(s, p.x, ox), w0 * fma(s, p.y, oy), w0 * fma(s, p.z, oz));",
+                                               "return p;");
+  auto r = run("validate " + rigs + "/walker_armature_0.01.glb --method dlb --instances 2 --frames 1", "CROWDSKIN_KERNEL_DIR=" + no_scale);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("dlb FAILED: position"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("vertices with one matrix"), std::string::npos) << r.out;
+  // Every influence's scale read from slot 0's entry (weights kept): exact where a vertex's joints
+  // share a scale, off on blends across the left shoulder, scaled x5 (uniformly, so the uniform path).
+  cs::asset::Character c = cs::asset::make_crowd_walker();
+  for (auto& n : c.nodes)
+    if (n.name == "shoulder_L") n.rest.scale = glm::dvec3(5.0);
+  cs::asset::save_gltf(c, rigs + "/big_shoulder.glb");
+  const std::string slot0 = mutated_kernels("slot0-scale", "s = fma(CS_VLOAD(0, q), w, s);",
+                                            "s = fma(CS_VLOAD(0, palette_at(pal, CS_DQ_UNIFORM_FLOATS, CS_DQ_FLOATS, pjoints, jv[0], i0)), w, s);");
+  r = run("validate " + rigs + "/big_shoulder.glb --method dlb --instances 2 --frames 2", "CROWDSKIN_KERNEL_DIR=" + slot0);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("blended vertices with a scaled joint"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("vertices with one matrix"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("'shoulder_L' (weight"), std::string::npos) << r.out;
+  EXPECT_EQ(run("validate " + rigs + "/big_shoulder.glb --method dlb --instances 2 --frames 2").code, 0);
+  EXPECT_EQ(run("validate " + rigs + "/walker_armature_0.01.glb --method dlb --instances 2 --frames 1").code, 0);
 }

@@ -3,7 +3,10 @@
 #include "app/validate.h"
 #include "asset/scaled_rigs.h"
 
+#include "app/workload.h"
+#include "asset/generate.h"
 #include "asset/gltf_export.h"
+#include "ref/character_mesh.h"
 #include "asset/gltf_import.h"
 
 #include "support/cli.h"
@@ -115,5 +118,35 @@ TEST(ScaledRigs, ASingularJointIsNamedAndSkinsFinite) {
     EXPECT_EQ(m.non_finite, 0u) << cs::cl::method_name(m.method);
     EXPECT_EQ(m.singular_joint, "elbow_L") << cs::cl::method_name(m.method);
     EXPECT_LE(m.rigid_vs_lbs, m.tolerance.position_rel) << cs::cl::method_name(m.method);
+  }
+}
+
+// A scale shared by the whole rig factors out exactly, blends included: every dual quaternion
+// method on the walker under a 0.01 armature is 0.01 times the same method on the walker (with
+// dlb-scale's proportions too), as LBS is. With a centre per joint instead, blends were 1.6 % of
+// the unscaled diagonal off (a hundred times the scaled character's size).
+TEST(ScaledRigs, ASharedScaleFactorsOutOfEveryMethod) {
+  const cs::asset::Character walker = cs::asset::make_crowd_walker();
+  const cs::asset::Character& small = rig("walker_armature_0.01").character;
+  const cs::ref::Mesh mesh = cs::ref::to_ref_mesh(walker);
+  for (cs::cl::Method m : cs::cl::kAllMethods) {
+    double worst = 0, size = 0, normal = 0;
+    const auto specs = cs::app::varied_instances(walker, 3, 5, true, m == cs::cl::Method::kDlbScale);
+    for (const auto& spec : specs)
+      for (double t : {0.0, 0.37}) {
+        const auto a = cs::app::reference_skin(m, mesh, cs::app::instance_palette(walker, spec, t, m));
+        const auto b = cs::app::reference_skin(m, mesh, cs::app::instance_palette(small, spec, t, m));
+        for (std::size_t v = 0; v < mesh.vertex_count(); ++v) {
+          worst = std::max(worst, glm::length(b.positions[v] - 0.01 * a.positions[v]));
+          size = std::max(size, glm::length(a.positions[v]));
+          normal = std::max(normal, glm::length(b.normals[v] - a.normals[v]));
+        }
+      }
+    // The unscaled walker's DLB palettes are composed as rotation-translation pairs from the locals,
+    // the scaled one's split from matrices: the same transforms up to the clips' float keys (1e-8).
+    EXPECT_LT(worst, 1e-9 * size) << cs::cl::method_name(m);
+    EXPECT_LT(normal, 1e-7) << cs::cl::method_name(m);
+    std::printf("%-16s 0.01 rig against 0.01 x the walker: positions %.2e of the walker's size, normals %.2e\n", cs::cl::method_name(m),
+                worst / size, normal);
   }
 }

@@ -149,7 +149,7 @@ TEST(ScaleRule, EveryMethodGivesTheMatrixWhereAVertexHasOneMatrix) {
       }
       for (ccl::Method method : {ccl::Method::kDlb, ccl::Method::kDlbPrecomputed, ccl::Method::kDlbScale}) {
         ccl::InstancePalette p;
-        app::split_to_palette(method, m, c, {}, p);
+        app::split_to_palette(method, m, c, p);
         if (method != ccl::Method::kDlbScale) {
           EXPECT_EQ(int(p.path), int(f)) << ccl::method_name(method);
         }
@@ -181,7 +181,7 @@ TEST(ScaleRule, EveryKernelOnEveryPathGivesTheMatrixWhereAVertexHasOneMatrix) {
       std::vector<ccl::InstancePalette> pals(n);
       for (std::uint32_t i = 0; i < n; ++i) {
         if (method == ccl::Method::kLbs) pals[i].matrices = ms[i];
-        else app::split_to_palette(method, ms[i], c, {}, pals[i]);
+        else app::split_to_palette(method, ms[i], c, pals[i]);
       }
       for (ccl::ScalePath path : {ccl::ScalePath::kRigid, ccl::ScalePath::kUniform, ccl::ScalePath::kGeneral}) {
         if (path < ccl::batch_path(method, pals) || ccl::kernel_path(method, path) != path) continue;
@@ -229,7 +229,7 @@ TEST(ScaleRule, SingularJointsGiveFiniteOutput) {
     for (ccl::Method method : ccl::kAllMethods) {
       std::vector<ccl::InstancePalette> pals(1);
       if (method == ccl::Method::kLbs) pals[0].matrices = m;
-      else app::split_to_palette(method, m, c, {}, pals[0]);
+      else app::split_to_palette(method, m, c, pals[0]);
       if (method != ccl::Method::kLbs) {
         EXPECT_EQ(pals[0].singular_joint, 1) << ccl::method_name(method);
       }
