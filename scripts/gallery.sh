@@ -19,6 +19,16 @@ $cs render assets/scaled_arm.glb --method lbs,dlb-scale --clip flex --time 0.6 -
 $cs render --method dlb --color error --against dib --time 0.25 --size 700x700 --out $out/dlb_vs_dib_error.png
 # The OpenCL kernel against the double-precision reference, same colouring.
 $cs render --method dlb --color error --against kernel --time 0.25 --size 700x700 --out $out/kernel_vs_reference.png
+# Issue 08: LBS against DLB on rigs that carry scale as exporters write it (asset/scaled_rigs.h),
+# a row each, framed on its own mesh: DLB agrees with glTF's LBS wherever a vertex has one matrix.
+rigs=$(mktemp -d)
+$cs gen-assets --scaled-rigs "$rigs" >/dev/null
+list=""
+for r in walker_armature_0.01 walker_x100_compensated attachments_x100 walker_animated_scale walker_shear walker_mirrored; do
+  list="$list${list:+,}$rigs/$r.glb"
+done
+$cs render "$list" --method lbs,dlb --time 0.3 --view 30,10 --size 900x1800 --out $out/scaled_rigs.png
+rm -rf "$rigs"
 # A crowd frame.
 $cs render --method dlb --instances 36 --time 0.3 --view 35,25 --size 1200x800 --out $out/crowd.png
 ls -la $out

@@ -11,6 +11,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
+#include <filesystem>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -38,10 +39,33 @@ std::string upper(std::string s) {
   return s;
 }
 
+std::vector<std::string> split_models(const std::string& s) {
+  if (s.rfind("synthetic:", 0) == 0) return {s};  // its own commas
+  std::vector<std::string> out;
+  std::size_t a = 0;
+  for (;;) {
+    const std::size_t b = s.find(',', a);
+    out.push_back(s.substr(a, b == std::string::npos ? std::string::npos : b - a));
+    if (b == std::string::npos) break;
+    a = b + 1;
+  }
+  return out;
+}
+
 struct Panel {
   std::string label;
   std::vector<glm::dvec3> pos, nrm;
   std::vector<double> err;
+};
+
+// One model's panels (a row of the picture, framed on its own meshes), its rest data for the
+// checker colouring and its triangles.
+struct ModelPanels {
+  std::vector<Panel> panels;
+  std::vector<glm::dvec3> rest;
+  glm::dvec3 lo0{1e300}, hi0{-1e300};   // rest bounds
+  glm::dvec3 lo{1e300}, hi{-1e300};     // skinned bounds over its panels
+  std::vector<std::uint32_t> idx;
 };
 
 }  // namespace
@@ -58,7 +82,8 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
       std::find(kMethods.begin(), kMethods.end(), opt.against) == kMethods.end())
     throw std::invalid_argument("--against is a method or 'kernel', not '" + opt.against + "'");
   if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
-  const asset::Character c = load_model(opt.model);
+  auto build = [&](const std::string& model) {
+  const asset::Character c = load_model(model);
   int clip = c.clips.empty() ? -1 : 0;
   if (!opt.clip.empty()) {
     clip = -2;
@@ -98,13 +123,15 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
     rt = std::make_unique<cl::Runtime>(opt.device);
     sk = std::make_unique<cl::Skinner>(*rt, cl::pack_rest(c));
   }
-  std::vector<Panel> panels;
+  ModelPanels out;
+  std::vector<Panel>& panels = out.panels;
   for (double t : opt.times)
     for (const auto& m : opt.methods) {
       Panel p;
       char lab[96];
       std::snprintf(lab, sizeof lab, opt.times.size() > 1 ? "%s  T=%.3f" : "%s", upper(m).c_str(), t);
       p.label = lab;
+      if (opt.model.find(',') != std::string::npos) p.label = upper(std::filesystem::path(model).stem().string()) + "  " + p.label;
       std::vector<cl::InstancePalette> pals;
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
         const auto pal = moved(instance_palette(c, specs[i], t, palette_method(m)));
@@ -133,52 +160,64 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
       }
       panels.push_back(std::move(p));
     }
-  // One camera for every panel, fitted to the union of their bounds.
-  glm::dvec3 lo(1e300), hi(-1e300);
-  for (const auto& p : panels)
-    for (const auto& q : p.pos) {
-      lo = glm::min(lo, q);
-      hi = glm::max(hi, q);
-    }
+    for (const auto& p : panels)
+      for (const auto& q : p.pos) {
+        out.lo = glm::min(out.lo, q);
+        out.hi = glm::max(out.hi, q);
+      }
+    out.rest = mesh.positions;
+    out.lo0 = lo0;
+    out.hi0 = hi0;
+    for (std::uint32_t i = 0; i < opt.instances; ++i)
+      for (auto k : c.indices) out.idx.push_back(k + i * std::uint32_t(V));
+    return out;
+  };
+  // Several models (a comma-separated list): a row each, each row framed on its own meshes.
+  std::vector<ModelPanels> models;
+  for (const auto& m : split_models(opt.model)) models.push_back(build(m));
+  // One camera for every panel of a model, fitted to the union of their bounds.
   double emax = 0;
-  for (const auto& p : panels)
-    for (double e : p.err) emax = std::max(emax, e);
+  for (const auto& mp : models)
+    for (const auto& p : mp.panels)
+      for (double e : p.err) emax = std::max(emax, e);
   const bool error = opt.colour == RenderOptions::Colour::kError;
-  const int n = int(panels.size());
-  const int cols = std::min(n, 4), rows = (n + cols - 1) / cols;
+  const int per_model = int(models[0].panels.size());
+  const int cols = models.size() > 1 ? per_model : std::min(per_model, 4);
+  const int rows_per_model = (per_model + cols - 1) / cols, rows = rows_per_model * int(models.size());
   const int legend = error ? 70 : 0;
   const int pw = opt.width / cols, ph = (opt.height - legend) / rows;
   render::Image img(opt.width, opt.height, glm::vec3(0.97f, 0.97f, 0.96f));
-  std::vector<std::uint32_t> idx;
-  for (std::uint32_t i = 0; i < opt.instances; ++i)
-    for (auto k : c.indices) idx.push_back(k + i * std::uint32_t(V));
   std::vector<PanelReport> reports;
-  for (int k = 0; k < n; ++k) {
-    const Panel& p = panels[std::size_t(k)];
-    const int x0 = (k % cols) * pw, y0 = (k / cols) * ph;
-    const auto cam = render::fit_camera(lo, hi, opt.azimuth, opt.elevation, x0, y0 + 30, pw, ph - 30);
-    std::vector<glm::vec3> col(p.pos.size(), glm::vec3(0.85f, 0.78f, 0.68f));
-    double pmax = 0;
-    for (std::size_t v = 0; v < p.pos.size(); ++v) {
-      if (error) {
-        col[v] = render::heat(emax > 0 ? p.err[v] / emax : 0.0);
-        pmax = std::max(pmax, p.err[v]);
-      } else if (opt.colour == RenderOptions::Colour::kNormal) {
-        col[v] = glm::vec3(0.5 + 0.5 * glm::normalize(p.nrm[v]));
-      } else if (opt.colour == RenderOptions::Colour::kChecker) {
-        const glm::dvec3 q = glm::floor((mesh.positions[v % V] - lo0) / (glm::length(hi0 - lo0) / 8.0));
-        col[v] = (int(q.x + q.y + q.z) & 1) ? glm::vec3(0.85f, 0.3f, 0.25f) : glm::vec3(0.92f, 0.88f, 0.8f);
+  for (std::size_t mi = 0; mi < models.size(); ++mi) {
+    const ModelPanels& mp = models[mi];
+    const std::size_t V = mp.rest.size();
+    for (int k = 0; k < per_model; ++k) {
+      const Panel& p = mp.panels[std::size_t(k)];
+      const int x0 = (k % cols) * pw, y0 = (int(mi) * rows_per_model + k / cols) * ph;
+      const auto cam = render::fit_camera(mp.lo, mp.hi, opt.azimuth, opt.elevation, x0, y0 + 30, pw, ph - 30);
+      std::vector<glm::vec3> col(p.pos.size(), glm::vec3(0.85f, 0.78f, 0.68f));
+      double pmax = 0;
+      for (std::size_t v = 0; v < p.pos.size(); ++v) {
+        if (error) {
+          col[v] = render::heat(emax > 0 ? p.err[v] / emax : 0.0);
+          pmax = std::max(pmax, p.err[v]);
+        } else if (opt.colour == RenderOptions::Colour::kNormal) {
+          col[v] = glm::vec3(0.5 + 0.5 * glm::normalize(p.nrm[v]));
+        } else if (opt.colour == RenderOptions::Colour::kChecker) {
+          const glm::dvec3 q = glm::floor((mp.rest[v % V] - mp.lo0) / (glm::length(mp.hi0 - mp.lo0) / 8.0));
+          col[v] = (int(q.x + q.y + q.z) & 1) ? glm::vec3(0.85f, 0.3f, 0.25f) : glm::vec3(0.92f, 0.88f, 0.8f);
+        }
       }
+      render::draw_mesh(img, cam, p.pos, p.nrm, col, mp.idx);
+      std::string label = p.label;
+      if (error) {
+        char e[64];
+        std::snprintf(e, sizeof e, "  MAX %.3g", pmax);
+        label += e;
+      }
+      render::draw_text(img, x0 + 10, y0 + 8, label, glm::vec3(0.1f));
+      reports.push_back({p.label, pmax});
     }
-    render::draw_mesh(img, cam, p.pos, p.nrm, col, idx);
-    std::string label = p.label;
-    if (error) {
-      char e[64];
-      std::snprintf(e, sizeof e, "  MAX %.3g", pmax);
-      label += e;
-    }
-    render::draw_text(img, x0 + 10, y0 + 8, label, glm::vec3(0.1f));
-    reports.push_back({p.label, pmax});
   }
   if (error)
     render::draw_colour_bar(img, opt.width / 4, opt.height - legend + 26, opt.width / 2, 14, 0.0, emax,

@@ -47,11 +47,14 @@ const char* kUsage =
     "                     print its parts, joints, clips and the loader's warnings; exit 2 on errors\n"
     "  validate [MODEL] [--method lbs|dlb|dlb-precomputed|dlb-scale|all] [--instances N]\n"
     "           [--frames F] [--layout instance|vertex] [--format f32|oct16|f16] [--seed S] [--device SEL] [--json]\n"
+    "           [--blend-limit L]\n"
     "                     skin MODEL (default: the bundled crowd character) on the device and with\n"
     "                     the double-precision reference; per method the max and mean position error,\n"
     "                     the max relative to the bounding-box diagonal, the max normal angle error and\n"
-    "                     the non-finite count; exit 0 when every method is within its tolerance, 1\n"
-    "                     when one is not, 2 on bad input or no device\n"
+    "                     the non-finite count; and against glTF's LBS: vertices with one matrix within\n"
+    "                     the tolerance, blended ones with a scaled joint within L (default 0.05) of the\n"
+    "                     diagonal beyond DLB's rotational difference; the scale path and why; exit 0\n"
+    "                     when every method passes, 1 when one does not, 2 on bad input or no device\n"
     "  run [MODEL] [--instances N] [--frames F] [--method M|all] [--device SEL] [--batch B]\n"
     "      [--format f32|oct16|f16] [--json]\n"
     "                     the main job: animate and skin a crowd (default: the bundled character, 1000\n"
@@ -67,10 +70,11 @@ const char* kUsage =
     "                     DIR/frame_*.bin + manifest.json (raw) or frame_*.glb; resumable, shardable;\n"
     "                     --vertex-format oct16 (16 bytes) or f16 (12 bytes) for raw bakes, no tangents;\n"
     "                     with --instances 1 instance 0 is the model exactly as its file animates it\n"
-    "  render MODEL --out FILE.png [--method lbs,dlb,...] [--clip NAME|INDEX] [--time T[,T...]]\n"
+    "  render MODEL[,MODEL...] --out FILE.png [--method lbs,dlb,...] [--clip NAME|INDEX] [--time T[,T...]]\n"
     "         [--instances N] [--color shaded|error|normal|checker] [--against METHOD|kernel] [--size WxH]\n"
     "         [--offset X,Y,Z] [--view AZIMUTH,ELEVATION] [--device SEL]\n"
-    "                     a picture: one panel per method and time, same camera; --color error colours\n"
+    "                     a picture: one panel per method and time, same camera (several models: a row\n"
+    "                     each, framed on its own meshes); --color error colours\n"
     "                     each vertex by its distance to --against (default dib; 'kernel' compares the\n"
     "                     OpenCL kernel with the reference) with a legend in model units\n"
     "  gen-assets [--out DIR] [--scaled-rigs DIR]  write the project's generated characters (.glb) to DIR (default:\n"
@@ -187,6 +191,7 @@ struct Args {
   std::uint32_t batch{0};
   bool batch_set{false};
   cs::cl::Format format{cs::cl::Format::kF32};
+  double blend_limit{cs::app::Tolerance::kBlendVsLbs};
 };
 
 std::uint64_t parse_count(const std::string& opt, const std::string& v, std::uint64_t lo, std::uint64_t hi) {
@@ -224,7 +229,13 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
       a.batch_set = true;
     }
     else if (o == "--device") a.device = value();
-    else if (o == "--layout") {
+    else if (o == "--blend-limit") {
+      const std::string v = value();
+      char* end = nullptr;
+      a.blend_limit = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(a.blend_limit > 0 && a.blend_limit <= 1))
+        throw std::invalid_argument(cmd + ": --blend-limit needs a fraction of the diagonal in (0, 1], not '" + v + "'");
+    } else if (o == "--layout") {
       const std::string v = value();
       if (v == "instance") a.layout = cs::cl::Layout::kInstanceMajor;
       else if (v == "vertex") a.layout = cs::cl::Layout::kVertexMajor;
@@ -239,7 +250,7 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
 int cmd_validate(const std::vector<std::string>& args) {
   Args a;
   try {
-    a = parse_args("validate", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed", "--format"});
+    a = parse_args("validate", args, {"--method", "--instances", "--frames", "--device", "--json", "--layout", "--seed", "--format", "--blend-limit"});
   } catch (const std::invalid_argument& e) {
     return usage_error(e.what());
   }
@@ -253,6 +264,7 @@ int cmd_validate(const std::vector<std::string>& args) {
     opt.seed = a.seed;
     opt.layout = a.layout;
     opt.format = a.format;
+    opt.blend_rel = a.blend_limit;
     const auto reports = cs::app::validate(rt, c, opt);
     std::fputs((a.json ? cs::app::validate_json(rt, a.model, opt, reports) : cs::app::validate_table(rt, a.model, opt, reports)).c_str(), stdout);
     for (const auto& r : reports)

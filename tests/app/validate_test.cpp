@@ -148,6 +148,14 @@ std::string mutated_kernels(const std::string& name, const std::string& from, co
 // the walker under a 0.01 armature off glTF's result; one that takes slot 0's scale for the whole
 // vertex leaves them exact but puts blends between joints of different scales (a shoulder at x5)
 // off, which only the blend check sees.
+TEST(ValidateCommand, BlendLimitIsAFraction) {
+  for (const char* bad : {"0", "-0.1", "2", "x"}) {
+    const auto r = run(std::string("validate --blend-limit ") + bad);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("--blend-limit needs a fraction of the diagonal"), std::string::npos) << r.out;
+  }
+}
+
 TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::string rigs = cs::test::temp_dir("truth-rigs");

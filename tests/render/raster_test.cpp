@@ -78,6 +78,21 @@ TEST(RenderCommand, WritesAPngAndReportsErrors) {
   std::filesystem::remove_all(dir);
 }
 
+// Several models: a row each, framed on its own meshes (the scaled rigs' gallery picture), the panels
+// labelled with the model; a missing one is named.
+TEST(RenderCommand, SeveralModelsARowEach) {
+  const auto dir = cs::test::temp_dir("render-rows");
+  const std::string a = cs::asset::assets_dir() + "/candy_wrapper.glb", b = cs::asset::assets_dir() + "/scaled_arm.glb";
+  auto r = run("render " + a + "," + b + " --method lbs,dlb --size 320x320 --out " + dir + "/rows.png");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("(4 panels)"), std::string::npos) << r.out;
+  EXPECT_TRUE(std::filesystem::exists(dir + "/rows.png"));
+  r = run("render " + a + "," + dir + "/missing.glb --out " + dir + "/x.png");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("missing.glb"), std::string::npos) << r.out;
+  std::filesystem::remove_all(dir);
+}
+
 TEST(RenderCommand, BadArguments) {
   const std::string m = cs::asset::default_model_path();
   struct Case { std::string args; int code; std::string says; };
