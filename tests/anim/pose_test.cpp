@@ -40,106 +40,94 @@ asset::Character with_node_above(asset::Character c, std::size_t joint, const an
   c.nodes[std::size_t(at) + 1].parent = at;
   return c;
 }
-dq::dualquatd read_dq(const float* p) {
-  return dq::dualquatd(dq::Quat<double>(p[3], p[0], p[1], p[2]), dq::Quat<double>(p[7], p[4], p[5], p[6]));
-}
 }  // namespace
 
-TEST(Palette, LbsRowsWithStride) {
-  const auto pose = anim::evaluate(walker(), 0, 0.3, anim::Wrap::kLoop);
-  const std::size_t stride = 16;  // padded rows
-  std::vector<float> buf(pose.skinning.size() * stride, -7.f);
-  anim::write_lbs_palette(pose.skinning, buf.data(), stride);
-  for (std::size_t j = 0; j < pose.skinning.size(); ++j) {
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) EXPECT_FLOAT_EQ(buf[j * stride + std::size_t(r * 4 + c)], float(pose.skinning[j][c][r]));
-    for (std::size_t pad = 12; pad < stride; ++pad) EXPECT_EQ(buf[j * stride + pad], -7.f);  // padding untouched
-  }
-}
-
+// dlb-precomputed's palettes: unit dual quaternions, each signed against its parent joint (end of
+// Section 4.1), the rotation of the skinning matrix.
 TEST(Palette, DualQuaternionsSignedAgainstTheParent) {
   const auto& c = walker();
+  const auto bind = anim::two_phase_bind(c);
+  app::InstanceSpec spec;
+  spec.clip = 0;
   for (double t : {0.0, 0.25, 0.5, 0.9}) {
     const auto pose = anim::evaluate(c, 0, t, anim::Wrap::kLoop);
-    std::vector<float> buf(pose.skinning.size() * 8);
-    anim::write_dq_palette(c, pose.skinning, true, buf.data(), 8);
+    const auto p = app::instance_palette(c, spec, t, cs::cl::Method::kDlbPrecomputed, &bind);
     for (std::size_t j = 0; j < c.joints.size(); ++j) {
-      const auto q = read_dq(&buf[j * 8]);
+      const auto& q = p.dqs[j];
       EXPECT_TRUE(dq::is_unit(q, 1e-6));
-      EXPECT_LT(glm::length(glm::dvec3(dq::to_matrix(q)[3]) - glm::dvec3(pose.skinning[j][3])), 1e-5);
-      const int p = c.joints[j].parent;
-      if (p >= 0) {
-        EXPECT_GE(dq::dot4(read_dq(&buf[std::size_t(p) * 8]).real, q.real), 0.0) << "joint " << j;
+      EXPECT_LT(test::mat_distance(dq::to_matrix(q), pose.skinning[j]), 1e-5) << "joint " << j;
+      const int parent = c.joints[j].parent;
+      if (parent >= 0) {
+        EXPECT_GE(dq::dot4(p.dqs[std::size_t(parent)].real, q.real), 0.0) << "joint " << j;
       }
     }
   }
 }
 
-// Without scales, two-phase is plain DLB: C' = I and C'' = C.
+// Without scales or proportions, two-phase is plain DLB: the scale phases are I and the rigid parts
+// the skinning matrices.
 TEST(Palette, TwoPhaseOnARigidCharacterIsDlb) {
   const auto& c = walker();
+  app::InstanceSpec spec;
+  spec.clip = 0;
   for (double t : {0.0, 0.4, 0.8}) {
     const auto pose = anim::evaluate(c, 0, t, anim::Wrap::kLoop);
-    const auto tp = anim::two_phase(c, pose.model);
+    const auto p = app::instance_palette(c, spec, t, cs::cl::Method::kDlbScale);
+    ASSERT_EQ(p.path, anim::ScalePath::kGeneral);
     for (std::size_t j = 0; j < c.joints.size(); ++j) {
-      double e = 0;
-      for (int col = 0; col < 4; ++col)
-        for (int r = 0; r < 3; ++r) e = std::max(e, std::abs(tp.scale[j][col][r] - (col == r ? 1.0 : 0.0)));
-      EXPECT_LT(e, 1e-9);
-      const glm::dmat4 m = dq::to_matrix(tp.rigid[j]);
-      double f = 0;
-      for (int col = 0; col < 4; ++col)
-        for (int r = 0; r < 3; ++r) f = std::max(f, std::abs(m[col][r] - pose.skinning[j][col][r]));
-      EXPECT_LT(f, 1e-9);
+      EXPECT_LT(test::mat_distance(p.matrices[j], glm::dmat4(1.0)), 1e-9) << "joint " << j;
+      EXPECT_LT(test::mat_distance(dq::to_matrix(p.dqs[j]), pose.skinning[j]), 1e-9) << "joint " << j;
     }
   }
 }
 
-// A proportion scale S on one joint at the rest pose scales the vertices bound only to it about that
-// joint's bind frame: C' = A S A^-1, C'' = I.
+// A proportion S on one joint at the rest pose scales the vertices bound only to it about that
+// joint's bind frame: phase one is A S A^-1, the rigid part I. Its children are moved (their bones
+// elongated), not scaled.
 TEST(Palette, ProportionScaleIsLocalToTheJoint) {
   const auto& c = walker();
-  const auto pose = anim::evaluate(c, -1, 0.0, anim::Wrap::kClamp);
-  std::vector<glm::dmat3> s(c.joints.size(), glm::dmat3(1.0));
+  app::InstanceSpec spec;
+  spec.clip = -1;
+  spec.proportion.assign(c.joints.size(), glm::dmat3(1.0));
   const std::size_t j = 10;
-  s[j] = glm::dmat3(glm::dvec3(1.5, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.2));
-  anim::PaletteOptions opt;
-  opt.proportion_scale = s;
-  const auto tp = anim::two_phase(c, pose.model, opt);
+  spec.proportion[j] = glm::dmat3(glm::dvec3(1.5, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.2));
+  const auto p = app::instance_palette(c, spec, 0.0, cs::cl::Method::kDlbScale);
   const glm::dmat4 a = glm::inverse(c.joints[j].inverse_bind);
-  const glm::dmat4 want = a * glm::dmat4(s[j]) * glm::inverse(a);
-  for (int col = 0; col < 4; ++col)
-    for (int r = 0; r < 3; ++r) EXPECT_NEAR(tp.scale[j][col][r], want[col][r], 1e-9);
-  // The children are not scaled, only moved (their bones elongated by S_j).
+  EXPECT_LT(test::mat_distance(p.matrices[j], a * glm::dmat4(spec.proportion[j]) * glm::inverse(a)), 1e-6);
+  EXPECT_LT(test::mat_distance(dq::to_matrix(p.dqs[j]), glm::dmat4(1.0)), 1e-6);  // the rest pose against the float inverse binds
+  int children = 0;
   for (std::size_t k = 0; k < c.joints.size(); ++k)
     if (c.joints[k].parent == int(j)) {
-      const glm::dmat3 lin(tp.scale[k]);
-      EXPECT_NEAR(glm::determinant(lin), 1.0, 1e-9) << "child " << k;
+      ++children;
+      EXPECT_NEAR(glm::determinant(glm::dmat3(p.matrices[k])), 1.0, 1e-9) << "child " << k;
+      EXPECT_GT(glm::length(glm::dvec3(p.matrices[k][3])), 1e-3) << "child " << k << " is moved";
     }
+  EXPECT_GT(children, 0);
 }
 
-// The scaled arm: at the rest pose two-phase reproduces the rest mesh (the bind scale is not
-// applied twice); while flexing, the result stays finite and rigid-ish where weights are 1.
+// The scaled arm (rest and animated non-uniform scale): at the rest pose dlb-scale reproduces the rest
+// mesh; flexing, its output is finite and the upper arm's rigid vertices are where LBS puts them.
 TEST(Palette, TwoPhaseOnTheScaledArm) {
   const auto c = asset::load_gltf(asset::assets_dir() + "/scaled_arm.glb");
   const auto mesh = ref::to_ref_mesh(c);
-  const auto rest = anim::evaluate(c, -1, 0.0, anim::Wrap::kClamp);
-  auto tp = anim::two_phase(c, rest.model);
-  auto s = ref::skin_two_phase(mesh, tp.scale, tp.rigid);
+  app::InstanceSpec spec;
+  spec.clip = -1;
+  auto s = app::reference_skin(cs::cl::Method::kDlbScale, mesh, app::instance_palette(c, spec, 0.0, cs::cl::Method::kDlbScale));
   for (std::size_t v = 0; v < mesh.vertex_count(); ++v) ASSERT_LT(glm::length(s.positions[v] - mesh.positions[v]), 1e-6);
-  const auto flex = anim::evaluate(c, 0, 0.5, anim::Wrap::kClamp);
-  tp = anim::two_phase(c, flex.model);
-  s = ref::skin_two_phase(mesh, tp.scale, tp.rigid);
+  spec.clip = 0;
+  spec.wrap = anim::Wrap::kClamp;
+  s = app::reference_skin(cs::cl::Method::kDlbScale, mesh, app::instance_palette(c, spec, 0.5, cs::cl::Method::kDlbScale));
   EXPECT_EQ(ref::count_non_finite(s), 0u);
+  const auto flex = anim::evaluate(c, 0, 0.5, anim::Wrap::kClamp);
   const auto lbs = ref::skin_lbs(mesh, flex.skinning);
   for (std::size_t v = 0; v < mesh.vertex_count(); ++v)
-    if (mesh.influences[v].count == 1 && mesh.influences[v].joint[0] == 0) {  // upper arm: does not move
-      EXPECT_LT(glm::length(s.positions[v] - lbs.positions[v]), 1e-6);
+    if (mesh.influences[v].count == 1) {
+      EXPECT_LT(glm::length(s.positions[v] - lbs.positions[v]), 1e-9) << "vertex " << v;
     }
 }
 
 // The DLB palettes' dual quaternion path (anim::rigid_dq_skinning, taken by app::instance_palette
-// when given the bind) against the matrix path (rigid_part of G IBM, taken without it): the same
+// when given the bind) against the matrix path (the split of G IBM, taken without it): the same
 // palette up to the rounding of the float inverse binds, for resting, animated and placed instances;
 // a scaled placement falls back to the matrix path.
 TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
@@ -204,13 +192,11 @@ TEST(Palette, DualQuaternionPathRefusesScaledLocals) {
   EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop), {}, {}, out));
 }
 
-// Two-phase palettes from the locals (the Service's path: each relative pose the product of the
-// locals between a joint and its parent joint, a single local's TRS taken as it is) against the split
-// of the model matrices (F_p^-1 F_j): the same palettes on real and generated characters, at rest and
-// animated, with proportion scales, a placement with scale, a node between a joint and its parent, and
-// a negative local scale (which leaves the TRS shortcut). Through app::instance_palette too, with the
-// bind (the locals) and without (the model split).
-TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
+// The Service's palettes (with the character's bind) and the tools' reference path (without it)
+// are the same, for every dual quaternion method, on real and generated characters, at rest and
+// animated, with proportions, a placement with scale, and a node between a joint and its parent.
+// A parent joint that is not an ancestor is refused by name.
+TEST(Palette, WithAndWithoutTheBindTheSamePalettes) {
   std::vector<std::pair<std::string, asset::Character>> chars;
   chars.emplace_back("crowd_walker", walker());
   chars.emplace_back("scaled_arm", asset::load_gltf(asset::assets_dir() + "/scaled_arm.glb"));
@@ -219,8 +205,7 @@ TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
   between.rotation = glm::angleAxis(0.6, glm::normalize(glm::dvec3(1, 2, 0.5)));
   between.translation = glm::dvec3(0.1, -0.2, 0.3);
   between.scale = glm::dvec3(1.2, 0.9, 1.1);
-  const std::size_t inserted_above = 5;
-  chars.emplace_back("walker with a node above joint 5", with_node_above(walker(), inserted_above, between));
+  chars.emplace_back("walker with a node above joint 5", with_node_above(walker(), 5, between));
   if (test::have_shared_gltf()) {
     chars.emplace_back("CesiumMan", asset::load_gltf(test::shared("CesiumMan/glTF-Binary/CesiumMan.glb")));
     chars.emplace_back("RiggedFigure", asset::load_gltf(test::shared("RiggedFigure/glTF-Binary/RiggedFigure.glb")));
@@ -231,59 +216,24 @@ TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
                                        glm::dvec3(1.3, 0.8, 1.1));
   for (const auto& [name, c] : chars) {
     const auto bind = anim::two_phase_bind(c);
-    ASSERT_EQ(bind.relative_begin.size(), c.joints.size() + 1) << name;
-    for (std::size_t k = 0; k < c.joints.size(); ++k) {
-      const std::size_t count = bind.relative_begin[k + 1] - bind.relative_begin[k];
-      const bool inserted = name.find("node above") != std::string::npos && bind.order[k] == inserted_above;
-      if (bind.parents[k] >= 0) {  // a root joint's path starts at the top: any length
-        EXPECT_EQ(count, inserted ? 2u : 1u) << name << " joint " << bind.order[k];
-      }
-      EXPECT_EQ(bind.relative_nodes[bind.relative_begin[k + 1] - 1], c.joints[bind.order[k]].node) << name;
-    }
-    auto specs = app::varied_instances(c, 3, 11, true, true);  // proportion scales on a third of the joints
-    specs[0].clip = -1;
-    specs[0].proportion.clear();
-    specs[2].root = placed;
-    for (const auto& spec : specs)
-      for (double t : {0.0, 0.45})
-        for (bool negative : {false, true}) {
-          auto locals = anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap);
-          if (negative) locals[std::size_t(c.joints[c.joints.size() / 2].node)].scale.y *= -1.0;
-          std::vector<glm::dmat4> model(c.nodes.size());
-          anim::local_to_model(c, locals, model);
-          for (auto& m : model) m = spec.root * m;
-          anim::PaletteOptions opt;
-          opt.proportion_scale = spec.proportion;
-          const anim::TwoPhase want = anim::two_phase(c, model, opt, &bind);
-          anim::TwoPhase got;
-          anim::two_phase(c, locals, spec.root, opt, bind, got);
-          ASSERT_EQ(got.scale.size(), c.joints.size());
+    for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed, cs::cl::Method::kDlbScale}) {
+      auto specs = app::varied_instances(c, 3, 11, true, m == cs::cl::Method::kDlbScale);
+      specs[0].clip = -1;
+      specs[0].proportion.clear();
+      specs[2].root = placed;
+      for (const auto& spec : specs)
+        for (double t : {0.0, 0.45}) {
+          const auto a = app::instance_palette(c, spec, t, m, &bind), b = app::instance_palette(c, spec, t, m, nullptr);
+          ASSERT_EQ(a.dqs.size(), c.joints.size());
+          EXPECT_EQ(a.path, b.path) << name;
           for (std::size_t j = 0; j < c.joints.size(); ++j) {
-            EXPECT_LT(test::mat_distance(got.scale[j], want.scale[j]), 1e-9) << name << " joint " << j << " t " << t;
-            EXPECT_LT(test::dq_distance_signless(got.rigid[j], want.rigid[j]), 1e-9) << name << " joint " << j << " t " << t;
-          }
-          if (negative) continue;
-          const auto a = app::instance_palette(c, spec, t, cs::cl::Method::kDlbScale, &bind);
-          const auto b = app::instance_palette(c, spec, t, cs::cl::Method::kDlbScale, nullptr);
-          for (std::size_t j = 0; j < c.joints.size(); ++j) {
-            EXPECT_LT(test::mat_distance(a.matrices[j], b.matrices[j]), 1e-9) << name << " joint " << j;
-            EXPECT_LT(test::dq_distance(a.dqs[j], b.dqs[j]), 1e-9) << name << " joint " << j;  // signs chosen alike
+            EXPECT_LT(test::mat_distance(a.scale_matrix(j), b.scale_matrix(j)), 1e-9) << name << " joint " << j;
+            EXPECT_LT(test::dq_distance(a.dqs[j], b.dqs[j]), 1e-6) << name << " joint " << j;  // signs chosen alike
           }
         }
+    }
   }
-  // Bad input, named: a bind of another character, model matrices or locals of another size, a parent
-  // joint that is not an ancestor.
-  anim::TwoPhase out;
   const auto& c = walker();
-  const auto bind = anim::two_phase_bind(c);
-  auto locals = anim::sample_locals(c, 0, 0.1, anim::Wrap::kLoop);
-  EXPECT_THROW(anim::two_phase(c, locals, glm::dmat4(1.0), {}, anim::TwoPhaseBind{}, out), std::invalid_argument);
-  std::vector<glm::dmat4> model(c.nodes.size());
-  anim::local_to_model(c, locals, model);
-  model.pop_back();
-  EXPECT_THROW(anim::two_phase(c, model, {}, &bind), std::invalid_argument);
-  locals.pop_back();
-  EXPECT_THROW(anim::two_phase(c, locals, glm::dmat4(1.0), {}, bind, out), std::invalid_argument);
   asset::Character bad = c;
   std::size_t leaf = 0;  // a joint that is no other joint's parent, made the parent of joint 1
   for (std::size_t j = 0; j < bad.joints.size(); ++j)
@@ -300,39 +250,6 @@ TEST(Palette, TwoPhaseFromLocalsMatchesTheModelSplit) {
   }
 }
 
-// A mirrored node (negative scale, in the bind pose as in the animation) splits into a rotation and a
-// negative scale, not a reflection: on a rig that is otherwise rigid, two-phase gives the mirrored
-// joint what DLB of its skinning matrix gives (C' = I, C'' = C), animated. A reflection taken for a
-// rotation gives a meaningless quaternion there. (Its descendants differ: glTF propagates the mirror
-// to them, the paper's local S_j does not, as for any non-uniform scale.)
-TEST(Palette, TwoPhaseWithAMirroredNodeIsDlb) {
-  asset::Character c = walker();
-  const std::size_t mirrored = std::size_t(c.joints[12].node);
-  c.nodes[mirrored].rest.scale = glm::dvec3(1.0, -1.0, 1.0);
-  for (auto& cl : c.clips)  // keep the mirror while animated
-    cl.channels.erase(std::remove_if(cl.channels.begin(), cl.channels.end(),
-                                     [&](const anim::Channel& ch) { return ch.node == int(mirrored) && ch.path == anim::Path::kScale; }),
-                      cl.channels.end());
-  const auto rest = anim::evaluate(c, -1, 0.0, anim::Wrap::kClamp);
-  for (std::size_t j = 0; j < c.joints.size(); ++j) c.joints[j].inverse_bind = glm::inverse(rest.model[std::size_t(c.joints[j].node)]);
-  const auto bind = anim::two_phase_bind(c);
-  auto below_mirror = [&](std::size_t j) {
-    for (int p = c.joints[j].parent; p >= 0; p = c.joints[std::size_t(p)].parent)
-      if (p == 12) return true;
-    return false;
-  };
-  for (double t : {0.2, 0.7}) {
-    const auto pose = anim::evaluate(c, 0, t, anim::Wrap::kLoop);
-    anim::TwoPhase from_locals;
-    anim::two_phase(c, pose.locals, glm::dmat4(1.0), {}, bind, from_locals);
-    for (const anim::TwoPhase& tp : {anim::two_phase(c, pose.model, {}, &bind), from_locals})
-      for (std::size_t j = 0; j < c.joints.size(); ++j) {
-        if (below_mirror(j)) continue;
-        EXPECT_LT(test::mat_distance(tp.scale[j], glm::dmat4(1.0)), 1e-9) << "joint " << j << " t " << t;
-        EXPECT_LT(test::mat_distance(dq::to_matrix(tp.rigid[j]), pose.skinning[j]), 1e-9) << "joint " << j << " t " << t;
-      }
-  }
-}
 
 // The bind's sign pass is dq::sign_against_parent, on characters whose joint list is and is not in
 // node order (the bind walks parents first whatever the list order), with random signs in.

@@ -1,5 +1,6 @@
 // glTF import on the shared public models and on the project's own generated assets.
 #include "anim/pose.h"
+#include "anim/scale_split.h"
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
@@ -38,7 +39,7 @@ void skin_everything(const asset::Character& c, const std::string& name) {
     for (double t : {0.0, 0.37, 1.0, 2.5}) {
       const auto pose = anim::evaluate(c, clip, t, anim::Wrap::kLoop);
       std::vector<dq::dualquatd> q;
-      for (const auto& m : pose.skinning) q.push_back(anim::rigid_part(m));
+      for (const auto& m : pose.skinning) q.push_back(dq::to_dualquat(anim::split_joint(m, glm::dvec3(0.0)).rigid));
       const auto lbs = ref::skin_lbs(mesh, pose.skinning);
       const auto dlb = ref::skin_dlb(mesh, q);
       ASSERT_EQ(ref::count_non_finite(lbs), 0u) << name << " clip " << clip << " t " << t;
