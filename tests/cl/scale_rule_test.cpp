@@ -62,6 +62,13 @@ Rig make_rig(test::Rng& rng) {
   return r;
 }
 
+// Random bind positions, one per joint.
+std::vector<glm::dvec3> random_centres(test::Rng& rng) {
+  std::vector<glm::dvec3> c(kJoints);
+  for (auto& x : c) x = rng.vec3(3.0);
+  return c;
+}
+
 enum class Family { kRigid, kUniform, kAffine };
 
 std::vector<glm::dmat4> palette(test::Rng& rng, Family f) {
@@ -134,8 +141,7 @@ Rule1 check(const Rig& rig, const std::vector<glm::dmat4>& m, const std::vector<
 TEST(ScaleRule, EveryMethodGivesTheMatrixWhereAVertexHasOneMatrix) {
   test::Rng rng(2008);
   const Rig rig = make_rig(rng);
-  std::vector<glm::dvec3> c(kJoints);
-  for (auto& x : c) x = rng.vec3(3.0);
+  const std::vector<glm::dvec3> c = random_centres(rng);
   for (Family f : {Family::kRigid, Family::kUniform, Family::kAffine})
     for (int trial = 0; trial < 6; ++trial) {
       const auto m = palette(rng, f);
@@ -169,8 +175,7 @@ TEST(ScaleRule, EveryKernelOnEveryPathGivesTheMatrixWhereAVertexHasOneMatrix) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(2009);
   const Rig rig = make_rig(rng);
-  std::vector<glm::dvec3> c(kJoints);
-  for (auto& x : c) x = rng.vec3(3.0);
+  const std::vector<glm::dvec3> c = random_centres(rng);
   ccl::Skinner sk(*rt, ccl::pack_rest(rig.mesh));
   const std::uint32_t V = sk.vertex_count(), S = sk.stream_floats(false);
   const std::uint32_t n = 19, stride = ccl::palette_stride(n);  // 19 instances: a tile and a part
@@ -218,8 +223,7 @@ TEST(ScaleRule, SingularJointsGiveFiniteOutput) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(77);
   const Rig rig = make_rig(rng);
-  std::vector<glm::dvec3> c(kJoints);
-  for (auto& x : c) x = rng.vec3(3.0);
+  const std::vector<glm::dvec3> c = random_centres(rng);
   ccl::Skinner sk(*rt, ccl::pack_rest(rig.mesh));
   const std::uint32_t V = sk.vertex_count(), S = sk.stream_floats(false), stride = ccl::palette_stride(1);
   for (glm::dvec3 zero : {glm::dvec3(1, 0, 1), glm::dvec3(0.0)}) {
