@@ -2,6 +2,7 @@
 #include "app/workload.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
+#include "asset/scaled_rigs.h"
 #include "asset/synthetic.h"
 #include "engine/crowdskin.h"
 #include "ref/character_mesh.h"
@@ -350,4 +351,63 @@ TEST(Service, ReducedPrecisionVertexFormats) {
   bad.format = crowdskin::Format::kF16;
   bad.tangents = true;
   EXPECT_THROW(crowdskin::Service{bad}, std::invalid_argument);
+}
+
+// The scale path follows each frame, per character: the walker with an animated elbow scale is
+// rigid at the clip's start (scale 1) and general when the scale grows, and back; the walker under a
+// 0.01 armature is uniform. The output matches the reference of each frame's palettes for every DQ
+// method (a batch whose instances need a more general path than the last frame's is evaluated again).
+TEST(Service, ScalePathFollowsEachFrame) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto rigs = cs::asset::scaled_rigs();
+  const cs::asset::Character* animated = nullptr;
+  const cs::asset::Character* small = nullptr;
+  for (const auto& r : rigs) {
+    if (r.name == "walker_animated_scale") animated = &r.character;
+    if (r.name == "walker_armature_0.01") small = &r.character;
+  }
+  ASSERT_TRUE(animated && small);
+  crowdskin::ServiceOptions so;
+  so.max_batch = 16;  // two batches for the first character
+  crowdskin::Service svc(so);
+  const int a = svc.add_character(*animated), b = svc.add_character(*small);
+  const int n = 20;
+  for (int i = 0; i < n; ++i) {
+    crowdskin::InstanceDesc d;
+    d.character = i < 18 ? a : b;
+    d.clip = 0;
+    svc.add_instance(d);
+  }
+  const auto mesh_a = cs::ref::to_ref_mesh(*animated), mesh_b = cs::ref::to_ref_mesh(*small);
+  for (crowdskin::Method m : {crowdskin::Method::kDlb, crowdskin::Method::kDlbPrecomputed, crowdskin::Method::kDlbScale}) {
+    for (double t : {0.0, 0.3, 0.0}) {
+      svc.set_time(t);
+      svc.skin(m);
+      svc.finish();
+      const auto paths = svc.scale_paths();
+      ASSERT_EQ(paths.size(), 2u);
+      if (m != crowdskin::Method::kDlbScale) {
+        EXPECT_EQ(paths[0].path, t == 0.0 ? cs::anim::ScalePath::kRigid : cs::anim::ScalePath::kGeneral) << paths[0].reason << " t " << t;
+        EXPECT_EQ(paths[1].path, cs::anim::ScalePath::kUniform) << paths[1].reason;
+        if (t > 0) {
+          EXPECT_NE(paths[0].reason.find("'elbow_L'"), std::string::npos) << paths[0].reason;
+        }
+      } else {
+        EXPECT_EQ(paths[0].path, cs::anim::ScalePath::kGeneral);
+      }
+      for (int i = 0; i < n; ++i) {
+        const auto& c = i < 18 ? *animated : *small;
+        cs::app::InstanceSpec spec;
+        spec.clip = 0;
+        const auto want = cs::app::reference_skin(m, i < 18 ? mesh_a : mesh_b, cs::app::instance_palette(c, spec, t, m));
+        const float* v = svc.vertices(i);
+        double e = 0, size = 0;
+        for (std::size_t k = 0; k < want.positions.size(); ++k) {
+          e = std::max(e, glm::length(glm::dvec3(v[k * 6], v[k * 6 + 1], v[k * 6 + 2]) - want.positions[k]));
+          size = std::max(size, glm::length(want.positions[k]));
+        }
+        EXPECT_LT(e, 1e-5 * size) << cs::cl::method_name(m) << " instance " << i << " t " << t;
+      }
+    }
+  }
 }
