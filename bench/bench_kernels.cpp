@@ -71,7 +71,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto joints = std::uint32_t(c.joints.size());
   auto launch = [&] {
     return implicit ? sk.enqueue_implicit_dlb(palette, joints, n, stride, out)
-                    : sk.enqueue(method, layout, palette, joints, n, stride, out, false, nullptr, format, kpath);
+                    : sk.enqueue(method, layout, palette, cs::cl::palette_entries(method, kpath, joints), n, stride, out, false, nullptr, format, kpath);
   };
   launch().wait();  // compile, first touch
   double wall_ms = 0;
@@ -107,10 +107,11 @@ void Args(benchmark::internal::Benchmark* b) {
   // vertex-major (the implicit kernel's stores are only contiguous across work-items there).
   b->Args({1, 1, 256, 1, 0, 0, 0});  // (4096 is above)
   for (int n : {256, 4096}) b->Args({1, 1, n, 1, 0, 1, 0});
-  // The scale paths of DLB and dlb-precomputed (anim/scale_split.h): uniform (12 floats per joint)
-  // and general (the two-phase kernel), the rigid palettes promoted to them.
+  // The scale paths of DLB and dlb-precomputed (anim/scale_split.h): shared (the scale after the
+  // rigid blend), uniform (12 floats per joint) and general (the two-phase kernel), the rigid
+  // palettes promoted to them.
   for (int m : {1, 2})
-    for (int path : {1, 2}) b->Args({1, m, 4096, 0, 0, 0, path});
+    for (int path : {1, 2, 3}) b->Args({1, m, 4096, 0, 0, 0, path});
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 

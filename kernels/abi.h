@@ -20,7 +20,9 @@
  *                   touches a few pages, not one per component row). COMPONENTS: CS_LBS_FLOATS (3x4
  *                   rows), CS_DQ_FLOATS (real xyzw, dual xyzw), CS_DQ_UNIFORM_FLOATS (the dq, then
  *                   s, (1 - s) c xyz: a uniform scale s about the joint's bind position c),
- *                   CS_TWO_PHASE_FLOATS (12 scale/shear rows, then 8 dq). palette_stride = the batch's lanes: the instance count rounded up
+ *                   CS_TWO_PHASE_FLOATS (12 scale/shear rows, then 8 dq). The shared-scale DLB
+ *                   kernels (skin_dlb[_precomputed]_shared) take CS_DQ_FLOATS per joint and one more
+ *                   entry, joint_count - 1, whose first component is the lane's scale. palette_stride = the batch's lanes: the instance count rounded up
  *                   to CS_LANES (padding lanes hold copies).
  *   output          CS_LAYOUT_INSTANCE_MAJOR: out[i * instance_stride + v * S + k]  (each instance's
  *                   vertices contiguous, streams interleaved: position xyz, normal xyz, tangent xyzw;

@@ -635,6 +635,29 @@ kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed(
   CS_CHUNK(dlb_vertex(geom, joints, weights, tang, pal, out, prm, CS_DQ_FLOATS, 0, 0, i0, v, v - v_begin CS_TILE_ARG))
 }
 
+/* A scale every joint shares (anim/scale_split.h: the whole rig under a 0.01 armature) factors out:
+ * M_j p = s (R_j p + t_j / s). The palette holds [R_j | t_j / s] and, as its last entry (joint_count
+ * - 1), each lane's s; the blend is the rigid one, and the position is scaled by s (normals and
+ * tangents keep their direction). */
+CS_INLINE void dlb_shared_vertex(CS_KERNEL_ARGS, int per_vertex, uint i0, uint v, uint vl CS_TILE_PARAM) {
+  lf b[8];
+  const lf k = blend_dq(pal, CS_DQ_FLOATS, 0, prm.joint_count, geom, joints, weights, v, i0, per_vertex, 1, b);
+  const lf s = CS_VLOAD(0, palette_at(pal, CS_DQ_FLOATS, 0, prm.joint_count, prm.joint_count - 1, i0));
+  v3 t;
+  lf tw;
+  rest_tangent(tang, prm, v, &t, &tw);
+  if (CS_TANGENTS) t = dq_rotate(b, k, t);
+  store(out, prm, v, i0, scale3(dq_point(b, k, rest_position(geom, v)), s), dq_rotate(b, k, rest_normal(geom, v)), t, tw, vl CS_TILE_ARG);
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_shared(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_shared_vertex(geom, joints, weights, tang, pal, out, prm, 1, i0, v, v - v_begin CS_TILE_ARG))
+}
+
+kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed_shared(CS_KERNEL_ARGS) {
+  CS_CHUNK(dlb_shared_vertex(geom, joints, weights, tang, pal, out, prm, 0, i0, v, v - v_begin CS_TILE_ARG))
+}
+
 /* Uniform scale (anim/scale_split.h): each joint scales by s_j about its bind position c_j before its
  * rigid motion, components 8..11 of its entry: s_j and o_j = (1 - s_j) c_j. Phase one is
  * p1 = sum w_k (s_k p + o_k), with relative weights w_0 (sum_k w_k / w_0 (s_k p + o_k)); a uniform

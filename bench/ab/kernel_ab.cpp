@@ -7,8 +7,8 @@
 //            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
 //            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant,
 //            a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
-//            default: cs::cl::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#uniform"
-//            or "#general" the scale path of DLB and dlb-precomputed (anim/scale_split.h: the rigid
+//            default: cs::cl::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#shared",
+//            "#uniform" or "#general" the scale path of DLB and dlb-precomputed (anim/scale_split.h: the rigid
 //            synthetic palettes promoted to it, the same arithmetic as real scales), e.g. "- -#uniform".
 //
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
@@ -39,9 +39,9 @@ struct Variant {
 };
 
 cs::cl::ScalePath parse_path(const std::string& s) {
-  for (auto p : {cs::cl::ScalePath::kRigid, cs::cl::ScalePath::kUniform, cs::cl::ScalePath::kGeneral})
+  for (auto p : {cs::cl::ScalePath::kRigid, cs::cl::ScalePath::kShared, cs::cl::ScalePath::kUniform, cs::cl::ScalePath::kGeneral})
     if (s == cs::anim::scale_path_name(p)) return p;
-  throw std::invalid_argument("unknown scale path '" + s + "' (rigid, uniform or general)");
+  throw std::invalid_argument("unknown scale path '" + s + "' (rigid, shared, uniform or general)");
 }
 
 double median(std::vector<double> v) {
@@ -140,8 +140,9 @@ int main(int argc, char** argv) try {
   }
   cl::Buffer out = rt.output_buffer(out_floats * 4, CL_MEM_WRITE_ONLY);
   auto launch = [&](std::size_t k) {
-    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palettes[k], joints, n, stride, out, false, nullptr, format,
-                                        std::max(variants[k].path, cs::cl::batch_path(method, pal)));
+    const auto path = std::max(variants[k].path, cs::cl::batch_path(method, pal));
+    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palettes[k], cs::cl::palette_entries(method, path, joints), n, stride, out,
+                                        false, nullptr, format, path);
     ev.wait();
     return double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
   };

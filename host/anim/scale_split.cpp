@@ -9,6 +9,7 @@ namespace cs::anim {
 const char* scale_path_name(ScalePath p) {
   switch (p) {
     case ScalePath::kRigid: return "rigid";
+    case ScalePath::kShared: return "shared";
     case ScalePath::kUniform: return "uniform";
     case ScalePath::kGeneral: return "general";
   }
@@ -139,6 +140,7 @@ std::string describe_split(const JointSplit& j) {
   char buf[160];
   switch (j.path) {
     case ScalePath::kRigid: return "no scale";
+    case ScalePath::kShared:
     case ScalePath::kUniform: std::snprintf(buf, sizeof buf, "uniform scale %.6g", j.uniform); return buf;
     case ScalePath::kGeneral:
       if (j.degenerate)
@@ -199,6 +201,18 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
       out.deciding = js[j];
     }
     if (js[j].degenerate && out.singular_joint < 0) out.singular_joint = int(j);
+  }
+  // One scale for every joint, about the origin (every centre the root group's): shared.
+  out.shared = 1.0;
+  if (out.path == ScalePath::kUniform) {
+    bool shared = true;
+    const double s0 = js[0].uniform;
+    for (std::size_t j = 0; j < n && shared; ++j)
+      shared = js[j].path != ScalePath::kGeneral && out.centre_of[j] < 0 && std::abs(js[j].uniform - s0) <= kRigidScaleTolerance * s0;
+    if (shared) {
+      out.path = ScalePath::kShared;
+      out.shared = s0;
+    }
   }
   out.path = std::max(out.path, at_least);
   auto centre_position = [&](std::size_t j) { return out.centre_of[j] < 0 ? glm::dvec3(0.0) : bind_position[std::size_t(out.centre_of[j])]; };

@@ -41,8 +41,11 @@
 // scale phase, as LBS does.
 //
 // The path a palette takes follows its most general joint: rigid (every K_j within
-// kRigidScaleTolerance of I), uniform (every K_j within the tolerance of s_j I, s_j > 0: the kernels
-// fold the scalar into the blend, 12 floats per joint), or general (the two-phase kernel, 20 floats).
+// kRigidScaleTolerance of I), shared (every K_j the same s I, s > 0, about the origin: the scale of
+// the whole rig, a 0.01 armature; it factors out exactly, M_j p = s (R_j p + t_j / s), so the rigid
+// kernels blend [R_j | t_j / s] and multiply the position by s), uniform (every K_j within the
+// tolerance of s_j I, s_j > 0: the kernels fold the scalar into the blend, 12 floats per joint), or
+// general (the two-phase kernel, 20 floats).
 #pragma once
 
 #include "dq/dq.h"
@@ -53,8 +56,8 @@
 
 namespace cs::anim {
 
-enum class ScalePath : int { kRigid = 0, kUniform = 1, kGeneral = 2 };
-const char* scale_path_name(ScalePath p);  // "rigid", "uniform", "general"
+enum class ScalePath : int { kRigid = 0, kShared = 1, kUniform = 2, kGeneral = 3 };
+const char* scale_path_name(ScalePath p);  // "rigid", "shared", "uniform", "general"
 
 // Largest |K - I| (rigid) or |K - s I| / s (uniform) element treated as no scale / uniform scale.
 // Treating such a joint as rigid (uniform) moves a vertex by at most this times its distance from
@@ -88,6 +91,7 @@ JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dqua
 struct SplitPalette {
   ScalePath path{ScalePath::kRigid};
   std::vector<dq::dualquatd> rigid;   // X_j (scalar part >= 0)
+  double shared{1.0};                 // kShared: the scale every joint has (about the origin)
   std::vector<glm::dvec4> uniform;    // kUniform: (s_j, (1 - s_j) e_j)
   std::vector<glm::dmat4> scale;      // kGeneral: P_j = [K_j | e_j - K_j e_j]
   std::vector<int> centre_of;         // the joint whose bind position is e_j (-1: the origin)

@@ -172,6 +172,7 @@ void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::spa
   if (!pre.empty())
     for (std::size_t j = 0; j < split.scale.size(); ++j) split.scale[j] = anim::affine_mul(split.scale[j], pre[j]);
   p.path = split.path;
+  p.shared = split.shared;
   p.deciding_joint = split.deciding_joint;
   p.deciding = split.deciding;
   p.singular_joint = split.singular_joint;

@@ -86,8 +86,10 @@ double flops_per_vertex(int method, int path) {
   //   dlb-precomputed: 64 FMA + 21 mul/add: about 150 (no sign dots)
   //   two-phase: 144 FMA + 99 mul/add: about 385
   // The scale paths of DLB and dlb-precomputed (anim/scale_split.h), from the kernel source rather
-  // than the disassembly: uniform adds 4 FMA per influence after slot 0 and 3 FMA + 3 mul (about 40
-  // more); general runs the two-phase kernel.
+  // than the disassembly: shared adds 3 mul (the position by s), uniform 4 FMA per influence after
+  // slot 0 and 3 FMA + 3 mul (about 40 more); general runs the two-phase kernel.
+  if ((Method(method) == Method::kDlb || Method(method) == Method::kDlbPrecomputed) && path == int(ScalePath::kShared))
+    return flops_per_vertex(method) + 3;
   if ((Method(method) == Method::kDlb || Method(method) == Method::kDlbPrecomputed) && path == int(ScalePath::kUniform))
     return flops_per_vertex(method) + 40;
   if ((Method(method) == Method::kDlb || Method(method) == Method::kDlbPrecomputed) && path == int(ScalePath::kGeneral))

@@ -45,6 +45,10 @@ ScalePath kernel_path(Method m, ScalePath path) {
 
 std::uint32_t max_palette_components(Method m) { return m == Method::kLbs ? CS_LBS_FLOATS : CS_TWO_PHASE_FLOATS; }
 
+std::uint32_t palette_entries(Method m, ScalePath path, std::uint32_t joints) {
+  return joints + (kernel_path(m, path) == ScalePath::kShared ? 1u : 0u);
+}
+
 std::string kernel_name(Method m, ScalePath path) {
   switch (m) {
     case Method::kLbs: return "skin_lbs";
@@ -53,6 +57,7 @@ std::string kernel_name(Method m, ScalePath path) {
       const std::string base = m == Method::kDlb ? "skin_dlb" : "skin_dlb_precomputed";
       switch (path) {
         case ScalePath::kRigid: return base;
+        case ScalePath::kShared: return base + "_shared";
         case ScalePath::kUniform: return base + "_uniform";
         case ScalePath::kGeneral: return m == Method::kDlb ? "skin_dlb_scale" : "skin_dlb_scale_precomputed";
       }
@@ -64,7 +69,8 @@ std::string kernel_name(Method m, ScalePath path) {
 std::uint32_t palette_components(Method m, ScalePath path) {
   if (m == Method::kLbs) return CS_LBS_FLOATS;
   switch (kernel_path(m, path)) {
-    case ScalePath::kRigid: return CS_DQ_FLOATS;
+    case ScalePath::kRigid:
+    case ScalePath::kShared: return CS_DQ_FLOATS;
     case ScalePath::kUniform: return CS_DQ_UNIFORM_FLOATS;
     default: return CS_TWO_PHASE_FLOATS;
   }
@@ -214,6 +220,7 @@ static_assert(kMaxPaletteComponents >= CS_LBS_FLOATS && kMaxPaletteComponents >=
 glm::dmat4 InstancePalette::scale_matrix(std::size_t j) const {
   switch (path) {
     case ScalePath::kRigid: return glm::dmat4(1.0);
+    case ScalePath::kShared: return glm::dmat4(glm::dmat3(shared));
     case ScalePath::kUniform: return anim::uniform_matrix(uniform.at(j));
     default: return matrices.at(j);
   }
@@ -235,7 +242,8 @@ void check_lane(Method method, ScalePath path, const InstancePalette& p, std::si
       throw std::invalid_argument(where + " needs the " + anim::scale_path_name(p.path) + " path, the batch is packed for " +
                                   anim::scale_path_name(path));
     }
-    ok = (p.path != ScalePath::kUniform || p.uniform.size() == joints) && (p.path != ScalePath::kGeneral || p.matrices.size() == joints);
+    ok = (p.path != ScalePath::kUniform || p.uniform.size() == joints) && (p.path != ScalePath::kGeneral || p.matrices.size() == joints) &&
+         (p.path != ScalePath::kShared || p.shared > 0);
   }
   if (!ok)
     throw std::invalid_argument(where + " has a palette of another size (" + std::to_string(joints) + " joints expected for " +
@@ -256,7 +264,7 @@ void write_lanes(Method method, ScalePath path, std::span<const InstancePalette>
   const bool rows = method == Method::kLbs || path == ScalePath::kGeneral;  // 12 matrix rows first
   // Component c of joint j is CS_LANES floats after component c - 1, and joint j + 1 follows joint j's
   // last component: one pointer walks the tile's rows.
-  float* o = out + palette_index(0, 0, lane, comps, std::uint32_t(joints));
+  float* o = out + palette_index(0, 0, lane, comps, palette_entries(method, path, std::uint32_t(joints)));
   float row[kMaxPaletteComponents][CS_LANES];  // one joint's rows for these lanes
   for (std::size_t j = 0; j < joints; ++j) {
     for (std::size_t l = 0; l < p.size(); ++l) {
@@ -268,14 +276,24 @@ void write_lanes(Method method, ScalePath path, std::span<const InstancePalette>
       }
       if (method != Method::kLbs) {
         const dq::dualquatd& q = p[l].dqs[j];
-        for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, q.dual.x, q.dual.y, q.dual.z, q.dual.w}) row[c++][l] = float(x);
+        // Shared: [R | t / s], the scale factored out (dual part / s); the kernel scales the position.
+        const double d = path == ScalePath::kShared ? 1.0 / p[l].shared : 1.0;
+        for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, d * q.dual.x, d * q.dual.y, d * q.dual.z, d * q.dual.w}) row[c++][l] = float(x);
       }
       if (path == ScalePath::kUniform) {
-        const glm::dvec4 u = p[l].path == ScalePath::kUniform ? p[l].uniform[j] : glm::dvec4(1.0, 0.0, 0.0, 0.0);
+        const glm::dvec4 u = p[l].path == ScalePath::kUniform ? p[l].uniform[j]
+                             : p[l].path == ScalePath::kShared ? glm::dvec4(p[l].shared, 0.0, 0.0, 0.0)
+                                                               : glm::dvec4(1.0, 0.0, 0.0, 0.0);
         for (int k = 0; k < 4; ++k) row[c++][l] = float(u[k]);
       }
     }
     for (std::uint32_t c = 0; c < comps; ++c, o += CS_LANES) std::copy_n(row[c], p.size(), o);
+  }
+  if (path == ScalePath::kShared) {  // the last entry: each lane's scale
+    for (std::uint32_t c = 0; c < comps; ++c) {
+      for (std::size_t l = 0; l < p.size(); ++l) row[c][l] = c == 0 ? float(p[l].shared) : 0.f;
+      std::copy_n(row[c], p.size(), o + c * CS_LANES);
+    }
   }
 }
 
@@ -289,7 +307,7 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
   path = kernel_path(method, path);
   const std::size_t joints = palette_joints(method, instances[0]);
   for (std::size_t i = 0; i < instances.size(); ++i) check_lane(method, path, instances[i], joints, "pack_palettes: instance " + std::to_string(i));
-  std::vector<float> out(joints * palette_components(method, path) * stride);
+  std::vector<float> out(std::size_t(palette_entries(method, path, std::uint32_t(joints))) * palette_components(method, path) * stride);
   const std::span<const InstancePalette> all(instances);
   for (std::size_t i = 0; i < instances.size(); i += CS_LANES)
     write_lanes(method, path, all.subspan(i, std::min<std::size_t>(CS_LANES, instances.size() - i)), std::uint32_t(i), out.data());

@@ -30,15 +30,18 @@ const char* method_name(Method m);  // "lbs", "dlb", "dlb-precomputed", "dlb-sca
 Method parse_method(const std::string& s);
 using anim::ScalePath;
 // Floats per joint in the palette: 12 (LBS), 20 (two-phase, dlb-scale); DLB and dlb-precomputed by
-// the palette's scale path (anim/scale_split.h): 8 rigid, 12 uniform (dq + s, (1 - s) c), 20 general
-// (the two-phase layout: scale/shear rows, then the dq).
+// the palette's scale path (anim/scale_split.h): 8 rigid and shared, 12 uniform (dq + s, (1 - s) c),
+// 20 general (the two-phase layout: scale/shear rows, then the dq).
 std::uint32_t palette_components(Method m, ScalePath path = ScalePath::kRigid);
+// Palette entries per instance: the joints, and for the shared path one more (the last) holding
+// the instance's scale in its first component.
+std::uint32_t palette_entries(Method m, ScalePath path, std::uint32_t joints);
 // The most a method's palette may need per joint (buffers are planned with it).
 std::uint32_t max_palette_components(Method m);
 // The path a method's kernels take for a palette of `path`: LBS has none (kRigid), dlb-scale is
 // always kGeneral.
 ScalePath kernel_path(Method m, ScalePath path);
-// The kernel for a method and path: skin_lbs, skin_dlb[_precomputed][_uniform], skin_dlb_scale[_precomputed].
+// The kernel for a method and path: skin_lbs, skin_dlb[_precomputed][_shared|_uniform], skin_dlb_scale[_precomputed].
 std::string kernel_name(Method m, ScalePath path);
 
 enum class Layout {
@@ -115,12 +118,14 @@ inline std::size_t output_index(Layout layout, std::uint32_t i, std::uint32_t v,
 
 // One instance's palette in double precision. LBS: `matrices` are C_j. The dual quaternion methods
 // (anim/scale_split.h): `dqs` are the rigid parts X_j (signs used as given), and by `path`: nothing
-// more (rigid), `uniform` (s_j, (1 - s_j) c_j) per joint, or `matrices` the scale/shear phases P_j
-// (general; always for dlb-scale, whose P_j and X_j are the paper's C'_j and C''_j).
+// more (rigid), `shared` the one scale of every joint about the origin (shared), `uniform`
+// (s_j, (1 - s_j) c_j) per joint, or `matrices` the scale/shear phases P_j (general; always for
+// dlb-scale, whose P_j and X_j are the paper's C'_j and C''_j).
 struct InstancePalette {
   std::vector<glm::dmat4> matrices;
   std::vector<dq::dualquatd> dqs;
   std::vector<glm::dvec4> uniform;
+  double shared{1.0};
   ScalePath path{ScalePath::kRigid};
   int deciding_joint{-1};       // the joint that set `path` (-1: rigid), and its split
   anim::JointSplit deciding;

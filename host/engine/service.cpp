@@ -452,7 +452,7 @@ FrameStats Service::skin(Method method) {
           throw;
         }
         const std::uint32_t comps = cs::cl::palette_components(method, path);
-        const auto J = std::uint32_t(c.data.joints.size());  // padding lanes repeat lane 0
+        const auto J = cs::cl::palette_entries(method, path, std::uint32_t(c.data.joints.size()));  // padding lanes repeat lane 0
         for (std::uint32_t l = b.plan.count; l < stride; ++l)
           for (std::uint32_t j = 0; j < J; ++j)
             for (std::uint32_t q = 0; q < comps; ++q) pal[cs::cl::palette_index(j, q, l, comps, J)] = pal[cs::cl::palette_index(j, q, 0, comps, J)];
@@ -462,7 +462,7 @@ FrameStats Service::skin(Method method) {
           I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
         else
           I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], std::uint32_t(c.data.joints.size()), b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format, path);
+        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], J, b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format, path);
         I.queue(b.dev).flush();
         BatchOutput o;
         o.character = int(ci);

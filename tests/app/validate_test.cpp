@@ -144,9 +144,9 @@ std::string mutated_kernels(const std::string& name, const std::string& from, co
 }  // namespace
 
 // The truth check fails where the treatment of scale is wrong, though kernel and reference share
-// nothing then: a uniform-scale kernel that ignores the scale puts the single-influence vertices of
-// the walker under a 0.01 armature off glTF's result; one that takes slot 0's scale for the whole
-// vertex leaves them exact but puts blends between joints of different scales (a shoulder at x5)
+// nothing then: a shared-scale kernel that ignores the scale puts the single-influence vertices of
+// the walker under a 0.01 armature off glTF's result; a uniform-scale kernel that takes slot 0's
+// scale for the whole vertex leaves them exact but puts blends between joints of different scales (a shoulder at x5)
 // off, which only the blend check sees.
 TEST(ValidateCommand, BlendLimitIsAFraction) {
   for (const char* bad : {"0", "-0.1", "2", "x"}) {
@@ -160,8 +160,7 @@ TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::string rigs = cs::test::temp_dir("truth-rigs");
   ASSERT_EQ(run("gen-assets --scaled-rigs " + rigs).code, 0);
-  const std::string no_scale = mutated_kernels("no-scale", "return mk3(w0 * fma(s, p.x, ox), w0 * fma(s, p.y, oy), w0 * fma(s, p.z, oz));",
-                                               "return p;");
+  const std::string no_scale = mutated_kernels("no-scale", "scale3(dq_point(b, k, rest_position(geom, v)), s)", "dq_point(b, k, rest_position(geom, v))");
   auto r = run("validate " + rigs + "/walker_armature_0.01.glb --method dlb --instances 2 --frames 1", "CROWDSKIN_KERNEL_DIR=" + no_scale);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("dlb FAILED: position"), std::string::npos) << r.out;

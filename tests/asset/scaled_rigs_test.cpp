@@ -34,7 +34,7 @@ const cs::asset::ScaledRig& rig(const std::string& name) {
 TEST(ScaledRigs, EveryMethodMatchesGltfOnEveryRig) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::map<std::string, cs::anim::ScalePath> want = {
-      {"walker_armature_0.01", cs::anim::ScalePath::kUniform}, {"walker_x100_compensated", cs::anim::ScalePath::kRigid},
+      {"walker_armature_0.01", cs::anim::ScalePath::kShared}, {"walker_x100_compensated", cs::anim::ScalePath::kRigid},
       {"attachments_x100", cs::anim::ScalePath::kUniform},     {"walker_animated_scale", cs::anim::ScalePath::kGeneral},
       {"walker_shear", cs::anim::ScalePath::kGeneral},         {"walker_mirrored", cs::anim::ScalePath::kGeneral}};
   ASSERT_EQ(rigs().size(), want.size());
@@ -72,14 +72,14 @@ TEST(ScaledRigs, ReasonsNameTheJointAndItsScale) {
 // As a user meets them: `gen-assets --scaled-rigs DIR` writes the rigs as .glb files (through the
 // exporter and the loader, which must accept inverse binds scaled by 1e-4); `inspect` says what scale
 // each carries and which path the dual quaternion methods take; `validate` passes them, the
-// uniform one reporting its path and why in --json.
+// shared-scale one reporting its path and why in --json.
 TEST(ScaledRigs, InspectAndValidateThemAsFiles) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::string dir = cs::test::temp_dir("scaled-rigs");
   auto r = cs::test::run("gen-assets --scaled-rigs " + dir);
   ASSERT_EQ(r.code, 0) << r.out;
   const std::map<std::string, std::string> says = {
-      {"walker_armature_0.01", "scale: global uniform 0.01; the dual quaternion methods take the uniform path"},
+      {"walker_armature_0.01", "scale: global uniform 0.01; the dual quaternion methods take the shared path"},
       {"walker_x100_compensated", "scale: none; the dual quaternion methods take the rigid path"},
       {"attachments_x100", "scale: per-joint uniform; the dual quaternion methods take the uniform path"},
       {"walker_animated_scale", "scale: non-uniform, animated; the dual quaternion methods take the general path"},
@@ -92,7 +92,7 @@ TEST(ScaledRigs, InspectAndValidateThemAsFiles) {
   }
   r = cs::test::run("validate " + dir + "/walker_armature_0.01.glb --instances 3 --frames 2 --json");
   EXPECT_EQ(r.code, 0) << r.out;
-  for (const char* key : {"\"scale_path\": \"uniform\"", "\"scale_path_reason\": \"uniform scale 0.01 on joint 'hips'\"", "\"rigid_vs_lbs\": ",
+  for (const char* key : {"\"scale_path\": \"shared\"", "\"scale_path_reason\": \"uniform scale 0.01 on joint 'hips'\"", "\"rigid_vs_lbs\": ",
                           "\"blend_vs_lbs\": ", "\"scaled_blend_vs_lbs\": ", "\"worst_blend\": \"vertex "})
     EXPECT_NE(r.std_out.find(key), std::string::npos) << key << "\n" << r.std_out;
 }

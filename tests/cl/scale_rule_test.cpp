@@ -1,7 +1,7 @@
 // Issue 08's rule 1, as a property: for random affine palettes (scales 0.001 to 1000, rotations near
 // 180 degrees, shear, mirrors), a vertex with one influence, or whose influences all have the same
 // matrix, gets exactly M_j p and the normal of M_j's cofactor from every method: each kernel on every
-// path it can take (rigid, uniform, general; lower palettes promoted), and the double reference of
+// path it can take (rigid, shared, uniform, general; lower palettes promoted), and the double reference of
 // LBS, DLB, dlb-precomputed, dlb-scale, DIB and QLB. Singular joints give finite output.
 #include "app/workload.h"
 #include "cl/skinner.h"
@@ -69,19 +69,24 @@ std::vector<glm::dvec3> random_centres(test::Rng& rng) {
   return c;
 }
 
-enum class Family { kRigid, kUniform, kAffine };
+enum class Family { kRigid, kShared, kUniform, kAffine };  // in ScalePath's order
 
 std::vector<glm::dmat4> palette(test::Rng& rng, Family f) {
   std::vector<glm::dmat4> m(kJoints);
+  const double shared = std::exp(rng.uniform(std::log(1e-3), std::log(1e3)));
   for (int j = 0; j < kDistinct; ++j) {
     if (f == Family::kAffine) {
       m[std::size_t(j)] = rng.affine();
     } else {
       m[std::size_t(j)] = dq::to_matrix(rng.rigid());
-      if (f == Family::kUniform) {
+      if (f == Family::kUniform || f == Family::kShared) {
         const double s = std::exp(rng.uniform(std::log(1e-3), std::log(1e3)));
         for (int c = 0; c < 3; ++c) m[std::size_t(j)][c] *= s;
       }
+    }
+    if (f == Family::kShared) {  // one scale for every joint
+      m[std::size_t(j)] = dq::to_matrix(rng.rigid());
+      for (int c = 0; c < 3; ++c) m[std::size_t(j)][c] *= shared;
     }
     m[std::size_t(j + kDistinct)] = m[std::size_t(j)];
   }
@@ -142,7 +147,7 @@ TEST(ScaleRule, EveryMethodGivesTheMatrixWhereAVertexHasOneMatrix) {
   test::Rng rng(2008);
   const Rig rig = make_rig(rng);
   const std::vector<glm::dvec3> c = random_centres(rng);
-  for (Family f : {Family::kRigid, Family::kUniform, Family::kAffine})
+  for (Family f : {Family::kRigid, Family::kShared, Family::kUniform, Family::kAffine})
     for (int trial = 0; trial < 6; ++trial) {
       const auto m = palette(rng, f);
       SCOPED_TRACE("family " + std::to_string(int(f)) + " trial " + std::to_string(trial));
@@ -179,7 +184,7 @@ TEST(ScaleRule, EveryKernelOnEveryPathGivesTheMatrixWhereAVertexHasOneMatrix) {
   ccl::Skinner sk(*rt, ccl::pack_rest(rig.mesh));
   const std::uint32_t V = sk.vertex_count(), S = sk.stream_floats(false);
   const std::uint32_t n = 19, stride = ccl::palette_stride(n);  // 19 instances: a tile and a part
-  for (Family f : {Family::kRigid, Family::kUniform, Family::kAffine}) {
+  for (Family f : {Family::kRigid, Family::kShared, Family::kUniform, Family::kAffine}) {
     std::vector<std::vector<glm::dmat4>> ms(n);
     for (auto& m : ms) m = palette(rng, f);
     for (ccl::Method method : ccl::kAllMethods) {
@@ -188,7 +193,7 @@ TEST(ScaleRule, EveryKernelOnEveryPathGivesTheMatrixWhereAVertexHasOneMatrix) {
         if (method == ccl::Method::kLbs) pals[i].matrices = ms[i];
         else app::split_to_palette(method, ms[i], c, pals[i]);
       }
-      for (ccl::ScalePath path : {ccl::ScalePath::kRigid, ccl::ScalePath::kUniform, ccl::ScalePath::kGeneral}) {
+      for (ccl::ScalePath path : {ccl::ScalePath::kRigid, ccl::ScalePath::kShared, ccl::ScalePath::kUniform, ccl::ScalePath::kGeneral}) {
         if (path < ccl::batch_path(method, pals) || ccl::kernel_path(method, path) != path) continue;
         SCOPED_TRACE(std::string(ccl::method_name(method)) + " on the " + anim::scale_path_name(path) + " path, family " +
                      std::to_string(int(f)));

@@ -355,7 +355,7 @@ TEST(Service, ReducedPrecisionVertexFormats) {
 
 // The scale path follows each frame, per character: the walker with an animated elbow scale is
 // rigid at the clip's start (scale 1) and general when the scale grows, and back; the walker under a
-// 0.01 armature is uniform. The output matches the reference of each frame's palettes for every DQ
+// 0.01 armature takes the shared path. The output matches the reference of each frame's palettes for every DQ
 // method (a batch whose instances need a more general path than the last frame's is evaluated again).
 TEST(Service, ScalePathFollowsEachFrame) {
   CROWDSKIN_REQUIRE_OPENCL();
@@ -388,7 +388,7 @@ TEST(Service, ScalePathFollowsEachFrame) {
       ASSERT_EQ(paths.size(), 2u);
       if (m != crowdskin::Method::kDlbScale) {
         EXPECT_EQ(paths[0].path, t == 0.0 ? cs::anim::ScalePath::kRigid : cs::anim::ScalePath::kGeneral) << paths[0].reason << " t " << t;
-        EXPECT_EQ(paths[1].path, cs::anim::ScalePath::kUniform) << paths[1].reason;
+        EXPECT_EQ(paths[1].path, cs::anim::ScalePath::kShared) << paths[1].reason;
         if (t > 0) {
           EXPECT_NE(paths[0].reason.find("'elbow_L'"), std::string::npos) << paths[0].reason;
         }
