@@ -83,83 +83,83 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
     throw std::invalid_argument("--against is a method or 'kernel', not '" + opt.against + "'");
   if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
   auto build = [&](const std::string& model) {
-  const asset::Character c = load_model(model);
-  int clip = c.clips.empty() ? -1 : 0;
-  if (!opt.clip.empty()) {
-    clip = -2;
-    for (std::size_t k = 0; k < c.clips.size(); ++k)
-      if (c.clips[k].name == opt.clip || std::to_string(k) == opt.clip) clip = int(k);
-    if (clip == -2) throw std::invalid_argument("--clip " + opt.clip + ": no such clip");
-  }
-  // --offset moves the model's own origin: rest positions shifted by o and every palette conjugated
-  // by T(o) (C' = T C T^-1), which changes nothing for LBS, DLB and DIB (bi-invariant) but moves the
-  // joints away from the origin that QLB blends translations about (the paper's Fig. 6).
-  ref::Mesh mesh = ref::to_ref_mesh(c);
-  for (auto& p : mesh.positions) p += opt.root_offset;
-  const glm::dmat4 shift = glm::translate(glm::dmat4(1.0), opt.root_offset), unshift = glm::inverse(shift);
-  const dq::dualquatd dshift = dq::from_rotation_translation(dq::Quat<double>(1, 0, 0, 0), opt.root_offset);
-  auto moved = [&](cl::InstancePalette p) {
-    for (auto& m : p.matrices) m = shift * m * unshift;
-    for (auto& q : p.dqs) q = dshift * q * dq::conjugate_quat(dshift);
-    for (auto& u : p.uniform) u = glm::dvec4(u.x, glm::dvec3(u.y, u.z, u.w) + (1.0 - u.x) * opt.root_offset);  // T s T^-1
-    return p;
-  };
-  const std::size_t V = mesh.vertex_count();
-  glm::dvec3 lo0(1e300), hi0(-1e300);
-  for (const auto& p : mesh.positions) {
-    lo0 = glm::min(lo0, p);
-    hi0 = glm::max(hi0, p);
-  }
-  const double spacing = 1.2 * glm::length(hi0 - lo0);
-  auto specs = varied_instances(c, opt.instances, 11, opt.instances > 1, false);
-  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
-  for (std::uint32_t i = 0; i < opt.instances; ++i) {
-    specs[i].clip = clip;
-    specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0, double(i / side) * spacing));
-  }
-  std::unique_ptr<cl::Runtime> rt;
-  std::unique_ptr<cl::Skinner> sk;
-  if (opt.colour == RenderOptions::Colour::kError && opt.against == "kernel") {
-    rt = std::make_unique<cl::Runtime>(opt.device);
-    sk = std::make_unique<cl::Skinner>(*rt, cl::pack_rest(c));
-  }
-  ModelPanels out;
-  std::vector<Panel>& panels = out.panels;
-  for (double t : opt.times)
-    for (const auto& m : opt.methods) {
-      Panel p;
-      char lab[96];
-      std::snprintf(lab, sizeof lab, opt.times.size() > 1 ? "%s  T=%.3f" : "%s", upper(m).c_str(), t);
-      p.label = lab;
-      if (opt.model.find(',') != std::string::npos) p.label = upper(std::filesystem::path(model).stem().string()) + "  " + p.label;
-      std::vector<cl::InstancePalette> pals;
-      for (std::uint32_t i = 0; i < opt.instances; ++i) {
-        const auto pal = moved(instance_palette(c, specs[i], t, palette_method(m)));
-        const auto s = skin_ref(m, mesh, pal);
-        p.pos.insert(p.pos.end(), s.positions.begin(), s.positions.end());
-        p.nrm.insert(p.nrm.end(), s.normals.begin(), s.normals.end());
-        if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel") {
-          const auto pa = moved(instance_palette(c, specs[i], t, palette_method(opt.against)));
-          const auto want = skin_ref(opt.against, mesh, pa);
-          for (std::size_t v = 0; v < V; ++v) p.err.push_back(glm::length(s.positions[v] - want.positions[v]));
-        }
-        pals.push_back(pal);
-      }
-      if (sk) {
-        if (m == "qlb" || m == "dib") throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
-        const cl::Method km = palette_method(m);
-        const auto stride = cl::palette_stride(opt.instances);
-        const auto path = cl::batch_path(km, pals);
-        const auto out = sk->skin(km, cl::Layout::kInstanceMajor, cl::pack_palettes(km, pals, stride, path), opt.instances, stride, false,
-                                  nullptr, cl::Format::kF32, path);
-        for (std::uint32_t i = 0; i < opt.instances; ++i)
-          for (std::size_t v = 0; v < V; ++v) {
-            const std::size_t at = cl::output_index(cl::Layout::kInstanceMajor, i, std::uint32_t(v), 0, std::uint32_t(V), 6);
-            p.err.push_back(glm::length(glm::dvec3(out[at], out[at + 1], out[at + 2]) - p.pos[i * V + v]));
-          }
-      }
-      panels.push_back(std::move(p));
+    const asset::Character c = load_model(model);
+    int clip = c.clips.empty() ? -1 : 0;
+    if (!opt.clip.empty()) {
+      clip = -2;
+      for (std::size_t k = 0; k < c.clips.size(); ++k)
+        if (c.clips[k].name == opt.clip || std::to_string(k) == opt.clip) clip = int(k);
+      if (clip == -2) throw std::invalid_argument("--clip " + opt.clip + ": no such clip");
     }
+    // --offset moves the model's own origin: rest positions shifted by o and every palette conjugated
+    // by T(o) (C' = T C T^-1), which changes nothing for LBS, DLB and DIB (bi-invariant) but moves the
+    // joints away from the origin that QLB blends translations about (the paper's Fig. 6).
+    ref::Mesh mesh = ref::to_ref_mesh(c);
+    for (auto& p : mesh.positions) p += opt.root_offset;
+    const glm::dmat4 shift = glm::translate(glm::dmat4(1.0), opt.root_offset), unshift = glm::inverse(shift);
+    const dq::dualquatd dshift = dq::from_rotation_translation(dq::Quat<double>(1, 0, 0, 0), opt.root_offset);
+    auto moved = [&](cl::InstancePalette p) {
+      for (auto& m : p.matrices) m = shift * m * unshift;
+      for (auto& q : p.dqs) q = dshift * q * dq::conjugate_quat(dshift);
+      for (auto& u : p.uniform) u = glm::dvec4(u.x, glm::dvec3(u.y, u.z, u.w) + (1.0 - u.x) * opt.root_offset);  // T s T^-1
+      return p;
+    };
+    const std::size_t V = mesh.vertex_count();
+    glm::dvec3 lo0(1e300), hi0(-1e300);
+    for (const auto& p : mesh.positions) {
+      lo0 = glm::min(lo0, p);
+      hi0 = glm::max(hi0, p);
+    }
+    const double spacing = 1.2 * glm::length(hi0 - lo0);
+    auto specs = varied_instances(c, opt.instances, 11, opt.instances > 1, false);
+    const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
+    for (std::uint32_t i = 0; i < opt.instances; ++i) {
+      specs[i].clip = clip;
+      specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0, double(i / side) * spacing));
+    }
+    std::unique_ptr<cl::Runtime> rt;
+    std::unique_ptr<cl::Skinner> sk;
+    if (opt.colour == RenderOptions::Colour::kError && opt.against == "kernel") {
+      rt = std::make_unique<cl::Runtime>(opt.device);
+      sk = std::make_unique<cl::Skinner>(*rt, cl::pack_rest(c));
+    }
+    ModelPanels out;
+    std::vector<Panel>& panels = out.panels;
+    for (double t : opt.times)
+      for (const auto& m : opt.methods) {
+        Panel p;
+        char lab[96];
+        std::snprintf(lab, sizeof lab, opt.times.size() > 1 ? "%s  T=%.3f" : "%s", upper(m).c_str(), t);
+        p.label = lab;
+        if (opt.model.find(',') != std::string::npos) p.label = upper(std::filesystem::path(model).stem().string()) + "  " + p.label;
+        std::vector<cl::InstancePalette> pals;
+        for (std::uint32_t i = 0; i < opt.instances; ++i) {
+          const auto pal = moved(instance_palette(c, specs[i], t, palette_method(m)));
+          const auto s = skin_ref(m, mesh, pal);
+          p.pos.insert(p.pos.end(), s.positions.begin(), s.positions.end());
+          p.nrm.insert(p.nrm.end(), s.normals.begin(), s.normals.end());
+          if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel") {
+            const auto pa = moved(instance_palette(c, specs[i], t, palette_method(opt.against)));
+            const auto want = skin_ref(opt.against, mesh, pa);
+            for (std::size_t v = 0; v < V; ++v) p.err.push_back(glm::length(s.positions[v] - want.positions[v]));
+          }
+          pals.push_back(pal);
+        }
+        if (sk) {
+          if (m == "qlb" || m == "dib") throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
+          const cl::Method km = palette_method(m);
+          const auto stride = cl::palette_stride(opt.instances);
+          const auto path = cl::batch_path(km, pals);
+          const auto out = sk->skin(km, cl::Layout::kInstanceMajor, cl::pack_palettes(km, pals, stride, path), opt.instances, stride, false,
+                                    nullptr, cl::Format::kF32, path);
+          for (std::uint32_t i = 0; i < opt.instances; ++i)
+            for (std::size_t v = 0; v < V; ++v) {
+              const std::size_t at = cl::output_index(cl::Layout::kInstanceMajor, i, std::uint32_t(v), 0, std::uint32_t(V), 6);
+              p.err.push_back(glm::length(glm::dvec3(out[at], out[at + 1], out[at + 2]) - p.pos[i * V + v]));
+            }
+        }
+        panels.push_back(std::move(p));
+      }
     for (const auto& p : panels)
       for (const auto& q : p.pos) {
         out.lo = glm::min(out.lo, q);

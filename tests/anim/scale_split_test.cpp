@@ -64,7 +64,7 @@ TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
 // with the reflection in K; posed, the parent's rotation times the mirror's own rotation part.
 TEST(ScaleSplit, MirrorTakesTheRotationNearestItsParents) {
   const glm::dvec3 c(0.2, 1.4, 0.1);
-  for (const glm::dvec3 axis : {glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::normalize(glm::dvec3(1, 2, 3))}) {
+  for (const glm::dvec3& axis : {glm::dvec3(1, 0, 0), glm::dvec3(0, 1, 0), glm::normalize(glm::dvec3(1, 2, 3))}) {
     const glm::dmat3 f = glm::dmat3(1.0) - 2.0 * glm::outerProduct(axis, axis);  // a reflection
     const std::vector<glm::dmat4> m = {glm::dmat4(1.0), glm::dmat4(f)};
     const std::vector<glm::dvec3> bind = {c, c};

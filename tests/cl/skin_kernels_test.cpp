@@ -328,7 +328,8 @@ TEST(Kernels, PerVertexAndPrecomputedSignsGiveDifferentResults) {
   const auto b = dq::from_rotation_translation(glm::angleAxis(2.0, glm::dvec3(0, 1, 0)), glm::dvec3(0, 0.5, 0));
   Workload s;
   s.mesh = mesh;
-  s.pal = {cs::cl::InstancePalette{{}, {a, -b}}};
+  s.pal.resize(1);
+  s.pal[0].dqs = {a, -b};
   cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
   for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
     const Errors e = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
