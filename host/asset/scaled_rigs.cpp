@@ -106,7 +106,7 @@ std::vector<ScaledRig> scaled_rigs() {
   std::vector<ScaledRig> out;
   const Character walker = make_crowd_walker();
 
-  out.push_back({"walker_armature_0.01", "armature scaled 0.01, inverse binds unchanged: every M_j rigid x 0.01 (uniform path)",
+  out.push_back({"walker_armature_0.01", "armature scaled 0.01, inverse binds unchanged: every M_j rigid x 0.01 (shared path)",
                  under_armature(walker, 0.01)});
 
   {

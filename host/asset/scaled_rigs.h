@@ -16,7 +16,7 @@ struct ScaledRig {
   Character character;
 };
 // walker_armature_0.01      the walker under an armature node scaled 0.01, inverse binds unchanged
-//                           (every M_j a rigid motion times 0.01: the uniform path)
+//                           (every M_j a rigid motion times 0.01: the shared path)
 // walker_x100_compensated   the walker at x100 under a x100 armature whose inverse binds compensate it,
 //                           every joint's scale 1 +- 3e-6 (an exporter's unit scale: the rigid path)
 // attachments_x100          boxes rigidly attached under joints of a x100 armature scaled x100 and
