@@ -41,6 +41,8 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
   std::vector<std::size_t> rank(n);
   for (std::size_t k = 0; k < n; ++k) rank[b.order[k]] = k;
   b.parents.resize(n);
+  b.joint_parents.resize(n);
+  for (std::size_t j = 0; j < n; ++j) b.joint_parents[j] = c.joints[j].parent;
   for (std::size_t k = 0; k < n; ++k) {
     const asset::Joint& jt = c.joints[b.order[k]];
     const int p = jt.parent;

@@ -26,6 +26,7 @@ void skinning_matrices(const asset::Character& c, std::span<const glm::dmat4> mo
 struct TwoPhaseBind {
   std::vector<std::size_t> order;  // palette entries, parents first
   std::vector<int> parents;        // in `order` positions
+  std::vector<int> joint_parents;  // in joint order: c.joints[j].parent
   // Every palette entry's inverse bind matrix as a rotation and translation, when all of them are
   // rigid (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.
   std::vector<dq::RigidTransform<double>> inverse_bind_rigid;

@@ -102,7 +102,8 @@ JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dqua
   // Orthogonal up to a scale s (L^T L = s^2 I, det > 0): the rotation is L / s, no eigen solve.
   const double s2 = (ltl[0][0] + ltl[1][1] + ltl[2][2]) / 3.0;
   glm::dquat r;
-  if (det > 0 && s2 > 0 && max_abs_diff(ltl / s2, glm::dmat3(1.0)) <= kRigidScaleTolerance) {
+  const bool scaled_rotation = det > 0 && s2 > 0 && max_abs_diff(ltl / s2, glm::dmat3(1.0)) <= kRigidScaleTolerance;
+  if (scaled_rotation) {
     r = glm::normalize(glm::quat_cast(l / std::sqrt(s2)));
     if (r.w < 0) r = -r;
   } else if (det < 0) {
@@ -119,7 +120,8 @@ JointSplit split_joint(const glm::dmat4& m, const glm::dvec3& c, const glm::dqua
     s.path = ScalePath::kRigid;
     s.singular = glm::dvec3(1.0);
   } else {
-    s.singular = glm::abs(symmetric_eigenvalues(s.scale));
+    // A rotation times a scale has that scale thrice; anything else takes the eigen solve.
+    s.singular = scaled_rotation ? glm::dvec3(std::sqrt(s2)) : glm::abs(symmetric_eigenvalues(s.scale));
     s.degenerate = !(std::abs(det) > kSingularScale * s.singular.x * s.singular.x * s.singular.x);
     const bool uniform = !s.mirrored && !s.degenerate && s.uniform > 0 &&
                          max_abs_diff(s.scale / s.uniform, glm::dmat3(1.0)) <= kRigidScaleTolerance;
@@ -134,6 +136,10 @@ std::string rigid_reason() {
   char buf[64];
   std::snprintf(buf, sizeof buf, "every joint's scale within %g of 1", kRigidScaleTolerance);
   return buf;
+}
+
+std::string path_reason(int deciding_joint, const JointSplit& deciding, const std::string& joint_name) {
+  return deciding_joint < 0 ? rigid_reason() : describe_split(deciding) + " on joint '" + joint_name + "'";
 }
 
 std::string describe_split(const JointSplit& j) {
@@ -158,7 +164,7 @@ std::string describe_split(const JointSplit& j) {
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
                    std::span<const int> parents) {
   const std::size_t n = m.size();
-  thread_local std::vector<JointSplit> js;  // reused: a crowd calls this per instance per frame
+  std::vector<JointSplit>& js = out.joints;  // the caller's memory, reused instance to instance
   thread_local std::vector<char> done;
   js.resize(n);
   done.assign(n, 0);
@@ -179,8 +185,7 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
     // The parent's centre where the scale phase is the parent's (R and K do not depend on the
     // centre; only X's translation moves with it): the scale began above this joint. A root's is the
     // model origin (-1): a scale shared from the root factors out about any centre, and at the origin
-    // the phases' terms have the output's size (a 0.01 armature about the hips' bind position, 1 m
-    // off, cancels to 1e-5 of the result in float).
+    // the phases' terms have the output's size, so float does not cancel them.
     int centre = -1;
     if (ready) {
       const glm::dmat3& kp = js[std::size_t(p)].scale;

@@ -21,14 +21,12 @@
 // describe how the joint itself moves, as for an unscaled rig: a scaled forearm blended with its
 // unscaled upper arm scales the vertices around the elbow. Scaling about the origin (a plain polar
 // split) leaves the scale's translation in the rigid part, and blending that between a bent scaled
-// forearm and its upper arm drifts the elbow by an amount that grows with the limb's distance from
-// the origin (tests/anim/scale_split_test.cpp: 10 units at 100 from the origin). But joints that
-// share one scale (a whole rig under a 0.01 armature, the hand under that forearm) must share one
-// centre too: with a centre each, phase one blends the centres and the rigid parts rotate the
-// offsets (1 - s)(centre - own centre), a bone length, differently (measured: the walker under a 0.01
-// armature 1.6 % of its unscaled diagonal off LBS on blends, at a hundredth of that size). With the
-// shared centre, a common scale is factored out exactly: DLB of the split is the unscaled DLB
-// scaled about that centre.
+// forearm and its upper arm drifts the elbow in proportion to the limb's distance from the origin
+// (tests/anim/scale_split_test.cpp). Joints that share one scale (a whole rig under a 0.01 armature,
+// the hand under that forearm) share one centre too: with a centre each, phase one blends the centres
+// and the rigid parts rotate the offsets (1 - s)(centre - own centre), about a bone length,
+// differently. With the shared centre a common scale factors out exactly: DLB of the split is the
+// unscaled DLB scaled about that centre (README, "Scale", has the figures).
 //
 // Mirrors: R_j is still a rotation and the reflection stays in K_j, which then has one negative
 // eigenvalue. A mirror with equal singular values (scale -1, 1, 1) has no nearest rotation: every
@@ -98,6 +96,7 @@ struct SplitPalette {
   int deciding_joint{-1};             // the joint that set the path (-1: all rigid)
   JointSplit deciding;                // its split
   int singular_joint{-1};             // the first singular joint, -1 if none
+  std::vector<JointSplit> joints;     // every joint's split (its centre's translation)
 };
 // Splits every M_j about its centre (above: bind_position of the joint where its scale begins).
 // `at_least` raises the path (a batch whose other instances need more; dlb-scale always kGeneral).
@@ -106,10 +105,10 @@ struct SplitPalette {
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
                    std::span<const int> parents = {});
 
-// Why the path was taken, for run / validate / inspect: "every joint's scale within 1e-05 of 1",
-// "uniform scale 0.01 on joint 'Hips'", "non-uniform scale or shear on joint 'forearm' (singular
-// values 1.5, 1, 1)", "mirrored joint 'x'". `joint_name(j)` names palette entry j.
-template <class Name> std::string split_reason(const SplitPalette& s, Name joint_name);
+// Why a palette took its path, for run / validate / inspect: rigid_reason() where no joint decided
+// (deciding_joint < 0), else describe_split(deciding) + " on joint 'NAME'": "uniform scale 0.01 on
+// joint 'hips'", "mirror (det < 0; singular values 1, 1, 1) on joint 'shoulder_L'".
+std::string path_reason(int deciding_joint, const JointSplit& deciding, const std::string& joint_name);
 std::string describe_split(const JointSplit& j);
 std::string rigid_reason();
 
@@ -118,11 +117,6 @@ inline glm::dmat4 uniform_matrix(const glm::dvec4& u) {
   glm::dmat4 m(u.x);
   m[3] = glm::dvec4(u.y, u.z, u.w, 1.0);
   return m;
-}
-
-template <class Name> std::string split_reason(const SplitPalette& s, Name joint_name) {
-  if (s.deciding_joint < 0) return rigid_reason();
-  return describe_split(s.deciding) + " on joint '" + joint_name(s.deciding_joint) + "'";
 }
 
 }  // namespace cs::anim

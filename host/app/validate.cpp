@@ -71,10 +71,7 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
   // so the report covers the Service's pose evaluation as well as the kernels. Both are also checked
   // against glTF's own result, LBS of the truth matrices in double.
   const anim::TwoPhaseBind bind = anim::two_phase_bind(c);
-  auto joint_name = [&](std::size_t j) {
-    const std::string& n = c.nodes[std::size_t(c.joints[j].node)].name;
-    return n.empty() ? "#" + std::to_string(j) : n;
-  };
+  auto joint_name = [&](std::size_t j) { return asset::joint_name(c, j); };
   std::vector<char> influencing(c.joints.size(), 0);
   for (const auto& in : mesh.influences)
     for (int k = 0; k < in.count; ++k) influencing[in.joint[std::size_t(k)]] = 1;
@@ -190,9 +187,8 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
     if (m == cl::Method::kLbs) r.path_reason = "lbs";
     else if (decided)
       r.path_reason = (m == cl::Method::kDlbScale ? std::string("dlb-scale always takes the two-phase path; ") : std::string()) +
-                      (decided->deciding_joint < 0 ? anim::rigid_reason()
-                                                   : anim::describe_split(decided->deciding) + " on joint '" +
-                                                         joint_name(std::size_t(decided->deciding_joint)) + "'");
+                      anim::path_reason(decided->deciding_joint, decided->deciding,
+                                        decided->deciding_joint < 0 ? "" : joint_name(std::size_t(decided->deciding_joint)));
     out.push_back(r);
   }
   return out;

@@ -18,12 +18,10 @@ struct Tolerance {
   // Against glTF's own result (LBS of the truth matrices, app::truth_matrices, in double): vertices
   // with one matrix (one influence, or all influences the same matrix) within position_rel; blended
   // vertices with a scaled joint within blend_rel of the diagonal beyond the rotational allowance.
-  // DLB differs from LBS on blends by design (that is its point: no candy wrapper), by up to about
-  // r (1 - cos(theta / 2)) at a distance r from joints whose rotations differ by theta (the chord of
-  // LBS against the arc of DLB): the candy wrapper's 180-degree twist reads 11 % of the diagonal, a
-  // small two-joint strip (SimpleSkin) 7 %. So the check takes what exceeds that allowance, which
-  // a wrong treatment of scale (measured 53 and 0.53 diagonals, issue 08) does by far.
-  // blend_vs_lbs reports every blended vertex without the allowance.
+  // DLB differs from LBS on blends by design (no candy wrapper), by up to about r (1 - cos(theta / 2))
+  // at a distance r from joints whose rotations differ by theta (LBS's chord against DLB's arc), so
+  // the check takes what exceeds that allowance: a wrong treatment of scale does by far. blend_vs_lbs
+  // reports every blended vertex without the allowance.
   double blend_rel{kBlendVsLbs};
   static constexpr double kBlendVsLbs = 0.05;
 };

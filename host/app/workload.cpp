@@ -123,17 +123,12 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   p.uniform.clear();
   p.path = anim::ScalePath::kRigid;
   p.deciding_joint = p.singular_joint = -1;
-  auto sign_against_parent = [&](std::vector<dq::dualquatd>& q) {
-    if (bind && anim::sign_against_parent(*bind, q)) return;
-    thread_local std::vector<int> parents;
-    parents.resize(c.joints.size());
-    for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
-    dq::sign_against_parent<double>(parents, q);
-  };
+  anim::TwoPhaseBind local;
+  const anim::TwoPhaseBind& b = bind_of(c, bind, local);
   auto dlb_signs = [&] {
     for (auto& q : p.dqs)
       if (q.real.w < 0) q = -q;
-    if (method != cl::Method::kDlb) sign_against_parent(p.dqs);
+    if (method != cl::Method::kDlb) anim::sign_against_parent(b, p.dqs);
   };
   thread_local std::vector<anim::Trs> locals;  // reused: a crowd calls this per instance per frame
   if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_rigid.empty()) {
@@ -149,19 +144,14 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   }
   thread_local std::vector<glm::dmat4> m;
   thread_local ProportionSplit prop;
-  anim::TwoPhaseBind local;
-  const anim::TwoPhaseBind& b = bind_of(c, bind, local);
   truth_matrices(c, spec, t, method, &b, m, &prop);
   if (method == cl::Method::kLbs) {
     p.matrices = m;
     return;
   }
-  thread_local std::vector<int> parents;
-  parents.resize(c.joints.size());
-  for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
-  if (prop.rig.empty()) split_to_palette(method, m, b.bind_position, p, parents);
-  else split_to_palette(method, prop.rig, prop.bind_position, p, parents, prop.phase);
-  if (method != cl::Method::kDlb) sign_against_parent(p.dqs);
+  if (prop.rig.empty()) split_to_palette(method, m, b.bind_position, p, b.joint_parents);
+  else split_to_palette(method, prop.rig, prop.bind_position, p, b.joint_parents, prop.phase);
+  if (method != cl::Method::kDlb) anim::sign_against_parent(b, p.dqs);  // split_to_palette made w >= 0
 }
 
 void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, cl::InstancePalette& p,
@@ -186,15 +176,10 @@ void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::spa
 RigScale rig_scale(const asset::Character& c) {
   RigScale out;
   const anim::TwoPhaseBind bind = anim::two_phase_bind(c);
-  std::vector<int> parents(c.joints.size());
-  for (std::size_t j = 0; j < c.joints.size(); ++j) parents[j] = c.joints[j].parent;
   std::vector<char> influencing(c.joints.size(), 0);
   for (std::size_t v = 0; v < c.mesh.vertex_count(); ++v)
     for (int k = 0; k < c.mesh.influence_count[v]; ++k) influencing[c.mesh.joints[v][std::size_t(k)]] = 1;
-  auto name = [&](std::size_t j) {
-    const std::string& n = c.nodes[std::size_t(c.joints[j].node)].name;
-    return n.empty() ? "#" + std::to_string(j) : n;
-  };
+  auto name = [&](std::size_t j) { return asset::joint_name(c, j); };
   std::vector<glm::dvec3> first(c.joints.size());
   std::vector<char> mirrored(c.joints.size(), 0), singular(c.joints.size(), 0);
   bool any_general = false, any_scale = false, seen = false;
@@ -206,14 +191,14 @@ RigScale rig_scale(const asset::Character& c) {
     spec.clip = clip;
     spec.wrap = anim::Wrap::kClamp;
     truth_matrices(c, spec, t, cl::Method::kDlb, &bind, m);
-    anim::split_palette(m, bind.bind_position, anim::ScalePath::kRigid, split, parents);
+    anim::split_palette(m, bind.bind_position, anim::ScalePath::kRigid, split, bind.joint_parents);
     if (split.deciding_joint >= 0 && (split.path > out.path || out.path_reason.empty())) {  // the first sample of the most general path
       out.path = split.path;
-      out.path_reason = anim::describe_split(split.deciding) + " on joint '" + name(std::size_t(split.deciding_joint)) + "' (" + where + ")";
+      out.path_reason = anim::path_reason(split.deciding_joint, split.deciding, name(std::size_t(split.deciding_joint))) + " (" + where + ")";
     }
     for (std::size_t j = 0; j < m.size(); ++j) {
       if (!influencing[j]) continue;
-      const anim::JointSplit js = anim::split_joint(m[j], bind.bind_position[j]);
+      const anim::JointSplit& js = split.joints[j];
       if (js.mirrored) mirrored[j] = 1;
       if (js.degenerate && !singular[j]) {
         singular[j] = 1;

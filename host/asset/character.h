@@ -74,6 +74,12 @@ struct Character {
   bool has_tangents() const { return !mesh.tangents.empty(); }
 };
 
+// Palette entry j's name for messages: its node's name, or "#j" where the node has none.
+inline std::string joint_name(const Character& c, std::size_t j) {
+  const std::string& n = c.nodes[std::size_t(c.joints[j].node)].name;
+  return n.empty() ? "#" + std::to_string(j) : n;
+}
+
 // The rest pose's local transforms (a copy of every node's `rest`).
 std::vector<anim::Trs> rest_locals(const Character& c);
 

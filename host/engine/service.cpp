@@ -335,10 +335,7 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
   std::vector<ScaleReport> out;
   for (const auto& c : impl_->chars) {
     ScaleReport r;
-    auto name = [&](int j) {
-      const std::string& n = c.data.nodes[std::size_t(c.data.joints[std::size_t(j)].node)].name;
-      return n.empty() ? "#" + std::to_string(j) : n;
-    };
+    auto name = [&](int j) { return cs::asset::joint_name(c.data, std::size_t(j)); };
     if (impl_->planned_method == Method::kLbs) r.reason = "lbs";
     const cs::cl::InstancePalette* decided = nullptr;
     for (const auto& b : c.batches) {
@@ -349,8 +346,7 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
       if (b.decided.singular_joint >= 0 && r.singular_joint.empty()) r.singular_joint = name(b.decided.singular_joint);
     }
     if (decided && impl_->planned_method != Method::kLbs) {
-      r.reason = decided->deciding_joint < 0 ? cs::anim::rigid_reason()
-                                             : cs::anim::describe_split(decided->deciding) + " on joint '" + name(decided->deciding_joint) + "'";
+      r.reason = cs::anim::path_reason(decided->deciding_joint, decided->deciding, decided->deciding_joint < 0 ? "" : name(decided->deciding_joint));
       if (impl_->planned_method == Method::kDlbScale) r.reason = "dlb-scale always takes the two-phase path; " + r.reason;
     }
     out.push_back(std::move(r));

@@ -107,7 +107,7 @@ TEST(ScaleSplit, PathFollowsTheMostGeneralJoint) {
   EXPECT_EQ(sp.deciding_joint, 1);
   ASSERT_EQ(sp.uniform.size(), 3u);
   EXPECT_TRUE(sp.scale.empty());
-  EXPECT_EQ(anim::split_reason(sp, [](int j) { return "j" + std::to_string(j); }), "uniform scale 0.01 on joint 'j1'");
+  EXPECT_EQ(anim::path_reason(sp.deciding_joint, sp.deciding, "j1"), "uniform scale 0.01 on joint 'j1'");
   pal[2] = glm::scale(rigid, glm::dvec3(1, 0, 1));
   anim::split_palette(pal, bind, anim::ScalePath::kRigid, sp);
   EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
@@ -115,7 +115,7 @@ TEST(ScaleSplit, PathFollowsTheMostGeneralJoint) {
   pal = {rigid, rigid};
   anim::split_palette(std::span(pal), std::span(bind).first(2), anim::ScalePath::kRigid, sp);
   EXPECT_EQ(sp.path, anim::ScalePath::kRigid);
-  EXPECT_EQ(anim::split_reason(sp, [](int) { return std::string(); }), "every joint's scale within 1e-05 of 1");
+  EXPECT_EQ(anim::path_reason(sp.deciding_joint, sp.deciding, ""), "every joint's scale within 1e-05 of 1");
   anim::split_palette(std::span(pal), std::span(bind).first(2), anim::ScalePath::kGeneral, sp);  // raised by the caller
   EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
   EXPECT_EQ(sp.scale.size(), 2u);

@@ -76,7 +76,11 @@ TEST(ScaledRigs, ReasonsNameTheJointAndItsScale) {
 TEST(ScaledRigs, InspectAndValidateThemAsFiles) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::string dir = cs::test::temp_dir("scaled-rigs");
-  auto r = cs::test::run("gen-assets --scaled-rigs " + dir);
+  auto r = cs::test::run("gen-assets --scaled-rigs " + dir + "/missing");  // a folder that is not there: named
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find(dir + "/missing"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("does not exist"), std::string::npos) << r.out;
+  r = cs::test::run("gen-assets --scaled-rigs " + dir);
   ASSERT_EQ(r.code, 0) << r.out;
   const std::map<std::string, std::string> says = {
       {"walker_armature_0.01", "scale: global uniform 0.01; the dual quaternion methods take the shared path"},

@@ -78,6 +78,9 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
   r = run("--instances 13 --rounds 2 -%16 -%8", "", ab);  // float16 against float8 work-items
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("-%8"), std::string::npos) << r.out;
+  r = run("--instances 16 --rounds 2 - -#shared -#uniform -#general", "", ab);  // the scale paths' kernels
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("-#general"), std::string::npos) << r.out;
   r = run("--instances 16 --rounds 2 --model synthetic:300,20,2 -", "", ab);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("synthetic:300,20,2 dlb f32 N=16, 2 paired rounds"), std::string::npos) << r.out;
@@ -94,6 +97,7 @@ TEST(KernelAb, ComparesVariantsAndRejectsBadArguments) {
       {"@vertex-major", 2, "names no kernel directory"},
       {"- -@sideways", 2, "unknown layout 'sideways'"},
       {"- -%4", 2, "lanes must be 8 or 16"},
+      {"- -#bogus", 2, "unknown scale path 'bogus' (rigid, shared, uniform or general)"},
       {"--method nope -", 2, "unknown method 'nope'"},
       {"--instances many -", 2, "usage:"},
       {"--model walker.glb -", 2, "only synthetic:V,J,K models"},
