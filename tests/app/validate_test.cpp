@@ -161,7 +161,13 @@ TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   const std::string rigs = cs::test::temp_dir("truth-rigs");
   ASSERT_EQ(run("gen-assets --scaled-rigs " + rigs).code, 0);
   const std::string no_scale = mutated_kernels("no-scale", "scale3(dq_point(b, k, rest_position(geom, v)), s)", "dq_point(b, k, rest_position(geom, v))");
-  auto r = run("validate " + rigs + "/walker_armature_0.01.glb --method dlb --instances 2 --frames 1", "CROWDSKIN_KERNEL_DIR=" + no_scale);
+  // The mutated-kernel children build their programs for half a minute under the sanitizers; at
+  // their exit LeakSanitizer's stop-the-world tracer was seen to crash under the suite's load (a
+  // known intermittent sanitizer failure, exit 134 instead of 1), so they skip the leak check only
+  // (the other validate runs keep it).
+  const std::string no_leak_check = "ASAN_OPTIONS=\"${ASAN_OPTIONS:-}:detect_leaks=0\" ";
+  auto r = run("validate " + rigs + "/walker_armature_0.01.glb --method dlb --instances 2 --frames 1",
+               no_leak_check + "CROWDSKIN_KERNEL_DIR=" + no_scale);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("dlb FAILED: position"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("vertices with one matrix"), std::string::npos) << r.out;
@@ -173,7 +179,7 @@ TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   cs::asset::save_gltf(c, rigs + "/big_shoulder.glb");
   const std::string slot0 = mutated_kernels("slot0-scale", "s = fma(CS_VLOAD(0, q), w, s);",
                                             "s = fma(CS_VLOAD(0, palette_at(pal, CS_DQ_UNIFORM_FLOATS, CS_DQ_FLOATS, pjoints, jv[0], i0)), w, s);");
-  r = run("validate " + rigs + "/big_shoulder.glb --method dlb --instances 2 --frames 2", "CROWDSKIN_KERNEL_DIR=" + slot0);
+  r = run("validate " + rigs + "/big_shoulder.glb --method dlb --instances 2 --frames 2", no_leak_check + "CROWDSKIN_KERNEL_DIR=" + slot0);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("blended vertices with a scaled joint"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("vertices with one matrix"), std::string::npos) << r.out;
