@@ -36,7 +36,7 @@ set(CROWDSKIN_CL_DEFS CL_HPP_ENABLE_EXCEPTIONS CL_HPP_TARGET_OPENCL_VERSION=120
     CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_TARGET_OPENCL_VERSION=120)
 
 # Kernels embedded into the library at build time; CROWDSKIN_KERNEL_DIR overrides them at run time.
-file(GLOB CROWDSKIN_KERNEL_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cl ${CMAKE_CURRENT_SOURCE_DIR}/kernels/abi.h)
+file(GLOB CROWDSKIN_KERNEL_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cl ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.h)
 set(CROWDSKIN_EMBEDDED ${CMAKE_CURRENT_BINARY_DIR}/generated/kernels_embedded.cpp)
 add_custom_command(OUTPUT ${CROWDSKIN_EMBEDDED}
   COMMAND ${CMAKE_COMMAND} -DKERNEL_DIR=${CMAKE_CURRENT_SOURCE_DIR}/kernels -DOUT=${CROWDSKIN_EMBEDDED}
@@ -46,37 +46,51 @@ add_custom_command(OUTPUT ${CROWDSKIN_EMBEDDED}
 
 add_library(crowdskin_core
   ${CROWDSKIN_EMBEDDED}
-  host/cl/runtime.cpp
-  host/cl/skinner.cpp
-  host/cl/probe.cpp
+  # asset: characters, clips, glTF in and out, the generated characters
+  host/asset/character.cpp
+  host/asset/clip.cpp
+  host/asset/gltf_import.cpp
+  host/asset/gltf_export.cpp
+  host/asset/generate.cpp
+  host/asset/scaled_rigs.cpp
+  host/asset/synthetic.cpp
+  # ref: the double-precision CPU reference
   host/ref/mesh.cpp
+  host/ref/character_mesh.cpp
   host/ref/lbs.cpp
   host/ref/dlb.cpp
   host/ref/qlb.cpp
   host/ref/dib.cpp
   host/ref/two_phase.cpp
+  # cl: the OpenCL runtime
   host/cl/devices.cpp
   host/cl/errors.cpp
-  host/demo/candy_wrapper.cpp
+  host/cl/runtime.cpp
+  host/cl/probe.cpp
+  # skin: the skinning contract and the Skinner
+  host/skin/contract.cpp
+  host/skin/decode.cpp
+  host/skin/rest.cpp
+  host/skin/scale_split.cpp
+  host/skin/palette.cpp
+  host/skin/variants.cpp
+  host/skin/reference.cpp
+  host/skin/skinner.cpp
+  # anim: poses and crowd palettes
   host/anim/two_phase_palette.cpp
-  host/anim/scale_split.cpp
-  host/anim/clip.cpp
   host/anim/pose.cpp
-  host/asset/gltf_import.cpp
-  host/asset/gltf_export.cpp
-  host/ref/character_mesh.cpp
-  host/asset/generate.cpp
-  host/asset/scaled_rigs.cpp
-  host/asset/synthetic.cpp
-  host/app/workload.cpp
-  host/app/validate.cpp
+  host/anim/crowd.cpp
+  # sched, engine: batches and the Service
   host/sched/plan.cpp
   host/engine/thread_pool.cpp
   host/engine/service.cpp
+  # render, demo, app: pictures, the paper's demo, the commands
+  host/render/raster.cpp
+  host/demo/candy_wrapper.cpp
+  host/app/validate.cpp
   host/app/run.cpp
   host/app/bake.cpp
   host/app/render.cpp
-  host/render/raster.cpp
 )
 target_include_directories(crowdskin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/host ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(crowdskin_core PUBLIC ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS}
@@ -114,6 +128,8 @@ if(CROWDSKIN_BUILD_TESTS)
   find_program(CROWDSKIN_PYTHON3 python3)
   if(CROWDSKIN_PYTHON3)
     add_test(NAME KernelMca.ParsesCallgrindAndSchedulesTheTile COMMAND ${CROWDSKIN_PYTHON3} ${CMAKE_SOURCE_DIR}/scripts/kernel_mca.py --self-test)
+    # The module layering of host/ (docs/ARCHITECTURE.md): no include points up, so no cycle.
+    add_test(NAME Layers.NoModuleIncludesOneAbove COMMAND ${CROWDSKIN_PYTHON3} ${CMAKE_SOURCE_DIR}/scripts/check_layers.py)
   endif()
 endif()
 

@@ -5,12 +5,12 @@
 // device time) and bytes_written/s. Run: build/crowdskin_bench --benchmark_filter=Kernel
 //   --benchmark_out=results.json --benchmark_out_format=json
 #include "app/run.h"
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
 #include "asset/synthetic.h"
 #include "cl/probe.h"
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 
 #include <benchmark/benchmark.h>
 
@@ -46,21 +46,21 @@ const char* workload_name(int w) {
 
 void BM_Kernel(benchmark::State& st) {
   const int w = int(st.range(0));
-  const auto method = cs::cl::kAllMethods[st.range(1)];
+  const auto method = cs::skin::kMethods[std::size_t(st.range(1))].value;
   const auto n = std::uint32_t(st.range(2));
-  const auto layout = cs::cl::Layout(st.range(3));
-  const auto format = cs::cl::Format(st.range(4));
+  const auto layout = cs::skin::Layout(st.range(3));
+  const auto format = cs::skin::Format(st.range(4));
   const bool implicit = st.range(5) != 0;  // skin_dlb_implicit (DLB, vertex-major, f32 only)
-  const auto path = cs::cl::ScalePath(st.range(6));
+  const auto path = cs::skin::ScalePath(st.range(6));
   auto& rt = runtime();
   const auto& c = workload(w);
-  cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
-  const std::uint32_t stride = cs::cl::palette_stride(n);
-  const auto specs = cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale);
-  std::vector<cs::cl::InstancePalette> pal;
-  for (const auto& s : specs) pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
-  const auto kpath = std::max(path, cs::cl::batch_path(method, pal));
-  const auto host = cs::cl::pack_palettes(method, pal, stride, kpath);
+  cs::skin::Skinner sk(rt, cs::skin::pack_rest(c));
+  const std::uint32_t stride = cs::skin::palette_stride(n);
+  const auto specs = cs::anim::varied_instances(c, n, 3, true, method == cs::skin::Method::kDlbScale);
+  std::vector<cs::skin::InstancePalette> pal;
+  for (const auto& s : specs) pal.push_back(cs::anim::instance_palette(c, s, 0.1, method));
+  const auto kpath = std::max(path, cs::skin::batch_path(method, pal));
+  const auto host = cs::skin::pack_palettes(method, pal, stride, kpath);
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   const std::size_t out_bytes = sk.output_floats(layout, n, stride, false, format) * 4;
   // As the Service allocates outputs (huge pages on PoCL); CROWDSKIN_BENCH_PLAIN_OUTPUT=1 for plain
@@ -71,7 +71,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto joints = std::uint32_t(c.joints.size());
   auto launch = [&] {
     return implicit ? sk.enqueue_implicit_dlb(palette, joints, n, stride, out)
-                    : sk.enqueue(method, layout, palette, cs::cl::palette_entries(method, kpath, joints), n, stride, out, false, nullptr, format, kpath);
+                    : sk.enqueue(method, layout, palette, cs::skin::palette_entries(method, kpath, joints), n, stride, out, false, nullptr, format, kpath);
   };
   launch().wait();  // compile, first touch
   double wall_ms = 0;
@@ -88,9 +88,9 @@ void BM_Kernel(benchmark::State& st) {
   st.counters["bytes_written/s"] = benchmark::Counter(double(n) * sk.vertex_count() * 4.0 * sk.stream_floats(false, format),
                                                       benchmark::Counter::kIsIterationInvariantRate);
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
-  st.SetLabel(std::string(workload_name(w)) + " " + cs::cl::method_name(method) + " " +
-              cs::cl::layout_name(layout) + (format == cs::cl::Format::kF32 ? std::string() : std::string("/") + cs::cl::format_name(format)) + (implicit ? "/implicit" : "") +
-              (path != cs::cl::ScalePath::kRigid ? std::string("/") + cs::anim::scale_path_name(path) : std::string()) + " N=" + std::to_string(n));
+  st.SetLabel(std::string(workload_name(w)) + " " + cs::skin::method_name(method) + " " +
+              cs::skin::layout_name(layout) + (format == cs::skin::Format::kF32 ? std::string() : std::string("/") + cs::skin::format_name(format)) + (implicit ? "/implicit" : "") +
+              (path != cs::skin::ScalePath::kRigid ? std::string("/") + cs::skin::scale_path_name(path) : std::string()) + " N=" + std::to_string(n));
 }
 
 // Every kernel x {crowd_walker, synthetic with 4, 1, 2, 8 influences} x 1..4096 instances, instance-major;
@@ -121,18 +121,18 @@ BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond
 // ratios and the median times. Arguments: instances, layout.
 void BM_DlbLbsRatio(benchmark::State& st) {
   const auto n = std::uint32_t(st.range(0));
-  const auto layout = cs::cl::Layout(st.range(1));
+  const auto layout = cs::skin::Layout(st.range(1));
   auto& rt = runtime();
   const auto& c = workload(1);
-  cs::cl::Skinner sk(rt, cs::cl::pack_rest(c));
-  const std::uint32_t stride = cs::cl::palette_stride(n), joints = std::uint32_t(c.joints.size());
-  const auto specs = cs::app::varied_instances(c, n, 3, true, false);
+  cs::skin::Skinner sk(rt, cs::skin::pack_rest(c));
+  const std::uint32_t stride = cs::skin::palette_stride(n), joints = std::uint32_t(c.joints.size());
+  const auto specs = cs::anim::varied_instances(c, n, 3, true, false);
   cl::Buffer pal[2];
-  const cs::cl::Method methods[2] = {cs::cl::Method::kLbs, cs::cl::Method::kDlb};
+  const cs::skin::Method methods[2] = {cs::skin::Method::kLbs, cs::skin::Method::kDlb};
   for (int k = 0; k < 2; ++k) {
-    std::vector<cs::cl::InstancePalette> p;
-    for (const auto& s : specs) p.push_back(cs::app::instance_palette(c, s, 0.1, methods[k]));
-    const auto host = cs::cl::pack_palettes(methods[k], p, stride);
+    std::vector<cs::skin::InstancePalette> p;
+    for (const auto& s : specs) p.push_back(cs::anim::instance_palette(c, s, 0.1, methods[k]));
+    const auto host = cs::skin::pack_palettes(methods[k], p, stride);
     pal[k] = cl::Buffer(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   }
   cl::Buffer out = rt.output_buffer(sk.output_floats(layout, n, stride, false) * 4, CL_MEM_WRITE_ONLY);
@@ -159,7 +159,7 @@ void BM_DlbLbsRatio(benchmark::State& st) {
   st.counters["dlb_over_lbs"] = median(ratio);
   st.counters["lbs_vertices/s"] = verts / median(lbs);
   st.counters["dlb_vertices/s"] = verts / median(dlb);
-  st.SetLabel(std::string("synthetic:5002,54,4 ") + cs::cl::layout_name(layout) + " N=" + std::to_string(n) + ", paired launches");
+  st.SetLabel(std::string("synthetic:5002,54,4 ") + cs::skin::layout_name(layout) + " N=" + std::to_string(n) + ", paired launches");
 }
 BENCHMARK(BM_DlbLbsRatio)->ArgsProduct({{256, 4096}, {0, 1}})->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
@@ -175,9 +175,9 @@ void BM_Roofline(benchmark::State& st) {
   st.counters["write_nt_lanes_even_GB/s"] = r.write_nt_lanes_even_bytes_per_s / 1e9;  // the same, an even line count apart
   st.counters["GFLOP/s"] = r.flops_per_s / 1e9;
   st.counters["fma_chains"] = r.fma_chains;  // the probe's accumulator count that gave it
-  st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))) / 1e6;
-  for (cs::cl::Method m : cs::cl::kAllMethods)  // for bench/summarize.py's per-row fractions
-    st.counters[std::string("flop_per_vertex_") + cs::cl::method_name(m)] = cs::cl::flops_per_vertex(int(m));
+  st.counters["dlb_roofline_Mv/s"] = cs::cl::roofline_vertices_per_s(r, 24, cs::skin::flops_per_vertex(cs::skin::Method::kDlb)) / 1e6;
+  for (cs::skin::Method m : cs::skin::all_methods())  // for bench/summarize.py's per-row fractions
+    st.counters[std::string("flop_per_vertex_") + cs::skin::method_name(m)] = cs::skin::flops_per_vertex(m);
 }
 BENCHMARK(BM_Roofline)->Iterations(1)->Unit(benchmark::kMillisecond);
 }  // namespace
@@ -185,12 +185,12 @@ BENCHMARK(BM_Roofline)->Iterations(1)->Unit(benchmark::kMillisecond);
 namespace {
 // The scheduler end to end: pose evaluation, palette upload, kernels and results ready, per frame.
 void BM_ServiceFrame(benchmark::State& st) {
-  const auto method = cs::cl::kAllMethods[st.range(0)];
+  const auto method = cs::skin::kMethods[std::size_t(st.range(0))].value;
   const auto n = std::uint32_t(st.range(1));
   const auto& c = workload(1);
   crowdskin::Service svc;
   const int ch = svc.add_character(c);
-  cs::app::add_instances(svc, ch, cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale));
+  cs::app::add_instances(svc, ch, cs::anim::varied_instances(c, n, 3, true, method == cs::skin::Method::kDlbScale));
   svc.skin(method);
   svc.finish();
   double t = 0, kernel_ms = 0, pose_ms = 0;
@@ -204,7 +204,7 @@ void BM_ServiceFrame(benchmark::State& st) {
   st.counters["vertices/s"] = benchmark::Counter(double(c.mesh.vertex_count()) * n, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["kernel_ms"] = benchmark::Counter(kernel_ms, benchmark::Counter::kAvgIterations);
   st.counters["pose_ms"] = benchmark::Counter(pose_ms, benchmark::Counter::kAvgIterations);
-  st.SetLabel(std::string("Service end to end synthetic:5002,54,4 ") + cs::cl::method_name(method) + " N=" + std::to_string(n));
+  st.SetLabel(std::string("Service end to end synthetic:5002,54,4 ") + cs::skin::method_name(method) + " N=" + std::to_string(n));
 }
 BENCHMARK(BM_ServiceFrame)->ArgsProduct({{0, 1, 2, 3}, {256, 4096}})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.3);
 
@@ -212,18 +212,18 @@ BENCHMARK(BM_ServiceFrame)->ArgsProduct({{0, 1, 2, 3}, {256, 4096}})->Unit(bench
 // Second argument 1: without the character's bind, so DLB takes the matrix path instead of the dual
 // quaternion one (anim::rigid_dq_skinning), for the comparison.
 void BM_Pose(benchmark::State& st) {
-  const auto method = cs::cl::kAllMethods[st.range(0)];
+  const auto method = cs::skin::kMethods[std::size_t(st.range(0))].value;
   const bool matrix_path = st.range(1) != 0;
   const auto& c = workload(1);
-  const auto specs = cs::app::varied_instances(c, 256, 3, true, method == cs::cl::Method::kDlbScale);
+  const auto specs = cs::anim::varied_instances(c, 256, 3, true, method == cs::skin::Method::kDlbScale);
   const auto bind = cs::anim::two_phase_bind(c);
   double t = 0;
   for (auto _ : st) {
     t += 1.0 / 30;
-    for (const auto& s : specs) benchmark::DoNotOptimize(cs::app::instance_palette(c, s, t, method, matrix_path ? nullptr : &bind));
+    for (const auto& s : specs) benchmark::DoNotOptimize(cs::anim::instance_palette(c, s, t, method, matrix_path ? nullptr : &bind));
   }
   st.counters["instances/s"] = benchmark::Counter(256.0, benchmark::Counter::kIsIterationInvariantRate);
-  st.SetLabel(std::string("pose evaluation, 1 thread, 54 joints, ") + cs::cl::method_name(method) + (matrix_path ? ", matrix path" : ""));
+  st.SetLabel(std::string("pose evaluation, 1 thread, 54 joints, ") + cs::skin::method_name(method) + (matrix_path ? ", matrix path" : ""));
 }
 BENCHMARK(BM_Pose)->ArgsProduct({{0, 1, 2, 3}, {0}})->Args({1, 1})->Args({2, 1})->Unit(benchmark::kMillisecond);
 }  // namespace

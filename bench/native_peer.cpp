@@ -9,9 +9,9 @@
 // major, 4096 instances, AMD EPYC Zen 2: GCC's 64-byte vectors on AVX2 measured 20 M v/s; with the
 // faulty sign mask of before 2026-12-17 (see dlb_lanes), two 8 x 8 register transposes per group
 // 197-228 and the pieces 289 (one run each); the pieces with the mask fixed, 232-236.
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/synthetic.h"
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
@@ -36,8 +36,8 @@ constexpr int L = CS_LANES;
 
 struct Peer {
   cs::ref::Mesh mesh;
-  std::vector<cs::cl::InstancePalette> dq_pal, lbs_pal;
-  cs::cl::RestData rest;
+  std::vector<cs::skin::InstancePalette> dq_pal, lbs_pal;
+  cs::skin::RestData rest;
   std::uint32_t joints{0}, lanes{0};
   std::vector<float> dq, lbs;  // tiled palettes
   float* out{nullptr};
@@ -51,22 +51,22 @@ Peer& peer(std::uint32_t n) {
   if (p) return *p;
   p = std::make_unique<Peer>();
   const auto c = cs::asset::make_synthetic(5002, 54, 4);
-  p->rest = cs::cl::pack_rest(c);
+  p->rest = cs::skin::pack_rest(c);
   p->mesh = cs::ref::to_ref_mesh(c);
   p->joints = std::uint32_t(c.joints.size());
-  p->lanes = cs::cl::palette_stride(n);
-  const auto specs = cs::app::varied_instances(c, n, 3, true, false);
-  std::vector<cs::cl::InstancePalette> d, m;
+  p->lanes = cs::skin::palette_stride(n);
+  const auto specs = cs::anim::varied_instances(c, n, 3, true, false);
+  std::vector<cs::skin::InstancePalette> d, m;
   for (const auto& s : specs) {
-    d.push_back(cs::app::instance_palette(c, s, 0.1, cs::cl::Method::kDlb));
-    m.push_back(cs::app::instance_palette(c, s, 0.1, cs::cl::Method::kLbs));
+    d.push_back(cs::anim::instance_palette(c, s, 0.1, cs::skin::Method::kDlb));
+    m.push_back(cs::anim::instance_palette(c, s, 0.1, cs::skin::Method::kLbs));
   }
-  p->dq = cs::cl::pack_palettes(cs::cl::Method::kDlb, d, p->lanes);
-  p->lbs = cs::cl::pack_palettes(cs::cl::Method::kLbs, m, p->lanes);
+  p->dq = cs::skin::pack_palettes(cs::skin::Method::kDlb, d, p->lanes);
+  p->lbs = cs::skin::pack_palettes(cs::skin::Method::kLbs, m, p->lanes);
   p->dq_pal = std::move(d);
   p->lbs_pal = std::move(m);
   // Large enough for both layouts (instance-major rows padded to 16 floats).
-  p->out_floats = std::size_t(p->lanes) * cs::cl::instance_stride(p->rest.vertex_count, 6);
+  p->out_floats = std::size_t(p->lanes) * cs::skin::instance_stride(p->rest.vertex_count, 6);
   const std::size_t huge = std::size_t(2) << 20, bytes = (p->out_floats * 4 + huge - 1) / huge * huge;
   p->out = static_cast<float*>(std::aligned_alloc(huge, bytes));
   madvise(p->out, bytes, MADV_HUGEPAGE);
@@ -164,7 +164,7 @@ struct Out {
     if (++staged == kTile || v + 1 == p.rest.vertex_count) flush();
   }
   void flush() {
-    const std::size_t stride = cs::cl::instance_stride(p.rest.vertex_count, 6);
+    const std::size_t stride = cs::skin::instance_stride(p.rest.vertex_count, 6);
     float* base = p.out + (std::size_t(blk) * L + h) * stride + std::size_t(first) * 6;
     const std::uint32_t n = staged * 6, full = n / 16 * 16;
     for (std::uint32_t g = 0; g < full; g += 16) {
@@ -307,7 +307,7 @@ double verify(const Peer& p, bool dlb, bool instance_major) {
     for (std::uint32_t v = 0; v < V; ++v) {
       glm::dvec3 got;
       for (int k = 0; k < 3; ++k)
-        got[k] = p.out[cs::cl::output_index(instance_major ? cs::cl::Layout::kInstanceMajor : cs::cl::Layout::kVertexMajor, l, v,
+        got[k] = p.out[cs::skin::output_index(instance_major ? cs::skin::Layout::kInstanceMajor : cs::skin::Layout::kVertexMajor, l, v,
                                             std::uint32_t(k), V, 6)];
       e = std::max(e, glm::length(got - want.positions[v]));
     }

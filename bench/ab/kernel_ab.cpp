@@ -7,7 +7,7 @@
 //            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
 //            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant,
 //            a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
-//            default: cs::cl::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#shared",
+//            default: cs::skin::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#shared",
 //            "#uniform" or "#general" the scale path of DLB and dlb-precomputed (anim/scale_split.h: the rigid
 //            synthetic palettes promoted to it, the same arithmetic as real scales), e.g. "- -#uniform".
 //
@@ -17,9 +17,9 @@
 // swings (10-40 % between runs here) hit both sides of each ratio alike. Separate BM_Kernel runs
 // are not comparable at that noise. Prints, per variant, the median and best M vertices/s and that
 // paired median ratio.
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/synthetic.h"
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -33,14 +33,14 @@ namespace {
 
 struct Variant {
   std::string dir, options, label;
-  cs::cl::Layout layout;
-  std::string lanes;  // "8" or "16"; "" for cs::cl::kernel_lanes()
-  cs::cl::ScalePath path{cs::cl::ScalePath::kRigid};
+  cs::skin::Layout layout;
+  std::string lanes;  // "8" or "16"; "" for cs::skin::kernel_lanes()
+  cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};
 };
 
-cs::cl::ScalePath parse_path(const std::string& s) {
-  for (auto p : {cs::cl::ScalePath::kRigid, cs::cl::ScalePath::kShared, cs::cl::ScalePath::kUniform, cs::cl::ScalePath::kGeneral})
-    if (s == cs::anim::scale_path_name(p)) return p;
+cs::skin::ScalePath parse_path(const std::string& s) {
+  for (auto p : {cs::skin::ScalePath::kRigid, cs::skin::ScalePath::kShared, cs::skin::ScalePath::kUniform, cs::skin::ScalePath::kGeneral})
+    if (s == cs::skin::scale_path_name(p)) return p;
   throw std::invalid_argument("unknown scale path '" + s + "' (rigid, shared, uniform or general)");
 }
 
@@ -58,9 +58,9 @@ int usage(const char* why) {
   return 2;
 }
 
-cs::cl::Layout parse_layout(const std::string& s) {
-  if (s == "instance-major") return cs::cl::Layout::kInstanceMajor;
-  if (s == "vertex-major") return cs::cl::Layout::kVertexMajor;
+cs::skin::Layout parse_layout(const std::string& s) {
+  if (s == "instance-major") return cs::skin::Layout::kInstanceMajor;
+  if (s == "vertex-major") return cs::skin::Layout::kVertexMajor;
   throw std::invalid_argument("unknown layout '" + s + "' (instance-major or vertex-major)");
 }
 
@@ -69,9 +69,9 @@ cs::cl::Layout parse_layout(const std::string& s) {
 int main(int argc, char** argv) try {
   std::uint32_t n = 4096;
   int rounds = 30;
-  auto method = cs::cl::Method::kDlb;
-  auto layout = cs::cl::Layout::kInstanceMajor;
-  auto format = cs::cl::Format::kF32;
+  auto method = cs::skin::Method::kDlb;
+  auto layout = cs::skin::Layout::kInstanceMajor;
+  auto format = cs::skin::Format::kF32;
   std::string model = "synthetic:5002,54,4";
   std::uint32_t mv = 5002, mj = 54, mk = 4;
   std::vector<std::string> specs;
@@ -82,9 +82,9 @@ int main(int argc, char** argv) try {
       const bool has_value = a + 1 < argc;
       if (arg == "--instances" && has_value) n = std::uint32_t(std::stoul(argv[++a]));
       else if (arg == "--rounds" && has_value) rounds = std::stoi(argv[++a]);
-      else if (arg == "--method" && has_value) method = cs::cl::parse_method(argv[++a]);
+      else if (arg == "--method" && has_value) method = cs::skin::parse_method(argv[++a]);
       else if (arg == "--layout" && has_value) layout = parse_layout(argv[++a]);
-      else if (arg == "--format" && has_value) format = cs::cl::parse_format(argv[++a]);
+      else if (arg == "--format" && has_value) format = cs::skin::parse_format(argv[++a]);
       else if (arg == "--model" && has_value) {
         model = argv[++a];
         if (!cs::asset::parse_synthetic(model, &mv, &mj, &mk))
@@ -96,7 +96,7 @@ int main(int argc, char** argv) try {
     if (specs.empty()) return usage("no variants given");
     if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
     for (const auto& s : specs) {
-      Variant v{s, "", s, layout, "", cs::cl::ScalePath::kRigid};
+      Variant v{s, "", s, layout, "", cs::skin::ScalePath::kRigid};
       if (const auto hash = v.dir.rfind('#'); hash != std::string::npos) {
         v.path = parse_path(v.dir.substr(hash + 1));
         v.dir.resize(hash);
@@ -123,25 +123,25 @@ int main(int argc, char** argv) try {
 
   cs::cl::Runtime rt("");
   const auto c = cs::asset::make_synthetic(mv, mj, mk);
-  const std::uint32_t stride = cs::cl::palette_stride(n), joints = std::uint32_t(c.joints.size());
-  std::vector<cs::cl::InstancePalette> pal;
-  for (const auto& s : cs::app::varied_instances(c, n, 3, true, method == cs::cl::Method::kDlbScale))
-    pal.push_back(cs::app::instance_palette(c, s, 0.1, method));
+  const std::uint32_t stride = cs::skin::palette_stride(n), joints = std::uint32_t(c.joints.size());
+  std::vector<cs::skin::InstancePalette> pal;
+  for (const auto& s : cs::anim::varied_instances(c, n, 3, true, method == cs::skin::Method::kDlbScale))
+    pal.push_back(cs::anim::instance_palette(c, s, 0.1, method));
   std::vector<cl::Buffer> palettes;  // per variant: packed for its path
   for (const auto& v : variants) {
-    const auto host = cs::cl::pack_palettes(method, pal, stride, std::max(v.path, cs::cl::batch_path(method, pal)));
+    const auto host = cs::skin::pack_palettes(method, pal, stride, std::max(v.path, cs::skin::batch_path(method, pal)));
     palettes.emplace_back(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   }
-  std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;
+  std::vector<std::unique_ptr<cs::skin::Skinner>> skinners;
   std::size_t out_floats = 0;
   for (const auto& v : variants) {
-    skinners.emplace_back(new cs::cl::Skinner(rt, cs::cl::pack_rest(c)));
+    skinners.emplace_back(new cs::skin::Skinner(rt, cs::skin::pack_rest(c)));
     out_floats = std::max(out_floats, skinners.back()->output_floats(v.layout, n, stride, false, format));
   }
   cl::Buffer out = rt.output_buffer(out_floats * 4, CL_MEM_WRITE_ONLY);
   auto launch = [&](std::size_t k) {
-    const auto path = std::max(variants[k].path, cs::cl::batch_path(method, pal));
-    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palettes[k], cs::cl::palette_entries(method, path, joints), n, stride, out,
+    const auto path = std::max(variants[k].path, cs::skin::batch_path(method, pal));
+    cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palettes[k], cs::skin::palette_entries(method, path, joints), n, stride, out,
                                         false, nullptr, format, path);
     ev.wait();
     return double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
@@ -161,7 +161,7 @@ int main(int argc, char** argv) try {
     for (std::size_t k = 0; k < variants.size(); ++k) t[k].push_back(launch(k));
   const double verts = double(c.mesh.vertex_count()) * n;
   unsetenv("CROWDSKIN_KERNEL_LANES");
-  std::printf("%s %s %s N=%u, %d paired rounds\n", model.c_str(), cs::cl::method_name(method), cs::cl::format_name(format), n, rounds);
+  std::printf("%s %s %s N=%u, %d paired rounds\n", model.c_str(), cs::skin::method_name(method), cs::skin::format_name(format), n, rounds);
   for (std::size_t k = 0; k < variants.size(); ++k) {
     std::vector<double> ratio;
     for (int r = 0; r < rounds; ++r) ratio.push_back(t[0][r] / t[k][r]);

@@ -9,16 +9,8 @@
 
 namespace cs::anim {
 
-void local_to_model(const asset::Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model) {
-  for (std::size_t n = 0; n < c.nodes.size(); ++n) {
-    const glm::dmat4 l = locals[n].matrix();
-    const int p = c.nodes[n].parent;
-    model[n] = p >= 0 ? affine_mul(model[std::size_t(p)], l) : l;
-  }
-}
-
 void skinning_matrices(const asset::Character& c, std::span<const glm::dmat4> model, std::span<glm::dmat4> out) {
-  for (std::size_t j = 0; j < c.joints.size(); ++j) out[j] = affine_mul(model[std::size_t(c.joints[j].node)], c.joints[j].inverse_bind);
+  for (std::size_t j = 0; j < c.joints.size(); ++j) out[j] = dq::affine_mul(model[std::size_t(c.joints[j].node)], c.joints[j].inverse_bind);
 }
 
 bool sign_against_parent(const TwoPhaseBind& bind, std::span<dq::dualquatd> q) {
@@ -57,7 +49,7 @@ TwoPhaseBind two_phase_bind(const asset::Character& c) {
   b.bind_matrix.resize(n);
   b.bind_position.resize(n);
   for (std::size_t j = 0; j < n; ++j) {
-    b.bind_matrix[j] = affine_inverse(c.joints[j].inverse_bind);
+    b.bind_matrix[j] = dq::affine_inverse(c.joints[j].inverse_bind);
     b.bind_position[j] = glm::dvec3(b.bind_matrix[j][3]);
   }
   b.inverse_bind_rigid.reserve(n);
@@ -101,8 +93,8 @@ void sample_locals(const asset::Character& c, int clip, double t, Wrap wrap, std
   out.resize(c.nodes.size());
   for (std::size_t n = 0; n < c.nodes.size(); ++n) out[n] = c.nodes[n].rest;
   if (clip >= 0) {
-    const Clip& cl = c.clips.at(std::size_t(clip));
-    sample_clip(cl, wrap_time(cl, t, wrap), out);
+    const asset::Clip& cl = c.clips.at(std::size_t(clip));
+    asset::sample_clip(cl, asset::wrap_time(cl, t, wrap), out);
   }
 }
 
@@ -115,7 +107,7 @@ Pose evaluate(const asset::Character& c, int clip, double t, Wrap wrap) {
 void evaluate(const asset::Character& c, int clip, double t, Wrap wrap, Pose& p, bool with_skinning) {
   sample_locals(c, clip, t, wrap, p.locals);
   p.model.resize(c.nodes.size());
-  local_to_model(c, p.locals, p.model);
+  asset::local_to_model(c, p.locals, p.model);
   p.skinning.resize(with_skinning ? c.joints.size() : 0);
   if (with_skinning) skinning_matrices(c, p.model, p.skinning);
 }

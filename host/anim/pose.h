@@ -2,8 +2,8 @@
 //
 // Model space: G_n = G_parent(n) * L_n, parents first. Skinning matrix C_j = G_node(j) * IBM_j
 // (glTF 2.0, Section 3.7.3.3; the skinned mesh node's own transform is ignored). The dual quaternion
-// methods split C_j into a scale phase and a rigid part (anim/scale_split.h, app::instance_palette);
-// cl::write_lanes packs the palettes into the kernels' layout.
+// methods split C_j into a scale phase and a rigid part (anim/scale_split.h, anim::instance_palette);
+// skin::write_lanes packs the palettes into the kernels' layout.
 #pragma once
 
 #include "asset/character.h"
@@ -15,14 +15,14 @@
 
 namespace cs::anim {
 
-// Model-space transforms of every node. `locals` has one entry per node.
-void local_to_model(const asset::Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model);
+using asset::Trs;
+using asset::Wrap;
 
 // C_j = G_node(j) * IBM_j for every palette entry (both affine: the loader checks the IBMs' last row).
 void skinning_matrices(const asset::Character& c, std::span<const glm::dmat4> model, std::span<glm::dmat4> out);
 
 // A character's pose-independent palette data, computed once per character (the Service keeps one
-// per character) and passed to every app::instance_palette call.
+// per character) and passed to every anim::instance_palette call.
 struct TwoPhaseBind {
   std::vector<std::size_t> order;  // palette entries, parents first
   std::vector<int> parents;        // in `order` positions
@@ -52,7 +52,7 @@ void sample_locals(const asset::Character& c, int clip, double t, Wrap wrap, std
 // DLB skinning transforms composed as rigid transforms instead of matrices, for rigid rigs:
 // Q_n = Q_parent(n) Q(L_n) over the nodes (Q_n = root Q(L_n) for the top ones), C_j = Q_node(j) IBM_j
 // (`inverse_bind`, TwoPhaseBind::inverse_bind_rigid), as unit dual quaternions. The same transforms
-// as the matrix path's root G_node(j) IBM_j (split by anim::split_joint), up to rounding, at a fraction of the cost
+// as the matrix path's root G_node(j) IBM_j (split by skin::split_joint), up to rounding, at a fraction of the cost
 // (no 4x4 products, no square roots, rotation-translation pairs rather than dual quaternion products
 // along the chain). Returns false, leaving `out` unspecified, when some local scale is not exactly 1
 // or inverse_bind is empty: the caller then takes the matrix path. Signs: real parts as composed

@@ -25,7 +25,7 @@ std::vector<glm::dmat4> rest_absolute_inverse(std::span<const int> parents, std:
   for (std::size_t i = 0; i < parents.size(); ++i) {
     check_parent_order(parents, i);
     const int p = parents[i];
-    a[i] = p >= 0 ? affine_mul(a[std::size_t(p)], rest_relative[i]) : rest_relative[i];
+    a[i] = p >= 0 ? dq::affine_mul(a[std::size_t(p)], rest_relative[i]) : rest_relative[i];
     inv[i] = rigid_inverse(a[i]);  // a product of rigid matrices
   }
   return inv;
@@ -52,7 +52,7 @@ void two_phase_chain(std::span<const int> parents, std::span<const dq::RigidTran
     }
     glm::dmat4 fp(glm::mat3_cast(ap[i].r) * local_scale[i]);  // F'_i = A''_i S_i
     fp[3] = glm::dvec4(ap[i].t, 1.0);
-    scale[i] = affine_mul(fp, rest_absolute_inv[i]);
+    scale[i] = dq::affine_mul(fp, rest_absolute_inv[i]);
     const dq::dualquatd q = dq::to_dualquat(fpp[i] * dq::inverse(ap[i]));  // C''_i = F''_i A''_i^-1
     rigid[i] = q.real.w < 0 ? -q : q;
   }
@@ -91,7 +91,7 @@ TwoPhasePalette two_phase_palette(std::span<const int> parents, std::span<const 
   for (std::size_t i = 0; i < n; ++i) out.rigid_matrix[i] = dq::to_matrix(out.rigid[i]);
   if (validate) {
     out.composed.resize(n);
-    for (std::size_t i = 0; i < n; ++i) out.composed[i] = affine_mul(out.rigid_matrix[i], out.scale[i]);
+    for (std::size_t i = 0; i < n; ++i) out.composed[i] = dq::affine_mul(out.rigid_matrix[i], out.scale[i]);
   }
   return out;
 }

@@ -1,7 +1,7 @@
 #include "app/bake.h"
 
 #include "app/run.h"
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/gltf_export.h"
 #include "engine/crowdskin.h"
 
@@ -99,8 +99,8 @@ BakeResult bake(const BakeOptions& opt) {
   if (!(opt.fps > 0) || !std::isfinite(opt.fps)) throw std::invalid_argument("--fps must be a positive number");
   if (!std::isfinite(opt.time)) throw std::invalid_argument("--time must be finite");
   if (opt.out_dir.empty()) throw std::invalid_argument("bake needs --out DIR");
-  if (opt.glb && opt.vertex_format != cl::Format::kF32)
-    throw std::invalid_argument(std::string("--vertex-format ") + cl::format_name(opt.vertex_format) +
+  if (opt.glb && opt.vertex_format != skin::Format::kF32)
+    throw std::invalid_argument(std::string("--vertex-format ") + skin::format_name(opt.vertex_format) +
                                 " needs --format raw: glTF vertex attributes cannot be half floats or octahedral normals");
   const asset::Character c = load_model(opt.model);
   const int clip = resolve_clip(c, opt.clip);
@@ -119,12 +119,12 @@ BakeResult bake(const BakeOptions& opt) {
   crowdskin::ServiceOptions so;
   so.device = opt.device;
   so.devices = split_devices(opt.device);
-  so.tangents = c.has_tangents() && opt.vertex_format == cl::Format::kF32;  // the packed formats carry none
+  so.tangents = c.has_tangents() && opt.vertex_format == skin::Format::kF32;  // the packed formats carry none
   so.format = opt.vertex_format;
   crowdskin::Service svc(so);
   const int ch = svc.add_character(c);
   const bool vary = opt.instances > 1;
-  auto specs = varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == cl::Method::kDlbScale);
+  auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
   const double spacing = 1.2 * diagonal(c);
   const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
   json instances = json::array();
@@ -143,7 +143,7 @@ BakeResult bake(const BakeOptions& opt) {
     parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset}, {"vertex_count", p.vertex_count}});
   // Each vertex's words, in order (kernels/abi.h): f32 position, normal (tangent); oct16 an f32
   // position and one word of two snorm16 octahedral coordinates; f16 six halves, two per word.
-  const bool half = opt.vertex_format == cl::Format::kF16, oct = opt.vertex_format == cl::Format::kOct16;
+  const bool half = opt.vertex_format == skin::Format::kF16, oct = opt.vertex_format == skin::Format::kOct16;
   json streams = json::array({{{"name", "position"}, {"type", half ? "float16" : "float32"}, {"components", 3}},
                               {{"name", "normal"}, {"type", oct ? "oct16" : half ? "float16" : "float32"}, {"components", oct ? 2 : 3}}});
   if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
@@ -151,14 +151,14 @@ BakeResult bake(const BakeOptions& opt) {
                  {"version", 1},
                  {"model", opt.model},
                  {"model_sha256", sha},
-                 {"method", cl::method_name(opt.method)},
+                 {"method", skin::method_name(opt.method)},
                  {"fps", opt.fps},
                  {"time", opt.time},
                  {"clip", clip >= 0 ? json(c.clips[std::size_t(clip)].name) : json(nullptr)},
                  {"frame_range", {fb, fe}},
                  {"shard", {opt.shard_index, opt.shard_count}},
                  {"vertex_count", svc.vertex_count(ch)},
-                 {"vertex_format", cl::format_name(opt.vertex_format)},
+                 {"vertex_format", skin::format_name(opt.vertex_format)},
                  {"vertex_bytes", svc.stream_floats() * 4},
                  {"instances", instances},
                  {"parts", parts},

@@ -9,7 +9,7 @@
 // are there with the right size.
 #pragma once
 
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 
 #include <cstdint>
 #include <stdexcept>
@@ -26,9 +26,9 @@ struct BakeOptions {
   std::int64_t frame_end{-1};     // one past the last; -1: through the end of the clip
   double time{0};                 // time of frame 0, seconds
   double fps{30};
-  cl::Method method{cl::Method::kDlb};
+  skin::Method method{skin::Method::kDlb};
   bool glb{false};
-  cl::Format vertex_format{cl::Format::kF32};  // raw bakes only: glTF has no half or octahedral attributes
+  skin::Format vertex_format{skin::Format::kF32};  // raw bakes only: glTF has no half or octahedral attributes
   std::uint64_t seed{1};
   std::uint32_t shard_index{0}, shard_count{1};
   std::string device;

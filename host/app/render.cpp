@@ -2,8 +2,9 @@
 
 #include "app/bake.h"
 #include "app/run.h"
-#include "app/workload.h"
-#include "cl/skinner.h"
+#include "anim/crowd.h"
+#include "skin/reference.h"
+#include "skin/skinner.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 #include "render/raster.h"
@@ -22,16 +23,16 @@ namespace {
 
 const std::vector<std::string> kMethods = {"lbs", "dlb", "dlb-precomputed", "dlb-scale", "qlb", "dib"};
 
-cl::Method palette_method(const std::string& m) {
-  if (m == "lbs") return cl::Method::kLbs;
-  if (m == "dlb-precomputed") return cl::Method::kDlbPrecomputed;
-  if (m == "dlb-scale") return cl::Method::kDlbScale;
-  return cl::Method::kDlb;  // dlb, qlb, dib blend the same dual quaternions
+skin::Method palette_method(const std::string& m) {
+  if (m == "lbs") return skin::Method::kLbs;
+  if (m == "dlb-precomputed") return skin::Method::kDlbPrecomputed;
+  if (m == "dlb-scale") return skin::Method::kDlbScale;
+  return skin::Method::kDlb;  // dlb, qlb, dib blend the same dual quaternions
 }
 
-ref::Skinned skin_ref(const std::string& m, const ref::Mesh& mesh, const cl::InstancePalette& p) {
+ref::Skinned skin_ref(const std::string& m, const ref::Mesh& mesh, const skin::InstancePalette& p) {
   const ref::RigidBlend blend = m == "qlb" ? ref::RigidBlend::kQlb : m == "dib" ? ref::RigidBlend::kDib : ref::RigidBlend::kDlb;
-  return reference_skin(palette_method(m), mesh, p, blend);
+  return skin::reference_skin(palette_method(m), mesh, p, blend);
 }
 
 std::string upper(std::string s) {
@@ -98,7 +99,7 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
     for (auto& p : mesh.positions) p += opt.root_offset;
     const glm::dmat4 shift = glm::translate(glm::dmat4(1.0), opt.root_offset), unshift = glm::inverse(shift);
     const dq::dualquatd dshift = dq::from_rotation_translation(dq::Quat<double>(1, 0, 0, 0), opt.root_offset);
-    auto moved = [&](cl::InstancePalette p) {
+    auto moved = [&](skin::InstancePalette p) {
       for (auto& m : p.matrices) m = shift * m * unshift;
       for (auto& q : p.dqs) q = dshift * q * dq::conjugate_quat(dshift);
       for (auto& u : p.uniform) u = glm::dvec4(u.x, glm::dvec3(u.y, u.z, u.w) + (1.0 - u.x) * opt.root_offset);  // T s T^-1
@@ -111,17 +112,17 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
       hi0 = glm::max(hi0, p);
     }
     const double spacing = 1.2 * glm::length(hi0 - lo0);
-    auto specs = varied_instances(c, opt.instances, 11, opt.instances > 1, false);
+    auto specs = anim::varied_instances(c, opt.instances, 11, opt.instances > 1, false);
     const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
     for (std::uint32_t i = 0; i < opt.instances; ++i) {
       specs[i].clip = clip;
       specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0, double(i / side) * spacing));
     }
     std::unique_ptr<cl::Runtime> rt;
-    std::unique_ptr<cl::Skinner> sk;
+    std::unique_ptr<skin::Skinner> sk;
     if (opt.colour == RenderOptions::Colour::kError && opt.against == "kernel") {
       rt = std::make_unique<cl::Runtime>(opt.device);
-      sk = std::make_unique<cl::Skinner>(*rt, cl::pack_rest(c));
+      sk = std::make_unique<skin::Skinner>(*rt, skin::pack_rest(c));
     }
     ModelPanels out;
     std::vector<Panel>& panels = out.panels;
@@ -132,14 +133,14 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
         std::snprintf(lab, sizeof lab, opt.times.size() > 1 ? "%s  T=%.3f" : "%s", upper(m).c_str(), t);
         p.label = lab;
         if (opt.model.find(',') != std::string::npos) p.label = upper(std::filesystem::path(model).stem().string()) + "  " + p.label;
-        std::vector<cl::InstancePalette> pals;
+        std::vector<skin::InstancePalette> pals;
         for (std::uint32_t i = 0; i < opt.instances; ++i) {
-          const auto pal = moved(instance_palette(c, specs[i], t, palette_method(m)));
+          const auto pal = moved(anim::instance_palette(c, specs[i], t, palette_method(m)));
           const auto s = skin_ref(m, mesh, pal);
           p.pos.insert(p.pos.end(), s.positions.begin(), s.positions.end());
           p.nrm.insert(p.nrm.end(), s.normals.begin(), s.normals.end());
           if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel") {
-            const auto pa = moved(instance_palette(c, specs[i], t, palette_method(opt.against)));
+            const auto pa = moved(anim::instance_palette(c, specs[i], t, palette_method(opt.against)));
             const auto want = skin_ref(opt.against, mesh, pa);
             for (std::size_t v = 0; v < V; ++v) p.err.push_back(glm::length(s.positions[v] - want.positions[v]));
           }
@@ -147,14 +148,14 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
         }
         if (sk) {
           if (m == "qlb" || m == "dib") throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
-          const cl::Method km = palette_method(m);
-          const auto stride = cl::palette_stride(opt.instances);
-          const auto path = cl::batch_path(km, pals);
-          const auto out = sk->skin(km, cl::Layout::kInstanceMajor, cl::pack_palettes(km, pals, stride, path), opt.instances, stride, false,
-                                    nullptr, cl::Format::kF32, path);
+          const skin::Method km = palette_method(m);
+          const auto stride = skin::palette_stride(opt.instances);
+          const auto path = skin::batch_path(km, pals);
+          const auto out = sk->skin(km, skin::Layout::kInstanceMajor, skin::pack_palettes(km, pals, stride, path), opt.instances, stride, false,
+                                    nullptr, skin::Format::kF32, path);
           for (std::uint32_t i = 0; i < opt.instances; ++i)
             for (std::size_t v = 0; v < V; ++v) {
-              const std::size_t at = cl::output_index(cl::Layout::kInstanceMajor, i, std::uint32_t(v), 0, std::uint32_t(V), 6);
+              const std::size_t at = skin::output_index(skin::Layout::kInstanceMajor, i, std::uint32_t(v), 0, std::uint32_t(V), 6);
               p.err.push_back(glm::length(glm::dvec3(out[at], out[at + 1], out[at + 2]) - p.pos[i * V + v]));
             }
         }

@@ -1,6 +1,6 @@
 #include "app/run.h"
 
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/gltf_import.h"
 #include "asset/synthetic.h"
 #include "cl/devices.h"
@@ -19,7 +19,7 @@ asset::Character load_model(const std::string& model) {
   return asset::load_gltf(model);
 }
 
-int add_instances(crowdskin::Service& svc, int ch, const std::vector<InstanceSpec>& specs) {
+int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs) {
   int first = -1;
   for (const auto& s : specs) {
     crowdskin::InstanceDesc d;
@@ -27,7 +27,7 @@ int add_instances(crowdskin::Service& svc, int ch, const std::vector<InstanceSpe
     d.clip = s.clip;
     d.time_offset = s.time_offset;
     d.speed = s.speed;
-    d.loop = s.wrap == anim::Wrap::kLoop;
+    d.loop = s.wrap == asset::Wrap::kLoop;
     d.root = s.root;
     d.proportions = s.proportion;
     const int id = svc.add_instance(d);
@@ -88,14 +88,14 @@ RunResult run_crowd(const RunOptions& opt) {
   // that the machine's swings hit all methods of a frame alike and the ratio to LBS can be taken per
   // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches.
   struct PerMethod {
-    cl::Method m;
+    skin::Method m;
     std::unique_ptr<crowdskin::Service> svc;
     std::vector<double> wall, kernel, pose, overlap;
     double sum_wall{0}, sum_kernel{0};
     std::uint32_t batches{0};
   };
   std::vector<PerMethod> runs;
-  for (cl::Method m : opt.methods) {
+  for (skin::Method m : opt.methods) {
     crowdskin::ServiceOptions so;
     so.device = opt.device;
     so.devices = several;
@@ -109,7 +109,7 @@ RunResult run_crowd(const RunOptions& opt) {
     pm.svc = std::make_unique<crowdskin::Service>(so);
     res.device = pm.svc->device().name;
     const int ch = pm.svc->add_character(c);
-    add_instances(*pm.svc, ch, varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale));
+    add_instances(*pm.svc, ch, anim::varied_instances(c, opt.instances, opt.seed, true, m == skin::Method::kDlbScale));
     pm.svc->skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
     pm.svc->finish();
     runs.push_back(std::move(pm));
@@ -128,12 +128,12 @@ RunResult run_crowd(const RunOptions& opt) {
       pm.batches = st.batches;
     }
     if (opt.progress) std::fprintf(stderr, "\rframe %u/%u  %.1f ms/frame (%s)   ", f + 1, opt.frames, runs.back().wall.back(),
-                                   cl::method_name(runs.back().m));
+                                   skin::method_name(runs.back().m));
   }
   if (opt.progress) std::fprintf(stderr, "\n");
   const PerMethod* lbs = nullptr;
   for (const PerMethod& pm : runs)
-    if (pm.m == cl::Method::kLbs) lbs = &pm;
+    if (pm.m == skin::Method::kLbs) lbs = &pm;
   for (const PerMethod& pm : runs) {
     RunReport r;
     r.method = pm.m;
@@ -149,7 +149,7 @@ RunResult run_crowd(const RunOptions& opt) {
     r.scale = pm.svc->scale_paths().at(0);
     if (res.roofline.flops_per_s > 0) {
       const double bytes = 4.0 * pm.svc->stream_floats();
-      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, cl::flops_per_vertex(int(pm.m), int(r.scale.path)));
+      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, skin::flops_per_vertex(pm.m, r.scale.path));
       r.fraction_of_roofline = r.kernel_vps / r.roofline_vps;
     }
     if (lbs) {
@@ -168,7 +168,7 @@ std::string run_json(const RunResult& r) {
   o.precision(6);
   o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
-    << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << cl::format_name(r.format) << "\", \"max_batch\": " << r.max_batch
+    << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << skin::format_name(r.format) << "\", \"max_batch\": " << r.max_batch
     << "}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
     << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s
     << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s
@@ -176,12 +176,12 @@ std::string run_json(const RunResult& r) {
     << ", \"fma_chains\": " << r.roofline.fma_chains << "}, \"methods\": [";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {
     const auto& m = r.reports[k];
-    o << (k ? ", " : "") << "{\"method\": \"" << cl::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
+    o << (k ? ", " : "") << "{\"method\": \"" << skin::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
       << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs
       << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches
-      << ", \"scale_path\": \"" << anim::scale_path_name(m.scale.path) << "\", \"scale_path_reason\": \"" << cl::json_escape(m.scale.reason)
+      << ", \"scale_path\": \"" << skin::scale_path_name(m.scale.path) << "\", \"scale_path_reason\": \"" << cl::json_escape(m.scale.reason)
       << "\", \"singular_joint\": \"" << cl::json_escape(m.scale.singular_joint) << "\", \"devices\": [";
     for (std::size_t d = 0; d < m.devices.size(); ++d)
       o << (d ? ", " : "") << "{\"name\": \"" << cl::json_escape(m.devices[d].name) << "\", \"instances\": " << m.devices[d].instances
@@ -215,11 +215,11 @@ std::string run_table(const RunResult& r) {
     if (m.ratio_to_lbs > 0) std::snprintf(ratio, sizeof ratio, "%.3f", m.ratio_to_lbs);
     char roof[32] = "n/a";
     if (m.roofline_vps > 0) std::snprintf(roof, sizeof roof, "%.0f%%", 100 * m.fraction_of_roofline);
-    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9s %9s\n", cl::method_name(m.method), m.kernel_vps / 1e6,
+    std::snprintf(line, sizeof line, "%-16s %14.1f %14.1f %10.2f %10.2f %10.2f %10.2f %9s %9s\n", skin::method_name(m.method), m.kernel_vps / 1e6,
                   m.end_to_end_vps / 1e6, m.ms_per_frame, m.kernel_ms_per_frame, m.pose_ms_per_frame, m.overlap_ms_per_frame, ratio, roof);
     o << line;
-    if (m.method != cl::Method::kLbs && (m.scale.path != anim::ScalePath::kRigid || !m.scale.singular_joint.empty()))
-      o << "    scale path " << anim::scale_path_name(m.scale.path) << ": " << m.scale.reason
+    if (m.method != skin::Method::kLbs && (m.scale.path != skin::ScalePath::kRigid || !m.scale.singular_joint.empty()))
+      o << "    scale path " << skin::scale_path_name(m.scale.path) << ": " << m.scale.reason
         << (m.scale.singular_joint.empty() ? "" : "; singular (zero scale) joint '" + m.scale.singular_joint + "'") << "\n";
     if (m.devices.size() > 1)
       for (const auto& d : m.devices) {

@@ -1,7 +1,7 @@
 // `crowdskin run`: animate and skin a crowd with the Service and report throughput per method.
 #pragma once
 
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "cl/probe.h"
 #include "engine/crowdskin.h"
 
@@ -16,14 +16,14 @@ struct RunOptions {
   std::uint32_t instances{1000};
   std::uint32_t frames{60};
   double fps{30};
-  std::vector<cl::Method> methods{cl::kAllMethods, cl::kAllMethods + 4};
+  std::vector<skin::Method> methods{skin::all_methods()};
   std::string device;  // a selector, or several separated by commas (the work is split between them)
   std::uint64_t seed{1};
   bool progress{false};  // a progress line on stderr
   std::size_t memory_cap{0};  // bytes for all device buffers of the run, shared equally by the methods' Services
                               // (0: ServiceOptions' default share of each device's global memory)
-  cl::Layout layout{cl::Layout::kInstanceMajor};
-  cl::Format format{cl::Format::kF32};
+  skin::Layout layout{skin::Layout::kInstanceMajor};
+  skin::Format format{skin::Format::kF32};
   // Instances per batch (0: as large as memory allows). Unset: 256 where some device is not a CPU, so
   // that the host evaluates one batch's poses while the device skins the previous one; 0 where every
   // device is a CPU, whose cores the pose threads would take from the kernels (measured, 4096
@@ -33,7 +33,7 @@ struct RunOptions {
 };
 
 struct RunReport {
-  cl::Method method{cl::Method::kDlb};
+  skin::Method method{skin::Method::kDlb};
   double kernel_vps{0};      // skinned vertices per second of kernel time
   double end_to_end_vps{0};  // per second of wall time (pose evaluation, upload, kernels, results ready)
   double ms_per_frame{0};    // median wall time per frame
@@ -55,7 +55,7 @@ struct RunResult {
   std::string device, model;
   cl::Roofline roofline;  // measured at the start of the run (roofline probes), 0 when skipped
   std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};
-  cl::Format format{cl::Format::kF32};
+  skin::Format format{skin::Format::kF32};
   std::uint32_t max_batch{0};  // instances per batch the run used (0: as large as memory allows)
   std::vector<RunReport> reports;
 };
@@ -70,7 +70,7 @@ std::string run_table(const RunResult& r);
 asset::Character load_model(const std::string& model);
 
 // Adds `specs` as instances of character `ch` to `svc`; returns the first instance id.
-int add_instances(crowdskin::Service& svc, int ch, const std::vector<InstanceSpec>& specs);
+int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs);
 
 // "0,1" -> {"0", "1"}; a selector without commas -> {} (the single-device path).
 std::vector<std::string> split_devices(const std::string& sel);

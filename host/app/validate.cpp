@@ -4,6 +4,9 @@
 #include "cl/devices.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
+#include "skin/decode.h"
+#include "skin/reference.h"
+#include "skin/skinner.h"
 
 #include <cmath>
 #include <cstdio>
@@ -11,14 +14,14 @@
 
 namespace cs::app {
 
-Tolerance tolerance_for(cl::Method m, cl::Format f) {
+Tolerance tolerance_for(skin::Method m, skin::Format f) {
   Tolerance t;
-  if (m == cl::Method::kDlbScale) t.position_rel = 2e-5;  // two blends chained
-  if (f == cl::Format::kOct16) t.normal_deg = 0.02;      // snorm16 octahedral quantisation (about 0.005 deg)
+  if (m == skin::Method::kDlbScale) t.position_rel = 2e-5;  // two blends chained
+  if (f == skin::Format::kOct16) t.normal_deg = 0.02;      // snorm16 octahedral quantisation (about 0.005 deg)
   // Half rounding: at most 2^-11 of each coordinate, so sqrt(3) 2^-11 = 8.5e-4 of the largest one
   // for the vector; validate's instances are in model space, where no coordinate exceeds the
   // diagonal (a crowd placed far from the origin loses more: see README).
-  if (f == cl::Format::kF16) t.position_rel = 1e-3;
+  if (f == skin::Format::kF16) t.position_rel = 1e-3;
   return t;
 }
 
@@ -64,7 +67,7 @@ std::string MethodReport::failure() const {
 
 std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, const ValidateOptions& opt) {
   const ref::Mesh mesh = ref::to_ref_mesh(c);
-  cl::Skinner sk(rt, cl::pack_rest(c));
+  skin::Skinner sk(rt, skin::pack_rest(c));
   const double diag = diagonal(mesh);
   // The kernels run on the palettes the Service builds (its bind paths: rigid dual quaternions for
   // DLB, the locals for two-phase); the reference skins the model-matrix palettes, a separate path,
@@ -80,32 +83,32 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
   std::vector<char> joint_scaled;
   std::vector<glm::dquat> joint_rotation;
   std::vector<glm::dvec3> joint_position;
-  for (cl::Method m : opt.methods) {
+  for (skin::Method m : opt.methods) {
     MethodReport r;
     r.method = m;
     r.tolerance = tolerance_for(m, opt.format);
     r.tolerance.blend_rel = opt.blend_rel;
-    const auto specs = varied_instances(c, opt.instances, opt.seed, true, m == cl::Method::kDlbScale);
-    const std::uint32_t stride = cl::palette_stride(opt.instances);
+    const auto specs = anim::varied_instances(c, opt.instances, opt.seed, true, m == skin::Method::kDlbScale);
+    const std::uint32_t stride = skin::palette_stride(opt.instances);
     const std::uint32_t S = sk.stream_floats(false, opt.format), V = sk.vertex_count();
     double sum = 0;
-    const cl::InstancePalette* decided = nullptr;
-    std::vector<cl::InstancePalette> keep(1);
+    const skin::InstancePalette* decided = nullptr;
+    std::vector<skin::InstancePalette> keep(1);
     for (std::uint32_t f = 0; f < opt.frames; ++f) {
       const double t = f / opt.fps;
-      std::vector<cl::InstancePalette> pal;
-      for (const auto& s : specs) pal.push_back(instance_palette(c, s, t, m, &bind));
-      const auto path = cl::batch_path(m, pal);
+      std::vector<skin::InstancePalette> pal;
+      for (const auto& s : specs) pal.push_back(anim::instance_palette(c, s, t, m, &bind));
+      const auto path = skin::batch_path(m, pal);
       for (const auto& p : pal)
-        if (m != cl::Method::kLbs && (!decided || cl::kernel_path(m, p.path) > r.path)) {
-          r.path = cl::kernel_path(m, p.path);
+        if (m != skin::Method::kLbs && (!decided || skin::kernel_path(m, p.path) > r.path)) {
+          r.path = skin::kernel_path(m, p.path);
           keep[0] = p;
           decided = &keep[0];
         }
-      const auto res = sk.skin(m, opt.layout, cl::pack_palettes(m, pal, stride, path), opt.instances, stride, false, nullptr, opt.format, path);
+      const auto res = sk.skin(m, opt.layout, skin::pack_palettes(m, pal, stride, path), opt.instances, stride, false, nullptr, opt.format, path);
       for (std::uint32_t i = 0; i < opt.instances; ++i) {
-        const auto want = reference_skin(m, mesh, instance_palette(c, specs[i], t, m));
-        truth_matrices(c, specs[i], t, m, &bind, truth);
+        const auto want = skin::reference_skin(m, mesh, anim::instance_palette(c, specs[i], t, m));
+        anim::truth_matrices(c, specs[i], t, m, &bind, truth);
         const auto gltf = ref::skin_lbs(mesh, truth);
         ref::Mesh posed;  // the truth checks are relative to the skinned result's diagonal (a 0.01 armature: a hundredth)
         posed.positions = gltf.positions;
@@ -115,16 +118,16 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
         joint_position.resize(truth.size());
         for (std::size_t j = 0; j < truth.size(); ++j) {
           if (!influencing[j]) continue;
-          const auto js = anim::split_joint(truth[j], bind.bind_position[j]);
-          joint_scaled[j] = js.path != anim::ScalePath::kRigid;
+          const auto js = skin::split_joint(truth[j], bind.bind_position[j]);
+          joint_scaled[j] = js.path != skin::ScalePath::kRigid;
           joint_rotation[j] = js.rigid.r;
           joint_position[j] = glm::dvec3(truth[j] * glm::dvec4(bind.bind_position[j], 1.0));
           if (r.singular_joint.empty() && js.degenerate) r.singular_joint = joint_name(j);
         }
         for (std::uint32_t v = 0; v < V; ++v) {
           float words[CS_STREAM_FLOATS_TANGENTS];
-          for (std::uint32_t k = 0; k < S; ++k) words[k] = res[cl::output_index(opt.layout, i, v, k, V, S)];
-          const auto d = cl::decode_vertex(opt.format, words);
+          for (std::uint32_t k = 0; k < S; ++k) words[k] = res[skin::output_index(opt.layout, i, v, k, V, S)];
+          const auto d = skin::decode_vertex(opt.format, words);
           const glm::dvec3 p(d.position), n(d.normal);
           const bool finite = std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) && std::isfinite(n.x) && std::isfinite(n.y) &&
                               std::isfinite(n.z);
@@ -170,7 +173,7 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
               std::string w = "vertex " + std::to_string(v) + " of instance " + std::to_string(i) + " at t " + std::to_string(t).substr(0, 5) + ", joints";
               for (int k = 0; k < in.count; ++k) {
                 const std::size_t j = in.joint[std::size_t(k)];
-                const auto js = anim::split_joint(truth[j], bind.bind_position[j]);
+                const auto js = skin::split_joint(truth[j], bind.bind_position[j]);
                 char buf[160];
                 std::snprintf(buf, sizeof buf, " '%s' (weight %.3g, scale %.4g %.4g %.4g%s)", joint_name(j).c_str(), in.weight[std::size_t(k)],
                               js.singular.x, js.singular.y, js.singular.z, js.mirrored ? ", mirrored" : "");
@@ -184,10 +187,10 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
     }
     r.mean_abs = r.vertices_checked ? sum / double(r.vertices_checked) : 0.0;
     r.max_rel = r.max_abs / diag;
-    if (m == cl::Method::kLbs) r.path_reason = "lbs";
+    if (m == skin::Method::kLbs) r.path_reason = "lbs";
     else if (decided)
-      r.path_reason = (m == cl::Method::kDlbScale ? std::string("dlb-scale always takes the two-phase path; ") : std::string()) +
-                      anim::path_reason(decided->deciding_joint, decided->deciding,
+      r.path_reason = (m == skin::Method::kDlbScale ? std::string("dlb-scale always takes the two-phase path; ") : std::string()) +
+                      skin::path_reason(decided->deciding_joint, decided->deciding,
                                         decided->deciding_joint < 0 ? "" : joint_name(std::size_t(decided->deciding_joint)));
     out.push_back(r);
   }
@@ -200,19 +203,19 @@ std::string validate_json(const cl::Runtime& rt, const std::string& model, const
   o.precision(9);
   o << "{\"device\": \"" << cl::json_escape(rt.info().name) << "\", \"platform\": \"" << cl::json_escape(rt.info().platform_name)
     << "\", \"model\": \"" << cl::json_escape(model) << "\", \"instances\": " << opt.instances << ", \"frames\": " << opt.frames
-    << ", \"layout\": \"" << cl::layout_name(opt.layout) << "\", \"format\": \"" << cl::format_name(opt.format)
+    << ", \"layout\": \"" << skin::layout_name(opt.layout) << "\", \"format\": \"" << skin::format_name(opt.format)
     << "\", \"methods\": {";
   bool all = true;
   for (std::size_t k = 0; k < reports.size(); ++k) {
     const auto& r = reports[k];
     all &= r.pass();
-    o << (k ? ", " : "") << "\"" << cl::method_name(r.method) << "\": {\"max_abs_position_error\": " << r.max_abs
+    o << (k ? ", " : "") << "\"" << skin::method_name(r.method) << "\": {\"max_abs_position_error\": " << r.max_abs
       << ", \"mean_abs_position_error\": " << r.mean_abs << ", \"max_rel_position_error\": " << r.max_rel
       << ", \"max_normal_angle_deg\": " << r.max_normal_deg << ", \"non_finite\": " << r.non_finite
       << ", \"vertices_checked\": " << r.vertices_checked << ", \"rigid_vs_lbs\": " << r.rigid_vs_lbs << ", \"blend_vs_lbs\": " << r.blend_vs_lbs
       << ", \"scaled_blend_vs_lbs\": " << r.scaled_blend_vs_lbs << ", \"rigid_vertices\": " << r.rigid_vertices << ", \"blend_vertices\": "
       << r.blend_vertices << ", \"scaled_blend_vertices\": " << r.scaled_blend_vertices << ", \"worst_blend\": \""
-      << cl::json_escape(r.worst_blend) << "\", \"scale_path\": \"" << anim::scale_path_name(r.path) << "\", \"scale_path_reason\": \""
+      << cl::json_escape(r.worst_blend) << "\", \"scale_path\": \"" << skin::scale_path_name(r.path) << "\", \"scale_path_reason\": \""
       << cl::json_escape(r.path_reason) << "\", \"singular_joint\": \"" << cl::json_escape(r.singular_joint)
       << "\", \"tolerance\": {\"max_rel_position_error\": " << r.tolerance.position_rel << ", \"max_normal_angle_deg\": " << r.tolerance.normal_deg
       << ", \"rigid_vs_lbs\": " << r.tolerance.position_rel << ", \"scaled_blend_vs_lbs\": " << r.tolerance.blend_rel << "}, \"pass\": "
@@ -227,15 +230,15 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
   std::ostringstream o;
   char line[512];
   o << "model " << model << "\ndevice " << rt.info().name << " (" << rt.info().platform_name << ")\n"
-    << opt.instances << " instances x " << opt.frames << " frames, " << cl::layout_name(opt.layout) << " output, "
-    << cl::format_name(opt.format) << "; the device skins the Service's palettes, the reference the model-matrix ones\n";
+    << opt.instances << " instances x " << opt.frames << " frames, " << skin::layout_name(opt.layout) << " output, "
+    << skin::format_name(opt.format) << "; the device skins the Service's palettes, the reference the model-matrix ones\n";
   std::snprintf(line, sizeof line, "%-16s %10s %10s %10s %9s %9s %10s %10s %10s %8s  %s\n", "method", "max |dp|", "mean |dp|", "max/diag",
                 "normal deg", "non-fin.", "1-mat/lbs", "blend/lbs", "scaled/lbs", "path", "verdict (tolerances)");
   o << line;
   for (const auto& r : reports) {
     std::snprintf(line, sizeof line, "%-16s %10.3e %10.3e %10.3e %9.4f %9zu %10.3e %10.3e %10.3e %8s  %s (%.0e, %.2f deg; scaled blends %.3g)\n",
-                  cl::method_name(r.method), r.max_abs, r.mean_abs, r.max_rel, r.max_normal_deg, r.non_finite, r.rigid_vs_lbs, r.blend_vs_lbs,
-                  r.scaled_blend_vs_lbs, anim::scale_path_name(r.path), r.pass() ? "pass" : "FAIL", r.tolerance.position_rel, r.tolerance.normal_deg,
+                  skin::method_name(r.method), r.max_abs, r.mean_abs, r.max_rel, r.max_normal_deg, r.non_finite, r.rigid_vs_lbs, r.blend_vs_lbs,
+                  r.scaled_blend_vs_lbs, skin::scale_path_name(r.path), r.pass() ? "pass" : "FAIL", r.tolerance.position_rel, r.tolerance.normal_deg,
                   r.tolerance.blend_rel);
     o << line;
   }
@@ -244,9 +247,9 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
        "with one matrix (must match), blend = the others (DLB differs there by design), scaled = blended vertices with a scaled joint,\n"
        "beyond DLB's rotational difference r (1 - cos(theta / 2)) (must be within the blend limit)\n";
   for (const auto& r : reports) {
-    if (r.method != cl::Method::kLbs) o << cl::method_name(r.method) << " path " << anim::scale_path_name(r.path) << ": " << r.path_reason << "\n";
-    if (!r.singular_joint.empty()) o << cl::method_name(r.method) << ": singular matrix (zero scale) on joint '" << r.singular_joint << "'\n";
-    if (!r.pass()) o << cl::method_name(r.method) << " FAILED: " << r.failure() << "\n";
+    if (r.method != skin::Method::kLbs) o << skin::method_name(r.method) << " path " << skin::scale_path_name(r.path) << ": " << r.path_reason << "\n";
+    if (!r.singular_joint.empty()) o << skin::method_name(r.method) << ": singular matrix (zero scale) on joint '" << r.singular_joint << "'\n";
+    if (!r.pass()) o << skin::method_name(r.method) << " FAILED: " << r.failure() << "\n";
   }
   return o.str();
 }

@@ -3,7 +3,7 @@
 // Service builds (with the character's two-phase bind); the reference skins the model-matrix palettes.
 #pragma once
 
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "cl/runtime.h"
 
 #include <string>
@@ -15,7 +15,7 @@ namespace cs::app {
 struct Tolerance {
   double position_rel{1e-5};   // max |p - p_ref| / bounding-box diagonal
   double normal_deg{0.05};     // max angle between kernel and reference normals
-  // Against glTF's own result (LBS of the truth matrices, app::truth_matrices, in double): vertices
+  // Against glTF's own result (LBS of the truth matrices, anim::truth_matrices, in double): vertices
   // with one matrix (one influence, or all influences the same matrix) within position_rel; blended
   // vertices with a scaled joint within blend_rel of the diagonal beyond the rotational allowance.
   // DLB differs from LBS on blends by design (no candy wrapper), by up to about r (1 - cos(theta / 2))
@@ -25,10 +25,10 @@ struct Tolerance {
   double blend_rel{kBlendVsLbs};
   static constexpr double kBlendVsLbs = 0.05;
 };
-Tolerance tolerance_for(cl::Method m, cl::Format f = cl::Format::kF32);
+Tolerance tolerance_for(skin::Method m, skin::Format f = skin::Format::kF32);
 
 struct MethodReport {
-  cl::Method method{cl::Method::kDlb};
+  skin::Method method{skin::Method::kDlb};
   double max_abs{0}, mean_abs{0}, max_rel{0}, max_normal_deg{0};
   std::size_t non_finite{0};
   std::size_t vertices_checked{0};
@@ -43,7 +43,7 @@ struct MethodReport {
   std::string worst_blend;
   // The scale path the kernels took (the most general over instances and frames) and why; the first
   // singular joint that influences vertices ("" if none).
-  anim::ScalePath path{anim::ScalePath::kRigid};
+  skin::ScalePath path{skin::ScalePath::kRigid};
   std::string path_reason, singular_joint;
   bool pass_reference() const { return non_finite == 0 && max_rel <= tolerance.position_rel && max_normal_deg <= tolerance.normal_deg; }
   bool pass_truth() const { return rigid_vs_lbs <= tolerance.position_rel && scaled_blend_vs_lbs <= tolerance.blend_rel; }
@@ -53,13 +53,13 @@ struct MethodReport {
 };
 
 struct ValidateOptions {
-  std::vector<cl::Method> methods{cl::kAllMethods, cl::kAllMethods + 4};
+  std::vector<skin::Method> methods{skin::all_methods()};
   std::uint32_t instances{8};
   std::uint32_t frames{4};
   double fps{30};
   std::uint64_t seed{1};
-  cl::Layout layout{cl::Layout::kInstanceMajor};
-  cl::Format format{cl::Format::kF32};
+  skin::Layout layout{skin::Layout::kInstanceMajor};
+  skin::Format format{skin::Format::kF32};
   double blend_rel{Tolerance::kBlendVsLbs};  // --blend-limit
 };
 

@@ -2,9 +2,10 @@
 // instance of a crowd. Per-frame state (poses, palettes, outputs) lives elsewhere.
 #pragma once
 
-#include "anim/clip.h"
+#include "asset/clip.h"
 
 #include <array>
+#include <span>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -19,7 +20,7 @@ struct Node {
   std::string name;
   int parent{-1};     // index into Character::nodes, -1 for a root
   int source{-1};     // the node's index in the source file (-1 when generated)
-  anim::Trs rest;     // local transform without animation
+  asset::Trs rest;     // local transform without animation
 };
 
 // One palette entry: what the kernels get per joint. Several skins are concatenated: skin s, joint k
@@ -68,7 +69,7 @@ struct Character {
   std::vector<Part> parts;
   RestMesh mesh;
   std::vector<std::uint32_t> indices;  // triangles, absolute vertex ids
-  std::vector<anim::Clip> clips;
+  std::vector<asset::Clip> clips;
   std::vector<std::string> warnings;   // what the loader repaired or does not support
   int max_influences() const;
   bool has_tangents() const { return !mesh.tangents.empty(); }
@@ -81,6 +82,8 @@ inline std::string joint_name(const Character& c, std::size_t j) {
 }
 
 // The rest pose's local transforms (a copy of every node's `rest`).
-std::vector<anim::Trs> rest_locals(const Character& c);
+std::vector<Trs> rest_locals(const Character& c);
+// Model-space transforms of every node from its local transforms (`locals`: one per node).
+void local_to_model(const Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model);
 
 }  // namespace cs::asset

@@ -1,6 +1,6 @@
 #include "asset/generate.h"
 
-#include "anim/pose.h"
+#include "asset/character.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -32,7 +32,7 @@ class Builder {
   void finish_skeleton() {
     const auto locals = rest_locals(c);
     global.resize(c.nodes.size());
-    anim::local_to_model(c, locals, global);
+    local_to_model(c, locals, global);
     Skin s;
     s.name = "skin";
     s.source = 0;
@@ -116,11 +116,11 @@ class Builder {
 
   // A rotation channel sampled from f(t) at `keys` + 1 keys over [0, duration].
   template <class F>
-  static anim::Channel rotation_channel(int node, double duration, int keys, F f) {
-    anim::Channel ch;
+  static asset::Channel rotation_channel(int node, double duration, int keys, F f) {
+    asset::Channel ch;
     ch.node = node;
-    ch.path = anim::Path::kRotation;
-    ch.interpolation = anim::Interpolation::kLinear;
+    ch.path = asset::Path::kRotation;
+    ch.interpolation = asset::Interpolation::kLinear;
     for (int k = 0; k <= keys; ++k) {
       const double t = duration * k / keys;
       const glm::dquat q = glm::normalize(f(t));
@@ -130,11 +130,11 @@ class Builder {
     return ch;
   }
   template <class F>
-  static anim::Channel vec3_channel(int node, anim::Path path, double duration, int keys, F f) {
-    anim::Channel ch;
+  static asset::Channel vec3_channel(int node, asset::Path path, double duration, int keys, F f) {
+    asset::Channel ch;
     ch.node = node;
     ch.path = path;
-    ch.interpolation = anim::Interpolation::kLinear;
+    ch.interpolation = asset::Interpolation::kLinear;
     for (int k = 0; k <= keys; ++k) {
       const double t = duration * k / keys;
       const glm::dvec3 v = f(t);
@@ -144,8 +144,8 @@ class Builder {
     return ch;
   }
 
-  void clip(const std::string& name, std::vector<anim::Channel> channels) {
-    anim::Clip cl;
+  void clip(const std::string& name, std::vector<asset::Channel> channels) {
+    asset::Clip cl;
     cl.name = name;
     cl.channels = std::move(channels);
     cl.start = 1e30;
@@ -154,7 +154,7 @@ class Builder {
       cl.start = std::min(cl.start, double(ch.times.front()));
       cl.end = std::max(cl.end, double(ch.times.back()));
     }
-    anim::prepare_segments(cl);
+    asset::prepare_segments(cl);
     c.clips.push_back(std::move(cl));
   }
 
@@ -250,10 +250,10 @@ Character make_crowd_walker() {
     }
   }
   // "walk": a 1 s loop; "idle": a 3 s breathing sway. Keys at 24 fps, first key == last key.
-  std::vector<anim::Channel> walk, idle;
+  std::vector<asset::Channel> walk, idle;
   const double T = 1.0;
   auto ph = [&](double t) { return 2 * kPi * t / T; };
-  walk.push_back(Builder::vec3_channel(hips, anim::Path::kTranslation, T, 24,
+  walk.push_back(Builder::vec3_channel(hips, asset::Path::kTranslation, T, 24,
                                        [&](double t) { return glm::dvec3(0, 1.0 + 0.025 * std::cos(2 * ph(t)), 0); }));
   walk.push_back(Builder::rotation_channel(sp1, T, 24, [&](double t) { return axis_angle(6 * std::sin(ph(t)), {0, 1, 0}); }));
   for (int side = 0; side < 2; ++side) {
@@ -299,7 +299,7 @@ Character make_tentacle8() {
     }
     return w;
   });
-  std::vector<anim::Channel> wave;
+  std::vector<asset::Channel> wave;
   for (int k = 1; k < 8; ++k)
     wave.push_back(Builder::rotation_channel(chain[std::size_t(k)], 2.0, 24,
                                              [=](double t) { return axis_angle(25 * std::sin(kPi * t - 0.6 * k), {0, 0, 1}) * axis_angle(15 * std::cos(kPi * t - 0.4 * k), {1, 0, 0}); }));
@@ -320,9 +320,9 @@ Character make_scaled_arm() {
   };
   // The tube is laid out in the bind pose's model space (the rest scales are part of the bind).
   b.tube(glm::dvec3(0.0), glm::dvec3(2.4, 0, 0), 0.2, 0.2, 49, 20, w);
-  std::vector<anim::Channel> flex;
+  std::vector<asset::Channel> flex;
   flex.push_back(Builder::rotation_channel(a1, 2.0, 16, [](double t) { return axis_angle(60 * std::sin(kPi * t), {0, 0, 1}); }));
-  flex.push_back(Builder::vec3_channel(a1, anim::Path::kScale, 2.0, 16,
+  flex.push_back(Builder::vec3_channel(a1, asset::Path::kScale, 2.0, 16,
                                        [](double t) { return glm::dvec3(1.0, 1.0 + 0.4 * std::sin(kPi * t) * std::sin(kPi * t), 1.0 + 0.4 * std::sin(kPi * t) * std::sin(kPi * t)); }));
   b.clip("flex", std::move(flex));
   return b.done();

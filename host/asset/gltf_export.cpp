@@ -214,22 +214,22 @@ void save_gltf(const Character& c, const std::string& path, Format format) {
       m.nodes[std::size_t(c.joints[std::size_t(sk.palette_offset)].node)].children.push_back(int(m.nodes.size()) - 1);
     }
   }
-  for (const anim::Clip& clip : c.clips) {
+  for (const asset::Clip& clip : c.clips) {
     tg::Animation a;
     a.name = clip.name;
-    for (const anim::Channel& ch : clip.channels) {
+    for (const asset::Channel& ch : clip.channels) {
       tg::AnimationSampler s;
       s.input = b.add(ch.times, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_SCALAR, ch.times.size(), 0, false, true, 1);
-      const std::size_t per = ch.interpolation == anim::Interpolation::kCubicSpline ? 3 : 1;
+      const std::size_t per = ch.interpolation == asset::Interpolation::kCubicSpline ? 3 : 1;
       s.output = b.add(ch.values, TINYGLTF_COMPONENT_TYPE_FLOAT, ch.components() == 4 ? TINYGLTF_TYPE_VEC4 : TINYGLTF_TYPE_VEC3,
                        ch.times.size() * per, 0);
-      s.interpolation = ch.interpolation == anim::Interpolation::kStep ? "STEP"
-                        : ch.interpolation == anim::Interpolation::kLinear ? "LINEAR" : "CUBICSPLINE";
+      s.interpolation = ch.interpolation == asset::Interpolation::kStep ? "STEP"
+                        : ch.interpolation == asset::Interpolation::kLinear ? "LINEAR" : "CUBICSPLINE";
       a.samplers.push_back(s);
       tg::AnimationChannel tc;
       tc.sampler = int(a.samplers.size()) - 1;
       tc.target_node = ch.node;
-      tc.target_path = ch.path == anim::Path::kTranslation ? "translation" : ch.path == anim::Path::kRotation ? "rotation" : "scale";
+      tc.target_path = ch.path == asset::Path::kTranslation ? "translation" : ch.path == asset::Path::kRotation ? "rotation" : "scale";
       a.channels.push_back(tc);
     }
     m.animations.push_back(a);

@@ -20,12 +20,6 @@ int Character::max_influences() const {
   return m;
 }
 
-std::vector<anim::Trs> rest_locals(const Character& c) {
-  std::vector<anim::Trs> l(c.nodes.size());
-  for (std::size_t n = 0; n < c.nodes.size(); ++n) l[n] = c.nodes[n].rest;
-  return l;
-}
-
 namespace {
 
 namespace tg = tinygltf;
@@ -252,8 +246,8 @@ bool no_image_loader(tg::Image*, const int, std::string*, std::string*, int, int
   return true;  // textures are not needed for skinning
 }
 
-anim::Trs node_trs(const tg::Node& n, std::size_t index, const Reporter& rep, const LoadOptions& opt) {
-  anim::Trs t;
+asset::Trs node_trs(const tg::Node& n, std::size_t index, const Reporter& rep, const LoadOptions& opt) {
+  asset::Trs t;
   const std::string el = idx("node", index);
   if (!n.matrix.empty()) {
     if (n.matrix.size() != 16) rep.fail(el, "matrix has " + std::to_string(n.matrix.size()) + " elements, not 16");
@@ -699,7 +693,7 @@ class Importer {
   void animations() {
     for (std::size_t ai = 0; ai < m_.animations.size(); ++ai) {
       const tg::Animation& a = m_.animations[ai];
-      anim::Clip clip;
+      asset::Clip clip;
       clip.name = a.name.empty() ? "animation " + std::to_string(ai) : a.name;
       clip.start = std::numeric_limits<double>::infinity();
       clip.end = 0;
@@ -713,10 +707,10 @@ class Importer {
           continue;
         }
         if (std::size_t(ch.target_node) >= m_.nodes.size()) rep_.fail(el, "target node " + std::to_string(ch.target_node) + " does not exist");
-        anim::Channel out;
-        if (ch.target_path == "translation") out.path = anim::Path::kTranslation;
-        else if (ch.target_path == "rotation") out.path = anim::Path::kRotation;
-        else if (ch.target_path == "scale") out.path = anim::Path::kScale;
+        asset::Channel out;
+        if (ch.target_path == "translation") out.path = asset::Path::kTranslation;
+        else if (ch.target_path == "rotation") out.path = asset::Path::kRotation;
+        else if (ch.target_path == "scale") out.path = asset::Path::kScale;
         else if (ch.target_path == "weights") {
           rep_.warn(el, "animates morph target weights, which are not supported; ignored");
           continue;
@@ -733,15 +727,15 @@ class Importer {
         if (ch.sampler < 0 || std::size_t(ch.sampler) >= a.samplers.size()) rep_.fail(el, "sampler " + std::to_string(ch.sampler) + " does not exist");
         const tg::AnimationSampler& s = a.samplers[std::size_t(ch.sampler)];
         const std::string sel = "animation " + std::to_string(ai) + " sampler " + std::to_string(ch.sampler);
-        if (s.interpolation == "STEP") out.interpolation = anim::Interpolation::kStep;
-        else if (s.interpolation == "CUBICSPLINE") out.interpolation = anim::Interpolation::kCubicSpline;
-        else if (s.interpolation == "LINEAR" || s.interpolation.empty()) out.interpolation = anim::Interpolation::kLinear;
+        if (s.interpolation == "STEP") out.interpolation = asset::Interpolation::kStep;
+        else if (s.interpolation == "CUBICSPLINE") out.interpolation = asset::Interpolation::kCubicSpline;
+        else if (s.interpolation == "LINEAR" || s.interpolation.empty()) out.interpolation = asset::Interpolation::kLinear;
         else rep_.fail(sel, "unknown interpolation '" + s.interpolation + "'");
         const Decoded in = rd_.read(s.input, sel + " input");
         if (in.components != 1 || in.component_type != TINYGLTF_COMPONENT_TYPE_FLOAT)
           rep_.fail(sel + " input", "must be float SCALAR", "ANIMATION_SAMPLER_INPUT_ACCESSOR_INVALID_FORMAT");
         if (in.count == 0) rep_.fail(sel + " input", "has no keys");
-        if (out.interpolation == anim::Interpolation::kCubicSpline && in.count < 2)
+        if (out.interpolation == asset::Interpolation::kCubicSpline && in.count < 2)
           rep_.fail(sel + " input", "CUBICSPLINE needs at least 2 keys", "ANIMATION_SAMPLER_INPUT_ACCESSOR_TOO_FEW_ELEMENTS");
         for (std::size_t k = 0; k < in.count; ++k) {
           if (in.v[k] < 0) rep_.fail(sel + " input (accessor " + std::to_string(s.input) + ")", "time " + std::to_string(in.v[k]) + " at key " + std::to_string(k) + " is negative", "ACCESSOR_ANIMATION_INPUT_NEGATIVE");
@@ -757,16 +751,16 @@ class Importer {
           rep_.fail(sel + " output (accessor " + std::to_string(s.output) + ")",
                     "has " + std::to_string(ov.components) + " components, " + ch.target_path + " needs " + std::to_string(comps),
                     "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT");
-        if (out.path != anim::Path::kRotation && ov.component_type != TINYGLTF_COMPONENT_TYPE_FLOAT)
+        if (out.path != asset::Path::kRotation && ov.component_type != TINYGLTF_COMPONENT_TYPE_FLOAT)
           rep_.fail(sel + " output", ch.target_path + " keys must be float", "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT");
-        const std::size_t want = in.count * (out.interpolation == anim::Interpolation::kCubicSpline ? 3 : 1);
+        const std::size_t want = in.count * (out.interpolation == asset::Interpolation::kCubicSpline ? 3 : 1);
         if (ov.count != want)
           rep_.fail(sel + " output (accessor " + std::to_string(s.output) + ")",
                     std::to_string(ov.count) + " values for " + std::to_string(in.count) + " keys (" + s.interpolation + " needs " + std::to_string(want) + ")",
                     "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_COUNT");
         out.values.assign(ov.v.begin(), ov.v.end());
-        if (out.path == anim::Path::kRotation) {
-          const bool cubic = out.interpolation == anim::Interpolation::kCubicSpline;
+        if (out.path == asset::Path::kRotation) {
+          const bool cubic = out.interpolation == asset::Interpolation::kCubicSpline;
           for (std::size_t k = 0; k < ov.count; ++k) {
             if (cubic && k % 3 != 1) continue;  // tangents are not unit quaternions
             float* q = out.values.data() + k * 4;
@@ -786,7 +780,7 @@ class Importer {
         rep_.warn("animation " + std::to_string(ai), "has no channel that moves the scene; skipped");
         continue;
       }
-      anim::prepare_segments(clip);
+      asset::prepare_segments(clip);
       out_.clips.push_back(std::move(clip));
     }
   }

@@ -1,6 +1,6 @@
 #include "asset/scaled_rigs.h"
 
-#include "anim/clip.h"
+#include "asset/clip.h"
 #include "asset/generate.h"
 
 #include <glm/gtc/matrix_transform.hpp>
@@ -38,11 +38,11 @@ Character under_armature(Character c, double s) {
 }
 
 // A scale channel on `node` over the clip's length: (1, 1 + a s, 1 + a s), s = sin^2(pi t / length).
-void add_scale_channel(anim::Clip& cl, int node, double a) {
-  anim::Channel ch;
+void add_scale_channel(asset::Clip& cl, int node, double a) {
+  asset::Channel ch;
   ch.node = node;
-  ch.path = anim::Path::kScale;
-  ch.interpolation = anim::Interpolation::kLinear;
+  ch.path = asset::Path::kScale;
+  ch.interpolation = asset::Interpolation::kLinear;
   const int keys = 16;
   for (int k = 0; k <= keys; ++k) {
     const double t = cl.start + (cl.end - cl.start) * k / keys;
@@ -51,7 +51,7 @@ void add_scale_channel(anim::Clip& cl, int node, double a) {
     ch.values.insert(ch.values.end(), {1.f, float(1.0 + a * s), float(1.0 + a * s)});
   }
   cl.channels.push_back(ch);
-  anim::prepare_segments(cl);
+  asset::prepare_segments(cl);
 }
 
 // Boxes of half size h at the origin of palette entry `joint`'s node (rigid attachments: identity
@@ -199,13 +199,13 @@ std::vector<ScaledRig> scaled_rigs() {
     attach_box(c, j1, 0.12 / 10000.0);
     attach_box(c, j2, 0.1 / (10000.0 * 0.227));
     // A bend: the chest and head rotate.
-    anim::Clip cl;
+    asset::Clip cl;
     cl.name = "bend";
     for (int n : {j1, j2}) {
-      anim::Channel ch;
+      asset::Channel ch;
       ch.node = n;
-      ch.path = anim::Path::kRotation;
-      ch.interpolation = anim::Interpolation::kLinear;
+      ch.path = asset::Path::kRotation;
+      ch.interpolation = asset::Interpolation::kLinear;
       for (int k = 0; k <= 8; ++k) {
         const double t = k / 8.0;
         const glm::dquat q = glm::angleAxis(0.5 * std::sin(3.14159265358979323846 * t), glm::dvec3(0, 0, 1));
@@ -216,7 +216,7 @@ std::vector<ScaledRig> scaled_rigs() {
     }
     cl.start = 0;
     cl.end = 1;
-    anim::prepare_segments(cl);
+    asset::prepare_segments(cl);
     c.clips.push_back(cl);
     out.push_back({"attachments_x100", "boxes rigidly attached under joints of a x100 armature scaled x100 and x0.227, a tube skinned over them",
                    c});

@@ -1,6 +1,6 @@
 #include "asset/synthetic.h"
 
-#include "anim/pose.h"
+#include "asset/character.h"
 
 #include <algorithm>
 #include <numeric>
@@ -24,7 +24,7 @@ Character make_synthetic(std::uint32_t vertices, std::uint32_t joints, std::uint
     c.nodes.push_back(n);
   }
   std::vector<glm::dmat4> model(joints);
-  anim::local_to_model(c, rest_locals(c), model);
+  local_to_model(c, rest_locals(c), model);
   Skin s;
   s.name = "skin";
   s.source = 0;
@@ -66,14 +66,14 @@ Character make_synthetic(std::uint32_t vertices, std::uint32_t joints, std::uint
   p.vertex_count = vertices;
   p.max_influences = int(influences);
   c.parts.push_back(p);
-  anim::Clip clip;
+  asset::Clip clip;
   clip.name = "random";
   clip.start = 0;
   clip.end = 2.0;
   for (std::uint32_t j = 0; j < joints; ++j) {
-    anim::Channel ch;
+    asset::Channel ch;
     ch.node = int(j);
-    ch.path = anim::Path::kRotation;
+    ch.path = asset::Path::kRotation;
     glm::dquat first;
     for (int k = 0; k <= 8; ++k) {
       ch.times.push_back(float(0.25 * k));
@@ -83,7 +83,7 @@ Character make_synthetic(std::uint32_t vertices, std::uint32_t joints, std::uint
     }
     clip.channels.push_back(std::move(ch));
   }
-  anim::prepare_segments(clip);
+  asset::prepare_segments(clip);
   c.clips.push_back(std::move(clip));
   return c;
 }

@@ -1,11 +1,11 @@
-// Kernel sources embedded at build time (cmake/embed_kernels.cmake), abi.h inlined.
+// Kernel sources embedded at build time (cmake/embed_kernels.cmake), each file verbatim.
 #pragma once
 
 #include <string>
 
 namespace cs::cl {
 
-// The text of kernels/<name>.cl, or nullptr when there is no such kernel file.
-const char* embedded_kernel(const std::string& name);
+// The text of kernels/<file> ("skin.cl", "abi.h"), or nullptr when there is no such file.
+const char* embedded_kernel_file(const std::string& file);
 
 }  // namespace cs::cl

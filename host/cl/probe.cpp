@@ -1,6 +1,5 @@
 #include "cl/probe.h"
 
-#include "cl/skinner.h"
 
 namespace cs::cl {
 
@@ -74,33 +73,6 @@ Roofline measure_roofline(Runtime& rt, std::size_t bytes, int repeats) {
     rt.fail(e, "running the roofline probes");
   }
   return r;
-}
-
-double flops_per_vertex(int method, int path) {
-  // Counted in the disassembly of the PoCL kernels' vertex loops (scripts/kernel_asm.py), 4
-  // influences, positions + normals, per lane: FMA = 2 flops, mul/add = 1.
-  //   LBS: 71 FMA + 75 mul/add: about 220 (blend 12 rows x 4, position, cofactor normal, rsqrt)
-  //   DLB: 73 FMA + 24 mul/add: about 170 (the paper's "about 190": blend 8 x 4, Algorithm 2 dots,
-  //        |b0|^2 and its reciprocal, Algorithm 1 scaled by 2 / |b0|^2 with one cross product
-  //        folded, the normal)
-  //   dlb-precomputed: 64 FMA + 21 mul/add: about 150 (no sign dots)
-  //   two-phase: 144 FMA + 99 mul/add: about 385
-  // The scale paths of DLB and dlb-precomputed (anim/scale_split.h), from the kernel source rather
-  // than the disassembly: shared adds 3 mul (the position by s), uniform 4 FMA per influence after
-  // slot 0 and 3 FMA + 3 mul (about 40 more); general runs the two-phase kernel.
-  if ((Method(method) == Method::kDlb || Method(method) == Method::kDlbPrecomputed) && path == int(ScalePath::kShared))
-    return flops_per_vertex(method) + 3;
-  if ((Method(method) == Method::kDlb || Method(method) == Method::kDlbPrecomputed) && path == int(ScalePath::kUniform))
-    return flops_per_vertex(method) + 40;
-  if ((Method(method) == Method::kDlb || Method(method) == Method::kDlbPrecomputed) && path == int(ScalePath::kGeneral))
-    return Method(method) == Method::kDlb ? 385 : 365;
-  switch (Method(method)) {
-    case Method::kLbs: return 220;
-    case Method::kDlb: return 170;
-    case Method::kDlbPrecomputed: return 150;
-    case Method::kDlbScale: return 385;
-  }
-  return 190;
 }
 
 }  // namespace cs::cl

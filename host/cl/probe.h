@@ -30,9 +30,4 @@ inline double roofline_vertices_per_s(const Roofline& r, double bytes_per_vertex
   return mem < fma ? mem : fma;
 }
 
-// Floating-point operations per skinned vertex of each kernel's arithmetic (4 influences, positions
-// + normals, counted from kernels/skin.cl: an FMA counts 2).
-// `path`: the scale path of DLB and dlb-precomputed (anim::ScalePath), 0 rigid.
-double flops_per_vertex(int method /* cl::Method */, int path = 0 /* anim::ScalePath */);
-
 }  // namespace cs::cl

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <iterator>
 #include <sstream>
 
@@ -153,24 +154,53 @@ std::string Runtime::derived_options() const {
   return o;
 }
 
-std::string kernel_source(const std::string& name, std::string* include_dir) {
-  if (const char* dir = std::getenv("CROWDSKIN_KERNEL_DIR"); dir && *dir) {
-    const std::string path = std::string(dir) + "/" + name + ".cl";
+namespace {
+// kernels/<file> from `dir` (empty: the embedded copy); throws naming who included it.
+std::string kernel_file(const std::string& dir, const std::string& file, const std::string& included_from) {
+  const std::string from = included_from.empty() ? std::string() : " (included from " + included_from + ")";
+  if (!dir.empty()) {
+    const std::string path = dir + "/" + file;
     std::ifstream f(path);
-    if (!f) throw std::runtime_error("CROWDSKIN_KERNEL_DIR is set but " + path + " cannot be read");
-    if (include_dir) *include_dir = dir;
+    if (!f) throw std::runtime_error("CROWDSKIN_KERNEL_DIR is set but " + path + " cannot be read" + from);
     return std::string(std::istreambuf_iterator<char>(f), {});
   }
-  const char* src = embedded_kernel(name);
-  if (!src) throw std::runtime_error("no kernel file kernels/" + name + ".cl is embedded");
+  const char* src = embedded_kernel_file(file);
+  if (!src) throw std::runtime_error("no kernel file kernels/" + file + " is embedded" + from);
   return src;
 }
 
+// Appends `file` to `out` with every #include "x" line replaced by x's text, each file once.
+void inline_includes(const std::string& dir, const std::string& file, const std::string& included_from, std::set<std::string>& seen,
+                     std::string& out) {
+  if (!seen.insert(file).second) return;
+  if (seen.size() > 64) throw std::runtime_error("kernels/" + file + ": more than 64 included files");
+  std::istringstream in(kernel_file(dir, file, included_from));
+  for (std::string line; std::getline(in, line);) {
+    const auto a = line.find_first_not_of(" \t");
+    if (a != std::string::npos && line.compare(a, 10, "#include \"") == 0) {
+      const auto b = line.find('"', a + 10);
+      if (b != std::string::npos) {
+        inline_includes(dir, line.substr(a + 10, b - a - 10), file, seen, out);
+        continue;
+      }
+    }
+    out += line;
+    out += '\n';
+  }
+}
+}  // namespace
+
+std::string kernel_source(const std::string& name) {
+  const char* dir = std::getenv("CROWDSKIN_KERNEL_DIR");
+  std::set<std::string> seen;
+  std::string out;
+  inline_includes(dir && *dir ? dir : "", name + ".cl", "", seen, out);
+  return out;
+}
+
 ::cl::Program Runtime::program(const std::string& name, const std::string& options) {
-  std::string include_dir;
-  const std::string src = kernel_source(name, &include_dir);
-  std::string opts = derived_options() + " " + options;
-  if (!include_dir.empty()) opts += " -I " + include_dir;
+  const std::string src = kernel_source(name);
+  const std::string opts = derived_options() + " " + options;
   const std::string key_text = src + "\n" + opts + "\n" + info_.name + "\n" + info_.driver_version + "\n" + info_.platform_version;
   const std::uint64_t key = fnv1a(key_text);
   char hex[17];

@@ -80,8 +80,9 @@ class Runtime {
   std::map<std::string, ::cl::Program> programs_;
 };
 
-// The kernel source for `name`: $CROWDSKIN_KERNEL_DIR/<name>.cl when set, else the embedded text.
-// Throws std::runtime_error when neither exists.
-std::string kernel_source(const std::string& name, std::string* include_dir);
+// The kernel source for `name`: kernels/<name>.cl with its #include "..." files inlined (each once),
+// read from $CROWDSKIN_KERNEL_DIR when set, else from the embedded copies. Self-contained, so the
+// program cache's key covers every file. Throws std::runtime_error naming a file that cannot be read.
+std::string kernel_source(const std::string& name);
 
 }  // namespace cs::cl

@@ -5,7 +5,7 @@
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
 #include "asset/scaled_rigs.h"
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "app/bake.h"
 #include "app/render.h"
 #include "app/run.h"
@@ -173,7 +173,7 @@ int cmd_inspect(const std::vector<std::string>& args) {
     }
     for (const auto& cl : c.clips)
       std::printf("  clip '%s': %zu channels, keys %.4f..%.4f s\n", cl.name.c_str(), cl.channels.size(), cl.start, cl.end);
-    std::printf("  scale: %s\n", cs::app::rig_scale(c).summary().c_str());
+    std::printf("  scale: %s\n", cs::anim::rig_scale(c).summary().c_str());
     for (const auto& w : c.warnings) std::printf("  warning: %s\n", w.c_str());
     return kExitOk;
   });
@@ -182,15 +182,15 @@ int cmd_inspect(const std::vector<std::string>& args) {
 // Options shared by the commands that take them.
 struct Args {
   std::string model;
-  std::vector<cs::cl::Method> methods{cs::cl::kAllMethods, cs::cl::kAllMethods + 4};
+  std::vector<cs::skin::Method> methods{cs::skin::all_methods()};
   std::uint32_t instances{0}, frames{0};
   std::uint64_t seed{1};
   std::string device;
   bool json{false};
-  cs::cl::Layout layout{cs::cl::Layout::kInstanceMajor};
+  cs::skin::Layout layout{cs::skin::Layout::kInstanceMajor};
   std::uint32_t batch{0};
   bool batch_set{false};
-  cs::cl::Format format{cs::cl::Format::kF32};
+  cs::skin::Format format{cs::skin::Format::kF32};
   double blend_limit{cs::app::Tolerance::kBlendVsLbs};
 };
 
@@ -218,12 +218,12 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
     else if (o == "--method") {
       const std::string v = value();
       a.methods.clear();
-      if (v == "all") a.methods.assign(cs::cl::kAllMethods, cs::cl::kAllMethods + 4);
-      else a.methods.push_back(cs::cl::parse_method(v));
+      if (v == "all") a.methods = cs::skin::all_methods();
+      else a.methods.push_back(cs::skin::parse_method(v));
     } else if (o == "--instances") a.instances = std::uint32_t(parse_count(o, value(), 1, 1u << 24));
     else if (o == "--frames") a.frames = std::uint32_t(parse_count(o, value(), 1, 1u << 20));
     else if (o == "--seed") a.seed = parse_count(o, value(), 0, ~0ull);
-    else if (o == "--format") a.format = cs::cl::parse_format(value());
+    else if (o == "--format") a.format = cs::skin::parse_format(value());
     else if (o == "--batch") {
       a.batch = std::uint32_t(parse_count(o, value(), 0, 1u << 24));
       a.batch_set = true;
@@ -237,8 +237,8 @@ Args parse_args(const std::string& cmd, const std::vector<std::string>& args, co
         throw std::invalid_argument(cmd + ": --blend-limit needs a fraction of the diagonal in (0, 1], not '" + v + "'");
     } else if (o == "--layout") {
       const std::string v = value();
-      if (v == "instance") a.layout = cs::cl::Layout::kInstanceMajor;
-      else if (v == "vertex") a.layout = cs::cl::Layout::kVertexMajor;
+      if (v == "instance") a.layout = cs::skin::Layout::kInstanceMajor;
+      else if (v == "vertex") a.layout = cs::skin::Layout::kVertexMajor;
       else throw std::invalid_argument(cmd + ": --layout is 'instance' or 'vertex', not '" + v + "'");
     } else if (!a.model.empty()) throw std::invalid_argument(cmd + ": more than one model given ('" + a.model + "', '" + o + "')");
     else a.model = o;
@@ -328,12 +328,12 @@ int cmd_bake(const std::vector<std::string>& args) {
       else if (a == "--fps") {
         o.fps = parse_number(a, value());
         if (!(o.fps > 0)) throw std::invalid_argument("--fps must be positive");
-      } else if (a == "--method") o.method = cs::cl::parse_method(value());
+      } else if (a == "--method") o.method = cs::skin::parse_method(value());
       else if (a == "--format") {
         const std::string v = value();
         if (v != "raw" && v != "glb") throw std::invalid_argument("--format is raw or glb, not '" + v + "'");
         o.glb = v == "glb";
-      } else if (a == "--vertex-format") o.vertex_format = cs::cl::parse_format(value());
+      } else if (a == "--vertex-format") o.vertex_format = cs::skin::parse_format(value());
       else if (a == "--seed") o.seed = parse_count(a, value(), 0, ~0ull);
       else if (a == "--shard") {
         const std::string v = value();
@@ -444,7 +444,7 @@ int cmd_gen_assets(const std::vector<std::string>& args) {
       cs::asset::save_gltf(r.character, path);
       const auto back = cs::asset::load_gltf(path);
       std::printf("wrote %s: %zu vertices, %zu joints; %s\n  scale: %s\n", path.c_str(), back.mesh.vertex_count(), back.joints.size(),
-                  r.description.c_str(), cs::app::rig_scale(back).summary().c_str());
+                  r.description.c_str(), cs::anim::rig_scale(back).summary().c_str());
     }
     return kExitOk;
   }

@@ -15,7 +15,7 @@
 // ServiceOptions::format picks a smaller vertex (kernels/abi.h): Format::kOct16 (float32 position,
 // octahedral snorm16 normal, 16 bytes) or Format::kF16 (half position and normal, 12 bytes; half
 // keeps 11 bits, so place crowds near the origin or camera), neither with tangents;
-// cs::cl::decode_vertex() reads any of them back.
+// cs::skin::decode_vertex() reads any of them back.
 // With Layout::kVertexMajor the batch buffers hold lanes instead (see kernels/abi.h) and vertices()
 // is not available.
 //
@@ -26,7 +26,7 @@
 
 #include "asset/character.h"
 #include "cl/runtime.h"
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 
 #include <CL/opencl.h>
 
@@ -37,9 +37,9 @@
 
 namespace crowdskin {
 
-using Method = cs::cl::Method;
-using Layout = cs::cl::Layout;
-using Format = cs::cl::Format;
+using Method = cs::skin::Method;
+using Layout = cs::skin::Layout;
+using Format = cs::skin::Format;
 
 struct ServiceOptions {
   std::string device;             // selector (see `crowdskin devices`); ignored for interop
@@ -141,7 +141,7 @@ class Service {
   // (anim/scale_split.h): the most general path of its batches and why (the joint that decided it),
   // and the first joint whose matrix was singular (a zero scale; "" if none). LBS: kRigid, "lbs".
   struct ScaleReport {
-    cs::anim::ScalePath path{cs::anim::ScalePath::kRigid};
+    cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};
     std::string reason;
     std::string singular_joint;
   };

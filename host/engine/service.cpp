@@ -1,9 +1,10 @@
 #include "engine/crowdskin.h"
 
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "cl/errors.h"
 #include "engine/thread_pool.h"
 #include "sched/plan.h"
+#include "skin/decode.h"
 
 #include <algorithm>
 #include <array>
@@ -40,12 +41,12 @@ struct Service::Impl {
     ::cl::Buffer out[2];
     ::cl::Event done[2];
     float* mapped[2]{nullptr, nullptr};
-    cs::anim::ScalePath path{cs::anim::ScalePath::kRigid};  // the last frame's (tried first)
-    cs::cl::InstancePalette decided;                        // the palette that set it (its report)
+    cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};  // the last frame's (tried first)
+    cs::skin::InstancePalette decided;                        // the palette that set it (its report)
   };
   struct Character {
     cs::asset::Character data;
-    std::vector<std::unique_ptr<cs::cl::Skinner>> skinners;  // one per device
+    std::vector<std::unique_ptr<cs::skin::Skinner>> skinners;  // one per device
     std::vector<int> instances;
     std::vector<BatchBuffers> batches;
     cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
@@ -58,7 +59,7 @@ struct Service::Impl {
     if (!(opt.memory_share > 0 && opt.memory_share <= 1))
       throw std::invalid_argument("ServiceOptions: memory_share must be in (0, 1], not " + std::to_string(opt.memory_share));
     if (opt.tangents && opt.format != Format::kF32)
-      throw std::invalid_argument(std::string("ServiceOptions: the ") + cs::cl::format_name(opt.format) + " vertex format has no tangents");
+      throw std::invalid_argument(std::string("ServiceOptions: the ") + cs::skin::format_name(opt.format) + " vertex format has no tangents");
     weight.assign(rts.size(), 1.0 / double(rts.size()));
     measured.assign(rts.size(), 0.0);
     share.assign(rts.size(), 0);
@@ -69,7 +70,7 @@ struct Service::Impl {
   cs::engine::ThreadPool pool;
   std::vector<Character> chars;
   std::vector<InstanceDesc> inst;
-  std::vector<cs::app::InstanceSpec> spec;
+  std::vector<cs::anim::InstanceSpec> spec;
   std::vector<std::pair<int, std::uint32_t>> where;  // instance -> (character, index within its list)
   double t{0};
   bool planned{false};
@@ -84,7 +85,7 @@ struct Service::Impl {
   std::vector<double> weight, measured;  // per device: share of the instances, vertices/s
   std::vector<std::size_t> share;        // per device: instances in the current plan
 
-  std::uint32_t stream_floats() const { return cs::cl::stream_floats(opt.format, opt.tangents); }
+  std::uint32_t stream_floats() const { return cs::skin::stream_floats(opt.format, opt.tangents); }
   int set() const { return frame & 1; }
   int out_set(int f) const { return opt.keep_previous ? (f & 1) : 0; }
   ::cl::CommandQueue& queue(int dev) { return rts[std::size_t(dev)]->queue(); }
@@ -130,7 +131,7 @@ struct Service::Impl {
     for (std::size_t k = 0; k < chars.size(); ++k) {
       const auto& c = chars[k];
       need[k] = std::uint64_t(c.instances.size()) *
-                (std::uint64_t(c.data.joints.size()) * cs::cl::max_palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
+                (std::uint64_t(c.data.joints.size()) * cs::skin::max_palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
       need_total += need[k];
     }
     std::uint32_t limit = opt.max_batch;
@@ -149,7 +150,7 @@ struct Service::Impl {
             cs::sched::PlanInput in;
             in.instances = parts[d];
             in.vertex_count = c.skinners[d]->vertex_count();
-            in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::cl::max_palette_components(m);
+            in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::skin::max_palette_components(m);
             in.stream_floats = stream_floats();
             in.vertex_major = opt.layout == Layout::kVertexMajor;
             in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
@@ -167,7 +168,7 @@ struct Service::Impl {
                 if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
               }
               if (c.user_out) {
-                float* at = c.user_out + std::size_t(p.first) * cs::cl::instance_stride(c.skinners[d]->vertex_count(), stream_floats());
+                float* at = c.user_out + std::size_t(p.first) * cs::skin::instance_stride(c.skinners[d]->vertex_count(), stream_floats());
                 b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
               } else {
                 for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
@@ -216,7 +217,7 @@ struct Service::Impl {
       b.done[s].wait();
       b.mapped[s] = static_cast<float*>(queue(b.dev).enqueueMapBuffer(b.out[s], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
     }
-    return b.mapped[s] + std::size_t(lane) * cs::cl::instance_stride(vertex_count, stream_floats());
+    return b.mapped[s] + std::size_t(lane) * cs::skin::instance_stride(vertex_count, stream_floats());
   }
 };
 
@@ -255,8 +256,8 @@ Service::~Service() {
 int Service::add_character(cs::asset::Character c) {
   Impl::Character ch;
   if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
-  const auto rest = cs::cl::pack_rest(c);
-  for (auto& rt : impl_->rts) ch.skinners.push_back(std::make_unique<cs::cl::Skinner>(*rt, rest));
+  const auto rest = cs::skin::pack_rest(c);
+  for (auto& rt : impl_->rts) ch.skinners.push_back(std::make_unique<cs::skin::Skinner>(*rt, rest));
   ch.bind = cs::anim::two_phase_bind(c);
   ch.data = std::move(c);
   impl_->chars.push_back(std::move(ch));
@@ -272,11 +273,11 @@ int Service::add_instance(const InstanceDesc& d) {
     throw std::invalid_argument("instance: " + std::to_string(d.proportions.size()) + " proportion scales for " +
                                 std::to_string(c.joints.size()) + " joints");
   if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed)) throw std::invalid_argument("instance: time offset and speed must be finite");
-  cs::app::InstanceSpec s;
+  cs::anim::InstanceSpec s;
   s.clip = c.clips.empty() || d.clip < 0 ? -1 : std::min(d.clip, int(c.clips.size()) - 1);
   s.time_offset = d.time_offset;
   s.speed = d.speed;
-  s.wrap = d.loop ? cs::anim::Wrap::kLoop : cs::anim::Wrap::kClamp;
+  s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
   s.proportion = d.proportions;
   s.root = d.root;
   impl_->inst.push_back(d);
@@ -294,7 +295,7 @@ int Service::add_instance(const InstanceDesc& d) {
 std::size_t Service::instance_count() const { return impl_->inst.size(); }
 
 std::size_t Service::instance_stride(int character) const {
-  return cs::cl::instance_stride(vertex_count(character), stream_floats());
+  return cs::skin::instance_stride(vertex_count(character), stream_floats());
 }
 
 void Service::set_output_memory(int character, float* memory, std::size_t floats) {
@@ -337,7 +338,7 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
     ScaleReport r;
     auto name = [&](int j) { return cs::asset::joint_name(c.data, std::size_t(j)); };
     if (impl_->planned_method == Method::kLbs) r.reason = "lbs";
-    const cs::cl::InstancePalette* decided = nullptr;
+    const cs::skin::InstancePalette* decided = nullptr;
     for (const auto& b : c.batches) {
       if (!decided || b.path > r.path) {
         r.path = b.path;
@@ -346,7 +347,7 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
       if (b.decided.singular_joint >= 0 && r.singular_joint.empty()) r.singular_joint = name(b.decided.singular_joint);
     }
     if (decided && impl_->planned_method != Method::kLbs) {
-      r.reason = cs::anim::path_reason(decided->deciding_joint, decided->deciding, decided->deciding_joint < 0 ? "" : name(decided->deciding_joint));
+      r.reason = cs::skin::path_reason(decided->deciding_joint, decided->deciding, decided->deciding_joint < 0 ? "" : name(decided->deciding_joint));
       if (impl_->planned_method == Method::kDlbScale) r.reason = "dlb-scale always takes the two-phase path; " + r.reason;
     }
     out.push_back(std::move(r));
@@ -400,25 +401,25 @@ FrameStats Service::skin(Method method) {
         const std::uint32_t stride = b.plan.stride;
         // The batch's path: the one its palettes took last frame, tried first; when an instance needs
         // a more general one (a scale appeared), the batch is evaluated again with that path.
-        using cs::anim::ScalePath;
-        ScalePath path = cs::cl::kernel_path(method, b.path);
+        using cs::skin::ScalePath;
+        ScalePath path = cs::skin::kernel_path(method, b.path);
         try {
           for (;;) {
             std::atomic<int> seen{int(ScalePath::kRigid)};
             std::atomic<bool> singular{false};
             std::mutex decided_lock;
-            cs::cl::InstancePalette decided;
+            cs::skin::InstancePalette decided;
             I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
               // One tile's lanes at a time, so that each palette row is written once per tile: reused by
               // the range's tiles.
-              std::array<cs::cl::InstancePalette, CS_LANES> p;
+              std::array<cs::skin::InstancePalette, CS_LANES> p;
               for (std::size_t k = lo; k < hi;) {
                 const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
                 ScalePath tile = ScalePath::kRigid;
                 for (std::size_t m = k; m < end; ++m) {
                   const int id = c.instances[b.plan.first + m];
-                  cs::app::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p[m - k]);
-                  const ScalePath q = cs::cl::kernel_path(method, p[m - k].path);
+                  cs::anim::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p[m - k]);
+                  const ScalePath q = cs::skin::kernel_path(method, p[m - k].path);
                   if (q > tile) tile = q;
                   const bool first_singular = p[m - k].singular_joint >= 0 && !singular.load();
                   if (int(q) > seen.load() || first_singular) {
@@ -434,7 +435,7 @@ FrameStats Service::skin(Method method) {
                     if (decided.singular_joint >= 0) singular = true;
                   }
                 }
-                if (tile <= path) cs::cl::write_lanes(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
+                if (tile <= path) cs::skin::write_lanes(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
                 k = end;
               }
             });
@@ -447,11 +448,11 @@ FrameStats Service::skin(Method method) {
           if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
           throw;
         }
-        const std::uint32_t comps = cs::cl::palette_components(method, path);
-        const auto J = cs::cl::palette_entries(method, path, std::uint32_t(c.data.joints.size()));  // padding lanes repeat lane 0
+        const std::uint32_t comps = cs::skin::palette_components(method, path);
+        const auto J = cs::skin::palette_entries(method, path, std::uint32_t(c.data.joints.size()));  // padding lanes repeat lane 0
         for (std::uint32_t l = b.plan.count; l < stride; ++l)
           for (std::uint32_t j = 0; j < J; ++j)
-            for (std::uint32_t q = 0; q < comps; ++q) pal[cs::cl::palette_index(j, q, l, comps, J)] = pal[cs::cl::palette_index(j, q, 0, comps, J)];
+            for (std::uint32_t q = 0; q < comps; ++q) pal[cs::skin::palette_index(j, q, l, comps, J)] = pal[cs::skin::palette_index(j, q, 0, comps, J)];
         pose_ms += ms_since(t0);
         // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
         if (b.mapped_palette)
@@ -546,7 +547,7 @@ Bounds Service::bounds(int instance) {
   b.min = glm::vec3(std::numeric_limits<float>::infinity());
   b.max = -b.min;
   for (std::uint32_t k = 0; k < n; ++k) {
-    const glm::vec3 p = cs::cl::decode_vertex(impl_->opt.format, v + std::size_t(k) * S).position;
+    const glm::vec3 p = cs::skin::decode_vertex(impl_->opt.format, v + std::size_t(k) * S).position;
     b.min = glm::min(b.min, p);
     b.max = glm::max(b.max, p);
   }

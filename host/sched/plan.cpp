@@ -1,6 +1,6 @@
 #include "sched/plan.h"
 
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 
 #include <algorithm>
 #include <stdexcept>
@@ -12,10 +12,10 @@ Batch sized(const PlanInput& in, std::uint32_t first, std::uint32_t count) {
   Batch b;
   b.first = first;
   b.count = count;
-  b.stride = cl::palette_stride(count);
+  b.stride = skin::palette_stride(count);
   b.palette_bytes = std::size_t(in.palette_floats_per_lane) * b.stride * sizeof(float);
   b.output_bytes = (in.vertex_major ? std::size_t(b.stride) * in.vertex_count * in.stream_floats
-                                    : std::size_t(count) * cl::instance_stride(in.vertex_count, in.stream_floats)) * sizeof(float);
+                                    : std::size_t(count) * skin::instance_stride(in.vertex_count, in.stream_floats)) * sizeof(float);
   return b;
 }
 

@@ -11,7 +11,7 @@ namespace cs::sched {
 struct Batch {
   std::uint32_t first{0};   // first instance (index into the character's instance list)
   std::uint32_t count{0};   // instances in the batch
-  std::uint32_t stride{0};  // palette stride (cl::palette_stride(count))
+  std::uint32_t stride{0};  // palette stride (skin::palette_stride(count))
   std::size_t palette_bytes{0};
   std::size_t output_bytes{0};
 };

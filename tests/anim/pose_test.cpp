@@ -1,6 +1,6 @@
 // Palettes for the kernels: strides, signs, two-phase decomposition on real characters.
 #include "anim/pose.h"
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/generate.h"
 #include "asset/synthetic.h"
 #include "asset/gltf_import.h"
@@ -9,6 +9,7 @@
 
 #include "support/random.h"
 #include "support/shared_assets.h"
+#include "skin/reference.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <algorithm>
@@ -23,7 +24,7 @@ const asset::Character& walker() {
 }
 // c with a node inserted between joint `joint`'s node and its parent node, carrying `t`: that joint's
 // relative pose is then the product of two locals.
-asset::Character with_node_above(asset::Character c, std::size_t joint, const anim::Trs& t) {
+asset::Character with_node_above(asset::Character c, std::size_t joint, const asset::Trs& t) {
   const int at = c.joints[joint].node;  // the new node's index; this node and every later one move up by one
   auto shift = [&](int& n) {
     if (n >= at) ++n;
@@ -47,11 +48,11 @@ asset::Character with_node_above(asset::Character c, std::size_t joint, const an
 TEST(Palette, DualQuaternionsSignedAgainstTheParent) {
   const auto& c = walker();
   const auto bind = anim::two_phase_bind(c);
-  app::InstanceSpec spec;
+  anim::InstanceSpec spec;
   spec.clip = 0;
   for (double t : {0.0, 0.25, 0.5, 0.9}) {
-    const auto pose = anim::evaluate(c, 0, t, anim::Wrap::kLoop);
-    const auto p = app::instance_palette(c, spec, t, cs::cl::Method::kDlbPrecomputed, &bind);
+    const auto pose = anim::evaluate(c, 0, t, asset::Wrap::kLoop);
+    const auto p = anim::instance_palette(c, spec, t, cs::skin::Method::kDlbPrecomputed, &bind);
     for (std::size_t j = 0; j < c.joints.size(); ++j) {
       const auto& q = p.dqs[j];
       EXPECT_TRUE(dq::is_unit(q, 1e-6));
@@ -68,12 +69,12 @@ TEST(Palette, DualQuaternionsSignedAgainstTheParent) {
 // the skinning matrices.
 TEST(Palette, TwoPhaseOnARigidCharacterIsDlb) {
   const auto& c = walker();
-  app::InstanceSpec spec;
+  anim::InstanceSpec spec;
   spec.clip = 0;
   for (double t : {0.0, 0.4, 0.8}) {
-    const auto pose = anim::evaluate(c, 0, t, anim::Wrap::kLoop);
-    const auto p = app::instance_palette(c, spec, t, cs::cl::Method::kDlbScale);
-    ASSERT_EQ(p.path, anim::ScalePath::kGeneral);
+    const auto pose = anim::evaluate(c, 0, t, asset::Wrap::kLoop);
+    const auto p = anim::instance_palette(c, spec, t, cs::skin::Method::kDlbScale);
+    ASSERT_EQ(p.path, skin::ScalePath::kGeneral);
     for (std::size_t j = 0; j < c.joints.size(); ++j) {
       EXPECT_LT(test::mat_distance(p.matrices[j], glm::dmat4(1.0)), 1e-9) << "joint " << j;
       EXPECT_LT(test::mat_distance(dq::to_matrix(p.dqs[j]), pose.skinning[j]), 1e-9) << "joint " << j;
@@ -86,12 +87,12 @@ TEST(Palette, TwoPhaseOnARigidCharacterIsDlb) {
 // elongated), not scaled.
 TEST(Palette, ProportionScaleIsLocalToTheJoint) {
   const auto& c = walker();
-  app::InstanceSpec spec;
+  anim::InstanceSpec spec;
   spec.clip = -1;
   spec.proportion.assign(c.joints.size(), glm::dmat3(1.0));
   const std::size_t j = 10;
   spec.proportion[j] = glm::dmat3(glm::dvec3(1.5, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.2));
-  const auto p = app::instance_palette(c, spec, 0.0, cs::cl::Method::kDlbScale);
+  const auto p = anim::instance_palette(c, spec, 0.0, cs::skin::Method::kDlbScale);
   const glm::dmat4 a = glm::inverse(c.joints[j].inverse_bind);
   EXPECT_LT(test::mat_distance(p.matrices[j], a * glm::dmat4(spec.proportion[j]) * glm::inverse(a)), 1e-6);
   EXPECT_LT(test::mat_distance(dq::to_matrix(p.dqs[j]), glm::dmat4(1.0)), 1e-6);  // the rest pose against the float inverse binds
@@ -110,15 +111,15 @@ TEST(Palette, ProportionScaleIsLocalToTheJoint) {
 TEST(Palette, TwoPhaseOnTheScaledArm) {
   const auto c = asset::load_gltf(asset::assets_dir() + "/scaled_arm.glb");
   const auto mesh = ref::to_ref_mesh(c);
-  app::InstanceSpec spec;
+  anim::InstanceSpec spec;
   spec.clip = -1;
-  auto s = app::reference_skin(cs::cl::Method::kDlbScale, mesh, app::instance_palette(c, spec, 0.0, cs::cl::Method::kDlbScale));
+  auto s = skin::reference_skin(cs::skin::Method::kDlbScale, mesh, anim::instance_palette(c, spec, 0.0, cs::skin::Method::kDlbScale));
   for (std::size_t v = 0; v < mesh.vertex_count(); ++v) ASSERT_LT(glm::length(s.positions[v] - mesh.positions[v]), 1e-6);
   spec.clip = 0;
-  spec.wrap = anim::Wrap::kClamp;
-  s = app::reference_skin(cs::cl::Method::kDlbScale, mesh, app::instance_palette(c, spec, 0.5, cs::cl::Method::kDlbScale));
+  spec.wrap = asset::Wrap::kClamp;
+  s = skin::reference_skin(cs::skin::Method::kDlbScale, mesh, anim::instance_palette(c, spec, 0.5, cs::skin::Method::kDlbScale));
   EXPECT_EQ(ref::count_non_finite(s), 0u);
-  const auto flex = anim::evaluate(c, 0, 0.5, anim::Wrap::kClamp);
+  const auto flex = anim::evaluate(c, 0, 0.5, asset::Wrap::kClamp);
   const auto lbs = ref::skin_lbs(mesh, flex.skinning);
   for (std::size_t v = 0; v < mesh.vertex_count(); ++v)
     if (mesh.influences[v].count == 1) {
@@ -126,7 +127,7 @@ TEST(Palette, TwoPhaseOnTheScaledArm) {
     }
 }
 
-// The DLB palettes' dual quaternion path (anim::rigid_dq_skinning, taken by app::instance_palette
+// The DLB palettes' dual quaternion path (anim::rigid_dq_skinning, taken by anim::instance_palette
 // when given the bind) against the matrix path (the split of G IBM, taken without it): the same
 // palette up to the rounding of the float inverse binds, for resting, animated and placed instances;
 // a scaled placement falls back to the matrix path.
@@ -146,12 +147,12 @@ TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
     if (name == "crowd_walker" || name == "synthetic") {
       EXPECT_EQ(bind.inverse_bind_rigid.size(), c.joints.size()) << name;
     }
-    std::vector<app::InstanceSpec> specs(3);
+    std::vector<anim::InstanceSpec> specs(3);
     specs[1].clip = specs[2].clip = c.clips.empty() ? -1 : 0;
     specs[2].time_offset = 0.37;
     specs[2].root = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(3, 0, -2)), 1.1, glm::dvec3(0, 1, 0));
     for (const auto& spec : specs) {
-      for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
+      for (cs::skin::Method m : {cs::skin::Method::kDlb, cs::skin::Method::kDlbPrecomputed}) {
         for (double t : {0.0, 0.45}) {
           std::vector<dq::dualquatd> fast;
           // Where a node carries a scale the dual quaternion path refuses and the matrix path gives the
@@ -161,21 +162,21 @@ TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
           if (name == "crowd_walker" || name == "synthetic") {
             EXPECT_TRUE(rigid) << name;
           }
-          const auto a = app::instance_palette(c, spec, t, m, &bind), b = app::instance_palette(c, spec, t, m, nullptr);
+          const auto a = anim::instance_palette(c, spec, t, m, &bind), b = anim::instance_palette(c, spec, t, m, nullptr);
           ASSERT_EQ(a.dqs.size(), b.dqs.size());
           for (std::size_t j = 0; j < a.dqs.size(); ++j) {
             double e = 0;
             for (int k = 0; k < 4; ++k) e = std::max({e, std::abs(a.dqs[j].real[k] - b.dqs[j].real[k]), std::abs(a.dqs[j].dual[k] - b.dqs[j].dual[k])});
-            EXPECT_LE(e, rigid ? 1e-6 : 0.0) << name << " joint " << j << " method " << cs::cl::method_name(m) << " t " << t;
-            EXPECT_GE(a.dqs[j].real.w, m == cs::cl::Method::kDlb ? 0.0 : -1.0);
+            EXPECT_LE(e, rigid ? 1e-6 : 0.0) << name << " joint " << j << " method " << cs::skin::method_name(m) << " t " << t;
+            EXPECT_GE(a.dqs[j].real.w, m == cs::skin::Method::kDlb ? 0.0 : -1.0);
           }
         }
       }
     }
     // A placement with scale is not rigid: the matrix path, exactly.
-    app::InstanceSpec scaled = specs[1];
+    anim::InstanceSpec scaled = specs[1];
     scaled.root = glm::scale(glm::dmat4(1.0), glm::dvec3(2.0));
-    const auto a = app::instance_palette(c, scaled, 0.2, cs::cl::Method::kDlb, &bind), b = app::instance_palette(c, scaled, 0.2, cs::cl::Method::kDlb, nullptr);
+    const auto a = anim::instance_palette(c, scaled, 0.2, cs::skin::Method::kDlb, &bind), b = anim::instance_palette(c, scaled, 0.2, cs::skin::Method::kDlb, nullptr);
     for (std::size_t j = 0; j < a.dqs.size(); ++j) EXPECT_EQ(a.dqs[j], b.dqs[j]) << name;
   }
 }
@@ -184,12 +185,12 @@ TEST(Palette, DualQuaternionPathMatchesTheMatrixPath) {
 TEST(Palette, DualQuaternionPathRefusesScaledLocals) {
   const auto& c = walker();
   const auto bind = anim::two_phase_bind(c);
-  auto locals = anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop);
+  auto locals = anim::sample_locals(c, 0, 0.3, asset::Wrap::kLoop);
   std::vector<dq::dualquatd> out;
   EXPECT_TRUE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_rigid, {}, out));
   locals[locals.size() / 2].scale = glm::dvec3(1.0, 1.0, 1.0001);
   EXPECT_FALSE(anim::rigid_dq_skinning(c, locals, bind.inverse_bind_rigid, {}, out));
-  EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, anim::Wrap::kLoop), {}, {}, out));
+  EXPECT_FALSE(anim::rigid_dq_skinning(c, anim::sample_locals(c, 0, 0.3, asset::Wrap::kLoop), {}, {}, out));
 }
 
 // The Service's palettes (with the character's bind) and the tools' reference path (without it)
@@ -201,7 +202,7 @@ TEST(Palette, WithAndWithoutTheBindTheSamePalettes) {
   chars.emplace_back("crowd_walker", walker());
   chars.emplace_back("scaled_arm", asset::load_gltf(asset::assets_dir() + "/scaled_arm.glb"));
   chars.emplace_back("synthetic", asset::make_synthetic(500, 54, 4));
-  anim::Trs between;
+  asset::Trs between;
   between.rotation = glm::angleAxis(0.6, glm::normalize(glm::dvec3(1, 2, 0.5)));
   between.translation = glm::dvec3(0.1, -0.2, 0.3);
   between.scale = glm::dvec3(1.2, 0.9, 1.1);
@@ -216,14 +217,14 @@ TEST(Palette, WithAndWithoutTheBindTheSamePalettes) {
                                        glm::dvec3(1.3, 0.8, 1.1));
   for (const auto& [name, c] : chars) {
     const auto bind = anim::two_phase_bind(c);
-    for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed, cs::cl::Method::kDlbScale}) {
-      auto specs = app::varied_instances(c, 3, 11, true, m == cs::cl::Method::kDlbScale);
+    for (cs::skin::Method m : {cs::skin::Method::kDlb, cs::skin::Method::kDlbPrecomputed, cs::skin::Method::kDlbScale}) {
+      auto specs = anim::varied_instances(c, 3, 11, true, m == cs::skin::Method::kDlbScale);
       specs[0].clip = -1;
       specs[0].proportion.clear();
       specs[2].root = placed;
       for (const auto& spec : specs)
         for (double t : {0.0, 0.45}) {
-          const auto a = app::instance_palette(c, spec, t, m, &bind), b = app::instance_palette(c, spec, t, m, nullptr);
+          const auto a = anim::instance_palette(c, spec, t, m, &bind), b = anim::instance_palette(c, spec, t, m, nullptr);
           ASSERT_EQ(a.dqs.size(), c.joints.size());
           EXPECT_EQ(a.path, b.path) << name;
           for (std::size_t j = 0; j < c.joints.size(); ++j) {

@@ -2,7 +2,7 @@
 // bad arguments.
 #include "app/bake.h"
 #include "app/run.h"
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
 #include "cl/runtime.h"
@@ -13,6 +13,7 @@
 #include "support/shared_assets.h"
 
 #include "support/cli.h"
+#include "skin/decode.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -44,8 +45,8 @@ std::vector<std::string> frame_files(const std::string& dir) {
 
 // A bake of a model with one instance equals the reference skinning of the model as its file
 // animates it, frame by frame.
-void expect_bake_matches_reference(const std::string& model, const std::string& dir, cs::cl::Method method) {
-  const auto r = run("bake " + model + " --out " + dir + " --frames 0:4 --fps 10 --method " + cs::cl::method_name(method));
+void expect_bake_matches_reference(const std::string& model, const std::string& dir, cs::skin::Method method) {
+  const auto r = run("bake " + model + " --out " + dir + " --frames 0:4 --fps 10 --method " + cs::skin::method_name(method));
   ASSERT_EQ(r.code, 0) << r.out;
   const auto c = cs::asset::load_gltf(model);
   const auto mesh = cs::ref::to_ref_mesh(c);
@@ -54,16 +55,16 @@ void expect_bake_matches_reference(const std::string& model, const std::string& 
   EXPECT_EQ(m["model_sha256"].get<std::string>().size(), 64u);
   ASSERT_EQ(m["frames"].size(), 4u);
   const std::size_t S = c.has_tangents() ? 10 : 6;
-  cs::app::InstanceSpec spec;  // instance 0: clip 0, offset 0, speed 1, clamped, identity root
+  cs::anim::InstanceSpec spec;  // instance 0: clip 0, offset 0, speed 1, clamped, identity root
   spec.clip = c.clips.empty() ? -1 : 0;
-  spec.wrap = cs::anim::Wrap::kClamp;
+  spec.wrap = cs::asset::Wrap::kClamp;
   for (const auto& fr : m["frames"]) {
     const std::string bytes = read(dir + "/" + fr["file"].get<std::string>());
     ASSERT_EQ(bytes.size(), mesh.vertex_count() * S * 4);
     const float* v = reinterpret_cast<const float*>(bytes.data());
     const double t = fr["time"].get<double>();
-    const auto pal = cs::app::instance_palette(c, spec, t, method);
-    const auto want = method == cs::cl::Method::kLbs ? cs::ref::skin_lbs(mesh, pal.matrices) : cs::ref::skin_dlb(mesh, pal.dqs);
+    const auto pal = cs::anim::instance_palette(c, spec, t, method);
+    const auto want = method == cs::skin::Method::kLbs ? cs::ref::skin_lbs(mesh, pal.matrices) : cs::ref::skin_dlb(mesh, pal.dqs);
     double e = 0;
     for (std::size_t k = 0; k < mesh.vertex_count(); ++k)
       e = std::max(e, glm::length(glm::dvec3(v[k * S], v[k * S + 1], v[k * S + 2]) - want.positions[k]));
@@ -79,7 +80,7 @@ void expect_bake_matches_reference(const std::string& model, const std::string& 
 TEST(Bake, BundledCharacterEqualsTheReference) {
   CROWDSKIN_REQUIRE_OPENCL();
   const auto dir = cs::test::temp_dir("bake-walker");
-  expect_bake_matches_reference(cs::asset::default_model_path(), dir, cs::cl::Method::kDlb);
+  expect_bake_matches_reference(cs::asset::default_model_path(), dir, cs::skin::Method::kDlb);
   std::filesystem::remove_all(dir);
 }
 
@@ -87,7 +88,7 @@ TEST(Bake, SharedModelEqualsTheReference) {
   CROWDSKIN_REQUIRE_OPENCL();
   CROWDSKIN_REQUIRE_SHARED_ASSETS();
   const auto dir = cs::test::temp_dir("bake-cesium");
-  expect_bake_matches_reference(cs::test::shared("CesiumMan/glTF-Binary/CesiumMan.glb"), dir, cs::cl::Method::kLbs);
+  expect_bake_matches_reference(cs::test::shared("CesiumMan/glTF-Binary/CesiumMan.glb"), dir, cs::skin::Method::kLbs);
   std::filesystem::remove_all(dir);
 }
 
@@ -182,13 +183,13 @@ TEST(Bake, BadArgumentsAndModels) {
       {"run synthetic:10,2,9", 2, "synthetic:V,J,K"},
       {"run --frames", 2, "--frames needs a value"},
       {"run --batch -1", 2, "--batch needs a whole number"},
-      {"validate --format half", 2, "unknown output format 'half'"},
+      {"validate --format half", 2, "unknown vertex format 'half'"},
       {"validate --layout diagonal", 2, "--layout is 'instance' or 'vertex'"},
       {"bake " + model + " --out /tmp/x --time abc", 2, "--time needs a number"},
       {"bake " + model + " --out /tmp/x --shard 1", 2, "--shard needs I/N"},
       {"run --device 0,,1", 2, "an empty selector between commas"},
-      {"run --format half", 2, "unknown output format 'half'"},
-      {"bake " + model + " --out /tmp/x --vertex-format half", 2, "unknown output format 'half'"},
+      {"run --format half", 2, "unknown vertex format 'half'"},
+      {"bake " + model + " --out /tmp/x --vertex-format half", 2, "unknown vertex format 'half'"},
       {"bake " + model + " --out /tmp/x --format glb --vertex-format f16", 2, "needs --format raw"},
   };
   for (const auto& c : cases) {
@@ -209,16 +210,16 @@ TEST(Bake, PackedVertexFormatsDecodeToTheF32Bake) {
   EXPECT_EQ(m32["vertex_format"], "f32");
   const std::size_t V = m32["vertex_count"].get<std::size_t>(), S32 = m32["vertex_bytes"].get<std::size_t>() / 4;  // 10: with tangents
   EXPECT_EQ(S32, 10u);
-  for (cs::cl::Format f : {cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
-    SCOPED_TRACE(cs::cl::format_name(f));
-    const auto dir = cs::test::temp_dir(std::string("bake-") + cs::cl::format_name(f));
-    const auto r = run("bake " + model + " --out " + dir + args + " --vertex-format " + cs::cl::format_name(f));
+  for (cs::skin::Format f : {cs::skin::Format::kOct16, cs::skin::Format::kF16}) {
+    SCOPED_TRACE(cs::skin::format_name(f));
+    const auto dir = cs::test::temp_dir(std::string("bake-") + cs::skin::format_name(f));
+    const auto r = run("bake " + model + " --out " + dir + args + " --vertex-format " + cs::skin::format_name(f));
     ASSERT_EQ(r.code, 0) << r.out;
     const auto m = nlohmann::json::parse(read(dir + "/manifest.json"));
-    const std::size_t S = cs::cl::stream_floats(f, false);
-    EXPECT_EQ(m["vertex_format"], cs::cl::format_name(f));
+    const std::size_t S = cs::skin::stream_floats(f, false);
+    EXPECT_EQ(m["vertex_format"], cs::skin::format_name(f));
     EXPECT_EQ(m["vertex_bytes"].get<std::size_t>(), S * 4);
-    EXPECT_EQ(m["streams"][1]["type"], f == cs::cl::Format::kF16 ? "float16" : "oct16");
+    EXPECT_EQ(m["streams"][1]["type"], f == cs::skin::Format::kF16 ? "float16" : "oct16");
     for (const char* name : {"frame_000000.bin", "frame_000001.bin"}) {
       const std::string a = read(base + "/" + name), b = read(dir + "/" + name);
       ASSERT_EQ(a.size(), 5 * V * S32 * 4);
@@ -228,10 +229,10 @@ TEST(Bake, PackedVertexFormatsDecodeToTheF32Bake) {
       std::size_t over = 0;
       double en = 0;
       for (std::size_t k = 0; k < 5 * V; ++k) {
-        const auto d = cs::cl::decode_vertex(f, vb + k * S);
+        const auto d = cs::skin::decode_vertex(f, vb + k * S);
         for (int c = 0; c < 3; ++c) {
           const double want = va[k * S32 + std::size_t(c)];
-          over += std::abs(d.position[c] - want) > (f == cs::cl::Format::kF16 ? std::ldexp(std::abs(want), -11) + 1e-7 : 1e-7);
+          over += std::abs(d.position[c] - want) > (f == cs::skin::Format::kF16 ? std::ldexp(std::abs(want), -11) + 1e-7 : 1e-7);
         }
         const glm::dvec3 n(va[k * S32 + 3], va[k * S32 + 4], va[k * S32 + 5]);
         en = std::max(en, glm::degrees(std::acos(std::min(1.0, glm::dot(glm::normalize(glm::dvec3(d.normal)), glm::normalize(n))))));
@@ -269,14 +270,14 @@ TEST(RunCommand, MethodsShareTheMemoryCap) {
   o.max_batch = 0;
   o.roofline = false;
   o.memory_cap = std::size_t(256) << 20;
-  o.methods = {cs::cl::Method::kDlb};
+  o.methods = {cs::skin::Method::kDlb};
   const auto one = cs::app::run_crowd(o);
   ASSERT_EQ(one.reports.size(), 1u);
   EXPECT_EQ(one.reports[0].batches, 1u);
-  o.methods.assign(cs::cl::kAllMethods, cs::cl::kAllMethods + 4);  // 64 MB each
+  o.methods = cs::skin::all_methods();  // 64 MB each
   const auto all = cs::app::run_crowd(o);
   ASSERT_EQ(all.reports.size(), 4u);
-  for (const auto& r : all.reports) EXPECT_GE(r.batches, 2u) << cs::cl::method_name(r.method);
+  for (const auto& r : all.reports) EXPECT_GE(r.batches, 2u) << cs::skin::method_name(r.method);
 }
 
 // Unset, run's batch size follows the device: on CPU devices (PoCL here) the whole crowd at once, as
@@ -289,7 +290,7 @@ TEST(RunCommand, BatchSizeFollowsTheDeviceUnlessGiven) {
   o.instances = 64;
   o.frames = 1;
   o.roofline = false;
-  o.methods = {cs::cl::Method::kDlb};
+  o.methods = {cs::skin::Method::kDlb};
   const bool cpu = cs::cl::select_device("").type == "CPU";
   const auto deflt = cs::app::run_crowd(o);
   EXPECT_EQ(deflt.max_batch, cpu ? 0u : 256u);

@@ -9,6 +9,7 @@
 #include "support/shared_assets.h"
 
 #include "support/cli.h"
+#include "support/kernels.h"
 
 #include <gtest/gtest.h>
 
@@ -25,10 +26,10 @@ void expect_all_pass(cs::cl::Runtime& rt, const std::string& path, std::uint32_t
   cs::app::ValidateOptions opt;
   opt.instances = instances;
   opt.frames = frames;
-  for (auto layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
+  for (auto layout : {cs::skin::Layout::kInstanceMajor, cs::skin::Layout::kVertexMajor}) {
     opt.layout = layout;
     for (const auto& r : cs::app::validate(rt, c, opt)) {
-      EXPECT_TRUE(r.pass()) << cs::cl::method_name(r.method) << ": max rel " << r.max_rel << ", normal " << r.max_normal_deg
+      EXPECT_TRUE(r.pass()) << cs::skin::method_name(r.method) << ": max rel " << r.max_rel << ", normal " << r.max_normal_deg
                             << " deg, non-finite " << r.non_finite;
       EXPECT_GT(r.vertices_checked, 0u);
     }
@@ -84,18 +85,9 @@ TEST(ValidateCommand, BadInputExitsTwo) {
 // A kernel that is wrong on purpose (through the override directory) must fail validation: exit 1.
 TEST(ValidateCommand, AWrongKernelExitsOne) {
   CROWDSKIN_REQUIRE_OPENCL();
-  const std::string dir = cs::test::temp_dir("wrongkernel");
-  auto read = [](const std::string& p) {
-    std::ifstream f(p);
-    return std::string(std::istreambuf_iterator<char>(f), {});
-  };
-  std::string src = read(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels/skin.cl");
-  const std::string good = "store(out, prm, v, i0, rows_point(m, rest_position(geom, v))";
-  const auto at = src.find(good);
-  ASSERT_NE(at, std::string::npos);
-  src.replace(at, good.size(), "store(out, prm, v, i0, rows_point(m0, rest_position(geom, v))");  // heaviest joint only
-  std::ofstream(dir + "/skin.cl") << src;
-  std::ofstream(dir + "/abi.h") << read(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels/abi.h");
+  // LBS of the heaviest joint only.
+  const std::string dir = cs::test::mutated_kernels("wrong", "skin.cl", "store(out, prm, v, i0, rows_point(m, rest_position(geom, v))",
+                                                    "store(out, prm, v, i0, rows_point(m0, rest_position(geom, v))");
   const auto r = run("validate --method lbs --instances 4 --frames 2", "CROWDSKIN_KERNEL_DIR=" + dir);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("FAIL"), std::string::npos) << r.out;
@@ -109,39 +101,22 @@ TEST(Validate, EveryVertexFormatOnTheBundledCharacters) {
   for (const auto& g : cs::asset::generated_assets()) {
     SCOPED_TRACE(g.file);
     const auto c = cs::asset::load_gltf(cs::asset::assets_dir() + "/" + g.file);
-    for (cs::cl::Format f : {cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
+    for (cs::skin::Format f : {cs::skin::Format::kOct16, cs::skin::Format::kF16}) {
       cs::app::ValidateOptions opt;
       opt.instances = 9;
       opt.frames = 2;
       opt.format = f;
       for (const auto& r : cs::app::validate(*rt, c, opt)) {
-        EXPECT_TRUE(r.pass()) << cs::cl::format_name(f) << " " << cs::cl::method_name(r.method) << ": max rel " << r.max_rel << ", normal "
+        EXPECT_TRUE(r.pass()) << cs::skin::format_name(f) << " " << cs::skin::method_name(r.method) << ": max rel " << r.max_rel << ", normal "
                               << r.max_normal_deg << " deg";
-        if (f == cs::cl::Format::kF16) {
-          EXPECT_GT(r.max_rel, 1e-5) << cs::cl::method_name(r.method);
+        if (f == cs::skin::Format::kF16) {
+          EXPECT_GT(r.max_rel, 1e-5) << cs::skin::method_name(r.method);
         }
       }
     }
   }
 }
 
-namespace {
-// A copy of kernels/ with `from` replaced by `to` in skin.cl (which must contain it once).
-std::string mutated_kernels(const std::string& name, const std::string& from, const std::string& to) {
-  const std::string dir = cs::test::temp_dir("kernels-" + name);
-  for (const char* f : {"skin.cl", "abi.h", "probe.cl", "skin_implicit.cl"}) {
-    std::ifstream in(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels/" + f);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (std::string(f) == "skin.cl") {
-      const auto at = text.find(from);
-      EXPECT_NE(at, std::string::npos) << from;
-      if (at != std::string::npos) text.replace(at, from.size(), to);
-    }
-    std::ofstream(dir + "/" + f) << text;
-  }
-  return dir;
-}
-}  // namespace
 
 // The truth check fails where the treatment of scale is wrong, though kernel and reference share
 // nothing then: a shared-scale kernel that ignores the scale puts the single-influence vertices of
@@ -160,7 +135,7 @@ TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::string rigs = cs::test::temp_dir("truth-rigs");
   ASSERT_EQ(run("gen-assets --scaled-rigs " + rigs).code, 0);
-  const std::string no_scale = mutated_kernels("no-scale", "scale3(dq_point(b, k, rest_position(geom, v)), s)", "dq_point(b, k, rest_position(geom, v))");
+  const std::string no_scale = cs::test::mutated_kernels("no-scale", "skin.cl", "scale3(dq_point(b, k, rest_position(geom, v)), s)", "dq_point(b, k, rest_position(geom, v))");
   // The mutated-kernel children build their programs for half a minute under the sanitizers; at
   // their exit LeakSanitizer's stop-the-world tracer was seen to crash under the suite's load (a
   // known intermittent sanitizer failure, exit 134 instead of 1), so they skip the leak check only
@@ -177,7 +152,7 @@ TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   for (auto& n : c.nodes)
     if (n.name == "shoulder_L") n.rest.scale = glm::dvec3(5.0);
   cs::asset::save_gltf(c, rigs + "/big_shoulder.glb");
-  const std::string slot0 = mutated_kernels("slot0-scale", "s = fma(CS_VLOAD(0, q), w, s);",
+  const std::string slot0 = cs::test::mutated_kernels("slot0-scale", "skin.cl", "s = fma(CS_VLOAD(0, q), w, s);",
                                             "s = fma(CS_VLOAD(0, palette_at(pal, CS_DQ_UNIFORM_FLOATS, CS_DQ_FLOATS, pjoints, jv[0], i0)), w, s);");
   r = run("validate " + rigs + "/big_shoulder.glb --method dlb --instances 2 --frames 2", no_leak_check + "CROWDSKIN_KERNEL_DIR=" + slot0);
   EXPECT_EQ(r.code, 1) << r.out;

@@ -1,6 +1,6 @@
 // glTF import on the shared public models and on the project's own generated assets.
 #include "anim/pose.h"
-#include "anim/scale_split.h"
+#include "skin/scale_split.h"
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
@@ -37,9 +37,9 @@ void skin_everything(const asset::Character& c, const std::string& name) {
   const auto mesh = ref::to_ref_mesh(c);
   for (int clip = -1; clip < int(c.clips.size()); ++clip)
     for (double t : {0.0, 0.37, 1.0, 2.5}) {
-      const auto pose = anim::evaluate(c, clip, t, anim::Wrap::kLoop);
+      const auto pose = anim::evaluate(c, clip, t, asset::Wrap::kLoop);
       std::vector<dq::dualquatd> q;
-      for (const auto& m : pose.skinning) q.push_back(dq::to_dualquat(anim::split_joint(m, glm::dvec3(0.0)).rigid));
+      for (const auto& m : pose.skinning) q.push_back(dq::to_dualquat(skin::split_joint(m, glm::dvec3(0.0)).rigid));
       const auto lbs = ref::skin_lbs(mesh, pose.skinning);
       const auto dlb = ref::skin_dlb(mesh, q);
       ASSERT_EQ(ref::count_non_finite(lbs), 0u) << name << " clip " << clip << " t " << t;
@@ -132,7 +132,7 @@ TEST(Import, BindAndRestPoseReproduceStoredPositions) {
     const auto at_bind = ref::skin_lbs(mesh, bind);
     for (std::size_t v = 0; v < mesh.vertex_count(); ++v) ASSERT_LT(glm::length(at_bind.positions[v] - mesh.positions[v]), tol);
     // Rest pose through the node hierarchy.
-    const auto rest = anim::evaluate(c, -1, 0.0, anim::Wrap::kClamp);
+    const auto rest = anim::evaluate(c, -1, 0.0, asset::Wrap::kClamp);
     const glm::dmat4 common = rest.skinning[0];
     for (const auto& m : rest.skinning) EXPECT_LT(test_max_abs(m, common), 2e-6);
     const auto at_rest = ref::skin_lbs(mesh, rest.skinning);
@@ -147,8 +147,8 @@ TEST(Import, SkinnedMeshNodeTransformIsIgnored) {
   CROWDSKIN_REQUIRE_SHARED_ASSETS();
   const auto a = asset::load_gltf(test::shared("AssetGenerator-Animation_Skin/Animation_Skin_00.gltf"));
   const auto b = asset::load_gltf(test::shared("AssetGenerator-Animation_Skin/Animation_Skin_02.gltf"));
-  const auto sa = ref::skin_lbs(ref::to_ref_mesh(a), anim::evaluate(a, -1, 0, anim::Wrap::kClamp).skinning);
-  const auto sb = ref::skin_lbs(ref::to_ref_mesh(b), anim::evaluate(b, -1, 0, anim::Wrap::kClamp).skinning);
+  const auto sa = ref::skin_lbs(ref::to_ref_mesh(a), anim::evaluate(a, -1, 0, asset::Wrap::kClamp).skinning);
+  const auto sb = ref::skin_lbs(ref::to_ref_mesh(b), anim::evaluate(b, -1, 0, asset::Wrap::kClamp).skinning);
   ASSERT_EQ(sa.positions.size(), sb.positions.size());
   for (std::size_t v = 0; v < sa.positions.size(); ++v) EXPECT_LT(glm::length(sa.positions[v] - sb.positions[v]), 1e-6);
 }
@@ -214,6 +214,6 @@ TEST(GeneratedAssets, WhatEachOneIsFor) {
   EXPECT_TRUE(scaled);
   const auto candy = asset::load_gltf(asset::assets_dir() + "/candy_wrapper.glb");
   ASSERT_EQ(candy.clips.size(), 1u);
-  const auto half = anim::evaluate(candy, 0, 2.0, anim::Wrap::kClamp);
+  const auto half = anim::evaluate(candy, 0, 2.0, asset::Wrap::kClamp);
   EXPECT_NEAR(std::abs(half.locals[1].rotation.w), 0.0, 1e-6);  // twisted by 180 degrees at t = 2 s
 }

@@ -3,7 +3,7 @@
 #include "app/validate.h"
 #include "asset/scaled_rigs.h"
 
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/generate.h"
 #include "asset/gltf_export.h"
 #include "ref/character_mesh.h"
@@ -12,6 +12,7 @@
 #include "support/cli.h"
 #include "support/opencl.h"
 #include "support/shared_assets.h"
+#include "skin/reference.h"
 
 #include <gtest/gtest.h>
 
@@ -33,10 +34,10 @@ const cs::asset::ScaledRig& rig(const std::string& name) {
 // blended vertices with a scaled joint within the blend limit, and the path the issue names.
 TEST(ScaledRigs, EveryMethodMatchesGltfOnEveryRig) {
   CROWDSKIN_REQUIRE_OPENCL();
-  const std::map<std::string, cs::anim::ScalePath> want = {
-      {"walker_armature_0.01", cs::anim::ScalePath::kShared}, {"walker_x100_compensated", cs::anim::ScalePath::kRigid},
-      {"attachments_x100", cs::anim::ScalePath::kUniform},     {"walker_animated_scale", cs::anim::ScalePath::kGeneral},
-      {"walker_shear", cs::anim::ScalePath::kGeneral},         {"walker_mirrored", cs::anim::ScalePath::kGeneral}};
+  const std::map<std::string, cs::skin::ScalePath> want = {
+      {"walker_armature_0.01", cs::skin::ScalePath::kShared}, {"walker_x100_compensated", cs::skin::ScalePath::kRigid},
+      {"attachments_x100", cs::skin::ScalePath::kUniform},     {"walker_animated_scale", cs::skin::ScalePath::kGeneral},
+      {"walker_shear", cs::skin::ScalePath::kGeneral},         {"walker_mirrored", cs::skin::ScalePath::kGeneral}};
   ASSERT_EQ(rigs().size(), want.size());
   for (const auto& r : rigs()) {
     SCOPED_TRACE(r.name);
@@ -44,13 +45,13 @@ TEST(ScaledRigs, EveryMethodMatchesGltfOnEveryRig) {
     opt.instances = 5;
     opt.frames = 3;
     for (const auto& m : cs::app::validate(*rt, r.character, opt)) {
-      EXPECT_TRUE(m.pass()) << cs::cl::method_name(m.method) << ": " << m.failure();
+      EXPECT_TRUE(m.pass()) << cs::skin::method_name(m.method) << ": " << m.failure();
       EXPECT_GT(m.rigid_vertices, 0u);
-      if (m.method == cs::cl::Method::kDlb || m.method == cs::cl::Method::kDlbPrecomputed) {
-        EXPECT_EQ(m.path, want.at(r.name)) << cs::cl::method_name(m.method) << ": " << m.path_reason;
+      if (m.method == cs::skin::Method::kDlb || m.method == cs::skin::Method::kDlbPrecomputed) {
+        EXPECT_EQ(m.path, want.at(r.name)) << cs::skin::method_name(m.method) << ": " << m.path_reason;
       }
-      std::printf("%-24s %-16s path %-8s 1-matrix %.2e  blend %.2e  scaled blend %.2e  (%s)\n", r.name.c_str(), cs::cl::method_name(m.method),
-                  cs::anim::scale_path_name(m.path), m.rigid_vs_lbs, m.blend_vs_lbs, m.scaled_blend_vs_lbs, m.path_reason.c_str());
+      std::printf("%-24s %-16s path %-8s 1-matrix %.2e  blend %.2e  scaled blend %.2e  (%s)\n", r.name.c_str(), cs::skin::method_name(m.method),
+                  cs::skin::scale_path_name(m.path), m.rigid_vs_lbs, m.blend_vs_lbs, m.scaled_blend_vs_lbs, m.path_reason.c_str());
     }
   }
 }
@@ -61,7 +62,7 @@ TEST(ScaledRigs, ReasonsNameTheJointAndItsScale) {
   cs::app::ValidateOptions opt;
   opt.instances = 2;
   opt.frames = 1;
-  opt.methods = {cs::cl::Method::kDlb};
+  opt.methods = {cs::skin::Method::kDlb};
   auto reason = [&](const std::string& name) { return cs::app::validate(*rt, rig(name).character, opt).at(0).path_reason; };
   EXPECT_NE(reason("walker_armature_0.01").find("uniform scale 0.01 on joint 'hips'"), std::string::npos) << reason("walker_armature_0.01");
   EXPECT_NE(reason("walker_mirrored").find("mirror"), std::string::npos) << reason("walker_mirrored");
@@ -119,9 +120,9 @@ TEST(ScaledRigs, ASingularJointIsNamedAndSkinsFinite) {
   opt.instances = 3;
   opt.frames = 2;
   for (const auto& m : cs::app::validate(*rt, cs::asset::load_gltf(dir + "/singular.glb"), opt)) {
-    EXPECT_EQ(m.non_finite, 0u) << cs::cl::method_name(m.method);
-    EXPECT_EQ(m.singular_joint, "elbow_L") << cs::cl::method_name(m.method);
-    EXPECT_LE(m.rigid_vs_lbs, m.tolerance.position_rel) << cs::cl::method_name(m.method);
+    EXPECT_EQ(m.non_finite, 0u) << cs::skin::method_name(m.method);
+    EXPECT_EQ(m.singular_joint, "elbow_L") << cs::skin::method_name(m.method);
+    EXPECT_LE(m.rigid_vs_lbs, m.tolerance.position_rel) << cs::skin::method_name(m.method);
   }
 }
 
@@ -133,13 +134,13 @@ TEST(ScaledRigs, ASharedScaleFactorsOutOfEveryMethod) {
   const cs::asset::Character walker = cs::asset::make_crowd_walker();
   const cs::asset::Character& small = rig("walker_armature_0.01").character;
   const cs::ref::Mesh mesh = cs::ref::to_ref_mesh(walker);
-  for (cs::cl::Method m : cs::cl::kAllMethods) {
+  for (cs::skin::Method m : cs::skin::all_methods()) {
     double worst = 0, size = 0, normal = 0;
-    const auto specs = cs::app::varied_instances(walker, 3, 5, true, m == cs::cl::Method::kDlbScale);
+    const auto specs = cs::anim::varied_instances(walker, 3, 5, true, m == cs::skin::Method::kDlbScale);
     for (const auto& spec : specs)
       for (double t : {0.0, 0.37}) {
-        const auto a = cs::app::reference_skin(m, mesh, cs::app::instance_palette(walker, spec, t, m));
-        const auto b = cs::app::reference_skin(m, mesh, cs::app::instance_palette(small, spec, t, m));
+        const auto a = cs::skin::reference_skin(m, mesh, cs::anim::instance_palette(walker, spec, t, m));
+        const auto b = cs::skin::reference_skin(m, mesh, cs::anim::instance_palette(small, spec, t, m));
         for (std::size_t v = 0; v < mesh.vertex_count(); ++v) {
           worst = std::max(worst, glm::length(b.positions[v] - 0.01 * a.positions[v]));
           size = std::max(size, glm::length(a.positions[v]));
@@ -148,9 +149,9 @@ TEST(ScaledRigs, ASharedScaleFactorsOutOfEveryMethod) {
       }
     // The unscaled walker's DLB palettes are composed as rotation-translation pairs from the locals,
     // the scaled one's split from matrices: the same transforms up to the clips' float keys (1e-8).
-    EXPECT_LT(worst, 1e-9 * size) << cs::cl::method_name(m);
-    EXPECT_LT(normal, 1e-7) << cs::cl::method_name(m);
-    std::printf("%-16s 0.01 rig against 0.01 x the walker: positions %.2e of the walker's size, normals %.2e\n", cs::cl::method_name(m),
+    EXPECT_LT(worst, 1e-9 * size) << cs::skin::method_name(m);
+    EXPECT_LT(normal, 1e-7) << cs::skin::method_name(m);
+    std::printf("%-16s 0.01 rig against 0.01 x the walker: positions %.2e of the walker's size, normals %.2e\n", cs::skin::method_name(m),
                 worst / size, normal);
   }
 }

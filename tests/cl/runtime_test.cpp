@@ -1,7 +1,7 @@
 // Device errors, each with its clear message; the program cache.
 #include "cl/runtime.h"
 #include "cl/probe.h"
-#include "cl/skinner.h"
+#include "skin/skinner.h"
 
 #include "support/opencl.h"
 #include "support/shared_assets.h"
@@ -118,5 +118,5 @@ TEST(Runtime, RooflineProbesMeasureEveryFigure) {
   EXPECT_GT(r.flops_per_s, 1e9);
   EXPECT_LT(r.flops_per_s, 1e15);
   EXPECT_TRUE(r.fma_chains == 3 || r.fma_chains == 6 || r.fma_chains == 12) << r.fma_chains;  // the fastest probe variant
-  EXPECT_GT(cs::cl::roofline_vertices_per_s(r, 24, cs::cl::flops_per_vertex(int(cs::cl::Method::kDlb))), 0.0);
+  EXPECT_GT(cs::cl::roofline_vertices_per_s(r, 24, cs::skin::flops_per_vertex(cs::skin::Method::kDlb)), 0.0);
 }

@@ -1,5 +1,5 @@
 // The engine API and the scheduler: packing, memory caps, allocation failures, results, bounds.
-#include "app/workload.h"
+#include "anim/crowd.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
 #include "asset/scaled_rigs.h"
@@ -10,6 +10,8 @@
 #include "sched/plan.h"
 
 #include "support/opencl.h"
+#include "skin/decode.h"
+#include "skin/reference.h"
 
 #include <gtest/gtest.h>
 
@@ -97,12 +99,12 @@ TEST(Service, ResultsMatchTheReference) {
   EXPECT_GT(st.kernel_ms, 0.0);
   const auto mesh = cs::ref::to_ref_mesh(walker());
   for (int i : {0, 7, 20}) {
-    cs::app::InstanceSpec s;
+    cs::anim::InstanceSpec s;
     s.clip = i % 2;
     s.time_offset = 0.13 * i;
     s.speed = 0.9 + 0.01 * i;
     s.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
-    const auto pal = cs::app::instance_palette(walker(), s, 0.4, cs::cl::Method::kDlb);
+    const auto pal = cs::anim::instance_palette(walker(), s, 0.4, cs::skin::Method::kDlb);
     const auto want = cs::ref::skin_dlb(mesh, pal.dqs);
     const float* v = svc.vertices(i);
     double e = 0;
@@ -127,7 +129,7 @@ TEST(Service, EveryMethodMatchesTheReference) {
   const int n = 21;
   crowdskin::Service svc;
   const int ch = svc.add_character(c);
-  std::vector<cs::app::InstanceSpec> specs(n);
+  std::vector<cs::anim::InstanceSpec> specs(n);
   for (int i = 0; i < n; ++i) {
     crowdskin::InstanceDesc d = crowd_member(ch, i);
     d.root = glm::scale(glm::rotate(d.root, 0.3 * i, glm::dvec3(0, 1, 0)), glm::dvec3(i % 3 == 0 ? 1.25 : 1.0));
@@ -143,16 +145,16 @@ TEST(Service, EveryMethodMatchesTheReference) {
     specs[std::size_t(i)].proportion = d.proportions;
   }
   svc.set_time(0.4);
-  for (crowdskin::Method m : cs::cl::kAllMethods) {
+  for (crowdskin::Method m : cs::skin::all_methods()) {
     svc.skin(m);
     svc.finish();
     for (int i = 0; i < n; ++i) {
-      const auto want = cs::app::reference_skin(m, mesh, cs::app::instance_palette(c, specs[std::size_t(i)], 0.4, m));
+      const auto want = cs::skin::reference_skin(m, mesh, cs::anim::instance_palette(c, specs[std::size_t(i)], 0.4, m));
       const float* v = svc.vertices(i);
       double e = 0;
       for (std::size_t k = 0; k < mesh.vertex_count(); ++k)
         e = std::max(e, glm::length(glm::dvec3(v[k * 6], v[k * 6 + 1], v[k * 6 + 2]) - want.positions[k]));
-      EXPECT_LT(e, 1e-4) << cs::cl::method_name(m) << " instance " << i;
+      EXPECT_LT(e, 1e-4) << cs::skin::method_name(m) << " instance " << i;
     }
   }
 }
@@ -314,13 +316,13 @@ TEST(Service, ReducedPrecisionVertexFormats) {
   f32.skin(crowdskin::Method::kDlb);
   f32.finish();
   for (auto fmt : {crowdskin::Format::kOct16, crowdskin::Format::kF16}) {
-    SCOPED_TRACE(cs::cl::format_name(fmt));
+    SCOPED_TRACE(cs::skin::format_name(fmt));
     crowdskin::ServiceOptions o;
     o.format = fmt;
     o.max_batch = 16;  // two batches
     crowdskin::Service svc(o);
     add_crowd(svc, svc.add_character(walker()), 19);
-    EXPECT_EQ(svc.stream_floats(), cs::cl::stream_floats(fmt, false));
+    EXPECT_EQ(svc.stream_floats(), cs::skin::stream_floats(fmt, false));
     svc.set_time(0.7);
     svc.skin(crowdskin::Method::kDlb);
     svc.finish();
@@ -331,7 +333,7 @@ TEST(Service, ReducedPrecisionVertexFormats) {
       double ep = 0, en = 0;
       std::size_t over = 0;
       for (std::uint32_t k = 0; k < V; ++k) {
-        const auto d = cs::cl::decode_vertex(fmt, b + std::size_t(k) * S);
+        const auto d = cs::skin::decode_vertex(fmt, b + std::size_t(k) * S);
         for (int c = 0; c < 3; ++c) {
           const double want = a[k * 6 + std::size_t(c)];
           const double tol = fmt == crowdskin::Format::kF16 ? std::ldexp(std::abs(want), -11) + 1e-7 : 1e-7;
@@ -387,26 +389,26 @@ TEST(Service, ScalePathFollowsEachFrame) {
       const auto paths = svc.scale_paths();
       ASSERT_EQ(paths.size(), 2u);
       if (m != crowdskin::Method::kDlbScale) {
-        EXPECT_EQ(paths[0].path, t == 0.0 ? cs::anim::ScalePath::kRigid : cs::anim::ScalePath::kGeneral) << paths[0].reason << " t " << t;
-        EXPECT_EQ(paths[1].path, cs::anim::ScalePath::kShared) << paths[1].reason;
+        EXPECT_EQ(paths[0].path, t == 0.0 ? cs::skin::ScalePath::kRigid : cs::skin::ScalePath::kGeneral) << paths[0].reason << " t " << t;
+        EXPECT_EQ(paths[1].path, cs::skin::ScalePath::kShared) << paths[1].reason;
         if (t > 0) {
           EXPECT_NE(paths[0].reason.find("'elbow_L'"), std::string::npos) << paths[0].reason;
         }
       } else {
-        EXPECT_EQ(paths[0].path, cs::anim::ScalePath::kGeneral);
+        EXPECT_EQ(paths[0].path, cs::skin::ScalePath::kGeneral);
       }
       for (int i = 0; i < n; ++i) {
         const auto& c = i < 18 ? *animated : *small;
-        cs::app::InstanceSpec spec;
+        cs::anim::InstanceSpec spec;
         spec.clip = 0;
-        const auto want = cs::app::reference_skin(m, i < 18 ? mesh_a : mesh_b, cs::app::instance_palette(c, spec, t, m));
+        const auto want = cs::skin::reference_skin(m, i < 18 ? mesh_a : mesh_b, cs::anim::instance_palette(c, spec, t, m));
         const float* v = svc.vertices(i);
         double e = 0, size = 0;
         for (std::size_t k = 0; k < want.positions.size(); ++k) {
           e = std::max(e, glm::length(glm::dvec3(v[k * 6], v[k * 6 + 1], v[k * 6 + 2]) - want.positions[k]));
           size = std::max(size, glm::length(want.positions[k]));
         }
-        EXPECT_LT(e, 1e-5 * size) << cs::cl::method_name(m) << " instance " << i << " t " << t;
+        EXPECT_LT(e, 1e-5 * size) << cs::skin::method_name(m) << " instance " << i << " t " << t;
       }
     }
   }

@@ -1,11 +1,11 @@
-#include "anim/clip.h"
+#include "asset/clip.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
 #include <cmath>
 
-namespace cs::anim {
+namespace cs::asset {
 
 glm::dmat4 Trs::matrix() const {
   // T * R * S written out: the rotation's columns scaled, the translation as the last column (the
@@ -170,4 +170,4 @@ void sample_clip(const Clip& clip, double t, std::vector<Trs>& locals) {
   }
 }
 
-}  // namespace cs::anim
+}  // namespace cs::asset

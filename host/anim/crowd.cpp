@@ -1,4 +1,4 @@
-#include "app/workload.h"
+#include "anim/crowd.h"
 
 #include "anim/two_phase_palette.h"
 #include "dq/blend.h"
@@ -10,7 +10,7 @@
 
 #include <random>
 
-namespace cs::app {
+namespace cs::anim {
 
 std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint32_t n, std::uint64_t seed, bool vary,
                                            bool proportions) {
@@ -21,7 +21,7 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
     InstanceSpec& s = out[i];
     s.clip = c.clips.empty() ? -1 : int(i % c.clips.size());
     if (!vary) {
-      s.wrap = anim::Wrap::kClamp;
+      s.wrap = asset::Wrap::kClamp;
       continue;
     }
     const double len = s.clip >= 0 ? c.clips[std::size_t(s.clip)].end : 1.0;
@@ -37,9 +37,9 @@ std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint3
   return out;
 }
 
-cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
+skin::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method,
                                      const anim::TwoPhaseBind* bind) {
-  cl::InstancePalette p;
+  skin::InstancePalette p;
   instance_palette(c, spec, t, method, bind, p);
   return p;
 }
@@ -58,23 +58,23 @@ const anim::TwoPhaseBind& bind_of(const asset::Character& c, const anim::TwoPhas
 glm::dvec3 elongate(const glm::dmat4& a, const glm::dmat3& s, const glm::dvec3& d) {
   const glm::dmat3 l(a);
   const double det = glm::determinant(l);
-  if (!(std::abs(det) > anim::kSingularScale * std::pow(std::max({glm::length(l[0]), glm::length(l[1]), glm::length(l[2])}), 3.0)))
+  if (!(std::abs(det) > skin::kSingularScale * std::pow(std::max({glm::length(l[0]), glm::length(l[1]), glm::length(l[2])}), 3.0)))
     return d;
   return l * (s * (glm::inverse(l) * d));
 }
 
 }  // namespace
 
-void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind_in,
+void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method, const anim::TwoPhaseBind* bind_in,
                     std::vector<glm::dmat4>& out, ProportionSplit* split) {
   thread_local anim::Pose pose;  // reused: a crowd calls this per instance per frame
   anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose, true);
   const std::size_t n = c.joints.size();
   out.resize(n);
-  const bool proportions = method == cl::Method::kDlbScale && !spec.proportion.empty();
+  const bool proportions = method == skin::Method::kDlbScale && !spec.proportion.empty();
   if (!proportions) {
     const bool placed = spec.root != glm::dmat4(1.0);
-    for (std::size_t j = 0; j < n; ++j) out[j] = placed ? anim::affine_mul(spec.root, pose.skinning[j]) : pose.skinning[j];
+    for (std::size_t j = 0; j < n; ++j) out[j] = placed ? dq::affine_mul(spec.root, pose.skinning[j]) : pose.skinning[j];
     if (split) {
       split->rig.clear();
       split->phase.clear();
@@ -92,18 +92,18 @@ void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double 
   bind_moved.resize(n);
   for (std::size_t k = 0; k < n; ++k) {  // parents first
     const std::size_t j = bind.order[k];
-    const glm::dmat4 g = anim::affine_mul(spec.root, pose.model[std::size_t(c.joints[j].node)]);
+    const glm::dmat4 g = dq::affine_mul(spec.root, pose.model[std::size_t(c.joints[j].node)]);
     posed[j] = g;
     bind_moved[j] = bind.bind_position[j];
     const int pk = bind.parents[k];
     if (pk >= 0) {
       const std::size_t p = bind.order[std::size_t(pk)];
-      const glm::dmat4 gp = anim::affine_mul(spec.root, pose.model[std::size_t(c.joints[p].node)]);
+      const glm::dmat4 gp = dq::affine_mul(spec.root, pose.model[std::size_t(c.joints[p].node)]);
       posed[j][3] = glm::dvec4(glm::dvec3(posed[p][3]) + elongate(gp, spec.proportion[p], glm::dvec3(g[3]) - glm::dvec3(gp[3])), 1.0);
       bind_moved[j] = bind_moved[p] + elongate(bind.bind_matrix[p], spec.proportion[p], bind.bind_position[j] - bind.bind_position[p]);
     }
   }
-  for (std::size_t j = 0; j < n; ++j) out[j] = anim::affine_mul(anim::affine_mul(posed[j], glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
+  for (std::size_t j = 0; j < n; ++j) out[j] = dq::affine_mul(dq::affine_mul(posed[j], glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
   if (!split) return;
   split->rig.resize(n);
   split->phase.resize(n);
@@ -111,27 +111,27 @@ void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double 
   for (std::size_t j = 0; j < n; ++j) {
     glm::dmat4 a2 = bind.bind_matrix[j];  // A''_j: the bind's linear part, the elongated position
     a2[3] = glm::dvec4(bind_moved[j], 1.0);
-    split->phase[j] = anim::affine_mul(anim::affine_mul(a2, glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
-    split->rig[j] = anim::affine_mul(posed[j], anim::affine_inverse(a2));
+    split->phase[j] = dq::affine_mul(dq::affine_mul(a2, glm::dmat4(spec.proportion[j])), c.joints[j].inverse_bind);
+    split->rig[j] = dq::affine_mul(posed[j], dq::affine_inverse(a2));
   }
 }
 
-void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
-                      const anim::TwoPhaseBind* bind, cl::InstancePalette& p) {
+void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method,
+                      const anim::TwoPhaseBind* bind, skin::InstancePalette& p) {
   p.matrices.clear();
   p.dqs.clear();
   p.uniform.clear();
-  p.path = anim::ScalePath::kRigid;
+  p.path = skin::ScalePath::kRigid;
   p.deciding_joint = p.singular_joint = -1;
   anim::TwoPhaseBind local;
   const anim::TwoPhaseBind& b = bind_of(c, bind, local);
   auto dlb_signs = [&] {
     for (auto& q : p.dqs)
       if (q.real.w < 0) q = -q;
-    if (method != cl::Method::kDlb) anim::sign_against_parent(b, p.dqs);
+    if (method != skin::Method::kDlb) anim::sign_against_parent(b, p.dqs);
   };
-  thread_local std::vector<anim::Trs> locals;  // reused: a crowd calls this per instance per frame
-  if ((method == cl::Method::kDlb || method == cl::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_rigid.empty()) {
+  thread_local std::vector<asset::Trs> locals;  // reused: a crowd calls this per instance per frame
+  if ((method == skin::Method::kDlb || method == skin::Method::kDlbPrecomputed) && bind && !bind->inverse_bind_rigid.empty()) {
     // A rigid rig (every local scale exactly 1, rigid inverse binds): the rigid path, composed as
     // rotation-translation pairs without matrices.
     const auto root = spec.root == glm::dmat4(1.0) ? dq::FromMatrix<double>{dq::identity<double>(), {}}
@@ -145,22 +145,22 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
   thread_local std::vector<glm::dmat4> m;
   thread_local ProportionSplit prop;
   truth_matrices(c, spec, t, method, &b, m, &prop);
-  if (method == cl::Method::kLbs) {
+  if (method == skin::Method::kLbs) {
     p.matrices = m;
     return;
   }
   if (prop.rig.empty()) split_to_palette(method, m, b.bind_position, p, b.joint_parents);
   else split_to_palette(method, prop.rig, prop.bind_position, p, b.joint_parents, prop.phase);
-  if (method != cl::Method::kDlb) anim::sign_against_parent(b, p.dqs);  // split_to_palette made w >= 0
+  if (method != skin::Method::kDlb) anim::sign_against_parent(b, p.dqs);  // split_to_palette made w >= 0
 }
 
-void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, cl::InstancePalette& p,
+void split_to_palette(skin::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, skin::InstancePalette& p,
                       std::span<const int> parents, std::span<const glm::dmat4> pre) {
-  thread_local anim::SplitPalette split;
-  anim::split_palette(m, c, method == cl::Method::kDlbScale || !pre.empty() ? anim::ScalePath::kGeneral : anim::ScalePath::kRigid, split,
+  thread_local skin::SplitPalette split;
+  skin::split_palette(m, c, method == skin::Method::kDlbScale || !pre.empty() ? skin::ScalePath::kGeneral : skin::ScalePath::kRigid, split,
                       parents);
   if (!pre.empty())
-    for (std::size_t j = 0; j < split.scale.size(); ++j) split.scale[j] = anim::affine_mul(split.scale[j], pre[j]);
+    for (std::size_t j = 0; j < split.scale.size(); ++j) split.scale[j] = dq::affine_mul(split.scale[j], pre[j]);
   p.path = split.path;
   p.shared = split.shared;
   p.deciding_joint = split.deciding_joint;
@@ -185,36 +185,36 @@ RigScale rig_scale(const asset::Character& c) {
   bool any_general = false, any_scale = false, seen = false;
   double s_min = 1e300, s_max = -1e300;
   std::vector<glm::dmat4> m;
-  anim::SplitPalette split;
+  skin::SplitPalette split;
   auto sample = [&](int clip, double t, const std::string& where) {
     InstanceSpec spec;
     spec.clip = clip;
-    spec.wrap = anim::Wrap::kClamp;
-    truth_matrices(c, spec, t, cl::Method::kDlb, &bind, m);
-    anim::split_palette(m, bind.bind_position, anim::ScalePath::kRigid, split, bind.joint_parents);
+    spec.wrap = asset::Wrap::kClamp;
+    truth_matrices(c, spec, t, skin::Method::kDlb, &bind, m);
+    skin::split_palette(m, bind.bind_position, skin::ScalePath::kRigid, split, bind.joint_parents);
     if (split.deciding_joint >= 0 && (split.path > out.path || out.path_reason.empty())) {  // the first sample of the most general path
       out.path = split.path;
-      out.path_reason = anim::path_reason(split.deciding_joint, split.deciding, name(std::size_t(split.deciding_joint))) + " (" + where + ")";
+      out.path_reason = skin::path_reason(split.deciding_joint, split.deciding, name(std::size_t(split.deciding_joint))) + " (" + where + ")";
     }
     for (std::size_t j = 0; j < m.size(); ++j) {
       if (!influencing[j]) continue;
-      const anim::JointSplit& js = split.joints[j];
+      const skin::JointSplit& js = split.joints[j];
       if (js.mirrored) mirrored[j] = 1;
       if (js.degenerate && !singular[j]) {
         singular[j] = 1;
         if (out.singular_where.empty()) out.singular_where = where;
       }
-      if (js.path == anim::ScalePath::kGeneral) any_general = true;
-      if (js.path != anim::ScalePath::kRigid) any_scale = true;
-      if (js.path == anim::ScalePath::kUniform) {
+      if (js.path == skin::ScalePath::kGeneral) any_general = true;
+      if (js.path != skin::ScalePath::kRigid) any_scale = true;
+      if (js.path == skin::ScalePath::kUniform) {
         s_min = std::min(s_min, js.uniform);
         s_max = std::max(s_max, js.uniform);
-      } else if (js.path == anim::ScalePath::kRigid) {
+      } else if (js.path == skin::ScalePath::kRigid) {
         s_min = std::min(s_min, 1.0);
         s_max = std::max(s_max, 1.0);
       }
       if (!seen) first[j] = js.singular;
-      else if (glm::length(js.singular - first[j]) > anim::kRigidScaleTolerance * std::max(1.0, glm::length(first[j])))
+      else if (glm::length(js.singular - first[j]) > skin::kRigidScaleTolerance * std::max(1.0, glm::length(first[j])))
         out.animated = true;
     }
     seen = true;
@@ -231,12 +231,12 @@ RigScale rig_scale(const asset::Character& c) {
   }
   if (!any_scale) out.kind = "none";
   else if (any_general) out.kind = "non-uniform";
-  else if (s_max - s_min <= anim::kRigidScaleTolerance * s_max) {
+  else if (s_max - s_min <= skin::kRigidScaleTolerance * s_max) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "global uniform %.6g", s_max);
     out.kind = buf;
   } else out.kind = "per-joint uniform";
-  if (out.path == anim::ScalePath::kRigid) out.path_reason = anim::rigid_reason();
+  if (out.path == skin::ScalePath::kRigid) out.path_reason = skin::rigid_reason();
   for (std::size_t j = 0; j < c.joints.size(); ++j) {
     if (mirrored[j]) out.mirrored.push_back(name(j));
     if (singular[j]) out.singular.push_back(name(j));
@@ -245,7 +245,7 @@ RigScale rig_scale(const asset::Character& c) {
 }
 
 std::string RigScale::summary() const {
-  std::string s = kind + (animated ? ", animated" : "") + "; the dual quaternion methods take the " + anim::scale_path_name(path) +
+  std::string s = kind + (animated ? ", animated" : "") + "; the dual quaternion methods take the " + skin::scale_path_name(path) +
                   " path (" + path_reason + ")";
   auto list = [](const std::vector<std::string>& v) {
     std::string r;
@@ -260,20 +260,5 @@ std::string RigScale::summary() const {
   return s;
 }
 
-ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p, ref::RigidBlend blend) {
-  const auto signs = method == cl::Method::kDlbPrecomputed ? dq::Antipodality::kAsGiven : dq::Antipodality::kPerVertex;
-  if (method == cl::Method::kLbs) return ref::skin_lbs(mesh, p.matrices);
-  if (method == cl::Method::kDlbScale) return ref::skin_two_phase(mesh, p.matrices, p.dqs, signs, blend);
-  if (p.path == anim::ScalePath::kRigid) {
-    switch (blend) {
-      case ref::RigidBlend::kDib: return ref::skin_dib(mesh, p.dqs);
-      case ref::RigidBlend::kQlb: return ref::skin_qlb(mesh, p.dqs);
-      default: return ref::skin_dlb(mesh, p.dqs, signs);
-    }
-  }
-  std::vector<glm::dmat4> scale(p.dqs.size());
-  for (std::size_t j = 0; j < scale.size(); ++j) scale[j] = p.scale_matrix(j);
-  return ref::skin_two_phase(mesh, scale, p.dqs, signs, blend);
-}
 
-}  // namespace cs::app
+}  // namespace cs::anim

@@ -47,15 +47,13 @@
 #pragma once
 
 #include "dq/dq.h"
+#include "skin/contract.h"
 
 #include <span>
 #include <string>
 #include <vector>
 
-namespace cs::anim {
-
-enum class ScalePath : int { kRigid = 0, kShared = 1, kUniform = 2, kGeneral = 3 };
-const char* scale_path_name(ScalePath p);  // "rigid", "shared", "uniform", "general"
+namespace cs::skin {
 
 // Largest |K - I| (rigid) or |K - s I| / s (uniform) element treated as no scale / uniform scale.
 // Treating such a joint as rigid (uniform) moves a vertex by at most this times its distance from
@@ -119,4 +117,4 @@ inline glm::dmat4 uniform_matrix(const glm::dvec4& u) {
   return m;
 }
 
-}  // namespace cs::anim
+}  // namespace cs::skin

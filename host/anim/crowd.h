@@ -1,22 +1,22 @@
-// Crowd instances of one character (clip, time offset, speed, wrap, proportion scales) and their
-// palettes at a time, shared by validate, run and bake.
+// Crowd instances of one character (clip, time offset, speed, wrap, proportion scales, placement)
+// and their palettes at a time: what the Service, validate, run and bake pose.
 #pragma once
 
 #include "anim/pose.h"
-#include "cl/skinner.h"
-#include "ref/skin.h"
+#include "anim/two_phase_palette.h"
+#include "skin/palette.h"
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
-namespace cs::app {
+namespace cs::anim {
 
 struct InstanceSpec {
   int clip{-1};          // -1: the rest pose
   double time_offset{0};
   double speed{1};
-  anim::Wrap wrap{anim::Wrap::kLoop};
+  asset::Wrap wrap{asset::Wrap::kLoop};
   std::vector<glm::dmat3> proportion;  // per palette joint local scale S_j (two-phase); empty: none
   glm::dmat4 root{1.0};                // placement of the instance in the world (applied to every joint)
   double time(double t) const { return time_offset + speed * t; }
@@ -42,16 +42,16 @@ struct ProportionSplit {
   std::vector<glm::dmat4> rig, phase;  // M''_j, C'_j
   std::vector<glm::dvec3> bind_position;
 };
-void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method, const anim::TwoPhaseBind* bind,
+void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method, const anim::TwoPhaseBind* bind,
                     std::vector<glm::dmat4>& out, ProportionSplit* split = nullptr);
 
-// The palette of a dual quaternion method from skinning matrices `m` (anim::split_palette about the
+// The palette of a dual quaternion method from skinning matrices `m` (skin::split_palette about the
 // bind positions `c`; `parents`: the palette parents, for the shared centres and the mirror pull):
 // the path, the scale phase of that path (kGeneral at least for dlb-scale), the rigid parts with
 // scalar part >= 0 and the joint that decided. `pre`, when given (dlb-scale's proportion phase C'_j),
 // is applied before the scale phase: P_j C'_j. Signs against the parent are the caller's
 // (instance_palette makes them).
-void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, cl::InstancePalette& out,
+void split_to_palette(skin::Method method, std::span<const glm::dmat4> m, std::span<const glm::dvec3> c, skin::InstancePalette& out,
                       std::span<const int> parents = {}, std::span<const glm::dmat4> pre = {});
 
 // The double-precision palette of one instance at time t for a method: LBS matrices M_j; for the
@@ -61,18 +61,11 @@ void split_to_palette(cl::Method method, std::span<const glm::dmat4> m, std::spa
 // `bind`: the character's anim::two_phase_bind(), computed once (nullptr: two-phase computes it). With
 // it, the DLB methods compose dual quaternions directly where the rig is rigid (anim::rigid_dq_skinning:
 // the same palette up to rounding, about 2x the speed: BM_Pose/1/0 against /1/1); without it, the matrix path.
-cl::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
+skin::InstancePalette instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method,
                                      const anim::TwoPhaseBind* bind = nullptr);
 // The same into `out`, reusing its memory (a crowd's pose threads call this per instance per frame).
-void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, cl::Method method,
-                      const anim::TwoPhaseBind* bind, cl::InstancePalette& out);
-
-// The double-precision reference result of a kernel method for one instance's palette (what every
-// kernel is checked against): LBS; DLB (per-vertex or precomputed signs) of the rigid parts after
-// the palette's scale phase (two-phase where it is not rigid).
-// `blend` DIB or QLB (no kernels; render and the tests) replace the rigid blend of a DLB palette.
-ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::InstancePalette& p,
-                            ref::RigidBlend blend = ref::RigidBlend::kDlb);
+void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method,
+                      const anim::TwoPhaseBind* bind, skin::InstancePalette& out);
 
 // The scale a rig carries (crowdskin inspect), from its skinning matrices at rest and at 64 times of
 // each clip: `kind` is "none", "global uniform S", "per-joint uniform", or "non-uniform" (shear
@@ -81,7 +74,7 @@ ref::Skinned reference_skin(cl::Method method, const ref::Mesh& mesh, const cl::
 struct RigScale {
   std::string kind;
   bool animated{false};
-  anim::ScalePath path{anim::ScalePath::kRigid};  // the most general path any sample took (DLB)
+  skin::ScalePath path{skin::ScalePath::kRigid};  // the most general path any sample took (DLB)
   std::string path_reason;
   std::vector<std::string> mirrored, singular;
   std::string singular_where;  // "clip 'walk' at 0.25 s" or "the rest pose"
@@ -89,4 +82,4 @@ struct RigScale {
 };
 RigScale rig_scale(const asset::Character& c);
 
-}  // namespace cs::app
+}  // namespace cs::anim

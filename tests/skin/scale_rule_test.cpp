@@ -3,17 +3,18 @@
 // matrix, gets exactly M_j p and the normal of M_j's cofactor from every method: each kernel on every
 // path it can take (rigid, shared, uniform, general; lower palettes promoted), and the double reference of
 // LBS, DLB, dlb-precomputed, dlb-scale, DIB and QLB. Singular joints give finite output.
-#include "app/workload.h"
-#include "cl/skinner.h"
+#include "anim/crowd.h"
+#include "skin/skinner.h"
 #include "ref/skin.h"
 
 #include "support/opencl.h"
 #include "support/random.h"
+#include "skin/reference.h"
 
 #include <gtest/gtest.h>
 
 using namespace cs;
-namespace ccl = cs::cl;
+namespace ccl = cs::skin;
 
 namespace {
 
@@ -160,13 +161,13 @@ TEST(ScaleRule, EveryMethodGivesTheMatrixWhereAVertexHasOneMatrix) {
       }
       for (ccl::Method method : {ccl::Method::kDlb, ccl::Method::kDlbPrecomputed, ccl::Method::kDlbScale}) {
         ccl::InstancePalette p;
-        app::split_to_palette(method, m, c, p);
+        anim::split_to_palette(method, m, c, p);
         if (method != ccl::Method::kDlbScale) {
           EXPECT_EQ(int(p.path), int(f)) << ccl::method_name(method);
         }
         for (ref::RigidBlend blend : {ref::RigidBlend::kDlb, ref::RigidBlend::kDib, ref::RigidBlend::kQlb}) {
           if (blend != ref::RigidBlend::kDlb && method != ccl::Method::kDlb) continue;
-          const auto s = app::reference_skin(method, rig.mesh, p, blend);
+          const auto s = skin::reference_skin(method, rig.mesh, p, blend);
           const Rule1 e = check(rig, m, c, s.positions, s.normals);
           EXPECT_LT(e.pos, kReferenceRule1) << ccl::method_name(method) << " blend " << int(blend);
           EXPECT_LT(e.nrm, 1e-6) << ccl::method_name(method) << " blend " << int(blend);
@@ -187,15 +188,15 @@ TEST(ScaleRule, EveryKernelOnEveryPathGivesTheMatrixWhereAVertexHasOneMatrix) {
   for (Family f : {Family::kRigid, Family::kShared, Family::kUniform, Family::kAffine}) {
     std::vector<std::vector<glm::dmat4>> ms(n);
     for (auto& m : ms) m = palette(rng, f);
-    for (ccl::Method method : ccl::kAllMethods) {
+    for (ccl::Method method : ccl::all_methods()) {
       std::vector<ccl::InstancePalette> pals(n);
       for (std::uint32_t i = 0; i < n; ++i) {
         if (method == ccl::Method::kLbs) pals[i].matrices = ms[i];
-        else app::split_to_palette(method, ms[i], c, pals[i]);
+        else anim::split_to_palette(method, ms[i], c, pals[i]);
       }
       for (ccl::ScalePath path : {ccl::ScalePath::kRigid, ccl::ScalePath::kShared, ccl::ScalePath::kUniform, ccl::ScalePath::kGeneral}) {
         if (path < ccl::batch_path(method, pals) || ccl::kernel_path(method, path) != path) continue;
-        SCOPED_TRACE(std::string(ccl::method_name(method)) + " on the " + anim::scale_path_name(path) + " path, family " +
+        SCOPED_TRACE(std::string(ccl::method_name(method)) + " on the " + skin::scale_path_name(path) + " path, family " +
                      std::to_string(int(f)));
         for (auto layout : {ccl::Layout::kInstanceMajor, ccl::Layout::kVertexMajor}) {
           const auto out = sk.skin(method, layout, ccl::pack_palettes(method, pals, stride, path), n, stride, false, nullptr, ccl::Format::kF32,
@@ -235,10 +236,10 @@ TEST(ScaleRule, SingularJointsGiveFiniteOutput) {
     auto m = palette(rng, Family::kRigid);
     for (int j : {1, 1 + kDistinct})
       for (int k = 0; k < 3; ++k) m[std::size_t(j)][k] *= zero[k];
-    for (ccl::Method method : ccl::kAllMethods) {
+    for (ccl::Method method : ccl::all_methods()) {
       std::vector<ccl::InstancePalette> pals(1);
       if (method == ccl::Method::kLbs) pals[0].matrices = m;
-      else app::split_to_palette(method, m, c, pals[0]);
+      else anim::split_to_palette(method, m, c, pals[0]);
       if (method != ccl::Method::kLbs) {
         EXPECT_EQ(pals[0].singular_joint, 1) << ccl::method_name(method);
       }

@@ -1,6 +1,6 @@
 // The split of a skinning matrix into a scale phase about the joint's bind position and a rigid
 // phase (anim/scale_split.h): exact for any affine matrix, and the path it chooses.
-#include "anim/scale_split.h"
+#include "skin/scale_split.h"
 #include "dq/blend.h"
 
 #include "support/random.h"
@@ -21,14 +21,14 @@ TEST(ScaleSplit, NearestRotationOfARotationIsItself) {
   for (int k = 0; k < 500; ++k) {
     glm::dquat q = k % 4 == 0 ? glm::angleAxis(glm::pi<double>() - rng.uniform(0.0, 1e-3), rng.unit3()) : rng.rotation();
     if (q.w < 0) q = -q;
-    const glm::dquat r = anim::nearest_rotation(glm::mat3_cast(q));
+    const glm::dquat r = skin::nearest_rotation(glm::mat3_cast(q));
     EXPECT_LT(std::min(glm::length(glm::dvec4(r.x - q.x, r.y - q.y, r.z - q.z, r.w - q.w)),
                        glm::length(glm::dvec4(r.x + q.x, r.y + q.y, r.z + q.z, r.w + q.w))),
               1e-9)
         << k;
     // Scaled (any positive factor, per-axis too) the rotation is the polar one.
     const glm::dmat3 scaled = glm::mat3_cast(q) * glm::dmat3(glm::dvec3(3, 0, 0), glm::dvec3(0, 3, 0), glm::dvec3(0, 0, 3));
-    EXPECT_LT(test::mat_distance(glm::dmat4(glm::mat3_cast(anim::nearest_rotation(scaled))), glm::dmat4(glm::mat3_cast(q))), 1e-9);
+    EXPECT_LT(test::mat_distance(glm::dmat4(glm::mat3_cast(skin::nearest_rotation(scaled))), glm::dmat4(glm::mat3_cast(q))), 1e-9);
   }
 }
 
@@ -40,7 +40,7 @@ TEST(ScaleSplit, RigidTimesScalePhaseIsTheMatrixForAnyAffine) {
   for (int k = 0; k < 2000; ++k) {
     const glm::dmat4 m = rng.affine();
     const glm::dvec3 c = rng.vec3(3.0);
-    const anim::JointSplit s = anim::split_joint(m, c);
+    const skin::JointSplit s = skin::split_joint(m, c);
     EXPECT_NEAR(glm::length(s.rigid.r), 1.0, 1e-12);
     const glm::dmat3 k3 = s.scale;
     const double norm = std::max({std::abs(k3[0][0]), std::abs(k3[1][1]), std::abs(k3[2][2]), 1e-300});
@@ -69,15 +69,15 @@ TEST(ScaleSplit, MirrorTakesTheRotationNearestItsParents) {
     const std::vector<glm::dmat4> m = {glm::dmat4(1.0), glm::dmat4(f)};
     const std::vector<glm::dvec3> bind = {c, c};
     const std::vector<int> parents = {-1, 0};
-    anim::SplitPalette sp;
-    anim::split_palette(m, bind, anim::ScalePath::kRigid, sp, parents);
-    EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
+    skin::SplitPalette sp;
+    skin::split_palette(m, bind, skin::ScalePath::kRigid, sp, parents);
+    EXPECT_EQ(sp.path, skin::ScalePath::kGeneral);
     EXPECT_NEAR(std::abs(sp.rigid[1].real.w), 1.0, 1e-9) << "the identity";
     EXPECT_LT(test::mat_distance(sp.scale[1], glm::dmat4(glm::dmat3(f)) * glm::translate(glm::dmat4(1.0), -c) + glm::translate(glm::dmat4(1.0), c) - glm::dmat4(1.0)), 1e-9);
     // Posed: the parent and the mirrored child rotated alike by q; the child's rotation is q.
     const glm::dquat q = glm::angleAxis(2.5, glm::normalize(glm::dvec3(0.3, -1, 0.4)));
     const std::vector<glm::dmat4> posed = {glm::dmat4(glm::mat3_cast(q)), glm::dmat4(glm::mat3_cast(q) * f)};
-    anim::split_palette(posed, bind, anim::ScalePath::kRigid, sp, parents);
+    skin::split_palette(posed, bind, skin::ScalePath::kRigid, sp, parents);
     EXPECT_NEAR(std::abs(dq::dot4(sp.rigid[1].real, sp.rigid[0].real)), 1.0, 1e-9);
   }
 }
@@ -85,39 +85,39 @@ TEST(ScaleSplit, MirrorTakesTheRotationNearestItsParents) {
 TEST(ScaleSplit, PathFollowsTheMostGeneralJoint) {
   const glm::dvec3 c(0.3, 1.2, -0.4);
   const glm::dmat4 rigid = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(1, 2, 3)), 2.0, glm::dvec3(0, 1, 0));
-  EXPECT_EQ(anim::split_joint(rigid, c).path, anim::ScalePath::kRigid);
-  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1 + 5e-6)), c).path, anim::ScalePath::kRigid);  // an exporter's 1 +- 5e-6
-  const auto u = anim::split_joint(glm::scale(rigid, glm::dvec3(0.01)), c);
-  EXPECT_EQ(u.path, anim::ScalePath::kUniform);
+  EXPECT_EQ(skin::split_joint(rigid, c).path, skin::ScalePath::kRigid);
+  EXPECT_EQ(skin::split_joint(glm::scale(rigid, glm::dvec3(1 + 5e-6)), c).path, skin::ScalePath::kRigid);  // an exporter's 1 +- 5e-6
+  const auto u = skin::split_joint(glm::scale(rigid, glm::dvec3(0.01)), c);
+  EXPECT_EQ(u.path, skin::ScalePath::kUniform);
   EXPECT_NEAR(u.uniform, 0.01, 1e-12);
-  EXPECT_EQ(anim::split_joint(glm::scale(rigid, glm::dvec3(1, 1.5, 1)), c).path, anim::ScalePath::kGeneral);
-  const auto mirror = anim::split_joint(glm::scale(rigid, glm::dvec3(-1, 1, 1)), c);
-  EXPECT_EQ(mirror.path, anim::ScalePath::kGeneral);
+  EXPECT_EQ(skin::split_joint(glm::scale(rigid, glm::dvec3(1, 1.5, 1)), c).path, skin::ScalePath::kGeneral);
+  const auto mirror = skin::split_joint(glm::scale(rigid, glm::dvec3(-1, 1, 1)), c);
+  EXPECT_EQ(mirror.path, skin::ScalePath::kGeneral);
   EXPECT_TRUE(mirror.mirrored);
-  EXPECT_NE(anim::describe_split(mirror).find("mirror"), std::string::npos);
-  const auto zero = anim::split_joint(glm::scale(rigid, glm::dvec3(1, 0, 1)), c);
+  EXPECT_NE(skin::describe_split(mirror).find("mirror"), std::string::npos);
+  const auto zero = skin::split_joint(glm::scale(rigid, glm::dvec3(1, 0, 1)), c);
   EXPECT_TRUE(zero.degenerate);
-  EXPECT_NE(anim::describe_split(zero).find("singular"), std::string::npos);
+  EXPECT_NE(skin::describe_split(zero).find("singular"), std::string::npos);
 
   std::vector<glm::dmat4> pal = {rigid, glm::scale(rigid, glm::dvec3(0.01)), rigid};
   const std::vector<glm::dvec3> bind(3, c);
-  anim::SplitPalette sp;
-  anim::split_palette(pal, bind, anim::ScalePath::kRigid, sp);
-  EXPECT_EQ(sp.path, anim::ScalePath::kUniform);
+  skin::SplitPalette sp;
+  skin::split_palette(pal, bind, skin::ScalePath::kRigid, sp);
+  EXPECT_EQ(sp.path, skin::ScalePath::kUniform);
   EXPECT_EQ(sp.deciding_joint, 1);
   ASSERT_EQ(sp.uniform.size(), 3u);
   EXPECT_TRUE(sp.scale.empty());
-  EXPECT_EQ(anim::path_reason(sp.deciding_joint, sp.deciding, "j1"), "uniform scale 0.01 on joint 'j1'");
+  EXPECT_EQ(skin::path_reason(sp.deciding_joint, sp.deciding, "j1"), "uniform scale 0.01 on joint 'j1'");
   pal[2] = glm::scale(rigid, glm::dvec3(1, 0, 1));
-  anim::split_palette(pal, bind, anim::ScalePath::kRigid, sp);
-  EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
+  skin::split_palette(pal, bind, skin::ScalePath::kRigid, sp);
+  EXPECT_EQ(sp.path, skin::ScalePath::kGeneral);
   EXPECT_EQ(sp.singular_joint, 2);
   pal = {rigid, rigid};
-  anim::split_palette(std::span(pal), std::span(bind).first(2), anim::ScalePath::kRigid, sp);
-  EXPECT_EQ(sp.path, anim::ScalePath::kRigid);
-  EXPECT_EQ(anim::path_reason(sp.deciding_joint, sp.deciding, ""), "every joint's scale within 1e-05 of 1");
-  anim::split_palette(std::span(pal), std::span(bind).first(2), anim::ScalePath::kGeneral, sp);  // raised by the caller
-  EXPECT_EQ(sp.path, anim::ScalePath::kGeneral);
+  skin::split_palette(std::span(pal), std::span(bind).first(2), skin::ScalePath::kRigid, sp);
+  EXPECT_EQ(sp.path, skin::ScalePath::kRigid);
+  EXPECT_EQ(skin::path_reason(sp.deciding_joint, sp.deciding, ""), "every joint's scale within 1e-05 of 1");
+  skin::split_palette(std::span(pal), std::span(bind).first(2), skin::ScalePath::kGeneral, sp);  // raised by the caller
+  EXPECT_EQ(sp.path, skin::ScalePath::kGeneral);
   EXPECT_EQ(sp.scale.size(), 2u);
 }
 
@@ -136,7 +136,7 @@ TEST(ScaleSplit, AboutTheBindPositionKeepsABentScaledElbowInPlace) {
                             glm::scale(glm::dmat4(1.0), glm::dvec3(1.5)) * glm::translate(glm::dmat4(1.0), -elbow);
     const double w[2] = {0.5, 0.5};
     auto skin = [&](const glm::dvec3& cu, const glm::dvec3& cf) {
-      const auto su = anim::split_joint(upper, cu), sf = anim::split_joint(fore, cf);
+      const auto su = skin::split_joint(upper, cu), sf = skin::split_joint(fore, cf);
       const dq::dualquatd q[2] = {dq::to_dualquat(su.rigid), dq::to_dualquat(sf.rigid)};
       glm::dmat4 pu(su.scale), pf(sf.scale);
       pu[3] = glm::dvec4(cu - su.scale * cu, 1.0);

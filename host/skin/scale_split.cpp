@@ -1,20 +1,10 @@
-#include "anim/scale_split.h"
+#include "skin/scale_split.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-namespace cs::anim {
-
-const char* scale_path_name(ScalePath p) {
-  switch (p) {
-    case ScalePath::kRigid: return "rigid";
-    case ScalePath::kShared: return "shared";
-    case ScalePath::kUniform: return "uniform";
-    case ScalePath::kGeneral: return "general";
-  }
-  return "?";
-}
+namespace cs::skin {
 
 namespace {
 
@@ -240,4 +230,4 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
   }
 }
 
-}  // namespace cs::anim
+}  // namespace cs::skin

@@ -1,11 +1,13 @@
 // Every kernel against the double-precision reference on PoCL (or whatever device is the default).
-#include "app/workload.h"
-#include "cl/skinner.h"
+#include "anim/crowd.h"
+#include "skin/skinner.h"
 #include "dq/blend.h"
 #include "ref/skin.h"
 
 #include "support/opencl.h"
 #include "support/random.h"
+#include "skin/decode.h"
+#include "skin/reference.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <cstdlib>
@@ -26,7 +28,7 @@ constexpr double kNormalTolDeg = 0.02;
 struct Workload {
   ref::Mesh mesh;
   int joints{0};
-  std::vector<cs::cl::InstancePalette> pal;
+  std::vector<cs::skin::InstancePalette> pal;
 };
 
 // A random mesh with 1..max influences (optionally negative weights) and `n` instances of random
@@ -51,9 +53,9 @@ Workload make(test::Rng& rng, int vertices, int joints, int max_inf, int n, bool
     for (int k = 0; k < in.count; ++k) in.weight[std::size_t(k)] /= sum;
     s.mesh.influences.push_back(in);
   }
-  cs::cl::sort_by_magnitude(s.mesh);
+  cs::skin::sort_by_magnitude(s.mesh);
   for (int i = 0; i < n; ++i) {
-    cs::cl::InstancePalette p;
+    cs::skin::InstancePalette p;
     for (;;) {
       p.dqs.clear();
       for (int j = 0; j < joints; ++j) {
@@ -86,8 +88,8 @@ Workload make(test::Rng& rng, int vertices, int joints, int max_inf, int n, bool
   return s;
 }
 
-ref::Skinned reference(cs::cl::Method m, const ref::Mesh& mesh, const cs::cl::InstancePalette& p) {
-  return cs::app::reference_skin(m, mesh, p);
+ref::Skinned reference(cs::skin::Method m, const ref::Mesh& mesh, const cs::skin::InstancePalette& p) {
+  return cs::skin::reference_skin(m, mesh, p);
 }
 
 double angle_deg(const glm::dvec3& a, const glm::dvec3& b) {
@@ -99,14 +101,14 @@ struct Errors {
   std::size_t non_finite{0};
 };
 
-Errors compare(cs::cl::Skinner& sk, cs::cl::Method m, cs::cl::Layout layout, const Workload& s, bool tangents) {
+Errors compare(cs::skin::Skinner& sk, cs::skin::Method m, cs::skin::Layout layout, const Workload& s, bool tangents) {
   const auto n = std::uint32_t(s.pal.size());
-  const auto stride = cs::cl::palette_stride(n);
-  const auto out = sk.skin(m, layout, cs::cl::pack_palettes(m, s.pal, stride), n, stride, tangents);
+  const auto stride = cs::skin::palette_stride(n);
+  const auto out = sk.skin(m, layout, cs::skin::pack_palettes(m, s.pal, stride), n, stride, tangents);
   const std::uint32_t S = sk.stream_floats(tangents);
   const std::uint32_t V = sk.vertex_count();
   auto at = [&](std::uint32_t i, std::uint32_t v, std::uint32_t k) {
-    return out[cs::cl::output_index(layout, i, v, k, V, S)];
+    return out[cs::skin::output_index(layout, i, v, k, V, S)];
   };
   Errors e;
   for (std::uint32_t i = 0; i < n; ++i) {
@@ -134,7 +136,7 @@ Errors compare(cs::cl::Skinner& sk, cs::cl::Method m, cs::cl::Layout layout, con
 TEST(Layout, InstanceStrideIsTheFewestOddLinesThatHoldAnInstance) {
   for (std::uint32_t V : {1u, 2u, 5u, 8u, 500u, 5002u, 4096u})
     for (std::uint32_t S : {3u, 4u, 6u, 10u}) {
-      const std::size_t stride = cs::cl::instance_stride(V, S), lines = stride / 16;
+      const std::size_t stride = cs::skin::instance_stride(V, S), lines = stride / 16;
       EXPECT_EQ(stride % 16, 0u) << V << "x" << S;
       EXPECT_EQ(lines % 2, 1u) << V << "x" << S;
       EXPECT_GE(stride, std::size_t(V) * S) << V << "x" << S;
@@ -142,14 +144,14 @@ TEST(Layout, InstanceStrideIsTheFewestOddLinesThatHoldAnInstance) {
         EXPECT_LT((lines - 2) * 16, std::size_t(V) * S) << V << "x" << S;  // no smaller odd count holds it
       }
     }
-  EXPECT_EQ(cs::cl::instance_stride(5002, 6), 1877u * 16);  // 30012 floats: 1876 lines, made odd
-  EXPECT_EQ(cs::cl::instance_stride(8, 6), 3u * 16);        // 48 floats: 3 lines already
+  EXPECT_EQ(cs::skin::instance_stride(5002, 6), 1877u * 16);  // 30012 floats: 1876 lines, made odd
+  EXPECT_EQ(cs::skin::instance_stride(8, 6), 3u * 16);        // 48 floats: 3 lines already
 }
 
 // Component c of joint j of one instance's palette, as abi.h lays out an entry: LBS C_j as 3 rows of
 // 4; a dual quaternion as real xyzw, dual xyzw; two-phase both, rows first.
-float palette_component(cs::cl::Method m, const cs::cl::InstancePalette& p, std::uint32_t j, std::uint32_t c) {
-  if (m == cs::cl::Method::kLbs || m == cs::cl::Method::kDlbScale) {
+float palette_component(cs::skin::Method m, const cs::skin::InstancePalette& p, std::uint32_t j, std::uint32_t c) {
+  if (m == cs::skin::Method::kLbs || m == cs::skin::Method::kDlbScale) {
     if (c < 12) return float(p.matrices[j][int(c % 4)][int(c / 4)]);
     c -= 12;
   }
@@ -161,8 +163,8 @@ float palette_component(cs::cl::Method m, const cs::cl::InstancePalette& p, std:
 // lanes give the palette that pack_palettes gives, and every element sits where palette_index says.
 // Lanes that cross a tile and palettes of another size are refused by name.
 TEST(Layout, WriteLanesPutsEveryLaneWherePaletteIndexSays) {
-  const std::uint32_t J = 5, n = 37, stride = cs::cl::palette_stride(n);
-  std::vector<cs::cl::InstancePalette> pal(n);
+  const std::uint32_t J = 5, n = 37, stride = cs::skin::palette_stride(n);
+  std::vector<cs::skin::InstancePalette> pal(n);
   for (std::uint32_t i = 0; i < n; ++i) {
     pal[i].matrices.resize(J);
     pal[i].dqs.resize(J);
@@ -175,33 +177,33 @@ TEST(Layout, WriteLanesPutsEveryLaneWherePaletteIndexSays) {
       }
     }
   }
-  const std::span<const cs::cl::InstancePalette> all(pal);
-  for (cs::cl::Method m : cs::cl::kAllMethods) {
-    const std::uint32_t comps = cs::cl::palette_components(m);
-    const auto packed = cs::cl::pack_palettes(m, pal, stride);
+  const std::span<const cs::skin::InstancePalette> all(pal);
+  for (cs::skin::Method m : cs::skin::all_methods()) {
+    const std::uint32_t comps = cs::skin::palette_components(m);
+    const auto packed = cs::skin::pack_palettes(m, pal, stride);
     ASSERT_EQ(packed.size(), std::size_t(J) * comps * stride);
     for (std::uint32_t i = 0; i < stride; ++i)  // padding lanes repeat instance 0
       for (std::uint32_t j = 0; j < J; ++j)
         for (std::uint32_t c = 0; c < comps; ++c)
-          ASSERT_EQ(packed[cs::cl::palette_index(j, c, i, comps, J)], palette_component(m, pal[i < n ? i : 0], j, c))
-              << cs::cl::method_name(m) << " lane " << i << " joint " << j << " component " << c;
+          ASSERT_EQ(packed[cs::skin::palette_index(j, c, i, comps, J)], palette_component(m, pal[i < n ? i : 0], j, c))
+              << cs::skin::method_name(m) << " lane " << i << " joint " << j << " component " << c;
     std::vector<float> grouped(packed.size(), -1.f);
     for (std::uint32_t k = 0; k < n;) {  // groups of up to 3, split at tile ends
       const std::uint32_t end = std::min({n, k + 3, (k / CS_LANES + 1) * CS_LANES});
-      cs::cl::write_lanes(m, cs::anim::ScalePath::kRigid, all.subspan(k, end - k), k, grouped.data());
+      cs::skin::write_lanes(m, cs::skin::ScalePath::kRigid, all.subspan(k, end - k), k, grouped.data());
       k = end;
     }
     for (std::uint32_t i = 0; i < n; ++i)
       for (std::uint32_t j = 0; j < J; ++j)
         for (std::uint32_t c = 0; c < comps; ++c) {
-          const std::size_t at = cs::cl::palette_index(j, c, i, comps, J);
-          ASSERT_EQ(grouped[at], packed[at]) << cs::cl::method_name(m) << " lane " << i;
+          const std::size_t at = cs::skin::palette_index(j, c, i, comps, J);
+          ASSERT_EQ(grouped[at], packed[at]) << cs::skin::method_name(m) << " lane " << i;
         }
   }
   std::vector<float> buf(std::size_t(J) * CS_TWO_PHASE_FLOATS * stride);
-  auto refused = [&](std::span<const cs::cl::InstancePalette> p, std::uint32_t lane) -> std::string {
+  auto refused = [&](std::span<const cs::skin::InstancePalette> p, std::uint32_t lane) -> std::string {
     try {
-      cs::cl::write_lanes(cs::cl::Method::kDlb, cs::anim::ScalePath::kRigid, p, lane, buf.data());
+      cs::skin::write_lanes(cs::skin::Method::kDlb, cs::skin::ScalePath::kRigid, p, lane, buf.data());
     } catch (const std::invalid_argument& e) {
       return e.what();
     }
@@ -210,7 +212,7 @@ TEST(Layout, WriteLanesPutsEveryLaneWherePaletteIndexSays) {
   EXPECT_NE(refused(all.subspan(14, 3), 14).find("lanes 14 to 16 cross a tile of 16"), std::string::npos) << refused(all.subspan(14, 3), 14);
   auto uneven = pal;
   uneven[2].dqs.pop_back();
-  const std::string msg = refused(std::span<const cs::cl::InstancePalette>(uneven).first(4), 0);
+  const std::string msg = refused(std::span<const cs::skin::InstancePalette>(uneven).first(4), 0);
   EXPECT_NE(msg.find("lane 2 has a palette of another size"), std::string::npos) << msg;
 }
 
@@ -219,12 +221,12 @@ TEST(Kernels, EveryMethodMatchesTheReference) {
   test::Rng rng(51);
   for (int max_inf : {1, 2, 4, 8}) {
     for (bool negative : {false, true}) {
-      for (cs::cl::Method m : cs::cl::kAllMethods) {
-        const Workload s = make(rng, 257, 12, max_inf, 37, negative, m == cs::cl::Method::kDlbScale);
-        cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
-        for (cs::cl::Layout layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor})
+      for (cs::skin::Method m : cs::skin::all_methods()) {
+        const Workload s = make(rng, 257, 12, max_inf, 37, negative, m == cs::skin::Method::kDlbScale);
+        cs::skin::Skinner sk(*rt, cs::skin::pack_rest(s.mesh));
+        for (cs::skin::Layout layout : {cs::skin::Layout::kInstanceMajor, cs::skin::Layout::kVertexMajor})
           for (bool tangents : {false, true}) {
-            SCOPED_TRACE(std::string(cs::cl::method_name(m)) + " " + cs::cl::layout_name(layout) + " max influences " +
+            SCOPED_TRACE(std::string(cs::skin::method_name(m)) + " " + cs::skin::layout_name(layout) + " max influences " +
                          std::to_string(max_inf) + (negative ? " negative weights" : "") + (tangents ? " tangents" : ""));
             const Errors e = compare(sk, m, layout, s, tangents);
             EXPECT_EQ(e.non_finite, 0u);
@@ -255,16 +257,16 @@ TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
     std::string before;
   };
   for (int n : {5, 8, 13, 37}) {
-    for (cs::cl::Method m : cs::cl::kAllMethods) {
-      const Workload s = make(rng, 131, 10, 4, n, false, m == cs::cl::Method::kDlbScale);
-      cs::cl::Skinner sk16(*rt, cs::cl::pack_rest(s.mesh)), sk8(*rt, cs::cl::pack_rest(s.mesh));
-      const auto stride = cs::cl::palette_stride(std::uint32_t(n));
-      const auto pal = cs::cl::pack_palettes(m, s.pal, stride);
-      for (cs::cl::Layout layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
-        for (cs::cl::Format f : {cs::cl::Format::kF32, cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
+    for (cs::skin::Method m : cs::skin::all_methods()) {
+      const Workload s = make(rng, 131, 10, 4, n, false, m == cs::skin::Method::kDlbScale);
+      cs::skin::Skinner sk16(*rt, cs::skin::pack_rest(s.mesh)), sk8(*rt, cs::skin::pack_rest(s.mesh));
+      const auto stride = cs::skin::palette_stride(std::uint32_t(n));
+      const auto pal = cs::skin::pack_palettes(m, s.pal, stride);
+      for (cs::skin::Layout layout : {cs::skin::Layout::kInstanceMajor, cs::skin::Layout::kVertexMajor}) {
+        for (cs::skin::Format f : {cs::skin::Format::kF32, cs::skin::Format::kOct16, cs::skin::Format::kF16}) {
           for (bool tangents : {false, true}) {
-            if (tangents && f != cs::cl::Format::kF32) continue;
-            SCOPED_TRACE(std::string(cs::cl::method_name(m)) + " " + cs::cl::layout_name(layout) + " " + cs::cl::format_name(f) +
+            if (tangents && f != cs::skin::Format::kF32) continue;
+            SCOPED_TRACE(std::string(cs::skin::method_name(m)) + " " + cs::skin::layout_name(layout) + " " + cs::skin::format_name(f) +
                          (tangents ? " tangents" : "") + ", " + std::to_string(n) + " instances");
             std::vector<float> want, got;
             {
@@ -283,16 +285,16 @@ TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
             for (std::uint32_t i = 0; i < std::uint32_t(n); ++i)
               for (std::uint32_t v = 0; v < V; ++v)
                 for (std::uint32_t k = 0; k < S; ++k) {
-                  const std::size_t at = cs::cl::output_index(layout, i, v, k, V, S);
-                  differ += f == cs::cl::Format::kF32 ? !(std::abs(got[at] - want[at]) <= 1e-6f * (1.0f + std::abs(want[at])))
+                  const std::size_t at = cs::skin::output_index(layout, i, v, k, V, S);
+                  differ += f == cs::skin::Format::kF32 ? !(std::abs(got[at] - want[at]) <= 1e-6f * (1.0f + std::abs(want[at])))
                                                       : std::memcmp(&got[at], &want[at], 4) != 0;
                 }
             EXPECT_EQ(differ, 0u);
           }
         }
-        if (layout == cs::cl::Layout::kInstanceMajor) {
+        if (layout == cs::skin::Layout::kInstanceMajor) {
           Lanes eight("8");
-          cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+          cs::skin::Skinner sk(*rt, cs::skin::pack_rest(s.mesh));
           const Errors e = compare(sk, m, layout, s, true);
           EXPECT_EQ(e.non_finite, 0u);
           EXPECT_LT(e.pos, kPositionTol);
@@ -303,9 +305,9 @@ TEST(Kernels, EightLanesPerWorkItemMatchSixteen) {
     }
   }
   Lanes bad("7");
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(make(rng, 4, 2, 1, 1).mesh));
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(make(rng, 4, 2, 1, 1).mesh));
   try {
-    sk.kernel(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, cs::cl::Format::kF32, false);
+    sk.kernel(cs::skin::Method::kDlb, cs::skin::Layout::kInstanceMajor, cs::skin::Format::kF32, false);
     ADD_FAILURE() << "CROWDSKIN_KERNEL_LANES=7 was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_STREQ(e.what(), "CROWDSKIN_KERNEL_LANES is '7': use 8 or 16");
@@ -330,10 +332,10 @@ TEST(Kernels, PerVertexAndPrecomputedSignsGiveDifferentResults) {
   s.mesh = mesh;
   s.pal.resize(1);
   s.pal[0].dqs = {a, -b};
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
-  for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
-    const Errors e = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
-    EXPECT_LT(e.pos, kPositionTol) << cs::cl::method_name(m);
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(mesh));
+  for (cs::skin::Method m : {cs::skin::Method::kDlb, cs::skin::Method::kDlbPrecomputed}) {
+    const Errors e = compare(sk, m, cs::skin::Layout::kInstanceMajor, s, false);
+    EXPECT_LT(e.pos, kPositionTol) << cs::skin::method_name(m);
   }
   const auto pv = ref::skin_dlb(mesh, s.pal[0].dqs, dq::Antipodality::kPerVertex).positions[0];
   const auto pc = ref::skin_dlb(mesh, s.pal[0].dqs, dq::Antipodality::kAsGiven).positions[0];
@@ -369,7 +371,7 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   const auto twist = dq::from_rotation_translation(glm::angleAxis(glm::pi<double>(), glm::dvec3(1, 0, 0)), glm::dvec3(0.0));
   Workload s;
   s.mesh = mesh;
-  cs::cl::InstancePalette p;
+  cs::skin::InstancePalette p;
   const auto other = rng.rigid();
   p.dqs = {q, -q, twist, other};
   p.matrices = {dq::to_matrix(q), dq::to_matrix(q), dq::to_matrix(twist), dq::to_matrix(other)};
@@ -378,16 +380,16 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   p.dqs[1] = -dq::identity<double>();
   // Lanes of one 16-instance block that are degenerate beside lanes that are not: the kernels take
   // the fallback per lane (only blocks with a degenerate lane run it).
-  cs::cl::InstancePalette p2 = p;
+  cs::skin::InstancePalette p2 = p;
   p2.dqs[1] = rng.rigid();
   p2.matrices[1] = dq::to_matrix(p2.dqs[1]);
   s.pal = {p, p2, p, p, p2};
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
-  for (cs::cl::Method m : cs::cl::kAllMethods) {
-    const Errors e = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
-    EXPECT_EQ(e.non_finite, 0u) << cs::cl::method_name(m);
-    EXPECT_LT(e.pos, kPositionTol) << cs::cl::method_name(m);
-    EXPECT_LT(e.nrm, kNormalTolDeg) << cs::cl::method_name(m);
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(mesh));
+  for (cs::skin::Method m : cs::skin::all_methods()) {
+    const Errors e = compare(sk, m, cs::skin::Layout::kInstanceMajor, s, false);
+    EXPECT_EQ(e.non_finite, 0u) << cs::skin::method_name(m);
+    EXPECT_LT(e.pos, kPositionTol) << cs::skin::method_name(m);
+    EXPECT_LT(e.nrm, kNormalTolDeg) << cs::skin::method_name(m);
   }
   // A block whose only degenerate lane is in its upper half (lane 11 of 16): the test of whether any
   // lane needs the fallback must see every lane (on AVX2 each half of a float16 is tested apart).
@@ -405,14 +407,16 @@ TEST(Kernels, DegenerateBlendsGiveFiniteOutput) {
   upper.mesh.influences = {opposed, opposed};
   upper.pal.assign(16, p2);
   upper.pal[11] = p;
-  cs::cl::Skinner sk_upper(*rt, cs::cl::pack_rest(upper.mesh));
-  for (cs::cl::Layout layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor})
-    for (cs::cl::Method m : cs::cl::kAllMethods) {
+  cs::skin::Skinner sk_upper(*rt, cs::skin::pack_rest(upper.mesh));
+  for (cs::skin::Layout layout : {cs::skin::Layout::kInstanceMajor, cs::skin::Layout::kVertexMajor})
+    for (cs::skin::Method m : cs::skin::all_methods()) {
       const Errors e = compare(sk_upper, m, layout, upper, false);
-      const std::string what = std::string(cs::cl::method_name(m)) + (layout == cs::cl::Layout::kInstanceMajor ? ", instance-major" : ", vertex-major");
+      const std::string what = std::string(cs::skin::method_name(m)) + (layout == cs::skin::Layout::kInstanceMajor ? ", instance-major" : ", vertex-major");
       EXPECT_EQ(e.non_finite, 0u) << what;
       EXPECT_LT(e.pos, kPositionTol) << what;
-      if (m == cs::cl::Method::kDlb || m == cs::cl::Method::kDlbPrecomputed) EXPECT_LT(e.nrm, kNormalTolDeg) << what;
+      if (m == cs::skin::Method::kDlb || m == cs::skin::Method::kDlbPrecomputed) {
+        EXPECT_LT(e.nrm, kNormalTolDeg) << what;
+      }
     }
 }
 
@@ -439,15 +443,15 @@ TEST(Kernels, RelativeWeightsKeepTheDegenerateThreshold) {
   const auto r = rng.rotation();
   Workload s;
   s.mesh = mesh;
-  cs::cl::InstancePalette p;
+  cs::skin::InstancePalette p;
   p.dqs = {dq::from_rotation_translation(r, glm::dvec3(0.5, 0, 0)), dq::from_rotation_translation(r, glm::dvec3(0, 0.5, 0))};
   s.pal = {p, p};
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(mesh));
-  for (cs::cl::Method m : {cs::cl::Method::kDlb, cs::cl::Method::kDlbPrecomputed}) {
-    const Errors err = compare(sk, m, cs::cl::Layout::kInstanceMajor, s, false);
-    EXPECT_EQ(err.non_finite, 0u) << cs::cl::method_name(m);
-    EXPECT_LT(err.pos, kPositionTol) << cs::cl::method_name(m);
-    EXPECT_LT(err.nrm, kNormalTolDeg) << cs::cl::method_name(m);
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(mesh));
+  for (cs::skin::Method m : {cs::skin::Method::kDlb, cs::skin::Method::kDlbPrecomputed}) {
+    const Errors err = compare(sk, m, cs::skin::Layout::kInstanceMajor, s, false);
+    EXPECT_EQ(err.non_finite, 0u) << cs::skin::method_name(m);
+    EXPECT_LT(err.pos, kPositionTol) << cs::skin::method_name(m);
+    EXPECT_LT(err.nrm, kNormalTolDeg) << cs::skin::method_name(m);
   }
 }
 
@@ -455,14 +459,14 @@ TEST(Kernels, ABatchTooLargeForTheDeviceIsReported) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(53);
   const Workload s = make(rng, 64, 2, 2, 1);
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(s.mesh));
   // Enough instances that the output exceeds CL_DEVICE_MAX_MEM_ALLOC_SIZE (nothing is allocated).
   const std::uint64_t per_instance = 64ull * 6 * 4;
   const auto n = std::uint32_t(std::min<std::uint64_t>(rt->info().max_alloc_bytes / per_instance + 16, 0xfffffff0u));
-  const auto stride = cs::cl::palette_stride(n);
+  const auto stride = cs::skin::palette_stride(n);
   std::vector<float> palette(std::size_t(2) * 8 * stride, 0.f);
   try {
-    sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, palette, n, stride, false);
+    sk.skin(cs::skin::Method::kDlb, cs::skin::Layout::kInstanceMajor, palette, n, stride, false);
     FAIL() << "expected CL_INVALID_BUFFER_SIZE";
   } catch (const cs::cl::ClError& e) {
     EXPECT_NE(std::string(e.what()).find("CL_INVALID_BUFFER_SIZE"), std::string::npos) << e.what();
@@ -474,31 +478,31 @@ TEST(Kernels, BadBatchArgumentsAreRejected) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(54);
   const Workload s = make(rng, 10, 2, 2, 3);
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
-  EXPECT_THROW(sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, std::vector<float>(7), 3, 16, false), std::invalid_argument);
-  EXPECT_THROW(sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, std::vector<float>(2 * 8 * 16), 3, 15, false), std::invalid_argument);
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(s.mesh));
+  EXPECT_THROW(sk.skin(cs::skin::Method::kDlb, cs::skin::Layout::kInstanceMajor, std::vector<float>(7), 3, 16, false), std::invalid_argument);
+  EXPECT_THROW(sk.skin(cs::skin::Method::kDlb, cs::skin::Layout::kInstanceMajor, std::vector<float>(2 * 8 * 16), 3, 15, false), std::invalid_argument);
   ref::Mesh unsorted = s.mesh;
   unsorted.influences[0].count = 2;
   unsorted.influences[0].weight = {0.2, 0.8};
-  EXPECT_THROW(cs::cl::pack_rest(unsorted), std::invalid_argument);
+  EXPECT_THROW(cs::skin::pack_rest(unsorted), std::invalid_argument);
 }
 
-// The reduced-precision formats against the reference, decoded with cl::decode_vertex:
+// The reduced-precision formats against the reference, decoded with skin::decode_vertex:
 //   oct16: float32 positions as before, octahedral snorm16 normals within 0.02 deg;
 //   f16:   every position component within half a half-precision ulp of the reference (2^-11 of
 //          its magnitude, round to nearest even) plus the float32 tolerance; normals within 0.05 deg.
 TEST(Kernels, ReducedPrecisionOutputFormats) {
   CROWDSKIN_REQUIRE_OPENCL();
   test::Rng rng(55);
-  for (cs::cl::Format f : {cs::cl::Format::kOct16, cs::cl::Format::kF16}) {
-    const double normal_tol = f == cs::cl::Format::kOct16 ? 0.02 : 0.05;
-    for (cs::cl::Method m : cs::cl::kAllMethods) {
-      const Workload s = make(rng, 130, 9, 4, 21, false, m == cs::cl::Method::kDlbScale);
-      cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
-      const auto stride = cs::cl::palette_stride(21);
-      for (auto layout : {cs::cl::Layout::kInstanceMajor, cs::cl::Layout::kVertexMajor}) {
-        SCOPED_TRACE(std::string(cs::cl::format_name(f)) + " " + cs::cl::method_name(m) + " " + cs::cl::layout_name(layout));
-        const auto out = sk.skin(m, layout, cs::cl::pack_palettes(m, s.pal, stride), 21, stride, false, nullptr, f);
+  for (cs::skin::Format f : {cs::skin::Format::kOct16, cs::skin::Format::kF16}) {
+    const double normal_tol = f == cs::skin::Format::kOct16 ? 0.02 : 0.05;
+    for (cs::skin::Method m : cs::skin::all_methods()) {
+      const Workload s = make(rng, 130, 9, 4, 21, false, m == cs::skin::Method::kDlbScale);
+      cs::skin::Skinner sk(*rt, cs::skin::pack_rest(s.mesh));
+      const auto stride = cs::skin::palette_stride(21);
+      for (auto layout : {cs::skin::Layout::kInstanceMajor, cs::skin::Layout::kVertexMajor}) {
+        SCOPED_TRACE(std::string(cs::skin::format_name(f)) + " " + cs::skin::method_name(m) + " " + cs::skin::layout_name(layout));
+        const auto out = sk.skin(m, layout, cs::skin::pack_palettes(m, s.pal, stride), 21, stride, false, nullptr, f);
         ASSERT_EQ(out.size(), sk.output_floats(layout, 21, stride, false, f));
         const std::uint32_t V = sk.vertex_count(), S = sk.stream_floats(false, f);
         double ep = 0, en = 0;
@@ -507,10 +511,10 @@ TEST(Kernels, ReducedPrecisionOutputFormats) {
           const auto r = reference(m, s.mesh, s.pal[i]);
           for (std::uint32_t v = 0; v < V; ++v) {
             float w[CS_STREAM_FLOATS_TANGENTS];
-            for (std::uint32_t k = 0; k < S; ++k) w[k] = out[cs::cl::output_index(layout, i, v, k, V, S)];
-            const auto d = cs::cl::decode_vertex(f, w);
+            for (std::uint32_t k = 0; k < S; ++k) w[k] = out[cs::skin::output_index(layout, i, v, k, V, S)];
+            const auto d = cs::skin::decode_vertex(f, w);
             for (int c = 0; c < 3; ++c) {
-              const double half_ulp = f == cs::cl::Format::kF16 ? std::ldexp(std::abs(r.positions[v][c]), -11) + 1e-7 : 0.0;
+              const double half_ulp = f == cs::skin::Format::kF16 ? std::ldexp(std::abs(r.positions[v][c]), -11) + 1e-7 : 0.0;
               over += std::abs(double(d.position[c]) - r.positions[v][c]) > half_ulp + kPositionTol;
             }
             ep = std::max(ep, glm::length(glm::dvec3(d.position) - r.positions[v]));
@@ -518,7 +522,7 @@ TEST(Kernels, ReducedPrecisionOutputFormats) {
           }
         }
         EXPECT_EQ(over, 0u) << "largest position error " << ep;
-        if (f == cs::cl::Format::kF16) {
+        if (f == cs::skin::Format::kF16) {
           EXPECT_GT(ep, 1e-5);  // really rounded to half, not float32 in disguise
         } else {
           EXPECT_LT(ep, kPositionTol);
@@ -527,10 +531,10 @@ TEST(Kernels, ReducedPrecisionOutputFormats) {
       }
     }
   }
-  EXPECT_THROW(cs::cl::parse_format("half"), std::invalid_argument);
-  cs::cl::Skinner sk(*rt, cs::cl::pack_rest(make(rng, 4, 2, 1, 1).mesh));
-  EXPECT_THROW(sk.skin(cs::cl::Method::kDlb, cs::cl::Layout::kInstanceMajor, std::vector<float>(2 * 8 * 16), 1, 16, true, nullptr,
-                       cs::cl::Format::kF16),
+  EXPECT_THROW(cs::skin::parse_format("half"), std::invalid_argument);
+  cs::skin::Skinner sk(*rt, cs::skin::pack_rest(make(rng, 4, 2, 1, 1).mesh));
+  EXPECT_THROW(sk.skin(cs::skin::Method::kDlb, cs::skin::Layout::kInstanceMajor, std::vector<float>(2 * 8 * 16), 1, 16, true, nullptr,
+                       cs::skin::Format::kF16),
                std::invalid_argument);  // no tangents in f16
 }
 
@@ -543,12 +547,12 @@ TEST(Kernels, ImplicitVectoriserKernelMatchesTheReference) {
   for (int max_inf : {1, 4, 8}) {
     for (bool negative : {false, true}) {
       const Workload s = make(rng, 133, 10, max_inf, 19, negative);
-      cs::cl::Skinner sk(*rt, cs::cl::pack_rest(s.mesh));
+      cs::skin::Skinner sk(*rt, cs::skin::pack_rest(s.mesh));
       const auto n = std::uint32_t(s.pal.size());
-      const auto stride = cs::cl::palette_stride(n);
-      const auto host = cs::cl::pack_palettes(cs::cl::Method::kDlb, s.pal, stride);
+      const auto stride = cs::skin::palette_stride(n);
+      const auto host = cs::skin::pack_palettes(cs::skin::Method::kDlb, s.pal, stride);
       ::cl::Buffer pal(rt->context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
-      const std::size_t floats = sk.output_floats(cs::cl::Layout::kVertexMajor, n, stride, false);
+      const std::size_t floats = sk.output_floats(cs::skin::Layout::kVertexMajor, n, stride, false);
       ::cl::Buffer out(rt->context(), CL_MEM_WRITE_ONLY, floats * 4);
       sk.enqueue_implicit_dlb(pal, 10, n, stride, out).wait();
       std::vector<float> got(floats);
@@ -557,9 +561,9 @@ TEST(Kernels, ImplicitVectoriserKernelMatchesTheReference) {
       double ep = 0, en = 0;
       std::size_t non_finite = 0;
       for (std::uint32_t i = 0; i < n; ++i) {
-        const auto r = reference(cs::cl::Method::kDlb, s.mesh, s.pal[i]);
+        const auto r = reference(cs::skin::Method::kDlb, s.mesh, s.pal[i]);
         for (std::uint32_t v = 0; v < V; ++v) {
-          auto at = [&](std::uint32_t k) { return double(got[cs::cl::output_index(cs::cl::Layout::kVertexMajor, i, v, k, V, S)]); };
+          auto at = [&](std::uint32_t k) { return double(got[cs::skin::output_index(cs::skin::Layout::kVertexMajor, i, v, k, V, S)]); };
           for (std::uint32_t k = 0; k < S; ++k) non_finite += !std::isfinite(at(k));
           ep = std::max(ep, glm::length(glm::dvec3(at(0), at(1), at(2)) - r.positions[v]));
           en = std::max(en, angle_deg(glm::dvec3(at(3), at(4), at(5)), r.normals[v]));

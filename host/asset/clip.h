@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace cs::anim {
+namespace cs::asset {
 
 // The slerp of one key segment of a LINEAR rotation channel, from its normalised keys a, b: the
 // angle along the short path, its cosine and 1 / sine, and whether b is negated for the short path.
@@ -83,4 +83,4 @@ glm::dvec4 sample_channel(const Channel& ch, double t);
 // Writes the clip's channels at time t (already wrapped) over `locals` (the rest pose on entry).
 void sample_clip(const Clip& clip, double t, std::vector<Trs>& locals);
 
-}  // namespace cs::anim
+}  // namespace cs::asset

@@ -1,0 +1,112 @@
+#include "skin/palette.h"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+namespace cs::skin {
+
+namespace {
+constexpr std::uint32_t kMaxPaletteComponents = CS_TWO_PHASE_FLOATS;  // the widest palette entry
+static_assert(kMaxPaletteComponents >= CS_LBS_FLOATS && kMaxPaletteComponents >= CS_DQ_FLOATS);
+}  // namespace
+
+glm::dmat4 InstancePalette::scale_matrix(std::size_t j) const {
+  switch (path) {
+    case ScalePath::kRigid: return glm::dmat4(1.0);
+    case ScalePath::kShared: return glm::dmat4(glm::dmat3(shared));
+    case ScalePath::kUniform: return uniform_matrix(uniform.at(j));
+    default: return matrices.at(j);
+  }
+}
+
+ScalePath batch_path(Method method, std::span<const InstancePalette> instances) {
+  ScalePath p = ScalePath::kRigid;
+  for (const auto& x : instances) p = std::max(p, x.path);
+  return kernel_path(method, p);
+}
+
+namespace {
+// Checks one lane's palette against the batch's: sizes for `joints` entries, and a path the batch's covers.
+void check_lane(Method method, ScalePath path, const InstancePalette& p, std::size_t joints, const std::string& where) {
+  bool ok = method == Method::kLbs ? p.matrices.size() == joints : p.dqs.size() == joints;
+  if (method == Method::kDlbScale) ok = ok && p.matrices.size() == joints;
+  if (ok && method != Method::kLbs && method != Method::kDlbScale) {
+    if (kernel_path(method, p.path) > path) {
+      throw std::invalid_argument(where + " needs the " + scale_path_name(p.path) + " path, the batch is packed for " +
+                                  scale_path_name(path));
+    }
+    ok = (p.path != ScalePath::kUniform || p.uniform.size() == joints) && (p.path != ScalePath::kGeneral || p.matrices.size() == joints) &&
+         (p.path != ScalePath::kShared || p.shared > 0);
+  }
+  if (!ok)
+    throw std::invalid_argument(where + " has a palette of another size (" + std::to_string(joints) + " joints expected for " +
+                                method_name(method) + ")");
+}
+std::size_t palette_joints(Method method, const InstancePalette& p) { return method == Method::kLbs ? p.matrices.size() : p.dqs.size(); }
+}  // namespace
+
+void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out) {
+  if (p.empty()) return;
+  if (lane % CS_LANES + p.size() > CS_LANES)
+    throw std::invalid_argument("write_lanes: lanes " + std::to_string(lane) + " to " + std::to_string(lane + p.size() - 1) +
+                                " cross a tile of " + std::to_string(CS_LANES));
+  path = kernel_path(method, path);
+  const std::uint32_t comps = palette_components(method, path);
+  const std::size_t joints = palette_joints(method, p[0]);
+  for (std::size_t l = 0; l < p.size(); ++l) check_lane(method, path, p[l], joints, "write_lanes: lane " + std::to_string(lane + l));
+  const bool rows = method == Method::kLbs || path == ScalePath::kGeneral;  // 12 matrix rows first
+  // Component c of joint j is CS_LANES floats after component c - 1, and joint j + 1 follows joint j's
+  // last component: one pointer walks the tile's rows.
+  float* o = out + palette_index(0, 0, lane, comps, palette_entries(method, path, std::uint32_t(joints)));
+  float row[kMaxPaletteComponents][CS_LANES];  // one joint's rows for these lanes
+  for (std::size_t j = 0; j < joints; ++j) {
+    for (std::size_t l = 0; l < p.size(); ++l) {
+      std::uint32_t c = 0;
+      if (rows) {
+        const glm::dmat4 m = method == Method::kLbs || method == Method::kDlbScale ? p[l].matrices[j] : p[l].scale_matrix(j);
+        for (int r = 0; r < 3; ++r)
+          for (int col = 0; col < 4; ++col) row[c++][l] = float(m[col][r]);
+      }
+      if (method != Method::kLbs) {
+        const dq::dualquatd& q = p[l].dqs[j];
+        // Shared: [R | t / s], the scale factored out (dual part / s); the kernel scales the position.
+        const double d = path == ScalePath::kShared ? 1.0 / p[l].shared : 1.0;
+        for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, d * q.dual.x, d * q.dual.y, d * q.dual.z, d * q.dual.w}) row[c++][l] = float(x);
+      }
+      if (path == ScalePath::kUniform) {
+        const glm::dvec4 u = p[l].path == ScalePath::kUniform ? p[l].uniform[j]
+                             : p[l].path == ScalePath::kShared ? glm::dvec4(p[l].shared, 0.0, 0.0, 0.0)
+                                                               : glm::dvec4(1.0, 0.0, 0.0, 0.0);
+        for (int k = 0; k < 4; ++k) row[c++][l] = float(u[k]);
+      }
+    }
+    for (std::uint32_t c = 0; c < comps; ++c, o += CS_LANES) std::copy_n(row[c], p.size(), o);
+  }
+  if (path == ScalePath::kShared) {  // the last entry: each lane's scale
+    for (std::uint32_t c = 0; c < comps; ++c) {
+      for (std::size_t l = 0; l < p.size(); ++l) row[c][l] = c == 0 ? float(p[l].shared) : 0.f;
+      std::copy_n(row[c], p.size(), o + c * CS_LANES);
+    }
+  }
+}
+
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride) {
+  return pack_palettes(method, instances, stride, batch_path(method, instances));
+}
+
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride, ScalePath path) {
+  if (instances.empty()) throw std::invalid_argument("pack_palettes: no instances");
+  if (stride < instances.size()) throw std::invalid_argument("pack_palettes: stride smaller than the instance count");
+  path = kernel_path(method, path);
+  const std::size_t joints = palette_joints(method, instances[0]);
+  for (std::size_t i = 0; i < instances.size(); ++i) check_lane(method, path, instances[i], joints, "pack_palettes: instance " + std::to_string(i));
+  std::vector<float> out(std::size_t(palette_entries(method, path, std::uint32_t(joints))) * palette_components(method, path) * stride);
+  const std::span<const InstancePalette> all(instances);
+  for (std::size_t i = 0; i < instances.size(); i += CS_LANES)
+    write_lanes(method, path, all.subspan(i, std::min<std::size_t>(CS_LANES, instances.size() - i)), std::uint32_t(i), out.data());
+  for (auto i = std::uint32_t(instances.size()); i < stride; ++i) write_lanes(method, path, all.first(1), i, out.data());
+  return out;
+}
+
+}  // namespace cs::skin

@@ -1,0 +1,48 @@
+// Per-instance palettes in double precision and their packing into a batch's tiled palette
+// (kernels/abi.h), the layout of each method and scale path.
+#pragma once
+
+#include "dq/dq.h"
+#include "skin/contract.h"
+#include "skin/scale_split.h"
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace cs::skin {
+
+// One instance's palette. LBS: `matrices` are C_j. The dual quaternion methods (skin/scale_split.h):
+// `dqs` are the rigid parts X_j (signs used as given), and by `path`: nothing more (rigid), `shared`
+// the one scale of every joint about the origin (shared), `uniform` (s_j, (1 - s_j) c_j) per joint,
+// or `matrices` the scale/shear phases P_j (general; always for dlb-scale, whose P_j and X_j are the
+// paper's C'_j and C''_j).
+struct InstancePalette {
+  std::vector<glm::dmat4> matrices;
+  std::vector<dq::dualquatd> dqs;
+  std::vector<glm::dvec4> uniform;
+  double shared{1.0};
+  ScalePath path{ScalePath::kRigid};
+  int deciding_joint{-1};  // the joint that set `path` (-1: rigid), and its split
+  JointSplit deciding;
+  int singular_joint{-1};  // the first joint with a singular matrix, -1 if none
+  // The scale phase of joint j as a matrix, whatever the path (identity when rigid).
+  glm::dmat4 scale_matrix(std::size_t j) const;
+};
+
+// The path a batch of palettes takes: the most general of its instances' (kernel_path of it).
+ScalePath batch_path(Method method, std::span<const InstancePalette> instances);
+// Packs per-instance palettes into the kernel layout for `method` and `path` (at least
+// batch_path(method, instances); lanes of a lower path are promoted: s = 1, o = 0, or [s I | o]),
+// with `stride` (>= instances); padding lanes repeat instance 0. Throws std::invalid_argument on
+// missing or uneven palettes, or a path below an instance's.
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride, ScalePath path);
+// As above, with path = batch_path(method, instances).
+std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride);
+// Writes the palettes of consecutive lanes lane, lane + 1, ... (p[0] into `lane`) into a batch
+// palette at `out`. They must lie in one tile of CS_LANES lanes, which is then written row by row.
+// Throws std::invalid_argument when the lanes cross a tile, the palettes differ in size or one
+// needs a more general path than `path`.
+void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
+
+}  // namespace cs::skin

@@ -1,0 +1,73 @@
+// Skinning one character's instances on an OpenCL device with the kernels of kernels/skin.cl.
+//
+// A Skinner uploads a character's rest data once (skin/rest.h); each enqueue skins a whole batch of
+// instances, whose palettes are packed by skin/palette.h, with one kernel launch of the variant
+// skin/variants.h names. Not thread-safe (it shares the Runtime's queue).
+#pragma once
+
+#include "cl/runtime.h"
+#include "skin/contract.h"
+#include "skin/rest.h"
+#include "skin/variants.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <tuple>
+#include <vector>
+
+namespace cs::skin {
+
+using cl::Runtime;
+
+class Skinner {
+ public:
+  Skinner(Runtime& rt, const RestData& rest);
+
+  std::uint32_t vertex_count() const { return rest_.vertex_count; }
+  bool has_tangents() const { return rest_.has_tangents; }
+  std::uint32_t stream_floats(bool tangents, Format f = Format::kF32) const { return skin::stream_floats(f, tangents); }
+  // Floats of output for a batch.
+  std::size_t output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents, Format f = Format::kF32) const;
+
+  // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
+  // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
+  // `path` picks the kernel of the dual quaternion methods (kernel_path; the palette must be packed
+  // for it).
+  ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
+                      std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr,
+                      Format format = Format::kF32, ScalePath path = ScalePath::kRigid);
+
+  // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
+  // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)
+  // naming the batch when one does not fit. kernel_ms gets the kernel's profiled time.
+  std::vector<float> skin(Method method, Layout layout, const std::vector<float>& palette, std::uint32_t instances,
+                          std::uint32_t stride, bool tangents, double* kernel_ms = nullptr, Format format = Format::kF32,
+                          ScalePath path = ScalePath::kRigid);
+
+  // The compiled kernel of a variant of this character's (its slots and this Skinner's lanes;
+  // programs are cached by the Runtime).
+  ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path = ScalePath::kRigid);
+  // The lanes per work-item of this Skinner's kernels: kernel_lanes(), read when the first kernel is
+  // built (so a tool may set CROWDSKIN_KERNEL_LANES per Skinner, as CROWDSKIN_KERNEL_DIR); 0 before.
+  std::uint32_t lanes() const { return lanes_; }
+
+  // Benchmarks only: DLB in the scalar style of PoCL's implicit vectoriser (kernels/skin_implicit.cl),
+  // one work-item per (vertex, instance); same arguments and output as enqueue(Method::kDlb,
+  // Layout::kVertexMajor, ...).
+  ::cl::Event enqueue_implicit_dlb(const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances, std::uint32_t stride,
+                                   const ::cl::Buffer& out);
+
+ private:
+  Runtime& rt_;
+  RestData rest_;
+  ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
+  std::map<std::tuple<int, int, int, bool, int>, ::cl::Kernel> kernels_;  // by method, layout, format, tangents, path
+  ::cl::Kernel implicit_;
+  std::uint32_t lanes_{0};
+  cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
+  // The buffers, arguments 0-5; `weights` is weights_ or relative_weights_ (KernelEntry::weights).
+  void set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl::Buffer& palette, const ::cl::Buffer& out);
+};
+
+}  // namespace cs::skin
