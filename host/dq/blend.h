@@ -3,6 +3,7 @@
 #pragma once
 
 #include "dq/screw.h"
+#include "kernels/abi.h"
 
 #include <cstddef>
 #include <span>
@@ -38,8 +39,9 @@ DualQuat<T> blend_sum(std::span<const T> w, std::span<const DualQuat<T>> q, Anti
 }
 
 // A blended real part shorter than this times sum |w_i| is degenerate (opposite signs cancelling,
-// weights summing to zero): DLB then falls back to the heaviest influence (largest |w_i|).
-template <class T> constexpr T kDegenerateBlend = T(1e-6);
+// weights summing to zero): DLB then falls back to the heaviest influence (largest |w_i|). The
+// kernels' threshold (kernels/abi.h), so the reference and the kernels fall back on the same blends.
+template <class T> constexpr T kDegenerateBlend = T(CS_DEGENERATE_BLEND);
 
 // Index of the influence with the largest |w_i| (the first one on ties).
 template <class T> std::size_t heaviest(std::span<const T> w) {
