@@ -16,6 +16,7 @@ find_package(OpenCL REQUIRED)
 find_package(glm REQUIRED)
 find_package(TinyGLTF REQUIRED)
 find_package(OpenSSL REQUIRED)  # libcrypto's SHA-256 for the bake manifest
+find_package(CLI11 CONFIG REQUIRED)  # the command line (Debian's libcli11-dev)
 if(CROWDSKIN_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()
@@ -46,6 +47,9 @@ add_custom_command(OUTPUT ${CROWDSKIN_EMBEDDED}
 
 add_library(crowdskin_core
   ${CROWDSKIN_EMBEDDED}
+  # io: output files and JSON
+  host/io/write.cpp
+  host/io/json.cpp
   # asset: characters, clips, glTF in and out, the generated characters
   host/asset/character.cpp
   host/asset/clip.cpp
@@ -87,6 +91,8 @@ add_library(crowdskin_core
   # render, demo, app: pictures, the paper's demo, the commands
   host/render/raster.cpp
   host/demo/candy_wrapper.cpp
+  host/app/inspect.cpp
+  host/app/options.cpp
   host/app/validate.cpp
   host/app/run.cpp
   host/app/bake.cpp
@@ -100,7 +106,7 @@ target_link_libraries(crowdskin_core PUBLIC glm::glm OpenCL::OpenCL PRIVATE Tiny
 
 add_executable(crowdskin host/cli/main.cpp)
 target_compile_options(crowdskin PRIVATE ${CROWDSKIN_WARNINGS})
-target_link_libraries(crowdskin PRIVATE crowdskin_core)
+target_link_libraries(crowdskin PRIVATE crowdskin_core CLI11::CLI11)
 # Paired A/B of kernel variants (bench/ab/kernel_ab.cpp): how kernel changes are measured here. Needs
 # only the core library, so it is built (and tested) with or without the benchmarks.
 add_executable(crowdskin_kernel_ab bench/ab/kernel_ab.cpp)

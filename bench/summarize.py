@@ -95,8 +95,10 @@ def main():
             text += ("; " if text else "") + f"separate BM_Kernel runs: {a['real_time'] / l['real_time']:.2f}"
         if text:
             print(f"| DLB / LBS time <= 1.0 at {n} instances (median of paired launches) | {text} |")
+    if run and isinstance(run["methods"], dict):  # schema_version 2: keyed by name (1: a list with "method")
+        run["methods"] = [dict(v, method=k) for k, v in run["methods"].items()]
     if run:
-        iso = {m: kern.get((w, m, "instance-major", str(run["workload"]["instances"]))) for m in ("lbs", "dlb", "dlb-precomputed", "dlb-scale")}
+        iso = {m: kern.get((w, m, "instance-major", str(run["workload"]["instances"]))) for m in [m["method"] for m in run["methods"]]}
         for m in run["methods"]:
             k, e = m["kernel_vertices_per_s"], m["end_to_end_vertices_per_s"]
             i = iso.get(m["method"])

@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
 """Checks the module layering of host/ (docs/ARCHITECTURE.md): a module's files include only its own
-headers, the kernels' ABI and the modules below it, so there is no cycle. Exit 1 naming each
+headers, the bottom modules (BASE) and the modules below it, so there is no cycle. Exit 1 naming each
 include that breaks it. Run from anywhere; ctest runs it as Layers.NoModuleIncludesOneAbove."""
 import os
 import re
 import sys
 
-# Each module and the modules it may include (besides itself and kernels/abi.h), lowest first.
+# Each module and the modules it may include besides itself and the bottom ones every module may
+# include (BASE: the kernels' ABI, file writing and JSON helpers), lowest first.
+BASE = {"kernels", "io"}
 ALLOWED = {
+    "io": [],
     "dq": [],
     "asset": ["dq"],
     "ref": ["asset", "dq"],
@@ -37,7 +40,7 @@ def main():
         for name in sorted(os.listdir(folder)):
             with open(os.path.join(folder, name), encoding="utf-8") as f:
                 for dep in INCLUDE.findall(f.read()):
-                    if dep != module and dep != "kernels" and dep not in ALLOWED[module]:
+                    if dep != module and dep not in BASE and dep not in ALLOWED[module]:
                         bad.append(f"host/{module}/{name} includes {dep}/, which is not below {module}")
     for b in bad:
         print(b)

@@ -2,7 +2,7 @@
 """What limits a PoCL-compiled skinning kernel's vertex loop: its executed instructions, counted by
 valgrind --tool=callgrind, fed through llvm-mca's model of the CPU.
 
-Usage: scripts/kernel_mca.py [--method M]... [--format f32|oct16|f16] [--instances N] [--mcpu CPU]
+Usage: scripts/kernel_mca.py [--method M]... [--vertex-format f32|oct16|f16] [--instances N] [--mcpu CPU]
                              [--ghz F] [--cores C] [--kernel-dir DIR] [--keep DIR] [--self-test]
 --kernel-dir takes a folder of kernels (as crowdskin_kernel_ab's DIR) instead of the built-in ones,
 so that a variant can be predicted before it is timed.
@@ -201,7 +201,7 @@ def analyse(method, args, tmp):
     out = os.path.join(tmp, method + ".callgrind")
     cmd = ["valgrind", "--tool=callgrind", "--dump-instr=yes", f"--callgrind-out-file={out}",
            "--toggle-collect=_pocl_kernel_skin_*_workgroup*", os.path.join(ROOT, "build", "crowdskin_kernel_ab"),
-           "--rounds", "1", "--instances", str(args.instances), "--method", method, "--format", args.format,
+           "--rounds", "1", "--instances", str(args.instances), "--method", method, "--vertex-format", args.format,
            args.kernel_dir or "-"]
     print(f"# {method}: running the kernel under callgrind ...", file=sys.stderr, flush=True)
     r = subprocess.run(cmd, env=env, capture_output=True, text=True)
@@ -318,7 +318,7 @@ def self_test():
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--method", action="append")
-    ap.add_argument("--format", default="f32", choices=sorted(FORMATS))
+    ap.add_argument("--vertex-format", dest="format", default="f32", choices=sorted(FORMATS))
     ap.add_argument("--instances", type=int, default=16)
     ap.add_argument("--mcpu", default="znver2")
     ap.add_argument("--ghz", type=float, default=2.5)

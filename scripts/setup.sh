@@ -4,7 +4,7 @@
 set -euo pipefail
 packages=(build-essential cmake pkg-config
   pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
-  libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev libssl-dev
+  libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev libssl-dev libcli11-dev
   libgtest-dev libbenchmark-dev)
 missing=()
 for p in "${packages[@]}"; do

@@ -1,14 +1,14 @@
 // Paired A/B of skinning-kernel variants, for kernel work on a noisy shared machine. Exit codes: 0,
 // 1 (a device or build failure, with its message), 2 (bad arguments).
 //
-//   crowdskin_kernel_ab [--instances N] [--method M] [--layout L] [--format F] [--rounds R]
+//   crowdskin_kernel_ab [--instances N] [--method M] [--layout L] [--vertex-format F] [--rounds R]
 //                       [--model synthetic:V,J,K] VARIANT [VARIANT...]
 //   VARIANT: DIR[:OPTIONS] — the kernels read from DIR (as CROWDSKIN_KERNEL_DIR; "-" for the embedded
 //            ones) and built with the extra OPTIONS (as CROWDSKIN_CL_OPTIONS, e.g. "-DCS_EXP=1");
 //            a trailing "@vertex-major" or "@instance-major" overrides the layout for that variant,
 //            a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
 //            default: cs::skin::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#shared",
-//            "#uniform" or "#general" the scale path of DLB and dlb-precomputed (anim/scale_split.h: the rigid
+//            "#uniform" or "#general" the scale path of DLB and dlb-precomputed (skin/scale_split.h: the rigid
 //            synthetic palettes promoted to it, the same arithmetic as real scales), e.g. "- -#uniform".
 //
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
@@ -38,12 +38,6 @@ struct Variant {
   cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};
 };
 
-cs::skin::ScalePath parse_path(const std::string& s) {
-  for (auto p : {cs::skin::ScalePath::kRigid, cs::skin::ScalePath::kShared, cs::skin::ScalePath::kUniform, cs::skin::ScalePath::kGeneral})
-    if (s == cs::skin::scale_path_name(p)) return p;
-  throw std::invalid_argument("unknown scale path '" + s + "' (rigid, shared, uniform or general)");
-}
-
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
@@ -52,16 +46,10 @@ double median(std::vector<double> v) {
 int usage(const char* why) {
   std::fprintf(stderr,
                "crowdskin_kernel_ab: %s\nusage: crowdskin_kernel_ab [--instances N] [--method lbs|dlb|dlb-precomputed|dlb-scale]\n"
-               "       [--layout instance-major|vertex-major] [--format f32|oct16|f16] [--rounds R] [--model synthetic:V,J,K]\n"
+               "       [--layout instance-major|vertex-major] [--vertex-format f32|oct16|f16] [--rounds R] [--model synthetic:V,J,K]\n"
                "       DIR[:OPTIONS][@LAYOUT][%%LANES][#PATH]...\n",
                why);
   return 2;
-}
-
-cs::skin::Layout parse_layout(const std::string& s) {
-  if (s == "instance-major") return cs::skin::Layout::kInstanceMajor;
-  if (s == "vertex-major") return cs::skin::Layout::kVertexMajor;
-  throw std::invalid_argument("unknown layout '" + s + "' (instance-major or vertex-major)");
 }
 
 }  // namespace
@@ -83,8 +71,8 @@ int main(int argc, char** argv) try {
       if (arg == "--instances" && has_value) n = std::uint32_t(std::stoul(argv[++a]));
       else if (arg == "--rounds" && has_value) rounds = std::stoi(argv[++a]);
       else if (arg == "--method" && has_value) method = cs::skin::parse_method(argv[++a]);
-      else if (arg == "--layout" && has_value) layout = parse_layout(argv[++a]);
-      else if (arg == "--format" && has_value) format = cs::skin::parse_format(argv[++a]);
+      else if (arg == "--layout" && has_value) layout = cs::skin::parse_layout(argv[++a]);
+      else if (arg == "--vertex-format" && has_value) format = cs::skin::parse_format(argv[++a]);
       else if (arg == "--model" && has_value) {
         model = argv[++a];
         if (!cs::asset::parse_synthetic(model, &mv, &mj, &mk))
@@ -98,7 +86,7 @@ int main(int argc, char** argv) try {
     for (const auto& s : specs) {
       Variant v{s, "", s, layout, "", cs::skin::ScalePath::kRigid};
       if (const auto hash = v.dir.rfind('#'); hash != std::string::npos) {
-        v.path = parse_path(v.dir.substr(hash + 1));
+        v.path = cs::skin::parse_scale_path(v.dir.substr(hash + 1));
         v.dir.resize(hash);
       }
       if (const auto pc = v.dir.rfind('%'); pc != std::string::npos) {
@@ -107,7 +95,7 @@ int main(int argc, char** argv) try {
         v.dir.resize(pc);
       }
       if (const auto at = v.dir.rfind('@'); at != std::string::npos) {
-        v.layout = parse_layout(v.dir.substr(at + 1));
+        v.layout = cs::skin::parse_layout(v.dir.substr(at + 1));
         v.dir.resize(at);
       }
       if (const auto colon = v.dir.find(':'); colon != std::string::npos) {

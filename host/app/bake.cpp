@@ -4,6 +4,9 @@
 #include "anim/crowd.h"
 #include "asset/gltf_export.h"
 #include "engine/crowdskin.h"
+#include "asset/bounds.h"
+#include "io/json.h"
+#include "asset/gltf_import.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
@@ -45,51 +48,6 @@ std::string sha256_file(const std::string& path) {
 
 namespace {
 
-// Writes `bytes` to path via path.tmp + rename; WriteError names the file and the system's reason.
-void write_atomic(const fs::path& path, const void* data, std::size_t bytes) {
-  const fs::path tmp = path.string() + ".tmp";
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
-  const std::size_t n = bytes ? std::fwrite(data, 1, bytes, f) : 0;
-  const int err = errno;
-  const bool ok = n == bytes && std::fflush(f) == 0;
-  const int err2 = errno;
-  std::fclose(f);
-  if (!ok) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw WriteError(tmp.string() + ": write failed after " + std::to_string(n) + " of " + std::to_string(bytes) +
-                     " bytes: " + std::strerror(n == bytes ? err2 : err));
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw WriteError(path.string() + ": cannot be renamed into place: " + ec.message());
-}
-
-int resolve_clip(const asset::Character& c, const std::string& clip) {
-  if (c.clips.empty()) {
-    if (!clip.empty()) throw std::invalid_argument("--clip " + clip + ": the model has no animation");
-    return -1;
-  }
-  if (clip.empty()) return 0;
-  for (std::size_t k = 0; k < c.clips.size(); ++k)
-    if (c.clips[k].name == clip) return int(k);
-  char* end = nullptr;
-  const long k = std::strtol(clip.c_str(), &end, 10);
-  if (*end == '\0' && k >= 0 && std::size_t(k) < c.clips.size()) return int(k);
-  std::string names;
-  for (std::size_t k2 = 0; k2 < c.clips.size(); ++k2) names += (k2 ? ", " : "") + std::to_string(k2) + " '" + c.clips[k2].name + "'";
-  throw std::invalid_argument("--clip " + clip + ": no such clip (the model has " + names + ")");
-}
-
-double diagonal(const asset::Character& c) {
-  glm::vec3 lo(1e30f), hi(-1e30f);
-  for (const auto& p : c.mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return std::max(1e-3, double(glm::length(hi - lo)));
-}
 
 }  // namespace
 
@@ -102,8 +60,8 @@ BakeResult bake(const BakeOptions& opt) {
   if (opt.glb && opt.vertex_format != skin::Format::kF32)
     throw std::invalid_argument(std::string("--vertex-format ") + skin::format_name(opt.vertex_format) +
                                 " needs --format raw: glTF vertex attributes cannot be half floats or octahedral normals");
-  const asset::Character c = load_model(opt.model);
-  const int clip = resolve_clip(c, opt.clip);
+  const asset::Character c = asset::load_model(opt.model);
+  const int clip = asset::find_clip(c, opt.clip);
   const double clip_end = clip >= 0 ? c.clips[std::size_t(clip)].end : 0.0;
   std::int64_t fb = opt.frame_begin, fe = opt.frame_end;
   if (fe < 0) fe = std::int64_t(std::floor(std::max(0.0, clip_end - opt.time) * opt.fps + 1e-9)) + 1;
@@ -113,7 +71,7 @@ BakeResult bake(const BakeOptions& opt) {
 
   std::error_code ec;
   fs::create_directories(opt.out_dir, ec);
-  if (!fs::is_directory(opt.out_dir, ec)) throw WriteError(opt.out_dir + ": cannot be created" + (ec ? ": " + ec.message() : ""));
+  if (!fs::is_directory(opt.out_dir, ec)) throw io::WriteError(opt.out_dir + ": cannot be created" + (ec ? ": " + ec.message() : ""));
 
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
   crowdskin::ServiceOptions so;
@@ -125,7 +83,7 @@ BakeResult bake(const BakeOptions& opt) {
   const int ch = svc.add_character(c);
   const bool vary = opt.instances > 1;
   auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
-  const double spacing = 1.2 * diagonal(c);
+  const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
   const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
   json instances = json::array();
   for (std::uint32_t i = 0; i < opt.instances; ++i) {
@@ -148,7 +106,7 @@ BakeResult bake(const BakeOptions& opt) {
                               {{"name", "normal"}, {"type", oct ? "oct16" : half ? "float16" : "float32"}, {"components", oct ? 2 : 3}}});
   if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
   json header = {{"format", opt.glb ? "crowdskin-bake-glb" : "crowdskin-bake-raw"},
-                 {"version", 1},
+                 {"schema_version", io::kJsonSchemaVersion},
                  {"model", opt.model},
                  {"model_sha256", sha},
                  {"method", skin::method_name(opt.method)},
@@ -184,7 +142,11 @@ BakeResult bake(const BakeOptions& opt) {
       throw std::invalid_argument(manifest_path.string() + ": unreadable manifest (" + e.what() + "); remove it to start over");
     }
     if (!old.contains("vertex_format")) old["vertex_format"] = "f32";  // manifests written before the option
-    for (const char* k : {"format", "version", "model_sha256", "method", "fps", "time", "clip", "instances", "vertex_count", "frame_range",
+    if (!old.contains("schema_version") && old.value("version", 0) == 1) {  // the same manifest, before JSON versions
+      old["schema_version"] = io::kJsonSchemaVersion;
+      old.erase("version");
+    }
+    for (const char* k : {"format", "schema_version", "model_sha256", "method", "fps", "time", "clip", "instances", "vertex_count", "frame_range",
                           "vertex_format"})
       if (old.value(k, json()) != header[k])
         throw std::invalid_argument(opt.out_dir + " holds a different bake (its manifest's '" + std::string(k) +
@@ -208,7 +170,7 @@ BakeResult bake(const BakeOptions& opt) {
     for (const auto& [idx, fr] : done) frames.push_back(fr);
     m["frames"] = frames;
     const std::string text = m.dump(1);
-    write_atomic(manifest_path, text.data(), text.size());
+    io::write_file(manifest_path, text.data(), text.size());
   };
   for (std::int64_t f : todo) {
     ++k;
@@ -233,16 +195,12 @@ BakeResult bake(const BakeOptions& opt) {
     }
     std::size_t bytes = 0;
     if (opt.glb) {
-      try {
-        asset::save_static_meshes(c, inst_ptr, svc.stream_floats(), path.string());
-      } catch (const asset::SaveError& e) {
-        throw WriteError(e.what());
-      }
+      asset::save_static_meshes(c, inst_ptr, svc.stream_floats(), path.string());
       bytes = fs::file_size(path, ec);
     } else {
       std::vector<float> buf(per * opt.instances);
       for (std::uint32_t i = 0; i < opt.instances; ++i) std::memcpy(buf.data() + per * i, inst_ptr[i], per * sizeof(float));
-      write_atomic(path, buf.data(), buf.size() * sizeof(float));
+      io::write_file(path, buf.data(), buf.size() * sizeof(float));
       bytes = frame_bytes;
     }
     done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bytes", bytes}, {"bounds", bounds}};

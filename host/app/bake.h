@@ -9,6 +9,7 @@
 // are there with the right size.
 #pragma once
 
+#include "io/write.h"
 #include "skin/skinner.h"
 
 #include <cstdint>
@@ -35,18 +36,13 @@ struct BakeOptions {
   bool progress{false};
 };
 
-// An output file could not be written (full disk, unwritable directory): exit code 3.
-struct WriteError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
 struct BakeResult {
   std::uint32_t frames_written{0}, frames_skipped{0};
   std::string manifest;
 };
 
 // Throws std::invalid_argument (bad options or a directory holding a different bake), asset::LoadError,
-// cl::NoDevice / NoPlatform, WriteError.
+// cl::NoDevice / NoPlatform, io::WriteError.
 BakeResult bake(const BakeOptions& opt);
 
 // SHA-256 of a file as lowercase hex (OpenSSL libcrypto).

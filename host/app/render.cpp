@@ -1,13 +1,16 @@
 #include "app/render.h"
 
-#include "app/bake.h"
+#include "app/options.h"
 #include "app/run.h"
 #include "anim/crowd.h"
+#include "io/write.h"
 #include "skin/reference.h"
 #include "skin/skinner.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 #include "render/raster.h"
+#include "asset/bounds.h"
+#include "asset/gltf_import.h"
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -42,15 +45,7 @@ std::string upper(std::string s) {
 
 std::vector<std::string> split_models(const std::string& s) {
   if (s.rfind("synthetic:", 0) == 0) return {s};  // its own commas
-  std::vector<std::string> out;
-  std::size_t a = 0;
-  for (;;) {
-    const std::size_t b = s.find(',', a);
-    out.push_back(s.substr(a, b == std::string::npos ? std::string::npos : b - a));
-    if (b == std::string::npos) break;
-    a = b + 1;
-  }
-  return out;
+  return split_list(s);
 }
 
 struct Panel {
@@ -84,14 +79,8 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
     throw std::invalid_argument("--against is a method or 'kernel', not '" + opt.against + "'");
   if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
   auto build = [&](const std::string& model) {
-    const asset::Character c = load_model(model);
-    int clip = c.clips.empty() ? -1 : 0;
-    if (!opt.clip.empty()) {
-      clip = -2;
-      for (std::size_t k = 0; k < c.clips.size(); ++k)
-        if (c.clips[k].name == opt.clip || std::to_string(k) == opt.clip) clip = int(k);
-      if (clip == -2) throw std::invalid_argument("--clip " + opt.clip + ": no such clip");
-    }
+    const asset::Character c = asset::load_model(model);
+    const int clip = asset::find_clip(c, opt.clip);
     // --offset moves the model's own origin: rest positions shifted by o and every palette conjugated
     // by T(o) (C' = T C T^-1), which changes nothing for LBS, DLB and DIB (bi-invariant) but moves the
     // joints away from the origin that QLB blends translations about (the paper's Fig. 6).
@@ -106,12 +95,9 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
       return p;
     };
     const std::size_t V = mesh.vertex_count();
-    glm::dvec3 lo0(1e300), hi0(-1e300);
-    for (const auto& p : mesh.positions) {
-      lo0 = glm::min(lo0, p);
-      hi0 = glm::max(hi0, p);
-    }
-    const double spacing = 1.2 * glm::length(hi0 - lo0);
+    const auto rest_bounds = asset::bounds_of(mesh.positions);
+    const glm::dvec3 lo0 = rest_bounds.lo;
+    const double spacing = 1.2 * rest_bounds.diagonal();
     auto specs = anim::varied_instances(c, opt.instances, 11, opt.instances > 1, false);
     const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
     for (std::uint32_t i = 0; i < opt.instances; ++i) {
@@ -163,12 +149,12 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
       }
     for (const auto& p : panels)
       for (const auto& q : p.pos) {
-        out.lo = glm::min(out.lo, q);
+        out.lo = glm::min(out.lo, q);  // out's bounds span every model's panels
         out.hi = glm::max(out.hi, q);
       }
     out.rest = mesh.positions;
     out.lo0 = lo0;
-    out.hi0 = hi0;
+    out.hi0 = rest_bounds.hi;
     for (std::uint32_t i = 0; i < opt.instances; ++i)
       for (auto k : c.indices) out.idx.push_back(k + i * std::uint32_t(V));
     return out;
@@ -223,7 +209,8 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
   if (error)
     render::draw_colour_bar(img, opt.width / 4, opt.height - legend + 26, opt.width / 2, 14, 0.0, emax,
                             "DISTANCE TO " + upper(opt.against) + " (MODEL UNITS)");
-  if (!render::write_png(opt.out, img)) throw WriteError(opt.out + ": cannot be written");
+  const auto png = render::encode_png(img);
+  io::write_file(opt.out, png.data(), png.size());
   return reports;
 }
 

@@ -5,6 +5,7 @@
 #include "asset/synthetic.h"
 #include "cl/devices.h"
 #include "cl/runtime.h"
+#include "io/json.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -13,11 +14,6 @@
 
 namespace cs::app {
 
-asset::Character load_model(const std::string& model) {
-  std::uint32_t v = 0, j = 0, k = 0;
-  if (asset::parse_synthetic(model, &v, &j, &k)) return asset::make_synthetic(v, j, k);
-  return asset::load_gltf(model);
-}
 
 int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs) {
   int first = -1;
@@ -60,7 +56,7 @@ double median(std::vector<double> v) {
 }  // namespace
 
 RunResult run_crowd(const RunOptions& opt) {
-  const asset::Character c = load_model(opt.model);
+  const asset::Character c = asset::load_model(opt.model);
   RunResult res;
   res.model = opt.model;
   res.vertices = std::uint32_t(c.mesh.vertex_count());
@@ -166,29 +162,29 @@ RunResult run_crowd(const RunOptions& opt) {
 std::string run_json(const RunResult& r) {
   std::ostringstream o;
   o.precision(6);
-  o << "{\"device\": \"" << cl::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << cl::json_escape(r.model)
+  o << "{\"schema_version\": " << io::kJsonSchemaVersion << ", \"device\": \"" << io::json_escape(r.device) << "\", \"workload\": {\"model\": \"" << io::json_escape(r.model)
     << "\", \"vertices\": " << r.vertices << ", \"joints\": " << r.joints << ", \"instances\": " << r.instances
     << ", \"frames\": " << r.frames << ", \"vertex_format\": \"" << skin::format_name(r.format) << "\", \"max_batch\": " << r.max_batch
     << "}, \"roofline\": {\"write_bytes_per_s\": " << r.roofline.write_bytes_per_s
     << ", \"write_nt_bytes_per_s\": " << r.roofline.write_nt_bytes_per_s
     << ", \"write_nt_lanes_bytes_per_s\": " << r.roofline.write_nt_lanes_bytes_per_s
     << ", \"write_nt_lanes_even_bytes_per_s\": " << r.roofline.write_nt_lanes_even_bytes_per_s << ", \"flops_per_s\": " << r.roofline.flops_per_s
-    << ", \"fma_chains\": " << r.roofline.fma_chains << "}, \"methods\": [";
+    << ", \"fma_chains\": " << r.roofline.fma_chains << "}, \"methods\": {";
   for (std::size_t k = 0; k < r.reports.size(); ++k) {
     const auto& m = r.reports[k];
-    o << (k ? ", " : "") << "{\"method\": \"" << skin::method_name(m.method) << "\", \"kernel_vertices_per_s\": " << m.kernel_vps
+    o << (k ? ", " : "") << "\"" << skin::method_name(m.method) << "\": {\"kernel_vertices_per_s\": " << m.kernel_vps
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
       << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs
       << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches
-      << ", \"scale_path\": \"" << skin::scale_path_name(m.scale.path) << "\", \"scale_path_reason\": \"" << cl::json_escape(m.scale.reason)
-      << "\", \"singular_joint\": \"" << cl::json_escape(m.scale.singular_joint) << "\", \"devices\": [";
+      << ", \"scale_path\": \"" << skin::scale_path_name(m.scale.path) << "\", \"scale_path_reason\": \"" << io::json_escape(m.scale.reason)
+      << "\", \"singular_joint\": \"" << io::json_escape(m.scale.singular_joint) << "\", \"devices\": [";
     for (std::size_t d = 0; d < m.devices.size(); ++d)
-      o << (d ? ", " : "") << "{\"name\": \"" << cl::json_escape(m.devices[d].name) << "\", \"instances\": " << m.devices[d].instances
+      o << (d ? ", " : "") << "{\"name\": \"" << io::json_escape(m.devices[d].name) << "\", \"instances\": " << m.devices[d].instances
         << ", \"vertices_per_s\": " << m.devices[d].vertices_per_s << "}";
     o << "]}";
   }
-  o << "]}\n";
+  o << "}}\n";
   return o.str();
 }
 

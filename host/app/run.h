@@ -66,9 +66,6 @@ RunResult run_crowd(const RunOptions& opt);
 std::string run_json(const RunResult& r);
 std::string run_table(const RunResult& r);
 
-// Loads MODEL, which may be a glTF path or synthetic:V,J,K.
-asset::Character load_model(const std::string& model);
-
 // Adds `specs` as instances of character `ch` to `svc`; returns the first instance id.
 int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs);
 

@@ -7,6 +7,8 @@
 #include "skin/decode.h"
 #include "skin/reference.h"
 #include "skin/skinner.h"
+#include "io/json.h"
+#include "asset/bounds.h"
 
 #include <cmath>
 #include <cstdio>
@@ -27,14 +29,7 @@ Tolerance tolerance_for(skin::Method m, skin::Format f) {
 
 namespace {
 
-double diagonal(const ref::Mesh& m) {
-  glm::dvec3 lo(1e300), hi(-1e300);
-  for (const auto& p : m.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return std::max(glm::length(hi - lo), 1e-12);
-}
+double diagonal(const ref::Mesh& m) { return std::max(asset::bounds_of(m.positions).diagonal(), 1e-12); }
 
 }  // namespace
 
@@ -201,9 +196,9 @@ std::string validate_json(const cl::Runtime& rt, const std::string& model, const
                           const std::vector<MethodReport>& reports) {
   std::ostringstream o;
   o.precision(9);
-  o << "{\"device\": \"" << cl::json_escape(rt.info().name) << "\", \"platform\": \"" << cl::json_escape(rt.info().platform_name)
-    << "\", \"model\": \"" << cl::json_escape(model) << "\", \"instances\": " << opt.instances << ", \"frames\": " << opt.frames
-    << ", \"layout\": \"" << skin::layout_name(opt.layout) << "\", \"format\": \"" << skin::format_name(opt.format)
+  o << "{\"schema_version\": " << io::kJsonSchemaVersion << ", \"device\": \"" << io::json_escape(rt.info().name) << "\", \"platform\": \"" << io::json_escape(rt.info().platform_name)
+    << "\", \"model\": \"" << io::json_escape(model) << "\", \"instances\": " << opt.instances << ", \"frames\": " << opt.frames
+    << ", \"layout\": \"" << skin::layout_name(opt.layout) << "\", \"vertex_format\": \"" << skin::format_name(opt.format)
     << "\", \"methods\": {";
   bool all = true;
   for (std::size_t k = 0; k < reports.size(); ++k) {
@@ -215,11 +210,11 @@ std::string validate_json(const cl::Runtime& rt, const std::string& model, const
       << ", \"vertices_checked\": " << r.vertices_checked << ", \"rigid_vs_lbs\": " << r.rigid_vs_lbs << ", \"blend_vs_lbs\": " << r.blend_vs_lbs
       << ", \"scaled_blend_vs_lbs\": " << r.scaled_blend_vs_lbs << ", \"rigid_vertices\": " << r.rigid_vertices << ", \"blend_vertices\": "
       << r.blend_vertices << ", \"scaled_blend_vertices\": " << r.scaled_blend_vertices << ", \"worst_blend\": \""
-      << cl::json_escape(r.worst_blend) << "\", \"scale_path\": \"" << skin::scale_path_name(r.path) << "\", \"scale_path_reason\": \""
-      << cl::json_escape(r.path_reason) << "\", \"singular_joint\": \"" << cl::json_escape(r.singular_joint)
+      << io::json_escape(r.worst_blend) << "\", \"scale_path\": \"" << skin::scale_path_name(r.path) << "\", \"scale_path_reason\": \""
+      << io::json_escape(r.path_reason) << "\", \"singular_joint\": \"" << io::json_escape(r.singular_joint)
       << "\", \"tolerance\": {\"max_rel_position_error\": " << r.tolerance.position_rel << ", \"max_normal_angle_deg\": " << r.tolerance.normal_deg
       << ", \"rigid_vs_lbs\": " << r.tolerance.position_rel << ", \"scaled_blend_vs_lbs\": " << r.tolerance.blend_rel << "}, \"pass\": "
-      << (r.pass() ? "true" : "false") << ", \"failure\": \"" << cl::json_escape(r.failure()) << "\"}";
+      << (r.pass() ? "true" : "false") << ", \"failure\": \"" << io::json_escape(r.failure()) << "\"}";
   }
   o << "}, \"pass\": " << (all ? "true" : "false") << "}\n";
   return o.str();

@@ -83,6 +83,9 @@ inline std::string joint_name(const Character& c, std::size_t j) {
 
 // The rest pose's local transforms (a copy of every node's `rest`).
 std::vector<Trs> rest_locals(const Character& c);
+// The clip a --clip value names: its name or index; "" is clip 0, or -1 (the rest pose) for a model
+// without animation. Throws std::invalid_argument listing the clips.
+int find_clip(const Character& c, const std::string& clip);
 // Model-space transforms of every node from its local transforms (`locals`: one per node).
 void local_to_model(const Character& c, std::span<const Trs> locals, std::span<glm::dmat4> model);
 

@@ -61,19 +61,17 @@ namespace {
 void write_model(tg::Model& m, const std::string& path, Format format) {
   const bool binary = format == Format::kGlb;
   const std::filesystem::path target(path);
-  std::error_code ec;
-  if (target.has_parent_path() && !std::filesystem::is_directory(target.parent_path(), ec))
-    throw SaveError(path + ": directory " + target.parent_path().string() + " does not exist");
+  io::require_directory_of(target);
   const std::string tmp = path + ".tmp";
   tg::TinyGLTF writer;
   const bool embed = format != Format::kGltfSeparate;
   if (!embed) m.buffers[0].uri = target.stem().string() + ".bin";
   if (!writer.WriteGltfSceneToFile(&m, tmp, true, embed, !binary, binary)) {
+    std::error_code ec;
     std::filesystem::remove(tmp, ec);
-    throw SaveError(path + ": could not be written (disk full or not writable?)");
+    throw io::WriteError(path + ": could not be written (disk full or not writable?)");
   }
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw SaveError(path + ": could not be renamed into place: " + ec.message());
+  io::rename_into_place(tmp, path);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #pragma once
 
 #include "asset/character.h"
+#include "io/write.h"
 
 #include <stdexcept>
 #include <cstdint>
@@ -14,21 +15,17 @@
 
 namespace cs::asset {
 
-struct SaveError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
 enum class Format {
   kGlb,           // one binary .glb
   kGltfEmbedded,  // .gltf JSON with the buffer as a base64 data URI
   kGltfSeparate,  // .gltf JSON plus <stem>.bin next to it
 };
-// Written to a temporary name and renamed into place. Throws SaveError.
+// Written to a temporary name and renamed into place. Throws io::WriteError.
 void save_gltf(const Character& c, const std::string& path, Format format = Format::kGlb);
 
 // A frame of skinned instances as static meshes: one mesh + node per instance, POSITION, NORMAL (and
 // TANGENT when `stream_floats` is 10) from instance_vertices[i] (c's vertex count vertices, streams
-// interleaved as the kernels write them), c's triangles. Written atomically. Throws SaveError.
+// interleaved as the kernels write them), c's triangles. Written atomically. Throws io::WriteError.
 void save_static_meshes(const Character& c, const std::vector<const float*>& instance_vertices, std::uint32_t stream_floats,
                         const std::string& path);
 

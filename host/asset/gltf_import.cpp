@@ -1,5 +1,7 @@
 #include "asset/gltf_import.h"
 
+#include "asset/synthetic.h"
+
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -821,6 +823,12 @@ Character load_gltf(const std::string& path, const LoadOptions& options) {
   c.source = path;
   Importer(model, path, options, c).run();
   return c;
+}
+
+Character load_model(const std::string& spec) {
+  std::uint32_t v = 0, j = 0, k = 0;
+  if (parse_synthetic(spec, &v, &j, &k)) return make_synthetic(v, j, k);
+  return load_gltf(spec);
 }
 
 }  // namespace cs::asset

@@ -37,5 +37,7 @@ struct LoadOptions {
 
 // Throws LoadError.
 Character load_gltf(const std::string& path, const LoadOptions& options = {});
+// A model as the commands name it: synthetic:V,J,K (asset/synthetic.h) or a glTF file.
+Character load_model(const std::string& spec);
 
 }  // namespace cs::asset

@@ -1,6 +1,7 @@
 #include "cl/devices.h"
 
 #include "cl/errors.h"
+#include "io/json.h"
 
 #include <CL/opencl.hpp>
 
@@ -101,45 +102,24 @@ std::string format_devices(const std::vector<DeviceInfo>& devices) {
   return o.str();
 }
 
-std::string json_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '"': o += "\\\""; break;
-      case '\\': o += "\\\\"; break;
-      case '\n': o += "\\n"; break;
-      case '\t': o += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char b[8];
-          std::snprintf(b, sizeof b, "\\u%04x", c);
-          o += b;
-        } else {
-          o += c;
-        }
-    }
-  }
-  return o;
-}
-
 std::string devices_json(const std::vector<DeviceInfo>& devices) {
   std::ostringstream o;
-  o << "[";
+  o << "{\"schema_version\": " << io::kJsonSchemaVersion << ", \"devices\": [";
   for (std::size_t k = 0; k < devices.size(); ++k) {
     const DeviceInfo& d = devices[k];
     o << (k ? ",\n " : "\n ") << "{\"index\": " << d.global_index << ", \"platform_index\": " << d.platform_index
-      << ", \"device_index\": " << d.device_index << ", \"platform\": \"" << json_escape(d.platform_name)
-      << "\", \"platform_vendor\": \"" << json_escape(d.platform_vendor) << "\", \"platform_version\": \""
-      << json_escape(d.platform_version) << "\", \"name\": \"" << json_escape(d.name) << "\", \"vendor\": \""
-      << json_escape(d.vendor) << "\", \"type\": \"" << d.type << "\", \"compute_units\": " << d.compute_units
+      << ", \"device_index\": " << d.device_index << ", \"platform\": \"" << io::json_escape(d.platform_name)
+      << "\", \"platform_vendor\": \"" << io::json_escape(d.platform_vendor) << "\", \"platform_version\": \""
+      << io::json_escape(d.platform_version) << "\", \"name\": \"" << io::json_escape(d.name) << "\", \"vendor\": \""
+      << io::json_escape(d.vendor) << "\", \"type\": \"" << d.type << "\", \"compute_units\": " << d.compute_units
       << ", \"max_clock_mhz\": " << d.max_clock_mhz << ", \"global_mem_bytes\": " << d.global_mem_bytes
       << ", \"max_alloc_bytes\": " << d.max_alloc_bytes << ", \"local_mem_bytes\": " << d.local_mem_bytes
       << ", \"max_work_group_size\": " << d.max_work_group_size << ", \"native_float_width\": " << d.native_float_width
       << ", \"device_version\": \""
-      << json_escape(d.device_version) << "\", \"opencl_c_version\": \"" << json_escape(d.opencl_c_version)
-      << "\", \"driver_version\": \"" << json_escape(d.driver_version) << "\"}";
+      << io::json_escape(d.device_version) << "\", \"opencl_c_version\": \"" << io::json_escape(d.opencl_c_version)
+      << "\", \"driver_version\": \"" << io::json_escape(d.driver_version) << "\"}";
   }
-  o << (devices.empty() ? "]\n" : "\n]\n");
+  o << (devices.empty() ? "]}\n" : "\n]}\n");
   return o.str();
 }
 

@@ -34,9 +34,7 @@ std::vector<DeviceInfo> list_devices();
 
 // Human-readable table and a JSON array of the devices.
 std::string format_devices(const std::vector<DeviceInfo>& devices);
-std::string devices_json(const std::vector<DeviceInfo>& devices);
+std::string devices_json(const std::vector<DeviceInfo>& devices);  // {"schema_version", "devices": [...]}
 
-// JSON string escaping (shared by the command's JSON writers).
-std::string json_escape(const std::string& s);
 
 }  // namespace cs::cl

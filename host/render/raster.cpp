@@ -168,8 +168,15 @@ void draw_colour_bar(Image& img, int x, int y, int w, int h, double lo, double h
   draw_text(img, x + (w - text_width(caption)) / 2, y - 18, caption, ink);
 }
 
-bool write_png(const std::string& path, const Image& img) {
-  return stbi_write_png(path.c_str(), img.width, img.height, 3, img.rgb.data(), img.width * 3) != 0;
+std::vector<unsigned char> encode_png(const Image& img) {
+  std::vector<unsigned char> out;
+  stbi_write_png_to_func(
+      [](void* ctx, void* data, int size) {
+        auto* o = static_cast<std::vector<unsigned char>*>(ctx);
+        o->insert(o->end(), static_cast<unsigned char*>(data), static_cast<unsigned char*>(data) + size);
+      },
+      &out, img.width, img.height, 3, img.rgb.data(), img.width * 3);
+  return out;
 }
 
 std::uint64_t checksum(const Image& img) {

@@ -49,8 +49,8 @@ void draw_colour_bar(Image& img, int x, int y, int w, int h, double lo, double h
 // Blue (0) - cyan - green - yellow - red (1).
 glm::vec3 heat(double t);
 
-// Writes the image as PNG; false when the file cannot be written.
-bool write_png(const std::string& path, const Image& img);
+// The image encoded as PNG.
+std::vector<unsigned char> encode_png(const Image& img);
 
 // FNV-1a hash of the pixels (for tests and reproducibility checks).
 std::uint64_t checksum(const Image& img);

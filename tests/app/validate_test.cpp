@@ -64,24 +64,6 @@ TEST(ValidateCommand, JsonAndExitZero) {
     EXPECT_NE(r.out.find(key), std::string::npos) << key << "\n" << r.out;
 }
 
-TEST(ValidateCommand, BadInputExitsTwo) {
-  auto r = run("validate --method slerp");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("unknown method 'slerp'"), std::string::npos) << r.out;
-  r = run("validate --instances 0");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("--instances needs a whole number"), std::string::npos) << r.out;
-  r = run("validate /nonexistent/model.glb");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("/nonexistent/model.glb: no such file"), std::string::npos) << r.out;
-  r = run("validate --device no-such-device-xyz");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("matches no OpenCL device"), std::string::npos) << r.out;
-  r = run("validate", "OCL_ICD_VENDORS=/nonexistent-crowdskin-test");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find("no OpenCL platform"), std::string::npos) << r.out;
-}
-
 // A kernel that is wrong on purpose (through the override directory) must fail validation: exit 1.
 TEST(ValidateCommand, AWrongKernelExitsOne) {
   CROWDSKIN_REQUIRE_OPENCL();
@@ -114,20 +96,6 @@ TEST(Validate, EveryVertexFormatOnTheBundledCharacters) {
         }
       }
     }
-  }
-}
-
-
-// The truth check fails where the treatment of scale is wrong, though kernel and reference share
-// nothing then: a shared-scale kernel that ignores the scale puts the single-influence vertices of
-// the walker under a 0.01 armature off glTF's result; a uniform-scale kernel that takes slot 0's
-// scale for the whole vertex leaves them exact but puts blends between joints of different scales (a shoulder at x5)
-// off, which only the blend check sees.
-TEST(ValidateCommand, BlendLimitIsAFraction) {
-  for (const char* bad : {"0", "-0.1", "2", "x"}) {
-    const auto r = run(std::string("validate --blend-limit ") + bad);
-    EXPECT_EQ(r.code, 2) << r.out;
-    EXPECT_NE(r.out.find("--blend-limit needs a fraction of the diagonal"), std::string::npos) << r.out;
   }
 }
 

@@ -8,6 +8,7 @@
 #include "ref/skin.h"
 
 #include "support/shared_assets.h"
+#include "asset/bounds.h"
 
 #include <gtest/gtest.h>
 
@@ -54,14 +55,7 @@ double test_max_abs(const glm::dmat4& a, const glm::dmat4& b) {
   return m;
 }
 
-double diagonal(const asset::Character& c) {
-  glm::vec3 lo(1e30f), hi(-1e30f);
-  for (const auto& p : c.mesh.positions) {
-    lo = glm::min(lo, p);
-    hi = glm::max(hi, p);
-  }
-  return glm::length(glm::dvec3(hi - lo));
-}
+double diagonal(const asset::Character& c) { return asset::bounds_of(c.mesh.positions).diagonal(); }
 
 }  // namespace
 

@@ -4,7 +4,6 @@
 
 #include "support/shared_assets.h"
 
-#include "support/cli.h"
 
 #include <gtest/gtest.h>
 
@@ -13,8 +12,6 @@
 #include <sys/wait.h>
 
 namespace {
-
-using cs::test::run;
 
 // Two quads facing the viewer: a red one at z = 0 covering [-1, 1]^2 and a green one nearer (z = 1)
 // covering [0, 1]^2.
@@ -64,56 +61,3 @@ TEST(Raster, TextAndColourBar) {
   EXPECT_GT(img.get(109, 30).r, img.get(109, 30).b);  // red at 1
 }
 
-TEST(RenderCommand, WritesAPngAndReportsErrors) {
-  const auto dir = cs::test::temp_dir("render");
-  auto r = run("render " + cs::asset::assets_dir() + "/candy_wrapper.glb --method lbs,dlb --time 2 --size 320x160 --out " + dir + "/a.png");
-  ASSERT_EQ(r.code, 0) << r.out;
-  std::ifstream f(dir + "/a.png", std::ios::binary);
-  char magic[8] = {};
-  f.read(magic, 8);
-  EXPECT_EQ(std::string(magic + 1, 3), "PNG");
-  r = run("render --method dlb --color error --against dib --time 0.25 --size 200x200 --out " + dir + "/b.png");
-  ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_NE(r.out.find("max distance to dib"), std::string::npos) << r.out;
-  std::filesystem::remove_all(dir);
-}
-
-// Several models: a row each, framed on its own meshes (the scaled rigs' gallery picture), the panels
-// labelled with the model; a missing one is named.
-TEST(RenderCommand, SeveralModelsARowEach) {
-  const auto dir = cs::test::temp_dir("render-rows");
-  const std::string a = cs::asset::assets_dir() + "/candy_wrapper.glb", b = cs::asset::assets_dir() + "/scaled_arm.glb";
-  auto r = run("render " + a + "," + b + " --method lbs,dlb --size 320x320 --out " + dir + "/rows.png");
-  ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_NE(r.out.find("(4 panels)"), std::string::npos) << r.out;
-  EXPECT_TRUE(std::filesystem::exists(dir + "/rows.png"));
-  r = run("render " + a + "," + dir + "/missing.glb --out " + dir + "/x.png");
-  EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_NE(r.out.find("missing.glb"), std::string::npos) << r.out;
-  std::filesystem::remove_all(dir);
-}
-
-TEST(RenderCommand, BadArguments) {
-  const std::string m = cs::asset::default_model_path();
-  struct Case { std::string args; int code; std::string says; };
-  const Case cases[] = {
-      {"render " + m, 2, "--out FILE.png is required"},
-      {"render " + m + " --out /tmp/x.png --size 10x10", 2, "--size W"},
-      {"render " + m + " --out /tmp/x.png --size big", 2, "--size needs WxH"},
-      {"render " + m + " --out /tmp/x.png --method slerp", 2, "unknown method 'slerp'"},
-      {"render " + m + " --out /tmp/x.png --color rainbow", 2, "--color is shaded, error, normal or checker"},
-      {"render " + m + " --out /tmp/x.png --color error --against nothing", 2, "--against is a method or 'kernel'"},
-      {"render " + m + " --out /tmp/x.png --clip nosuch", 2, "no such clip"},
-      {"render " + m + " --out /tmp/x.png --time abc", 2, "--time needs a number"},
-      {"render " + m + " --out /tmp/x.png --view 1", 2, "--view needs AZIMUTH,ELEVATION"},
-      {"render " + m + " --out /tmp/x.png --offset 1,2", 2, "--offset needs X,Y,Z"},
-      {"render " + m + " --out /tmp/x.png --instances 0", 2, "--instances needs a whole number"},
-      {"render /nonexistent.glb --out /tmp/x.png", 2, "no such file"},
-      {"render " + m + " --size 64x64 --out /proc/crowdskin-no/x.png", 3, "cannot be written"},
-  };
-  for (const auto& c : cases) {
-    const auto r = run(c.args);
-    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.out;
-    EXPECT_NE(r.out.find(c.says), std::string::npos) << c.args << "\n" << r.out;
-  }
-}

@@ -1,0 +1,31 @@
+// Parsers of the commands' option values, shared by the CLI and the tools: each throws
+// std::invalid_argument naming the option and what it needs.
+#pragma once
+
+#include "skin/contract.h"
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace cs::app {
+
+// "a,b,c" -> {"a", "b", "c"} (one empty item for "").
+std::vector<std::string> split_list(const std::string& s);
+// "all" or a comma-separated list of method names.
+std::vector<skin::Method> parse_methods(const std::string& s);
+// A number in (0, 1].
+double parse_fraction(const std::string& option, const std::string& s);
+// Comma-separated finite numbers, exactly `count` of them (0: at least one).
+std::vector<double> parse_numbers(const std::string& option, const std::string& s, std::size_t count);
+// --frames A:B (frames A..B-1, B > A) or N (0..N-1).
+std::pair<std::int64_t, std::int64_t> parse_frame_range(const std::string& s);
+// --shard I/N, I < N.
+std::pair<std::uint32_t, std::uint32_t> parse_shard(const std::string& s);
+// --size WxH, each 64..8192.
+std::pair<int, int> parse_size(const std::string& s);
+// A picture's file name must end in .png (any case): render writes PNG only.
+void require_png_name(const std::string& path);
+
+}  // namespace cs::app

@@ -1,0 +1,47 @@
+#include "io/write.h"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <system_error>
+
+namespace cs::io {
+
+namespace fs = std::filesystem;
+
+void require_directory_of(const fs::path& path) {
+  std::error_code ec;
+  if (path.has_parent_path() && !fs::is_directory(path.parent_path(), ec))
+    throw WriteError(path.string() + ": directory " + path.parent_path().string() + " does not exist");
+}
+
+void rename_into_place(const fs::path& tmp, const fs::path& path) {
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    std::error_code ignored;
+    fs::remove(tmp, ignored);
+    throw WriteError(path.string() + ": cannot be renamed into place: " + ec.message());
+  }
+}
+
+void write_file(const fs::path& path, const void* data, std::size_t bytes) {
+  require_directory_of(path);
+  const fs::path tmp = path.string() + ".tmp";
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
+  const std::size_t n = bytes ? std::fwrite(data, 1, bytes, f) : 0;
+  const int err = errno;
+  const bool ok = n == bytes && std::fflush(f) == 0;
+  const int err2 = errno;
+  std::fclose(f);
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw WriteError(tmp.string() + ": write failed after " + std::to_string(n) + " of " + std::to_string(bytes) +
+                     " bytes: " + std::strerror(n == bytes ? err2 : err));
+  }
+  rename_into_place(tmp, path);
+}
+
+}  // namespace cs::io

@@ -1,0 +1,25 @@
+// Writing output files: one error type for every output that cannot be written, and atomic writes.
+#pragma once
+
+#include <cstddef>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+namespace cs::io {
+
+// An output file could not be written (full disk, unwritable or missing directory): the commands'
+// exit code 3. The message names the file and the system's reason.
+struct WriteError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Writes `bytes` bytes to `path` through path.tmp and a rename, so a reader never sees half a file.
+// Throws WriteError.
+void write_file(const std::filesystem::path& path, const void* data, std::size_t bytes);
+// Renames a finished `tmp` into place as `path`; throws WriteError (and removes tmp) when it fails.
+void rename_into_place(const std::filesystem::path& tmp, const std::filesystem::path& path);
+// Throws WriteError when `path`'s directory does not exist.
+void require_directory_of(const std::filesystem::path& path);
+
+}  // namespace cs::io
