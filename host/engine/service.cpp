@@ -448,11 +448,8 @@ FrameStats Service::skin(Method method) {
           if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
           throw;
         }
-        const std::uint32_t comps = cs::skin::palette_components(method, path);
-        const auto J = cs::skin::palette_entries(method, path, std::uint32_t(c.data.joints.size()));  // padding lanes repeat lane 0
-        for (std::uint32_t l = b.plan.count; l < stride; ++l)
-          for (std::uint32_t j = 0; j < J; ++j)
-            for (std::uint32_t q = 0; q < comps; ++q) pal[cs::skin::palette_index(j, q, l, comps, J)] = pal[cs::skin::palette_index(j, q, 0, comps, J)];
+        cs::skin::pad_lanes(method, path, std::uint32_t(c.data.joints.size()), b.plan.count, stride, pal);
+        const auto J = cs::skin::palette_entries(method, path, std::uint32_t(c.data.joints.size()));
         pose_ms += ms_since(t0);
         // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
         if (b.mapped_palette)

@@ -1,6 +1,6 @@
 #include "sched/plan.h"
 
-#include "skin/skinner.h"
+#include "skin/contract.h"
 
 #include <algorithm>
 #include <stdexcept>
@@ -14,8 +14,8 @@ Batch sized(const PlanInput& in, std::uint32_t first, std::uint32_t count) {
   b.count = count;
   b.stride = skin::palette_stride(count);
   b.palette_bytes = std::size_t(in.palette_floats_per_lane) * b.stride * sizeof(float);
-  b.output_bytes = (in.vertex_major ? std::size_t(b.stride) * in.vertex_count * in.stream_floats
-                                    : std::size_t(count) * skin::instance_stride(in.vertex_count, in.stream_floats)) * sizeof(float);
+  const auto layout = in.vertex_major ? skin::Layout::kVertexMajor : skin::Layout::kInstanceMajor;
+  b.output_bytes = skin::output_floats(layout, in.vertex_count, count, b.stride, in.stream_floats) * sizeof(float);
   return b;
 }
 

@@ -91,6 +91,13 @@ void write_lanes(Method method, ScalePath path, std::span<const InstancePalette>
   }
 }
 
+void pad_lanes(Method method, ScalePath path, std::uint32_t joints, std::uint32_t count, std::uint32_t stride, float* out) {
+  const std::uint32_t comps = palette_components(method, path), J = palette_entries(method, path, joints);
+  for (std::uint32_t l = count; l < stride; ++l)
+    for (std::uint32_t j = 0; j < J; ++j)
+      for (std::uint32_t q = 0; q < comps; ++q) out[palette_index(j, q, l, comps, J)] = out[palette_index(j, q, 0, comps, J)];
+}
+
 std::vector<float> pack_palettes(Method method, const std::vector<InstancePalette>& instances, std::uint32_t stride) {
   return pack_palettes(method, instances, stride, batch_path(method, instances));
 }
@@ -105,7 +112,7 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
   const std::span<const InstancePalette> all(instances);
   for (std::size_t i = 0; i < instances.size(); i += CS_LANES)
     write_lanes(method, path, all.subspan(i, std::min<std::size_t>(CS_LANES, instances.size() - i)), std::uint32_t(i), out.data());
-  for (auto i = std::uint32_t(instances.size()); i < stride; ++i) write_lanes(method, path, all.first(1), i, out.data());
+  pad_lanes(method, path, std::uint32_t(joints), std::uint32_t(instances.size()), stride, out.data());
   return out;
 }
 

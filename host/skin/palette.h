@@ -44,5 +44,8 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
 // Throws std::invalid_argument when the lanes cross a tile, the palettes differ in size or one
 // needs a more general path than `path`.
 void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
+// Fills the padding lanes [count, stride) of a batch palette of `joints` joints with lane 0's palette,
+// so that the kernels' padding lanes compute finite values (vertex-major output keeps them).
+void pad_lanes(Method method, ScalePath path, std::uint32_t joints, std::uint32_t count, std::uint32_t stride, float* out);
 
 }  // namespace cs::skin

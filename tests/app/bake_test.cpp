@@ -13,6 +13,7 @@
 #include "support/shared_assets.h"
 
 #include "support/cli.h"
+#include "support/files.h"
 #include "skin/decode.h"
 
 #include <gtest/gtest.h>
@@ -30,18 +31,8 @@ namespace {
 
 using cs::test::run;
 
-std::string read(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
-
-std::vector<std::string> frame_files(const std::string& dir) {
-  std::vector<std::string> v;
-  for (const auto& e : std::filesystem::directory_iterator(dir))
-    if (e.path().filename().string().rfind("frame_", 0) == 0) v.push_back(e.path().filename().string());
-  std::sort(v.begin(), v.end());
-  return v;
-}
+using cs::test::frame_files;
+std::string read(const std::string& p) { return cs::test::read_file(p); }
 
 // A bake of a model with one instance equals the reference skinning of the model as its file
 // animates it, frame by frame.

@@ -6,6 +6,7 @@
 #include "io/json.h"
 
 #include "support/cli.h"
+#include "support/files.h"
 #include "support/opencl.h"
 #include "support/shared_assets.h"
 
@@ -21,18 +22,8 @@ namespace {
 
 using cs::test::run;
 
-std::string read(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
-
-std::vector<std::string> frame_files(const std::string& dir) {
-  std::vector<std::string> v;
-  for (const auto& e : std::filesystem::directory_iterator(dir))
-    if (e.path().filename().string().rfind("frame_", 0) == 0) v.push_back(e.path().filename().string());
-  std::sort(v.begin(), v.end());
-  return v;
-}
+using cs::test::frame_files;
+std::string read(const std::string& p) { return cs::test::read_file(p); }
 
 }  // namespace
 
