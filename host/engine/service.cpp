@@ -131,7 +131,7 @@ struct Service::Impl {
     for (std::size_t k = 0; k < chars.size(); ++k) {
       const auto& c = chars[k];
       need[k] = std::uint64_t(c.instances.size()) *
-                (std::uint64_t(c.data.joints.size()) * cs::skin::max_palette_components(m) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
+                (std::uint64_t(cs::skin::max_palette_floats(m, std::uint32_t(c.data.joints.size()))) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
       need_total += need[k];
     }
     std::uint32_t limit = opt.max_batch;
@@ -150,7 +150,7 @@ struct Service::Impl {
             cs::sched::PlanInput in;
             in.instances = parts[d];
             in.vertex_count = c.skinners[d]->vertex_count();
-            in.palette_floats_per_lane = std::uint32_t(c.data.joints.size()) * cs::skin::max_palette_components(m);
+            in.palette_floats_per_lane = cs::skin::max_palette_floats(m, std::uint32_t(c.data.joints.size()));
             in.stream_floats = stream_floats();
             in.vertex_major = opt.layout == Layout::kVertexMajor;
             in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;

@@ -1,5 +1,6 @@
 #include "skin/contract.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace cs::skin {
@@ -64,7 +65,11 @@ std::uint32_t palette_entries(Method m, ScalePath path, std::uint32_t joints) {
   return joints + (kernel_path(m, path) == ScalePath::kShared ? 1u : 0u);
 }
 
-std::uint32_t max_palette_components(Method m) { return palette_components(m, ScalePath::kGeneral); }
+std::uint32_t max_palette_floats(Method m, std::uint32_t joints) {
+  std::uint32_t most = 0;
+  for (const auto& p : kScalePaths) most = std::max(most, palette_entries(m, p.value, joints) * palette_components(m, p.value));
+  return most;
+}
 
 std::uint32_t stream_floats(Format f, bool tangents) {
   return f == Format::kOct16 ? CS_STREAM_FLOATS_OCT16

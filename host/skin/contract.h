@@ -64,8 +64,9 @@ ScalePath kernel_path(Method m, ScalePath path);
 std::uint32_t palette_components(Method m, ScalePath path = ScalePath::kRigid);
 // Palette entries per instance: the joints, and on the shared path one more holding the lane's scale.
 std::uint32_t palette_entries(Method m, ScalePath path, std::uint32_t joints);
-// The most a method's palette may need per joint (buffers are planned with it).
-std::uint32_t max_palette_components(Method m);
+// The most floats a method's palette may need per instance of `joints` joints, on any path (buffers
+// are planned with it).
+std::uint32_t max_palette_floats(Method m, std::uint32_t joints);
 
 // Words per vertex in a format (abi.h's S).
 std::uint32_t stream_floats(Format f, bool tangents);
