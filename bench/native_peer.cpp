@@ -5,10 +5,8 @@
 // the same 8-vertex staging and transposes in groups of 16 values (whole 64-byte lines), or
 // vertex-major lanes. With AVX-512, W = 16 (rcp14/rsqrt14, one 16 x 16 transpose per group); with
 // AVX2 + FMA and no AVX-512, W = 8 (rcpps/rsqrtps, each block as two halves of 8 lanes, and each
-// group's lines built from 4-float pieces of the tile, as the kernels' AVX2 flush). DLB, instance-
-// major, 4096 instances, AMD EPYC Zen 2: GCC's 64-byte vectors on AVX2 measured 20 M v/s; with the
-// faulty sign mask of before 2026-12-17 (see dlb_lanes), two 8 x 8 register transposes per group
-// 197-228 and the pieces 289 (one run each); the pieces with the mask fixed, 232-236.
+// group's lines built from 4-float pieces of the tile, as the kernels' AVX2 flush; the variants
+// tried are in docs/PERFORMANCE.md).
 #include "anim/crowd.h"
 #include "asset/synthetic.h"
 #include "skin/skinner.h"

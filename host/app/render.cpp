@@ -24,14 +24,20 @@
 namespace cs::app {
 namespace {
 
-const std::vector<std::string> kMethods = {"lbs", "dlb", "dlb-precomputed", "dlb-scale", "qlb", "dib"};
-
-skin::Method palette_method(const std::string& m) {
-  if (m == "lbs") return skin::Method::kLbs;
-  if (m == "dlb-precomputed") return skin::Method::kDlbPrecomputed;
-  if (m == "dlb-scale") return skin::Method::kDlbScale;
-  return skin::Method::kDlb;  // dlb, qlb, dib blend the same dual quaternions
+// The reference-only blends render shows beside the kernel methods (skin/contract.h): they blend
+// DLB's dual quaternions.
+bool reference_only(const std::string& m) { return m == "qlb" || m == "dib"; }
+bool known_method(const std::string& m) {
+  if (reference_only(m)) return true;
+  try {
+    skin::parse_method(m);
+    return true;
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
 }
+
+skin::Method palette_method(const std::string& m) { return reference_only(m) ? skin::Method::kDlb : skin::parse_method(m); }
 
 ref::Skinned skin_ref(const std::string& m, const ref::Mesh& mesh, const skin::InstancePalette& p) {
   const ref::RigidBlend blend = m == "qlb" ? ref::RigidBlend::kQlb : m == "dib" ? ref::RigidBlend::kDib : ref::RigidBlend::kDlb;
@@ -72,10 +78,8 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
     throw std::invalid_argument("--size must be between 64x64 and 8192x8192");
   if (opt.methods.empty()) throw std::invalid_argument("--method needs at least one method");
   for (const auto& m : opt.methods)
-    if (std::find(kMethods.begin(), kMethods.end(), m) == kMethods.end())
-      throw std::invalid_argument("unknown method '" + m + "' (use lbs, dlb, dlb-precomputed, dlb-scale, qlb or dib)");
-  if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel" &&
-      std::find(kMethods.begin(), kMethods.end(), opt.against) == kMethods.end())
+    if (!known_method(m)) throw std::invalid_argument("unknown method '" + m + "' (use " + skin::method_names() + ", qlb or dib)");
+  if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel" && !known_method(opt.against))
     throw std::invalid_argument("--against is a method or 'kernel', not '" + opt.against + "'");
   if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
   auto build = [&](const std::string& model) {
@@ -133,7 +137,7 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
           pals.push_back(pal);
         }
         if (sk) {
-          if (m == "qlb" || m == "dib") throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
+          if (reference_only(m)) throw std::invalid_argument("--against kernel: there is no " + m + " kernel");
           const skin::Method km = palette_method(m);
           const auto stride = skin::palette_stride(opt.instances);
           const auto path = skin::batch_path(km, pals);

@@ -26,8 +26,7 @@ struct RunOptions {
   skin::Format format{skin::Format::kF32};
   // Instances per batch (0: as large as memory allows). Unset: 256 where some device is not a CPU, so
   // that the host evaluates one batch's poses while the device skins the previous one; 0 where every
-  // device is a CPU, whose cores the pose threads would take from the kernels (measured, 4096
-  // instances: DLB end to end 762 against 640 M v/s, LBS 580 against 473, medians of 3 alternated runs).
+  // device is a CPU, whose cores the pose threads would take from the kernels (docs/PERFORMANCE.md).
   std::optional<std::uint32_t> max_batch;
   bool roofline{true};  // run the bandwidth and FMA probes first
 };

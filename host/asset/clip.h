@@ -70,7 +70,7 @@ double wrap_time(const Clip& clip, double t, Wrap wrap);
 
 // sin x and cos x for x in [0, pi/2] (the slerp angles of the short path), within 4.5e-16 of std::sin
 // and std::cos there: their Taylor series to x^19 and x^20 (the next terms are below 2.5e-16), with
-// no argument reduction. Against glibc's sincos: BM_Pose/1/0 1.07x (alternated builds).
+// no argument reduction: faster than glibc's sincos in the pose loop (docs/PERFORMANCE.md).
 void sincos_quarter(double x, double& s, double& c);
 
 // Samples one channel at time t (already wrapped), with the interpolation rules of glTF Appendix C.

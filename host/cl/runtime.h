@@ -62,7 +62,7 @@ class Runtime {
   // (host_unified_memory: PoCL's CPU device) it is host memory aligned to 2 MiB and advised to use
   // transparent huge pages (madvise MADV_HUGEPAGE; freed by a destructor callback when the buffer is
   // released), wrapped with CL_MEM_USE_HOST_PTR: the kernels' scattered non-temporal stores then
-  // miss the TLB far less (measured: DLB 4096 instances instance-major +10-25 %, vertex-major +30 %).
+  // miss the TLB far less (docs/PERFORMANCE.md).
   // Elsewhere, and where the allocation fails, CL_MEM_ALLOC_HOST_PTR. Throws ::cl::Error.
   ::cl::Buffer output_buffer(std::size_t bytes, cl_mem_flags flags = CL_MEM_READ_WRITE);
 
