@@ -58,6 +58,18 @@ class Builder {
 
 namespace {
 
+// A mesh of one primitive added to `m`, and a node (not yet added) that holds it.
+tg::Node mesh_node(tg::Model& m, const tg::Primitive& prim, const std::string& name) {
+  tg::Mesh mesh;
+  mesh.name = name;
+  mesh.primitives.push_back(prim);
+  m.meshes.push_back(mesh);
+  tg::Node node;
+  node.name = name;
+  node.mesh = int(m.meshes.size()) - 1;
+  return node;
+}
+
 void write_model(tg::Model& m, const std::string& path, Format format) {
   const bool binary = format == Format::kGlb;
   const std::filesystem::path target(path);
@@ -102,14 +114,7 @@ void save_static_meshes(const Character& c, const std::vector<const float*>& ins
     prim.attributes["NORMAL"] = b.add(nrm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
     if (!tan.empty()) prim.attributes["TANGENT"] = b.add(tan, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
     prim.indices = idx;
-    tg::Mesh mesh;
-    mesh.name = "instance " + std::to_string(i);
-    mesh.primitives.push_back(prim);
-    m.meshes.push_back(mesh);
-    tg::Node node;
-    node.name = mesh.name;
-    node.mesh = int(m.meshes.size()) - 1;
-    m.nodes.push_back(node);
+    m.nodes.push_back(mesh_node(m, prim, "instance " + std::to_string(i)));
     scene.nodes.push_back(int(m.nodes.size()) - 1);
   }
   m.scenes.push_back(scene);
@@ -194,14 +199,8 @@ void save_gltf(const Character& c, const std::string& path, Format format) {
     std::vector<std::uint32_t> idx(c.indices.begin() + p.index_offset, c.indices.begin() + p.index_offset + p.index_count);
     for (auto& i : idx) i -= p.vertex_offset;
     if (!idx.empty()) prim.indices = b.add(idx, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, idx.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-    tg::Mesh mesh;
-    mesh.name = "part " + std::to_string(pi);
-    mesh.primitives.push_back(prim);
-    m.meshes.push_back(mesh);
     // A node per part holds the mesh (and the skin); it goes at the root, its transform is ignored.
-    tg::Node holder;
-    holder.name = mesh.name;
-    holder.mesh = int(m.meshes.size()) - 1;
+    tg::Node holder = mesh_node(m, prim, "part " + std::to_string(pi));
     if (skin_out[std::size_t(p.skin)] >= 0) {
       holder.skin = skin_out[std::size_t(p.skin)];
       m.nodes.push_back(holder);
