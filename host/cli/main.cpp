@@ -132,7 +132,7 @@ int cmd_demo() {
 
 int cmd_inspect(const Common& o) {
   const std::string model = model_or_default(o);
-  const auto c = cs::asset::load_gltf(model);
+  const auto c = cs::asset::load_model(model);
   std::fputs((o.json ? cs::app::inspect_json(model, c) : cs::app::inspect_text(model, c)).c_str(), stdout);
   return kExitOk;
 }
@@ -215,7 +215,7 @@ int main(int argc, char** argv) {
   demo->callback([&] { action = [] { return cmd_demo(); }; });
 
   CLI::App* inspect = app.add_subcommand("inspect", "load and check a glTF model and print its parts, joints, clips, scale and the loader's warnings; exit 2 on errors");
-  add_model(inspect, o, "a glTF file (default: the bundled crowd character)");
+  add_model(inspect, o, "a glTF file or synthetic:V,J,K (default: the bundled crowd character)");
   add_json(inspect, o);
   inspect->callback([&] { action = [&] { return cmd_inspect(o); }; });
 

@@ -129,6 +129,9 @@ TEST(Cli, EveryJsonOutputIsVersionedAndKeyedByMethod) {
   EXPECT_EQ(j["scale"]["scale_path"], "rigid");
   EXPECT_TRUE(j["warnings"].is_array());
   EXPECT_EQ(j["parts"][0]["max_influences"].get<int>(), j["max_influences"].get<int>());
+  r = run("inspect synthetic:300,20,2 --json");  // every command that takes a model takes the synthetic ones
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.std_out)["vertices"], 300);
   for (const std::string cmd : {"validate --instances 2 --frames 1 --method lbs,dlb --json", "run --instances 16 --frames 2 --method lbs,dlb --json"}) {
     r = run(cmd);
     ASSERT_EQ(r.code, 0) << cmd << "\n" << r.out;
