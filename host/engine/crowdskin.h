@@ -58,7 +58,7 @@ struct ServiceOptions {
 
 struct InstanceDesc {
   int character{0};
-  int clip{0};                    // -1: the rest pose; clamped to the character's clips
+  int clip{0};                    // -1: the rest pose; a clip the character does not have is an error
   double time_offset{0};          // seconds added to the service time
   double speed{1};                // playback speed
   bool loop{true};                // loop the clip, else clamp at its ends
@@ -105,7 +105,9 @@ class Service {
   // finish() the memory holds the frame. Not with keep_previous or the vertex-major layout. nullptr
   // goes back to the Service's own buffers. Throws std::invalid_argument.
   void set_output_memory(int character, float* memory, std::size_t floats);
-  int add_instance(const InstanceDesc& d);               // returns the instance id; throws std::invalid_argument
+  // Returns the instance id; throws std::invalid_argument for an unknown character or clip, or
+  // proportions of another joint count.
+  int add_instance(const InstanceDesc& d);
   std::size_t instance_count() const;
   std::uint32_t vertex_count(int character) const;
   std::uint32_t stream_floats() const;

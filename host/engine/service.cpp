@@ -198,6 +198,14 @@ struct Service::Impl {
     frame = -1;
   }
 
+  // Character `id`, or std::invalid_argument naming the call and the characters there are.
+  Character& character(int id, const char* call) {
+    if (id < 0 || std::size_t(id) >= chars.size())
+      throw std::invalid_argument(std::string(call) + ": character " + std::to_string(id) + " is not registered (" +
+                                  std::to_string(chars.size()) + " characters)");
+    return chars[std::size_t(id)];
+  }
+
   BatchBuffers& locate(int instance, std::uint32_t* lane) {
     if (instance < 0 || std::size_t(instance) >= inst.size()) throw std::out_of_range("instance " + std::to_string(instance) + " does not exist");
     if (frame < 0) throw std::logic_error("no frame has been skinned yet");
@@ -266,15 +274,17 @@ int Service::add_character(cs::asset::Character c) {
 }
 
 int Service::add_instance(const InstanceDesc& d) {
-  if (d.character < 0 || std::size_t(d.character) >= impl_->chars.size())
-    throw std::invalid_argument("instance: character " + std::to_string(d.character) + " is not registered");
-  const auto& c = impl_->chars[std::size_t(d.character)].data;
+  const auto& c = impl_->character(d.character, "instance").data;
+  // Clip 0 of a model without animation is its rest pose (the default of InstanceDesc).
+  if (d.clip < -1 || (d.clip >= int(c.clips.size()) && !(c.clips.empty() && d.clip == 0)))
+    throw std::invalid_argument("instance: clip " + std::to_string(d.clip) + " does not exist (the character has " +
+                                std::to_string(c.clips.size()) + " clips; -1 is the rest pose)");
   if (!d.proportions.empty() && d.proportions.size() != c.joints.size())
     throw std::invalid_argument("instance: " + std::to_string(d.proportions.size()) + " proportion scales for " +
                                 std::to_string(c.joints.size()) + " joints");
   if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed)) throw std::invalid_argument("instance: time offset and speed must be finite");
   cs::anim::InstanceSpec s;
-  s.clip = c.clips.empty() || d.clip < 0 ? -1 : std::min(d.clip, int(c.clips.size()) - 1);
+  s.clip = c.clips.empty() ? -1 : d.clip;
   s.time_offset = d.time_offset;
   s.speed = d.speed;
   s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
@@ -299,9 +309,7 @@ std::size_t Service::instance_stride(int character) const {
 }
 
 void Service::set_output_memory(int character, float* memory, std::size_t floats) {
-  if (character < 0 || std::size_t(character) >= impl_->chars.size())
-    throw std::invalid_argument("set_output_memory: character " + std::to_string(character) + " is not registered");
-  auto& c = impl_->chars[std::size_t(character)];
+  auto& c = impl_->character(character, "set_output_memory");
   if (memory) {
     if (impl_->opt.keep_previous) throw std::invalid_argument("set_output_memory: not with keep_previous");
     if (impl_->opt.layout != Layout::kInstanceMajor) throw std::invalid_argument("set_output_memory: needs the instance-major layout");
@@ -317,7 +325,7 @@ void Service::set_output_memory(int character, float* memory, std::size_t floats
   c.user_floats = floats;
   impl_->planned = false;
 }
-std::uint32_t Service::vertex_count(int character) const { return impl_->chars.at(std::size_t(character)).skinners[0]->vertex_count(); }
+std::uint32_t Service::vertex_count(int character) const { return impl_->character(character, "vertex_count").skinners[0]->vertex_count(); }
 std::uint32_t Service::stream_floats() const { return impl_->stream_floats(); }
 void Service::set_time(double t) { impl_->t = t; }
 void Service::advance(double dt) { impl_->t += dt; }

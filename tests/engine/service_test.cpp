@@ -7,7 +7,6 @@
 #include "engine/crowdskin.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
-#include "sched/plan.h"
 
 #include "support/opencl.h"
 #include "skin/decode.h"
@@ -33,59 +32,22 @@ std::vector<float> frame(crowdskin::Service& svc, int n) {
   return all;
 }
 
-// Instance i of the test crowds: alternating clips, spread time offsets and speeds, on a grid.
-crowdskin::InstanceDesc crowd_member(int ch, int i) {
+// Instance i of the test crowds: alternating clips (of `clips`), spread time offsets and speeds, on a grid.
+crowdskin::InstanceDesc crowd_member(int ch, int i, int clips = 2) {
   crowdskin::InstanceDesc d;
   d.character = ch;
-  d.clip = i % 2;
+  d.clip = i % clips;
   d.time_offset = 0.13 * i;
   d.speed = 0.9 + 0.01 * i;
   d.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
   return d;
 }
 
-void add_crowd(crowdskin::Service& svc, int ch, int n) {
-  for (int i = 0; i < n; ++i) svc.add_instance(crowd_member(ch, i));
+void add_crowd(crowdskin::Service& svc, int ch, int n, int clips = 2) {
+  for (int i = 0; i < n; ++i) svc.add_instance(crowd_member(ch, i, clips));
 }
 
 }  // namespace
-
-TEST(Plan, BatchesCoverEveryInstanceOnce) {
-  for (std::uint32_t n : {1u, 15u, 16u, 17u, 100u, 1000u, 4097u}) {
-    for (std::uint64_t budget : {std::uint64_t(1) << 40, std::uint64_t(4) << 20, std::uint64_t(1) << 22}) {
-      cs::sched::PlanInput in;
-      in.instances = n;
-      in.vertex_count = 500;
-      in.palette_floats_per_lane = 52 * 8;
-      in.max_alloc_bytes = 1 << 30;
-      in.budget_bytes = budget;
-      const auto plan = cs::sched::plan_batches(in);
-      std::uint32_t next = 0;
-      for (std::size_t k = 0; k < plan.size(); ++k) {
-        const auto& b = plan[k];
-        EXPECT_EQ(b.first, next);
-        EXPECT_GT(b.count, 0u);
-        if (k + 1 < plan.size()) {
-          EXPECT_EQ(b.count % 16, 0u);
-        }
-        EXPECT_GE(b.stride, b.count);
-        EXPECT_EQ(b.stride % 16, 0u);
-        EXPECT_EQ(b.output_bytes, std::size_t(b.count) * 3024 * 4);  // 500 * 6 floats rounded up to an odd number of 16-float lines (189)
-        EXPECT_EQ(b.palette_bytes, std::size_t(52) * 8 * b.stride * 4);
-        EXPECT_LE(2 * (b.palette_bytes + b.output_bytes), budget);
-        next += b.count;
-      }
-      EXPECT_EQ(next, n);
-    }
-  }
-  cs::sched::PlanInput tiny;
-  tiny.instances = 100;
-  tiny.vertex_count = 5000;
-  tiny.palette_floats_per_lane = 400;
-  tiny.max_alloc_bytes = 1 << 30;
-  tiny.budget_bytes = 1000;  // not even one batch of 16
-  EXPECT_THROW(cs::sched::plan_batches(tiny), std::runtime_error);
-}
 
 // The Service's output equals the double reference skinning of each instance, root transform included.
 TEST(Service, ResultsMatchTheReference) {
@@ -220,19 +182,41 @@ TEST(Service, SeveralCharactersInOneFrameAndPreviousFrames) {
   EXPECT_NE(svc.vertices(tid), nullptr);
 }
 
+// Unknown characters, clips and instances are errors that say so, never clamps.
 TEST(Service, BadInstancesAreRejected) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service svc;
   crowdskin::InstanceDesc d;
+  auto message = [&](const auto& call) {
+    try {
+      call();
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
   d.character = 3;
-  EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
+  EXPECT_EQ(message([&] { svc.add_instance(d); }), "instance: character 3 is not registered (0 characters)");
   d.character = svc.add_character(walker());
+  for (int clip : {99, 2, -2}) {
+    d.clip = clip;
+    EXPECT_EQ(message([&] { svc.add_instance(d); }),
+              "instance: clip " + std::to_string(clip) + " does not exist (the character has 2 clips; -1 is the rest pose)");
+  }
+  EXPECT_EQ(svc.instance_count(), 0u);
+  d.clip = 1;
+  EXPECT_NO_THROW(svc.add_instance(d));
+  d.clip = -1;
+  EXPECT_NO_THROW(svc.add_instance(d));
+  EXPECT_EQ(message([&] { svc.vertex_count(5); }), "vertex_count: character 5 is not registered (1 characters)");
+  EXPECT_EQ(message([&] { svc.set_output_memory(-1, nullptr, 0); }), "set_output_memory: character -1 is not registered (1 characters)");
+  d.clip = 0;
   d.proportions.assign(3, glm::dmat3(1.0));
   EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
   d.proportions.clear();
   d.speed = std::nan("");
   EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
-  EXPECT_THROW(svc.vertices(0), std::out_of_range);
+  EXPECT_EQ(message([&] { svc.vertices(99); }), "instance 99 does not exist");
 }
 
 // Results written straight into caller memory equal the Service's own buffers; on PoCL the kernels
@@ -288,7 +272,7 @@ TEST(Service, MemoryShareSplitsTheDefaultCap) {
     crowdskin::ServiceOptions o;
     o.memory_share = share;
     crowdskin::Service svc(o);
-    add_crowd(svc, svc.add_character(c), 64);  // about 8 MB of outputs a frame
+    add_crowd(svc, svc.add_character(c), 64, int(c.clips.size()));  // about 8 MB of outputs a frame
     svc.skin(crowdskin::Method::kDlb);
     return svc.finish().batches;
   };

@@ -100,3 +100,40 @@ TEST(Plan, TooLittleMemoryForSixteenInstancesIsAnErrorNamingTheSizes) {
     EXPECT_NE(m.find("max allocation 1000"), std::string::npos) << m;
   }
 }
+
+TEST(Plan, BatchesCoverEveryInstanceOnce) {
+  for (std::uint32_t n : {1u, 15u, 16u, 17u, 100u, 1000u, 4097u}) {
+    for (std::uint64_t budget : {std::uint64_t(1) << 40, std::uint64_t(4) << 20, std::uint64_t(1) << 22}) {
+      cs::sched::PlanInput in;
+      in.instances = n;
+      in.vertex_count = 500;
+      in.palette_floats_per_lane = 52 * 8;
+      in.max_alloc_bytes = 1 << 30;
+      in.budget_bytes = budget;
+      const auto plan = cs::sched::plan_batches(in);
+      std::uint32_t next = 0;
+      for (std::size_t k = 0; k < plan.size(); ++k) {
+        const auto& b = plan[k];
+        EXPECT_EQ(b.first, next);
+        EXPECT_GT(b.count, 0u);
+        if (k + 1 < plan.size()) {
+          EXPECT_EQ(b.count % 16, 0u);
+        }
+        EXPECT_GE(b.stride, b.count);
+        EXPECT_EQ(b.stride % 16, 0u);
+        EXPECT_EQ(b.output_bytes, std::size_t(b.count) * 3024 * 4);  // 500 * 6 floats rounded up to an odd number of 16-float lines (189)
+        EXPECT_EQ(b.palette_bytes, std::size_t(52) * 8 * b.stride * 4);
+        EXPECT_LE(2 * (b.palette_bytes + b.output_bytes), budget);
+        next += b.count;
+      }
+      EXPECT_EQ(next, n);
+    }
+  }
+  cs::sched::PlanInput tiny;
+  tiny.instances = 100;
+  tiny.vertex_count = 5000;
+  tiny.palette_floats_per_lane = 400;
+  tiny.max_alloc_bytes = 1 << 30;
+  tiny.budget_bytes = 1000;  // not even one batch of 16
+  EXPECT_THROW(cs::sched::plan_batches(tiny), std::runtime_error);
+}
