@@ -108,7 +108,16 @@ class Service {
   // Returns the instance id; throws std::invalid_argument for an unknown character or clip, or
   // proportions of another joint count.
   int add_instance(const InstanceDesc& d);
-  std::size_t instance_count() const;
+  // Removes an instance: its id is never given again, the other ids stay, and the next skin()
+  // repacks its character's batches (results of the removed frame are not readable until then).
+  // Throws std::out_of_range for an id that does not exist or was removed, std::invalid_argument
+  // while its character writes into caller memory (set_output_memory).
+  void remove_instance(int id);
+  // Changes an instance from the next skin() on: root, clip, time offset, speed, loop, proportions
+  // (the character stays). Throws as add_instance, and std::out_of_range for an unknown id.
+  void set_instance(int id, const InstanceDesc& d);
+  const InstanceDesc& instance(int id) const;  // as added or last set
+  std::size_t instance_count() const;          // instances added and not removed
   std::uint32_t vertex_count(int character) const;
   std::uint32_t stream_floats() const;
 

@@ -71,7 +71,9 @@ struct Service::Impl {
   std::vector<Character> chars;
   std::vector<InstanceDesc> inst;
   std::vector<cs::anim::InstanceSpec> spec;
-  std::vector<std::pair<int, std::uint32_t>> where;  // instance -> (character, index within its list)
+  std::vector<std::pair<int, std::uint32_t>> where;  // instance -> (character, index within its list); character -1: removed
+  std::size_t live{0};                                // instances added and not removed
+  bool repacked{false};                               // an instance was removed since the last skin()
   double t{0};
   bool planned{false};
   Method planned_method{Method::kDlb};
@@ -206,9 +208,41 @@ struct Service::Impl {
     return chars[std::size_t(id)];
   }
 
+  // Throws std::out_of_range unless `id` is an instance that was added and not removed.
+  void live_instance(int id, const char* call) const {
+    if (id < 0 || std::size_t(id) >= inst.size())
+      throw std::out_of_range(std::string(call) + ": instance " + std::to_string(id) + " does not exist");
+    if (where[std::size_t(id)].first < 0) throw std::out_of_range(std::string(call) + ": instance " + std::to_string(id) + " was removed");
+  }
+
+  // Checks an instance's description against its character; its pose description. Throws
+  // std::invalid_argument for an unknown character or clip, proportions of another joint count, or
+  // a time offset or speed that is not finite.
+  cs::anim::InstanceSpec spec_of(const InstanceDesc& d, const char* call) {
+    const auto& c = character(d.character, call).data;
+    // Clip 0 of a model without animation is its rest pose (the default of InstanceDesc).
+    if (d.clip < -1 || (d.clip >= int(c.clips.size()) && !(c.clips.empty() && d.clip == 0)))
+      throw std::invalid_argument(std::string(call) + ": clip " + std::to_string(d.clip) + " does not exist (the character has " +
+                                  std::to_string(c.clips.size()) + " clips; -1 is the rest pose)");
+    if (!d.proportions.empty() && d.proportions.size() != c.joints.size())
+      throw std::invalid_argument(std::string(call) + ": " + std::to_string(d.proportions.size()) + " proportion scales for " +
+                                  std::to_string(c.joints.size()) + " joints");
+    if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed))
+      throw std::invalid_argument(std::string(call) + ": time offset and speed must be finite");
+    cs::anim::InstanceSpec s;
+    s.clip = c.clips.empty() ? -1 : d.clip;
+    s.time_offset = d.time_offset;
+    s.speed = d.speed;
+    s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
+    s.proportion = d.proportions;
+    s.root = d.root;
+    return s;
+  }
+
   BatchBuffers& locate(int instance, std::uint32_t* lane) {
-    if (instance < 0 || std::size_t(instance) >= inst.size()) throw std::out_of_range("instance " + std::to_string(instance) + " does not exist");
+    live_instance(instance, "vertices");
     if (frame < 0) throw std::logic_error("no frame has been skinned yet");
+    if (repacked) throw std::logic_error("instances were removed since the last frame: call skin() before reading results");
     auto& c = chars[std::size_t(where[std::size_t(instance)].first)];
     const std::uint32_t k = where[std::size_t(instance)].second;
     for (auto& b : c.batches)
@@ -274,35 +308,51 @@ int Service::add_character(cs::asset::Character c) {
 }
 
 int Service::add_instance(const InstanceDesc& d) {
-  const auto& c = impl_->character(d.character, "instance").data;
-  // Clip 0 of a model without animation is its rest pose (the default of InstanceDesc).
-  if (d.clip < -1 || (d.clip >= int(c.clips.size()) && !(c.clips.empty() && d.clip == 0)))
-    throw std::invalid_argument("instance: clip " + std::to_string(d.clip) + " does not exist (the character has " +
-                                std::to_string(c.clips.size()) + " clips; -1 is the rest pose)");
-  if (!d.proportions.empty() && d.proportions.size() != c.joints.size())
-    throw std::invalid_argument("instance: " + std::to_string(d.proportions.size()) + " proportion scales for " +
-                                std::to_string(c.joints.size()) + " joints");
-  if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed)) throw std::invalid_argument("instance: time offset and speed must be finite");
-  cs::anim::InstanceSpec s;
-  s.clip = c.clips.empty() ? -1 : d.clip;
-  s.time_offset = d.time_offset;
-  s.speed = d.speed;
-  s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
-  s.proportion = d.proportions;
-  s.root = d.root;
-  impl_->inst.push_back(d);
-  impl_->spec.push_back(s);
-  auto& list = impl_->chars[std::size_t(d.character)].instances;
-  if (impl_->chars[std::size_t(d.character)].user_out)
+  const cs::anim::InstanceSpec s = impl_->spec_of(d, "instance");
+  auto& ch = impl_->chars[std::size_t(d.character)];
+  if (ch.user_out)
     throw std::invalid_argument("instance: character " + std::to_string(d.character) + " writes into caller memory sized for its instances; "
                                 "call set_output_memory again after adding instances");
-  impl_->where.emplace_back(d.character, std::uint32_t(list.size()));
-  list.push_back(int(impl_->inst.size()) - 1);
+  impl_->inst.push_back(d);
+  impl_->spec.push_back(s);
+  impl_->where.emplace_back(d.character, std::uint32_t(ch.instances.size()));
+  ch.instances.push_back(int(impl_->inst.size()) - 1);
+  ++impl_->live;
   impl_->planned = false;
   return int(impl_->inst.size()) - 1;
 }
 
-std::size_t Service::instance_count() const { return impl_->inst.size(); }
+void Service::remove_instance(int id) {
+  impl_->live_instance(id, "remove_instance");
+  auto& [ci, k] = impl_->where[std::size_t(id)];
+  auto& ch = impl_->chars[std::size_t(ci)];
+  if (ch.user_out)
+    throw std::invalid_argument("remove_instance: character " + std::to_string(ci) + " writes into caller memory laid out by its instances; "
+                                "call set_output_memory(" + std::to_string(ci) + ", nullptr, 0) first");
+  ch.instances.erase(ch.instances.begin() + std::ptrdiff_t(k));
+  for (std::size_t n = k; n < ch.instances.size(); ++n) impl_->where[std::size_t(ch.instances[n])].second = std::uint32_t(n);
+  ci = -1;  // removed: the id is never given again
+  --impl_->live;
+  impl_->planned = false;
+  impl_->repacked = true;
+}
+
+void Service::set_instance(int id, const InstanceDesc& d) {
+  impl_->live_instance(id, "set_instance");
+  if (d.character != impl_->inst[std::size_t(id)].character)
+    throw std::invalid_argument("set_instance: instance " + std::to_string(id) + " is of character " +
+                                std::to_string(impl_->inst[std::size_t(id)].character) + ", not " + std::to_string(d.character) +
+                                " (remove it and add one of the other character)");
+  impl_->spec[std::size_t(id)] = impl_->spec_of(d, "set_instance");
+  impl_->inst[std::size_t(id)] = d;
+}
+
+const InstanceDesc& Service::instance(int id) const {
+  impl_->live_instance(id, "instance");
+  return impl_->inst[std::size_t(id)];
+}
+
+std::size_t Service::instance_count() const { return impl_->live; }
 
 std::size_t Service::instance_stride(int character) const {
   return cs::skin::instance_stride(vertex_count(character), stream_floats());
@@ -379,6 +429,7 @@ FrameStats Service::skin(Method method) {
     if (const char* e = std::getenv("CROWDSKIN_FAIL_ALLOC_ABOVE"); e && *e) I.fail_alloc_above = std::strtoull(e, nullptr, 10);
     I.plan(method);
   }
+  I.repacked = false;
   I.started = Clock::now();
   ++I.frame;
   const int s = I.set(), os = I.out_set(I.frame);

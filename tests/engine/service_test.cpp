@@ -216,7 +216,7 @@ TEST(Service, BadInstancesAreRejected) {
   d.proportions.clear();
   d.speed = std::nan("");
   EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
-  EXPECT_EQ(message([&] { svc.vertices(99); }), "instance 99 does not exist");
+  EXPECT_EQ(message([&] { svc.vertices(99); }), "vertices: instance 99 does not exist");
 }
 
 // Results written straight into caller memory equal the Service's own buffers; on PoCL the kernels
@@ -396,4 +396,90 @@ TEST(Service, ScalePathFollowsEachFrame) {
       }
     }
   }
+}
+
+namespace {
+// The largest distance of instance i's skinned positions from the double reference of DLB for `d`.
+double dlb_error(crowdskin::Service& svc, int i, const crowdskin::InstanceDesc& d, double t) {
+  const auto mesh = cs::ref::to_ref_mesh(walker());
+  cs::anim::InstanceSpec s;
+  s.clip = d.clip;
+  s.time_offset = d.time_offset;
+  s.speed = d.speed;
+  s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
+  s.root = d.root;
+  const auto want = cs::ref::skin_dlb(mesh, cs::anim::instance_palette(walker(), s, t, cs::skin::Method::kDlb).dqs);
+  const float* v = svc.vertices(i);
+  double e = 0;
+  for (std::size_t k = 0; k < mesh.vertex_count(); ++k) e = std::max(e, glm::length(glm::dvec3(v[k * 6], v[k * 6 + 1], v[k * 6 + 2]) - want.positions[k]));
+  return e;
+}
+}  // namespace
+
+// Removing instances keeps every other id, repacks the batches (37 instances: 2 whole tiles and
+// part of a third) and leaves every remaining result equal to the reference; a removed id is an
+// error, and new ids continue after the largest given.
+TEST(Service, RemovedInstancesRepackAndKeepTheOtherIds) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::ServiceOptions o;
+  o.max_batch = 16;
+  crowdskin::Service svc(o);
+  const int ch = svc.add_character(walker());
+  add_crowd(svc, ch, 40);
+  svc.set_time(0.3);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  for (int id : {3, 17, 39}) svc.remove_instance(id);
+  EXPECT_EQ(svc.instance_count(), 37u);
+  EXPECT_THROW(svc.vertices(0), std::logic_error);  // the batches are repacked by the next frame
+  EXPECT_THROW(svc.remove_instance(17), std::out_of_range);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  EXPECT_EQ(svc.batch_sizes()[0], (std::vector<std::uint32_t>{16, 16, 5}));
+  for (int i = 0; i < 40; ++i) {
+    if (i == 3 || i == 17 || i == 39) {
+      try {
+        svc.vertices(i);
+        ADD_FAILURE() << "instance " << i << " was removed";
+      } catch (const std::out_of_range& e) {
+        EXPECT_EQ(std::string(e.what()), "vertices: instance " + std::to_string(i) + " was removed");
+      }
+      continue;
+    }
+    EXPECT_LT(dlb_error(svc, i, crowd_member(ch, i), 0.3), 1e-4) << "instance " << i;
+  }
+  EXPECT_EQ(svc.add_instance(crowd_member(ch, 40)), 40);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  EXPECT_LT(dlb_error(svc, 40, crowd_member(ch, 40), 0.3), 1e-4);
+  EXPECT_LT(dlb_error(svc, 38, crowd_member(ch, 38), 0.3), 1e-4);
+}
+
+// An instance's root, clip, time offset, speed and loop change from the next frame on, each result
+// equal to the reference of the new description; the others are untouched.
+TEST(Service, SetInstanceChangesItFromTheNextFrame) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service svc;
+  const int ch = svc.add_character(walker());
+  add_crowd(svc, ch, 20);
+  svc.set_time(2.6);
+  auto d = svc.instance(5);
+  d.root = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(-4, 1, 2)), 0.7, glm::dvec3(0, 1, 0));
+  d.clip = 1 - d.clip;
+  d.time_offset = 0.05;
+  d.speed = 1.7;
+  d.loop = false;  // 2.6 s x 1.7 is past the end of either clip: clamped there
+  svc.set_instance(5, d);
+  EXPECT_EQ(svc.instance(5).speed, 1.7);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  EXPECT_LT(dlb_error(svc, 5, d, 2.6), 1e-4);
+  EXPECT_LT(dlb_error(svc, 6, crowd_member(ch, 6), 2.6), 1e-4);
+  d.character = svc.add_character(walker());
+  EXPECT_THROW(svc.set_instance(5, d), std::invalid_argument);  // the character stays
+  d.character = ch;
+  d.clip = 7;
+  EXPECT_THROW(svc.set_instance(5, d), std::invalid_argument);
+  EXPECT_THROW(svc.set_instance(99, d), std::out_of_range);
+  EXPECT_THROW(svc.instance(-1), std::out_of_range);
 }
