@@ -55,7 +55,7 @@ void split_to_palette(skin::Method method, std::span<const glm::dmat4> m, std::s
                       std::span<const int> parents = {}, std::span<const glm::dmat4> pre = {});
 
 // The double-precision palette of one instance at time t for a method: LBS matrices M_j; for the
-// dual quaternion methods the split of truth_matrices (anim/scale_split.h: rigid parts with scalar
+// dual quaternion methods the split of truth_matrices (skin/scale_split.h: rigid parts with scalar
 // part >= 0 for kDlb, signed against the parent for kDlbPrecomputed and kDlbScale, and the scale
 // phase of the palette's path; dlb-scale always takes the general path).
 // `bind`: the character's anim::two_phase_bind(), computed once (nullptr: two-phase computes it). With

@@ -2,7 +2,7 @@
 //
 // Model space: G_n = G_parent(n) * L_n, parents first. Skinning matrix C_j = G_node(j) * IBM_j
 // (glTF 2.0, Section 3.7.3.3; the skinned mesh node's own transform is ignored). The dual quaternion
-// methods split C_j into a scale phase and a rigid part (anim/scale_split.h, anim::instance_palette);
+// methods split C_j into a scale phase and a rigid part (skin/scale_split.h, anim::instance_palette);
 // skin::write_lanes packs the palettes into the kernels' layout.
 #pragma once
 
@@ -31,7 +31,7 @@ struct TwoPhaseBind {
   // rigid (dq::from_rigid_matrix within kRigidTolerance); empty when one is not.
   std::vector<dq::RigidTransform<double>> inverse_bind_rigid;
   // Per palette entry (joint order): the bind matrix A_j = IBM_j^-1 and its translation c_j, the
-  // joint's bind position, about which anim/scale_split.h expresses the joint's scale.
+  // joint's bind position, about which skin/scale_split.h expresses the joint's scale.
   std::vector<glm::dmat4> bind_matrix;
   std::vector<glm::dvec3> bind_position;
 };

@@ -45,7 +45,7 @@ struct RunReport {
   std::vector<crowdskin::Service::DeviceShare> devices;  // the split between devices after the run
   double roofline_vps{0};           // this method's roofline on the device (probes of the same run)
   double fraction_of_roofline{0};   // kernel_vps / roofline_vps  // median of pose + kernel - wall: host work hidden behind kernels
-  // The scale path the dual quaternion kernels took in the last frame (anim/scale_split.h) and why,
+  // The scale path the dual quaternion kernels took in the last frame (skin/scale_split.h) and why,
   // and the first singular joint ("" if none).
   crowdskin::Service::ScaleReport scale;
 };

@@ -149,7 +149,7 @@ class Service {
   std::vector<std::vector<std::uint32_t>> batch_sizes() const;
   int allocation_retries() const;
   // How the dual quaternion methods treated each character's scale in the last frame
-  // (anim/scale_split.h): the most general path of its batches and why (the joint that decided it),
+  // (skin/scale_split.h): the most general path of its batches and why (the joint that decided it),
   // and the first joint whose matrix was singular (a zero scale; "" if none). LBS: kRigid, "lbs".
   struct ScaleReport {
     cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};

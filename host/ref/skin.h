@@ -42,7 +42,7 @@ enum class RigidBlend { kDlb, kDib, kQlb };
 // Two-phase scale/shear skinning (paper, Section 4.2): phase one blends the scale/shear matrices C'_i
 // linearly, v1 = (sum w_i C'_i) v, normals by its cofactor; phase two is the rigid blend (DLB by
 // default; DIB and QLB as their functions above) of the rigid C''_i. It is how every dual quaternion
-// method skins a rig with scale (anim/scale_split.h): where a vertex has one influence the result is
+// method skins a rig with scale (skin/scale_split.h): where a vertex has one influence the result is
 // C''_i C'_i v exactly.
 Skinned skin_two_phase(const Mesh& mesh, std::span<const glm::dmat4> scale_palette,
                        std::span<const dualquatd> rigid_palette, Antipodality mode = Antipodality::kPerVertex,

@@ -22,7 +22,7 @@
 // unscaled upper arm scales the vertices around the elbow. Scaling about the origin (a plain polar
 // split) leaves the scale's translation in the rigid part, and blending that between a bent scaled
 // forearm and its upper arm drifts the elbow in proportion to the limb's distance from the origin
-// (tests/anim/scale_split_test.cpp). Joints that share one scale (a whole rig under a 0.01 armature,
+// (tests/skin/scale_split_test.cpp). Joints that share one scale (a whole rig under a 0.01 armature,
 // the hand under that forearm) share one centre too: with a centre each, phase one blends the centres
 // and the rigid parts rotate the offsets (1 - s)(centre - own centre), about a bone length,
 // differently. With the shared centre a common scale factors out exactly: DLB of the split is the

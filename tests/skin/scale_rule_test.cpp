@@ -14,7 +14,7 @@
 #include <gtest/gtest.h>
 
 using namespace cs;
-namespace ccl = cs::skin;
+namespace ccl = cs::skin;  // the skinning contract
 
 namespace {
 

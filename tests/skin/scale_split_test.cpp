@@ -1,5 +1,5 @@
 // The split of a skinning matrix into a scale phase about the joint's bind position and a rigid
-// phase (anim/scale_split.h): exact for any affine matrix, and the path it chooses.
+// phase (skin/scale_split.h): exact for any affine matrix, and the path it chooses.
 #include "skin/scale_split.h"
 #include "dq/blend.h"
 
