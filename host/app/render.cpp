@@ -27,15 +27,7 @@ namespace {
 // The reference-only blends render shows beside the kernel methods (skin/contract.h): they blend
 // DLB's dual quaternions.
 bool reference_only(const std::string& m) { return m == "qlb" || m == "dib"; }
-bool known_method(const std::string& m) {
-  if (reference_only(m)) return true;
-  try {
-    skin::parse_method(m);
-    return true;
-  } catch (const std::invalid_argument&) {
-    return false;
-  }
-}
+bool known_method(const std::string& m) { return reference_only(m) || skin::find_method(m).has_value(); }
 
 skin::Method palette_method(const std::string& m) { return reference_only(m) ? skin::Method::kDlb : skin::parse_method(m); }
 

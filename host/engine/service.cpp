@@ -72,7 +72,6 @@ struct Service::Impl {
   std::vector<InstanceDesc> inst;
   std::vector<cs::anim::InstanceSpec> spec;
   std::vector<std::pair<int, std::uint32_t>> where;  // instance -> (character, index within its list); character -1: removed
-  std::size_t live{0};                                // instances added and not removed
   bool repacked{false};                               // an instance was removed since the last skin()
   double t{0};
   bool planned{false};
@@ -317,7 +316,6 @@ int Service::add_instance(const InstanceDesc& d) {
   impl_->spec.push_back(s);
   impl_->where.emplace_back(d.character, std::uint32_t(ch.instances.size()));
   ch.instances.push_back(int(impl_->inst.size()) - 1);
-  ++impl_->live;
   impl_->planned = false;
   return int(impl_->inst.size()) - 1;
 }
@@ -332,7 +330,6 @@ void Service::remove_instance(int id) {
   ch.instances.erase(ch.instances.begin() + std::ptrdiff_t(k));
   for (std::size_t n = k; n < ch.instances.size(); ++n) impl_->where[std::size_t(ch.instances[n])].second = std::uint32_t(n);
   ci = -1;  // removed: the id is never given again
-  --impl_->live;
   impl_->planned = false;
   impl_->repacked = true;
 }
@@ -352,7 +349,11 @@ const InstanceDesc& Service::instance(int id) const {
   return impl_->inst[std::size_t(id)];
 }
 
-std::size_t Service::instance_count() const { return impl_->live; }
+std::size_t Service::instance_count() const {
+  std::size_t n = 0;
+  for (const auto& c : impl_->chars) n += c.instances.size();  // removed instances are in no list
+  return n;
+}
 
 std::size_t Service::instance_stride(int character) const {
   return cs::skin::instance_stride(vertex_count(character), stream_floats());

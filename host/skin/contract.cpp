@@ -20,9 +20,13 @@ template <class E, std::size_t N> std::string names_in(const std::array<Named<E>
   for (std::size_t i = 0; i < N; ++i) s += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(table[i].name);
   return s;
 }
-template <class E, std::size_t N> E parse_in(const std::array<Named<E>, N>& table, const std::string& s, const char* what) {
+template <class E, std::size_t N> std::optional<E> find_in(const std::array<Named<E>, N>& table, const std::string& s) {
   for (const auto& n : table)
     if (s == n.name) return n.value;
+  return std::nullopt;
+}
+template <class E, std::size_t N> E parse_in(const std::array<Named<E>, N>& table, const std::string& s, const char* what) {
+  if (const auto v = find_in(table, s)) return *v;
   throw std::invalid_argument("unknown " + std::string(what) + " '" + s + "' (use " + names_in(table) + ")");
 }
 }  // namespace
@@ -32,6 +36,7 @@ const char* layout_name(Layout l) { return name_in(kLayouts, l); }
 const char* format_name(Format f) { return name_in(kFormats, f); }
 const char* scale_path_name(ScalePath p) { return name_in(kScalePaths, p); }
 Method parse_method(const std::string& s) { return parse_in(kMethods, s, "method"); }
+std::optional<Method> find_method(const std::string& s) { return find_in(kMethods, s); }
 Layout parse_layout(const std::string& s) { return parse_in(kLayouts, s, "layout"); }
 Format parse_format(const std::string& s) { return parse_in(kFormats, s, "vertex format"); }
 ScalePath parse_scale_path(const std::string& s) { return parse_in(kScalePaths, s, "scale path"); }

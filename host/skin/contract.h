@@ -8,6 +8,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,8 @@ const char* format_name(Format f);
 const char* scale_path_name(ScalePath p);
 // Parse a name; throw std::invalid_argument("unknown method 'x' (use lbs, dlb, dlb-precomputed or dlb-scale)").
 Method parse_method(const std::string& s);
+// The method a name names, if any (for callers that accept other names too).
+std::optional<Method> find_method(const std::string& s);
 Layout parse_layout(const std::string& s);
 Format parse_format(const std::string& s);
 ScalePath parse_scale_path(const std::string& s);

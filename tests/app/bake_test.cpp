@@ -6,6 +6,7 @@
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
 #include "cl/runtime.h"
+#include "io/json.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
@@ -201,6 +202,26 @@ TEST(Bake, PackedVertexFormatsDecodeToTheF32Bake) {
     std::filesystem::remove_all(dir);
   }
   std::filesystem::remove_all(base);
+}
+
+// A bake whose manifest was written before JSON outputs were versioned ("version": 1, the same
+// format) resumes: its frames are kept, not rewritten.
+TEST(Bake, AManifestFromBeforeSchemaVersionsResumes) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("bake-old-manifest");
+  const std::string model = cs::asset::default_model_path();
+  ASSERT_EQ(run("bake " + model + " --out " + dir + " --frames 0:2").code, 0);
+  auto m = nlohmann::json::parse(read(dir + "/manifest.json"));
+  m.erase("schema_version");
+  m["version"] = 1;
+  std::ofstream(dir + "/manifest.json") << m.dump();
+  const auto r = run("bake " + model + " --out " + dir + " --frames 0:2");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("baked 0 frames (2 already complete)"), std::string::npos) << r.out;
+  m = nlohmann::json::parse(read(dir + "/manifest.json"));
+  EXPECT_EQ(m["schema_version"], cs::io::kJsonSchemaVersion);
+  EXPECT_FALSE(m.contains("version"));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {

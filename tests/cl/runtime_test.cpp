@@ -54,6 +54,33 @@ TEST(Runtime, SyntaxErrorShowsTheBuildLog) {
   std::filesystem::remove_all(dir);
 }
 
+// Kernel sources are inlined with their #include files, each once, from the override directory; a
+// file that cannot be read is named with the file that included it.
+TEST(Runtime, KernelIncludesAreInlinedAndAMissingOneIsNamed) {
+  const std::string dir = cs::test::temp_dir("includes");
+  std::ofstream(dir + "/a.h") << "#ifndef A_H\n#define A_H\nint a_value;\n#endif\n";
+  std::ofstream(dir + "/b.h") << "#include \"a.h\"\nint b_value;\n";
+  std::ofstream(dir + "/main.cl") << "#include \"a.h\"\n  #include \"b.h\"\nkernel void k() {}\n";
+  std::ofstream(dir + "/broken.cl") << "#include \"b.h\"\n#include \"missing.h\"\n";
+  setenv("CROWDSKIN_KERNEL_DIR", dir.c_str(), 1);
+  const std::string src = cs::cl::kernel_source("main");
+  EXPECT_EQ(src, "#ifndef A_H\n#define A_H\nint a_value;\n#endif\nint b_value;\nkernel void k() {}\n");
+  try {
+    cs::cl::kernel_source("broken");
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir + "/missing.h cannot be read (included from broken.cl)"), std::string::npos) << e.what();
+  }
+  unsetenv("CROWDSKIN_KERNEL_DIR");
+  // The embedded kernels are self-contained after inlining: no include of a kernel file is left (abi.h's
+  // <cstddef> is for C++ only).
+  const std::string skin = cs::cl::kernel_source("skin");
+  EXPECT_EQ(skin.find("#include \""), std::string::npos);
+  EXPECT_NE(skin.find("kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb("), std::string::npos);
+  EXPECT_NE(skin.find("#define CS_LANES 16"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Runtime, SecondBuildComesFromTheCache) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::string dir = cs::test::temp_dir("cache");
