@@ -14,7 +14,7 @@
 
 #include <benchmark/benchmark.h>
 
-#include "engine/crowdskin.h"
+#include "engine/service.h"
 
 #include <algorithm>
 #include <chrono>
@@ -189,7 +189,7 @@ void BM_ServiceFrame(benchmark::State& st) {
   const auto n = std::uint32_t(st.range(1));
   const auto& c = workload(1);
   crowdskin::Service svc;
-  const int ch = svc.add_character(c);
+  const int ch = crowdskin::add_character(svc, c);
   cs::app::add_instances(svc, ch, cs::anim::varied_instances(c, n, 3, true, method == cs::skin::Method::kDlbScale));
   svc.skin(method);
   svc.finish();

@@ -7,8 +7,8 @@ import re
 import sys
 
 # Each module and the modules it may include besides itself and the bottom ones every module may
-# include (BASE: the kernels' ABI, file writing and JSON helpers), lowest first.
-BASE = {"kernels", "io"}
+# include (BASE: the public header's types, the kernels' ABI, file writing and JSON helpers), lowest first.
+BASE = {"kernels", "io", "crowdskin"}  # crowdskin: the public header (include/crowdskin/)
 ALLOWED = {
     "io": [],
     "dq": [],

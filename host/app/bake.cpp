@@ -3,7 +3,7 @@
 #include "app/run.h"
 #include "anim/crowd.h"
 #include "asset/gltf_export.h"
-#include "engine/crowdskin.h"
+#include "engine/service.h"
 #include "asset/bounds.h"
 #include "io/json.h"
 #include "asset/gltf_import.h"
@@ -80,7 +80,7 @@ BakeResult bake(const BakeOptions& opt) {
   so.tangents = c.has_tangents() && opt.vertex_format == skin::Format::kF32;  // the packed formats carry none
   so.format = opt.vertex_format;
   crowdskin::Service svc(so);
-  const int ch = svc.add_character(c);
+  const int ch = crowdskin::add_character(svc, c);
   const bool vary = opt.instances > 1;
   auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
   const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
@@ -190,7 +190,7 @@ BakeResult bake(const BakeOptions& opt) {
     std::vector<const float*> inst_ptr;
     for (std::uint32_t i = 0; i < opt.instances; ++i) {
       const auto b = svc.bounds(int(i));
-      bounds.push_back({b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z});
+      bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
       inst_ptr.push_back(svc.vertices(int(i)));
     }
     std::size_t bytes = 0;

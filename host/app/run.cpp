@@ -6,6 +6,7 @@
 #include "cl/devices.h"
 #include "cl/runtime.h"
 #include "io/json.h"
+#include "skin/variants.h"
 
 #include <algorithm>
 #include <cstdio>
@@ -24,8 +25,8 @@ int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::Insta
     d.time_offset = s.time_offset;
     d.speed = s.speed;
     d.loop = s.wrap == asset::Wrap::kLoop;
-    d.root = s.root;
-    d.proportions = s.proportion;
+    d.root = crowdskin::Mat4::from(s.root);
+    d.proportions = crowdskin::to_mat3s(s.proportion);
     const int id = svc.add_instance(d);
     if (first < 0) first = id;
   }
@@ -104,7 +105,7 @@ RunResult run_crowd(const RunOptions& opt) {
     pm.m = m;
     pm.svc = std::make_unique<crowdskin::Service>(so);
     res.device = pm.svc->device().name;
-    const int ch = pm.svc->add_character(c);
+    const int ch = crowdskin::add_character(*pm.svc, c);
     add_instances(*pm.svc, ch, anim::varied_instances(c, opt.instances, opt.seed, true, m == skin::Method::kDlbScale));
     pm.svc->skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
     pm.svc->finish();

@@ -3,7 +3,7 @@
 
 #include "anim/crowd.h"
 #include "cl/probe.h"
-#include "engine/crowdskin.h"
+#include "engine/service.h"
 
 #include <optional>
 #include <string>

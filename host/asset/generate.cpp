@@ -4,9 +4,12 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <map>
 
 namespace cs::asset {
@@ -336,9 +339,27 @@ const std::vector<GeneratedAsset>& generated_assets() {
   return list;
 }
 
+namespace {
+// share/crowdskin/assets of the prefix the library (or, linked statically, the program) is installed
+// in, found from where this code was loaded; "" when it is not there (a build tree).
+std::string installed_assets() {
+  Dl_info info{};
+  if (!dladdr(reinterpret_cast<void*>(&installed_assets), &info) || !info.dli_fname) return "";
+  std::error_code ec;
+  const std::filesystem::path here = std::filesystem::canonical(info.dli_fname, ec).parent_path();
+  if (ec) return "";
+  for (const char* rel : {CROWDSKIN_LIBDIR_TO_ASSETS, CROWDSKIN_BINDIR_TO_ASSETS}) {
+    const auto dir = (here / rel).lexically_normal();
+    if (std::filesystem::exists(dir / "crowd_walker.glb", ec)) return dir.string();
+  }
+  return "";
+}
+}  // namespace
+
 std::string assets_dir() {
   if (const char* e = std::getenv("CROWDSKIN_ASSETS"); e && *e) return e;
-  return CROWDSKIN_SOURCE_ASSETS;
+  static const std::string installed = installed_assets();
+  return installed.empty() ? CROWDSKIN_SOURCE_ASSETS : installed;
 }
 
 std::string default_model_path() { return assets_dir() + "/crowd_walker.glb"; }

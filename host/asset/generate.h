@@ -25,7 +25,8 @@ struct GeneratedAsset {
 const std::vector<GeneratedAsset>& generated_assets();
 
 // The bundled default character, as the commands find it: $CROWDSKIN_ASSETS/crowd_walker.glb, else
-// the source tree's assets/ folder (compiled in).
+// share/crowdskin/assets of the installed prefix (found from where the library was loaded), else
+// the source tree's assets/ folder (compiled in, for a build that is not installed).
 std::string default_model_path();
 std::string assets_dir();
 

@@ -199,7 +199,7 @@ int cmd_gen_assets(const std::string& out, const std::string& scaled) {
 int main(int argc, char** argv) {
   CLI::App app{"OpenCL compute skinning for crowds: dual quaternion linear blending (DLB, Kavan et al. 2008) with per-vertex antipodality, and linear blend skinning (LBS).",
                "crowdskin"};
-  app.set_version_flag("--version", std::string("crowdskin ") + CROWDSKIN_VERSION);
+  app.set_version_flag("--version", std::string("crowdskin ") + crowdskin::version());
   app.footer(kFooter);
   app.require_subcommand(1);
   app.fallthrough(false);

@@ -1,10 +1,14 @@
-#include "engine/crowdskin.h"
+#include "engine/service.h"
 
 #include "anim/crowd.h"
+#include "asset/generate.h"
+#include "asset/gltf_import.h"
 #include "cl/errors.h"
+#include "cl/runtime.h"
 #include "engine/thread_pool.h"
 #include "sched/plan.h"
 #include "skin/decode.h"
+#include "skin/skinner.h"
 
 #include <algorithm>
 #include <array>
@@ -52,6 +56,8 @@ struct Service::Impl {
     cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
     float* user_out{nullptr};  // caller memory for the output (set_output_memory)
     std::size_t user_floats{0};
+    Method method{Method::kDlb};          // what skin() uses for it
+    Method planned_method{Method::kDlb};  // what its batches were planned for
   };
 
   Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
@@ -75,7 +81,6 @@ struct Service::Impl {
   bool repacked{false};                               // an instance was removed since the last skin()
   double t{0};
   bool planned{false};
-  Method planned_method{Method::kDlb};
   int frame{-1};  // frames skinned since the last plan - 1; buffer set = frame & 1
   std::vector<BatchOutput> outputs;
   FrameStats stats;
@@ -123,7 +128,8 @@ struct Service::Impl {
     return parts;
   }
 
-  void plan(Method m) {
+  // Plans every character's batches for its method (the palette sizes depend on it).
+  void plan() {
     unmap_all();
     for (auto& r : rts) r->queue().finish();
     // Each character's share of the memory budget, by what its buffers need.
@@ -132,7 +138,7 @@ struct Service::Impl {
     for (std::size_t k = 0; k < chars.size(); ++k) {
       const auto& c = chars[k];
       need[k] = std::uint64_t(c.instances.size()) *
-                (std::uint64_t(cs::skin::max_palette_floats(m, std::uint32_t(c.data.joints.size()))) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
+                (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
       need_total += need[k];
     }
     std::uint32_t limit = opt.max_batch;
@@ -151,7 +157,7 @@ struct Service::Impl {
             cs::sched::PlanInput in;
             in.instances = parts[d];
             in.vertex_count = c.skinners[d]->vertex_count();
-            in.palette_floats_per_lane = cs::skin::max_palette_floats(m, std::uint32_t(c.data.joints.size()));
+            in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
             in.stream_floats = stream_floats();
             in.vertex_major = opt.layout == Layout::kVertexMajor;
             in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
@@ -195,7 +201,7 @@ struct Service::Impl {
       }
     }
     planned = true;
-    planned_method = m;
+    for (auto& c : chars) c.planned_method = c.method;
     frame = -1;
   }
 
@@ -233,8 +239,9 @@ struct Service::Impl {
     s.time_offset = d.time_offset;
     s.speed = d.speed;
     s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
-    s.proportion = d.proportions;
-    s.root = d.root;
+    s.proportion.clear();
+    for (const auto& m : d.proportions) s.proportion.push_back(to_glm(m));
+    s.root = to_glm(d.root);
     return s;
   }
 
@@ -294,8 +301,13 @@ Service::~Service() {
   }
 }
 
-int Service::add_character(cs::asset::Character c) {
-  Impl::Character ch;
+int Service::add_character(const std::string& model) { return ServiceAccess::add_character(*this, cs::asset::load_model(model)); }
+
+const cs::cl::DeviceInfo& ServiceAccess::device(const Service& s) { return s.impl_->rts[0]->info(); }
+
+int ServiceAccess::add_character(Service& s, cs::asset::Character c) {
+  auto& impl_ = s.impl_;
+  Service::Impl::Character ch;
   if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
   const auto rest = cs::skin::pack_rest(c);
   for (auto& rt : impl_->rts) ch.skinners.push_back(std::make_unique<cs::skin::Skinner>(*rt, rest));
@@ -381,7 +393,38 @@ std::uint32_t Service::stream_floats() const { return impl_->stream_floats(); }
 void Service::set_time(double t) { impl_->t = t; }
 void Service::advance(double dt) { impl_->t += dt; }
 double Service::time() const { return impl_->t; }
-const cs::cl::DeviceInfo& Service::device() const { return impl_->rts[0]->info(); }
+DeviceInfo Service::device() const {
+  const auto& i = impl_->rts[0]->info();
+  DeviceInfo d;
+  d.name = i.name;
+  d.vendor = i.vendor;
+  d.type = i.type;
+  d.version = i.device_version;
+  d.compute_units = i.compute_units;
+  d.global_mem_bytes = i.global_mem_bytes;
+  d.host_unified_memory = i.host_unified_memory;
+  return d;
+}
+std::uint32_t Service::joint_count(int character) const { return std::uint32_t(impl_->character(character, "joint_count").data.joints.size()); }
+std::vector<std::string> Service::clip_names(int character) const {
+  std::vector<std::string> names;
+  for (const auto& c : impl_->character(character, "clip_names").data.clips) names.push_back(c.name);
+  return names;
+}
+
+const char* version() { return CROWDSKIN_VERSION; }
+std::string assets_dir() { return cs::asset::assets_dir(); }
+std::string default_model() { return cs::asset::default_model_path(); }
+const char* to_string(Method m) { return cs::skin::method_name(m); }
+Vertex decode_vertex(Format f, const float* words) {
+  const auto d = cs::skin::decode_vertex(f, words);
+  Vertex v;
+  for (int k = 0; k < 3; ++k) {
+    v.position[k] = d.position[k];
+    v.normal[k] = d.normal[k];
+  }
+  return v;
+}
 int Service::allocation_retries() const { return impl_->retries; }
 const std::vector<BatchOutput>& Service::outputs() const { return impl_->outputs; }
 
@@ -396,7 +439,8 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
   for (const auto& c : impl_->chars) {
     ScaleReport r;
     auto name = [&](int j) { return cs::asset::joint_name(c.data, std::size_t(j)); };
-    if (impl_->planned_method == Method::kLbs) r.reason = "lbs";
+    const Method method = c.planned_method;
+    if (method == Method::kLbs) r.reason = "lbs";
     const cs::skin::InstancePalette* decided = nullptr;
     for (const auto& b : c.batches) {
       if (!decided || b.path > r.path) {
@@ -405,9 +449,9 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
       }
       if (b.decided.singular_joint >= 0 && r.singular_joint.empty()) r.singular_joint = name(b.decided.singular_joint);
     }
-    if (decided && impl_->planned_method != Method::kLbs) {
+    if (decided && method != Method::kLbs) {
       r.reason = cs::skin::path_reason(decided->deciding_joint, decided->deciding, decided->deciding_joint < 0 ? "" : name(decided->deciding_joint));
-      if (impl_->planned_method == Method::kDlbScale) r.reason = "dlb-scale always takes the two-phase path; " + r.reason;
+      if (method == Method::kDlbScale) r.reason = "dlb-scale always takes the two-phase path; " + r.reason;
     }
     out.push_back(std::move(r));
   }
@@ -424,11 +468,21 @@ std::vector<std::vector<std::uint32_t>> Service::batch_sizes() const {
 }
 
 FrameStats Service::skin(Method method) {
+  for (auto& c : impl_->chars) c.method = method;
+  return skin();
+}
+
+void Service::set_method(int character, Method method) { impl_->character(character, "set_method").method = method; }
+Method Service::method(int character) const { return impl_->character(character, "method").method; }
+
+FrameStats Service::skin() {
   Impl& I = *impl_;
-  if (!I.planned || I.planned_method != method) {
+  bool replan = !I.planned;
+  for (const auto& c : I.chars) replan |= c.method != c.planned_method;
+  if (replan) {
     I.fail_alloc_above = 0;
     if (const char* e = std::getenv("CROWDSKIN_FAIL_ALLOC_ABOVE"); e && *e) I.fail_alloc_above = std::strtoull(e, nullptr, 10);
-    I.plan(method);
+    I.plan();
   }
   I.repacked = false;
   I.started = Clock::now();
@@ -446,6 +500,7 @@ FrameStats Service::skin(Method method) {
   try {
     for (std::size_t ci = 0; ci < I.chars.size(); ++ci) {
       auto& c = I.chars[ci];
+      const Method method = c.method;
       for (auto& b : c.batches) {
         float* pal;
         if (b.mapped_palette) {
@@ -600,13 +655,16 @@ const float* Service::previous_vertices(int instance) {
 Bounds Service::bounds(int instance) {
   const float* v = vertices(instance);
   const std::uint32_t n = vertex_count(impl_->where[std::size_t(instance)].first), S = stream_floats();
-  Bounds b;
-  b.min = glm::vec3(std::numeric_limits<float>::infinity());
-  b.max = -b.min;
+  glm::vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
   for (std::uint32_t k = 0; k < n; ++k) {
     const glm::vec3 p = cs::skin::decode_vertex(impl_->opt.format, v + std::size_t(k) * S).position;
-    b.min = glm::min(b.min, p);
-    b.max = glm::max(b.max, p);
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  Bounds b;
+  for (int k = 0; k < 3; ++k) {
+    b.min[k] = lo[k];
+    b.max[k] = hi[k];
   }
   return b;
 }

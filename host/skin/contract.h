@@ -3,6 +3,7 @@
 // kernels/abi.h (whose index formulas both sides compile).
 #pragma once
 
+#include "crowdskin/crowdskin.h"
 #include "kernels/abi.h"
 
 #include <array>
@@ -14,19 +15,16 @@
 
 namespace cs::skin {
 
-enum class Method { kLbs, kDlb, kDlbPrecomputed, kDlbScale };
-enum class Layout {
-  kInstanceMajor = CS_LAYOUT_INSTANCE_MAJOR,  // each instance's vertices contiguous (what engines want)
-  kVertexMajor = CS_LAYOUT_VERTEX_MAJOR,      // lanes, tiled like the palette
-};
-enum class Format {
-  kF32 = CS_FORMAT_F32,      // position, normal (tangent) as float32: 24 (40) bytes per vertex
-  kOct16 = CS_FORMAT_OCT16,  // float32 position + octahedral snorm16 normal: 16 bytes, no tangents
-  kF16 = CS_FORMAT_F16,      // position + normal as IEEE half: 12 bytes, no tangents
-};
+// The enums are the public interface's (include/crowdskin/crowdskin.h); their values are the
+// kernels' (abi.h), checked below.
+using Method = crowdskin::Method;
+using Layout = crowdskin::Layout;
+using Format = crowdskin::Format;
 // How a dual quaternion method's palette carries the joints' scale (skin/scale_split.h), from the
 // cheapest kernel to the most general; ordered, so a batch takes the largest of its instances'.
-enum class ScalePath : int { kRigid = 0, kShared = 1, kUniform = 2, kGeneral = 3 };
+using ScalePath = crowdskin::ScalePath;
+static_assert(int(Layout::kInstanceMajor) == CS_LAYOUT_INSTANCE_MAJOR && int(Layout::kVertexMajor) == CS_LAYOUT_VERTEX_MAJOR);
+static_assert(int(Format::kF32) == CS_FORMAT_F32 && int(Format::kOct16) == CS_FORMAT_OCT16 && int(Format::kF16) == CS_FORMAT_F16);
 
 // A value's name, as the CLI, the JSON outputs and the tools spell it.
 template <class E> struct Named {

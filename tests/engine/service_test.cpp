@@ -4,7 +4,7 @@
 #include "asset/gltf_import.h"
 #include "asset/scaled_rigs.h"
 #include "asset/synthetic.h"
-#include "engine/crowdskin.h"
+#include "engine/service.h"
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
@@ -39,7 +39,7 @@ crowdskin::InstanceDesc crowd_member(int ch, int i, int clips = 2) {
   d.clip = i % clips;
   d.time_offset = 0.13 * i;
   d.speed = 0.9 + 0.01 * i;
-  d.root = glm::translate(glm::dmat4(1.0), glm::dvec3(i % 10, 0, i / 10));
+  d.root = crowdskin::Mat4::translation(i % 10, 0, i / 10);
   return d;
 }
 
@@ -53,7 +53,7 @@ void add_crowd(crowdskin::Service& svc, int ch, int n, int clips = 2) {
 TEST(Service, ResultsMatchTheReference) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service svc;
-  const int ch = svc.add_character(walker());
+  const int ch = crowdskin::add_character(svc, walker());
   add_crowd(svc, ch, 21);
   svc.set_time(0.4);
   svc.skin(crowdskin::Method::kDlb);
@@ -74,8 +74,8 @@ TEST(Service, ResultsMatchTheReference) {
     EXPECT_LT(e, 1e-4) << "instance " << i;
     const auto b = svc.bounds(i);
     for (std::size_t k = 0; k < mesh.vertex_count(); ++k) {
-      EXPECT_LE(b.min.x, v[k * 6]);
-      EXPECT_GE(b.max.y, v[k * 6 + 1]);
+      EXPECT_LE(b.min[0], v[k * 6]);
+      EXPECT_GE(b.max[1], v[k * 6 + 1]);
     }
   }
 }
@@ -90,21 +90,21 @@ TEST(Service, EveryMethodMatchesTheReference) {
   const auto mesh = cs::ref::to_ref_mesh(c);
   const int n = 21;
   crowdskin::Service svc;
-  const int ch = svc.add_character(c);
+  const int ch = crowdskin::add_character(svc, c);
   std::vector<cs::anim::InstanceSpec> specs(n);
   for (int i = 0; i < n; ++i) {
     crowdskin::InstanceDesc d = crowd_member(ch, i);
-    d.root = glm::scale(glm::rotate(d.root, 0.3 * i, glm::dvec3(0, 1, 0)), glm::dvec3(i % 3 == 0 ? 1.25 : 1.0));
+    d.root = crowdskin::Mat4::from(glm::scale(glm::rotate(crowdskin::to_glm(d.root), 0.3 * i, glm::dvec3(0, 1, 0)), glm::dvec3(i % 3 == 0 ? 1.25 : 1.0)));
     if (i % 4 == 1) {
-      d.proportions.assign(c.joints.size(), glm::dmat3(1.0));
-      d.proportions[std::size_t(5 + i % 7)] = glm::dmat3(glm::dvec3(1.3, 0, 0), glm::dvec3(0, 0.8, 0), glm::dvec3(0, 0, 1.1));
+      d.proportions.assign(c.joints.size(), crowdskin::Mat3{});
+      d.proportions[std::size_t(5 + i % 7)] = crowdskin::Mat3::scale(1.3, 0.8, 1.1);
     }
     svc.add_instance(d);
     specs[std::size_t(i)].clip = d.clip;
     specs[std::size_t(i)].time_offset = d.time_offset;
     specs[std::size_t(i)].speed = d.speed;
-    specs[std::size_t(i)].root = d.root;
-    specs[std::size_t(i)].proportion = d.proportions;
+    specs[std::size_t(i)].root = crowdskin::to_glm(d.root);
+    for (const auto& m : d.proportions) specs[std::size_t(i)].proportion.push_back(crowdskin::to_glm(m));
   }
   svc.set_time(0.4);
   for (crowdskin::Method m : cs::skin::all_methods()) {
@@ -127,8 +127,8 @@ TEST(Service, TinyMemoryCapGivesManyBatchesAndTheSameOutput) {
   crowdskin::ServiceOptions big, small;
   small.memory_cap = 4 << 20;  // 4 MiB for everything
   crowdskin::Service a(big), b(small);
-  add_crowd(a, a.add_character(walker()), 70);
-  add_crowd(b, b.add_character(walker()), 70);
+  add_crowd(a, crowdskin::add_character(a, walker()), 70);
+  add_crowd(b, crowdskin::add_character(b, walker()), 70);
   for (auto* s : {&a, &b}) {
     s->set_time(1.1);
     s->skin(crowdskin::Method::kLbs);
@@ -143,12 +143,12 @@ TEST(Service, TinyMemoryCapGivesManyBatchesAndTheSameOutput) {
 TEST(Service, AllocationFailureHalvesTheBatch) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service ref_svc;
-  add_crowd(ref_svc, ref_svc.add_character(walker()), 64);
+  add_crowd(ref_svc, crowdskin::add_character(ref_svc, walker()), 64);
   ref_svc.skin(crowdskin::Method::kDlb);
   ref_svc.finish();
   setenv("CROWDSKIN_FAIL_ALLOC_ABOVE", "2000000", 1);
   crowdskin::Service svc;
-  add_crowd(svc, svc.add_character(walker()), 64);
+  add_crowd(svc, crowdskin::add_character(svc, walker()), 64);
   svc.skin(crowdskin::Method::kDlb);
   svc.finish();
   unsetenv("CROWDSKIN_FAIL_ALLOC_ABOVE");
@@ -162,8 +162,8 @@ TEST(Service, SeveralCharactersInOneFrameAndPreviousFrames) {
   crowdskin::ServiceOptions o;
   o.keep_previous = true;
   crowdskin::Service svc(o);
-  const int w = svc.add_character(walker());
-  const int t = svc.add_character(cs::asset::load_gltf(cs::asset::assets_dir() + "/tentacle8.glb"));
+  const int w = crowdskin::add_character(svc, walker());
+  const int t = crowdskin::add_character(svc, cs::asset::load_gltf(cs::asset::assets_dir() + "/tentacle8.glb"));
   add_crowd(svc, w, 5);
   crowdskin::InstanceDesc d;
   d.character = t;
@@ -197,7 +197,7 @@ TEST(Service, BadInstancesAreRejected) {
   };
   d.character = 3;
   EXPECT_EQ(message([&] { svc.add_instance(d); }), "instance: character 3 is not registered (0 characters)");
-  d.character = svc.add_character(walker());
+  d.character = crowdskin::add_character(svc, walker());
   for (int clip : {99, 2, -2}) {
     d.clip = clip;
     EXPECT_EQ(message([&] { svc.add_instance(d); }),
@@ -211,7 +211,7 @@ TEST(Service, BadInstancesAreRejected) {
   EXPECT_EQ(message([&] { svc.vertex_count(5); }), "vertex_count: character 5 is not registered (1 characters)");
   EXPECT_EQ(message([&] { svc.set_output_memory(-1, nullptr, 0); }), "set_output_memory: character -1 is not registered (1 characters)");
   d.clip = 0;
-  d.proportions.assign(3, glm::dmat3(1.0));
+  d.proportions.assign(3, crowdskin::Mat3{});
   EXPECT_THROW(svc.add_instance(d), std::invalid_argument);
   d.proportions.clear();
   d.speed = std::nan("");
@@ -224,8 +224,8 @@ TEST(Service, BadInstancesAreRejected) {
 TEST(Service, WritesIntoCallerMemory) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service own, caller;
-  add_crowd(own, own.add_character(walker()), 40);
-  add_crowd(caller, caller.add_character(walker()), 40);
+  add_crowd(own, crowdskin::add_character(own, walker()), 40);
+  add_crowd(caller, crowdskin::add_character(caller, walker()), 40);
   const std::size_t stride = caller.instance_stride(0);
   EXPECT_EQ(stride % 16, 0u);
   float* mem = static_cast<float*>(std::aligned_alloc(64, 40 * stride * sizeof(float)));
@@ -255,7 +255,7 @@ TEST(Service, WritesIntoCallerMemory) {
   crowdskin::ServiceOptions prev;
   prev.keep_previous = true;
   crowdskin::Service p(prev);
-  p.add_character(walker());
+  crowdskin::add_character(p, walker());
   alignas(64) float dummy[16];
   EXPECT_THROW(p.set_output_memory(0, dummy, 16), std::invalid_argument);
 }
@@ -272,7 +272,7 @@ TEST(Service, MemoryShareSplitsTheDefaultCap) {
     crowdskin::ServiceOptions o;
     o.memory_share = share;
     crowdskin::Service svc(o);
-    add_crowd(svc, svc.add_character(c), 64, int(c.clips.size()));  // about 8 MB of outputs a frame
+    add_crowd(svc, crowdskin::add_character(svc, c), 64, int(c.clips.size()));  // about 8 MB of outputs a frame
     svc.skin(crowdskin::Method::kDlb);
     return svc.finish().batches;
   };
@@ -295,7 +295,7 @@ TEST(Service, MemoryShareSplitsTheDefaultCap) {
 TEST(Service, ReducedPrecisionVertexFormats) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service f32;
-  add_crowd(f32, f32.add_character(walker()), 19);
+  add_crowd(f32, crowdskin::add_character(f32, walker()), 19);
   f32.set_time(0.7);
   f32.skin(crowdskin::Method::kDlb);
   f32.finish();
@@ -305,7 +305,7 @@ TEST(Service, ReducedPrecisionVertexFormats) {
     o.format = fmt;
     o.max_batch = 16;  // two batches
     crowdskin::Service svc(o);
-    add_crowd(svc, svc.add_character(walker()), 19);
+    add_crowd(svc, crowdskin::add_character(svc, walker()), 19);
     EXPECT_EQ(svc.stream_floats(), cs::skin::stream_floats(fmt, false));
     svc.set_time(0.7);
     svc.skin(crowdskin::Method::kDlb);
@@ -330,7 +330,9 @@ TEST(Service, ReducedPrecisionVertexFormats) {
       EXPECT_EQ(over, 0u) << "instance " << i << ", largest position difference " << ep;
       EXPECT_LT(en, fmt == crowdskin::Format::kOct16 ? 0.02 : 0.05) << "instance " << i;
       const auto bf = f32.bounds(i), bs = svc.bounds(i);
-      EXPECT_LT(glm::length(bf.min - bs.min) + glm::length(bf.max - bs.max), 0.05) << "instance " << i;
+      double db = 0;
+      for (int k = 0; k < 3; ++k) db += std::abs(bf.min[k] - bs.min[k]) + std::abs(bf.max[k] - bs.max[k]);
+      EXPECT_LT(db, 0.05) << "instance " << i;
     }
   }
   crowdskin::ServiceOptions bad;
@@ -356,7 +358,7 @@ TEST(Service, ScalePathFollowsEachFrame) {
   crowdskin::ServiceOptions so;
   so.max_batch = 16;  // two batches for the first character
   crowdskin::Service svc(so);
-  const int a = svc.add_character(*animated), b = svc.add_character(*small);
+  const int a = crowdskin::add_character(svc, *animated), b = crowdskin::add_character(svc, *small);
   const int n = 20;
   for (int i = 0; i < n; ++i) {
     crowdskin::InstanceDesc d;
@@ -407,7 +409,7 @@ double dlb_error(crowdskin::Service& svc, int i, const crowdskin::InstanceDesc& 
   s.time_offset = d.time_offset;
   s.speed = d.speed;
   s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
-  s.root = d.root;
+  s.root = crowdskin::to_glm(d.root);
   const auto want = cs::ref::skin_dlb(mesh, cs::anim::instance_palette(walker(), s, t, cs::skin::Method::kDlb).dqs);
   const float* v = svc.vertices(i);
   double e = 0;
@@ -424,7 +426,7 @@ TEST(Service, RemovedInstancesRepackAndKeepTheOtherIds) {
   crowdskin::ServiceOptions o;
   o.max_batch = 16;
   crowdskin::Service svc(o);
-  const int ch = svc.add_character(walker());
+  const int ch = crowdskin::add_character(svc, walker());
   add_crowd(svc, ch, 40);
   svc.set_time(0.3);
   svc.skin(crowdskin::Method::kDlb);
@@ -460,11 +462,11 @@ TEST(Service, RemovedInstancesRepackAndKeepTheOtherIds) {
 TEST(Service, SetInstanceChangesItFromTheNextFrame) {
   CROWDSKIN_REQUIRE_OPENCL();
   crowdskin::Service svc;
-  const int ch = svc.add_character(walker());
+  const int ch = crowdskin::add_character(svc, walker());
   add_crowd(svc, ch, 20);
   svc.set_time(2.6);
   auto d = svc.instance(5);
-  d.root = glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(-4, 1, 2)), 0.7, glm::dvec3(0, 1, 0));
+  d.root = crowdskin::Mat4::from(glm::rotate(glm::translate(glm::dmat4(1.0), glm::dvec3(-4, 1, 2)), 0.7, glm::dvec3(0, 1, 0)));
   d.clip = 1 - d.clip;
   d.time_offset = 0.05;
   d.speed = 1.7;
@@ -475,7 +477,7 @@ TEST(Service, SetInstanceChangesItFromTheNextFrame) {
   svc.finish();
   EXPECT_LT(dlb_error(svc, 5, d, 2.6), 1e-4);
   EXPECT_LT(dlb_error(svc, 6, crowd_member(ch, 6), 2.6), 1e-4);
-  d.character = svc.add_character(walker());
+  d.character = crowdskin::add_character(svc, walker());
   EXPECT_THROW(svc.set_instance(5, d), std::invalid_argument);  // the character stays
   d.character = ch;
   d.clip = 7;

@@ -1,0 +1,41 @@
+// The Service as the library's own tools and tests use it: the public interface
+// (include/crowdskin/crowdskin.h) plus the entries that take internal types (a character already in
+// memory, the full device description) and conversions between the public matrices and GLM's.
+#pragma once
+
+#include "asset/character.h"
+#include "cl/devices.h"
+#include "crowdskin/crowdskin.h"
+
+#include <glm/glm.hpp>
+
+namespace crowdskin {
+
+struct ServiceAccess {
+  // add_character(model) for a character already loaded (or generated).
+  static int add_character(Service& s, cs::asset::Character c);
+  static const cs::cl::DeviceInfo& device(const Service& s);
+};
+
+inline int add_character(Service& s, cs::asset::Character c) { return ServiceAccess::add_character(s, std::move(c)); }
+
+inline glm::dmat4 to_glm(const Mat4& a) {
+  glm::dmat4 r;
+  for (int c = 0; c < 4; ++c)
+    for (int k = 0; k < 4; ++k) r[c][k] = a.m[4 * c + k];
+  return r;
+}
+inline glm::dmat3 to_glm(const Mat3& a) {
+  glm::dmat3 r;
+  for (int c = 0; c < 3; ++c)
+    for (int k = 0; k < 3; ++k) r[c][k] = a.m[3 * c + k];
+  return r;
+}
+inline std::vector<Mat3> to_mat3s(const std::vector<glm::dmat3>& v) {
+  std::vector<Mat3> r;
+  r.reserve(v.size());
+  for (const auto& m : v) r.push_back(Mat3::from(m));
+  return r;
+}
+
+}  // namespace crowdskin

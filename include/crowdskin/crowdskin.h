@@ -1,0 +1,271 @@
+// crowdskin: skin crowds of animated characters on an OpenCL device every frame.
+//
+//   #include <crowdskin/crowdskin.h>
+//
+//   crowdskin::Service svc;                                      // the first CPU device (PoCL)
+//   const int walker = svc.add_character(crowdskin::default_model());  // or a .glb / .gltf path
+//   for (int i = 0; i < 1000; ++i) {
+//     crowdskin::InstanceDesc d;
+//     d.character = walker;
+//     d.time_offset = i * 0.1;
+//     d.root = crowdskin::Mat4::translation(i % 25, 0, i / 25);
+//     svc.add_instance(d);
+//   }
+//   for (;;) {
+//     svc.advance(1.0 / 60);
+//     svc.skin();                      // asynchronous: poses, uploads and kernels enqueued
+//     const float* v = svc.vertices(42);  // waits for that instance's batch; mapped, not copied
+//     // ...or hand svc.outputs() (a cl_mem and a cl_event per batch) to the renderer
+//   }
+//
+// This header is the whole public interface: C++17, the standard library and nothing else (no
+// OpenCL, GLM or crowdskin header; the OpenCL handles are declared below as CL/cl.h declares them).
+// Link crowdskin::crowdskin (CMake: find_package(crowdskin CONFIG)) or `pkg-config crowdskin`.
+//
+// Output: per instance, its vertices in the mesh's order, each position xyz, normal xyz (and tangent
+// xyzw with ServiceOptions::tangents), float32, in world space (the instance's root transform
+// applied). ServiceOptions::format picks a smaller vertex: Format::kOct16 (float32 position,
+// octahedral snorm16 normal, 16 bytes) or Format::kF16 (half position and normal, 12 bytes; half
+// keeps 11 bits, so place crowds near the origin or camera), neither with tangents; decode_vertex()
+// reads any of them back. With Layout::kVertexMajor the batch buffers hold lanes of 16 instances
+// instead and vertices() is not available.
+//
+// Errors: calls with bad arguments throw std::invalid_argument (an unknown character or clip, a
+// span too short) or std::out_of_range (an unknown or removed instance id), with a message naming
+// the call, the id and what is wrong; OpenCL failures throw std::runtime_error naming the OpenCL
+// error. Nothing is clamped silently.
+//
+// Thread-safety: a Service is not thread-safe; call it from one thread (pose evaluation inside
+// skin() uses the Service's own worker threads). Pointers from vertices() / previous_vertices() and
+// the buffers in outputs() stay valid until the next skin() (previous_*: until the one after).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>  // what the calls throw
+#include <string>
+#include <vector>
+
+// The OpenCL handles, exactly as CL/cl.h declares them (repeating a typedef is allowed in C++).
+typedef struct _cl_context* cl_context;
+typedef struct _cl_command_queue* cl_command_queue;
+typedef struct _cl_mem* cl_mem;
+typedef struct _cl_event* cl_event;
+
+namespace crowdskin {
+
+// The library's version, "MAJOR.MINOR.PATCH" (the CMake project's version).
+const char* version();
+// Where the bundled characters are: $CROWDSKIN_ASSETS if set, else share/crowdskin/assets under the
+// installed prefix, else the source tree's assets/ (a build that is not installed).
+std::string assets_dir();
+// The bundled default character (a walking crowd character with one clip), a .glb path.
+std::string default_model();
+
+// Skinning methods (Kavan et al. 2008): linear blend skinning, dual quaternion linear blending with
+// per-vertex antipodality, with signs precomputed against the parent joint, and two-phase DLB with
+// per-instance proportion scales (InstanceDesc::proportions).
+enum class Method : int { kLbs, kDlb, kDlbPrecomputed, kDlbScale };
+// Output layouts: each instance's vertices contiguous (what engines want), or lanes of 16 instances.
+enum class Layout : int { kInstanceMajor = 0, kVertexMajor = 1 };
+// Output vertex formats (see the top of this file).
+enum class Format : int { kF32 = 0, kOct16 = 1, kF16 = 2 };
+// How the dual quaternion methods carry a rig's scale, cheapest first: none, one scale every joint
+// shares, uniform scales per joint, any scale or shear (two-phase).
+enum class ScalePath : int { kRigid = 0, kShared = 1, kUniform = 2, kGeneral = 3 };
+
+// "lbs", "dlb", "dlb-precomputed", "dlb-scale": the names the command line uses.
+const char* to_string(Method m);
+
+// A 4x4 affine transform in double precision, column-major (m[4 * column + row]), as GLM, glTF and
+// OpenGL store it; the identity by default.
+struct Mat4 {
+  double m[16]{1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  static Mat4 translation(double x, double y, double z) {
+    Mat4 t;
+    t.m[12] = x;
+    t.m[13] = y;
+    t.m[14] = z;
+    return t;
+  }
+  // From any matrix type indexed a[column][row] (glm::mat4, glm::dmat4, ...).
+  template <class M> static Mat4 from(const M& a) {
+    Mat4 t;
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r) t.m[4 * c + r] = double(a[c][r]);
+    return t;
+  }
+};
+// A 3x3 linear transform, column-major (m[3 * column + row]); the identity by default.
+struct Mat3 {
+  double m[9]{1, 0, 0, 0, 1, 0, 0, 0, 1};
+  static Mat3 scale(double x, double y, double z) {
+    Mat3 t;
+    t.m[0] = x;
+    t.m[4] = y;
+    t.m[8] = z;
+    return t;
+  }
+  template <class M> static Mat3 from(const M& a) {
+    Mat3 t;
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) t.m[3 * c + r] = double(a[c][r]);
+    return t;
+  }
+};
+
+// Axis-aligned bounds of skinned positions.
+struct Bounds {
+  float min[3]{0, 0, 0}, max[3]{0, 0, 0};
+};
+
+// One output vertex read back from its words in any Format.
+struct Vertex {
+  float position[3]{0, 0, 0}, normal[3]{0, 0, 0};
+};
+Vertex decode_vertex(Format f, const float* words);
+
+// The OpenCL device a Service runs on.
+struct DeviceInfo {
+  std::string name, vendor, type;  // type: "CPU", "GPU", "ACCELERATOR", ...
+  std::string version;             // CL_DEVICE_VERSION
+  std::uint32_t compute_units{0};
+  std::uint64_t global_mem_bytes{0};
+  bool host_unified_memory{false};  // shares host memory (CPU devices): outputs are mapped in place
+};
+
+struct ServiceOptions {
+  std::string device;             // selector (see `crowdskin devices`); ignored for interop
+  // Several devices: the instances of each character are split between them in proportion to their
+  // measured throughput (rebalanced after the first frames). Overrides `device` when not empty.
+  std::vector<std::string> devices;
+  std::size_t memory_cap{0};      // bytes for all device buffers; 0: memory_share of the device's global memory
+  double memory_share{0.75};      // per device, when memory_cap is 0 (Services side by side split it)
+  unsigned threads{0};            // pose evaluation threads; 0: std::thread::hardware_concurrency()
+  bool tangents{false};           // also skin tangents (characters must have them)
+  bool keep_previous{false};      // keep the previous frame's output (motion vectors)
+  Layout layout{Layout::kInstanceMajor};
+  Format format{Format::kF32};    // vertex format of the output (f32 only with tangents)
+  std::uint32_t max_batch{0};     // cap on instances per batch (0: as large as memory allows)
+};
+
+// One instance of a character: what it plays and where it stands.
+struct InstanceDesc {
+  int character{0};
+  int clip{0};                    // -1: the rest pose; a clip the character does not have is an error
+  double time_offset{0};          // seconds added to the service time
+  double speed{1};                // playback speed
+  bool loop{true};                // loop the clip, else clamp at its ends
+  Mat4 root;                      // world placement
+  std::vector<Mat3> proportions;  // per joint local scale (Method::kDlbScale); empty: none
+};
+
+struct FrameStats {
+  double pose_ms{0};    // host time evaluating poses and writing palettes
+  double kernel_ms{0};  // device time of the frame's kernels (profiling events)
+  double wall_ms{0};    // skin() until every batch is done (set by finish())
+  std::size_t batches{0};
+};
+
+// One batch of a frame's results.
+struct BatchOutput {
+  int character{0};
+  std::vector<int> instances;  // instance ids, in the buffer's order
+  cl_mem buffer{nullptr};      // the batch's output (owned by the Service)
+  cl_event done{nullptr};      // completes when the kernel has written it
+};
+
+class Service {
+ public:
+  explicit Service(const ServiceOptions& options = {});
+  // Interop: run on the caller's context and (in-order) queue.
+  Service(cl_context context, cl_command_queue queue, const ServiceOptions& options = {});
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  // Loads a character (a .glb / .gltf file, or "synthetic:V,J,K": V vertices, J joints, K influences)
+  // and returns its id. Throws std::runtime_error naming the file and the element for a bad model.
+  int add_character(const std::string& model);
+  // Floats between consecutive instances of `character` in the (instance-major) output: its vertex
+  // count times stream_floats(), rounded up to an odd number of 16-float (64-byte) lines: every
+  // instance 64-byte aligned, and the kernels' 16 interleaved store streams off the same banks.
+  std::size_t instance_stride(int character) const;
+  // Have the kernels write `character`'s results into caller memory: its k-th instance (in the order
+  // added) at memory + k * instance_stride(character). `memory` must be 64-byte aligned, hold
+  // instances x instance_stride floats and stay valid while the Service uses it. On devices that
+  // share host memory (PoCL) the kernels write there directly (no copy); after finish() the memory
+  // holds the frame. Not with keep_previous or the vertex-major layout. nullptr goes back to the
+  // Service's own buffers. Throws std::invalid_argument.
+  void set_output_memory(int character, float* memory, std::size_t floats);
+  // Returns the instance id; throws std::invalid_argument for an unknown character or clip, or
+  // proportions of another joint count.
+  int add_instance(const InstanceDesc& d);
+  // Removes an instance: its id is never given again, the other ids stay, and the next skin()
+  // repacks its character's batches (results of the removed frame are not readable until then).
+  // Throws std::out_of_range for an id that does not exist or was removed, std::invalid_argument
+  // while its character writes into caller memory (set_output_memory).
+  void remove_instance(int id);
+  // Changes an instance from the next skin() on: root, clip, time offset, speed, loop, proportions
+  // (the character stays). Throws as add_instance, and std::out_of_range for an unknown id.
+  void set_instance(int id, const InstanceDesc& d);
+  const InstanceDesc& instance(int id) const;  // as added or last set
+  std::size_t instance_count() const;          // instances added and not removed
+  std::uint32_t vertex_count(int character) const;
+  std::uint32_t joint_count(int character) const;      // palette joints (the skin's joints, in order)
+  std::vector<std::string> clip_names(int character) const;  // its clips, by index
+  std::uint32_t stream_floats() const;                 // floats per output vertex
+
+  void set_time(double t);
+  void advance(double dt);
+  double time() const;
+
+  // The method skin() uses for a character (each character has its own; kDlb until set). Changing
+  // it replans that character's buffers at the next skin().
+  void set_method(int character, Method method);
+  Method method(int character) const;
+
+  // Evaluates every instance at time(), uploads the palettes and enqueues the kernels, each
+  // character with its method, overlapping the host work of one batch with the kernels of the
+  // previous one. Returns without waiting.
+  FrameStats skin();
+  // set_method(c, method) for every character, then skin().
+  FrameStats skin(Method method);
+  // Waits for the frame and completes its stats (kernel and wall time).
+  FrameStats finish();
+
+  const std::vector<BatchOutput>& outputs() const;
+  const float* vertices(int instance);           // waits for the instance's batch
+  const float* previous_vertices(int instance);  // needs keep_previous; nullptr before the second frame
+  Bounds bounds(int instance);                   // of the skinned positions (waits)
+
+  DeviceInfo device() const;  // the first device
+  // Per device: its name, the instances it skinned in the last frame and its measured throughput.
+  struct DeviceShare {
+    std::string name;
+    std::size_t instances{0};
+    double vertices_per_s{0};
+  };
+  std::vector<DeviceShare> device_shares() const;
+  // How the instances were packed into batches in the last frame (per character: batch sizes), and
+  // how many times an allocation failure made the Service halve its batches.
+  std::vector<std::vector<std::uint32_t>> batch_sizes() const;
+  int allocation_retries() const;
+  // How the dual quaternion methods treated each character's scale in the last frame: the most
+  // general path of its batches and why (the joint that decided it), and the first joint whose
+  // matrix was singular (a zero scale; "" if none). LBS: kRigid, "lbs".
+  struct ScaleReport {
+    ScalePath path{ScalePath::kRigid};
+    std::string reason;
+    std::string singular_joint;
+  };
+  std::vector<ScaleReport> scale_paths() const;
+
+ private:
+  friend struct ServiceAccess;  // the library's own tools and tests (not part of this interface)
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace crowdskin

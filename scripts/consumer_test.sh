@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Builds and runs tests/consumer/ the ways an engine takes crowdskin in. Usage:
+#   scripts/consumer_test.sh install BUILD_DIR       install BUILD_DIR into a temporary prefix; build the
+#                                                    consumer with find_package and with pkg-config; run
+#                                                    both and the installed command
+#   scripts/consumer_test.sh subdirectory BUILD_DIR  the consumer with add_subdirectory(<source tree>)
+set -euo pipefail
+mode=$1
+build=$(cd "$2" && pwd)
+src=$(cd "$(dirname "$0")/.." && pwd)
+work="$build/consumer-$mode"
+rm -rf "$work"
+mkdir -p "$work"
+jobs=$(nproc)
+case "$mode" in
+  install)
+    prefix="$work/prefix"
+    cmake --install "$build" --prefix "$prefix" >"$work/install.log"
+    echo "installed into $prefix:"
+    (cd "$prefix" && find . -type f -o -type l | sort | sed 's/^/  /')
+    # Nothing internal is installed: the public header only.
+    if [ "$(cd "$prefix/include" && find . -type f | sort)" != "./crowdskin/crowdskin.h" ]; then
+      echo "FAIL: headers other than crowdskin/crowdskin.h were installed"; exit 1
+    fi
+    cmake -S "$src/tests/consumer" -B "$work/cmake" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE=Release >"$work/configure.log"
+    cmake --build "$work/cmake" -j"$jobs" >"$work/build.log"
+    echo "find_package consumer:"
+    "$work/cmake/consumer" "$prefix"
+    pc_dir=$(dirname "$(find "$prefix" -name crowdskin.pc)")
+    flags=$(PKG_CONFIG_PATH="$pc_dir" pkg-config --cflags --libs crowdskin)
+    libdir=$(PKG_CONFIG_PATH="$pc_dir" pkg-config --variable=libdir crowdskin)
+    echo "pkg-config crowdskin: $flags (version $(PKG_CONFIG_PATH="$pc_dir" pkg-config --modversion crowdskin))"
+    c++ -std=c++17 -Wall -Wextra -Werror "$src/tests/consumer/main.cpp" $flags -Wl,-rpath,"$libdir" -o "$work/consumer_pc"
+    echo "pkg-config consumer:"
+    "$work/consumer_pc" "$prefix"
+    echo "installed command:"
+    "$prefix/bin/crowdskin" --version
+    "$prefix/bin/crowdskin" inspect | head -3
+    ;;
+  subdirectory)
+    cmake -S "$src/tests/consumer" -B "$work/cmake" -DCROWDSKIN_SOURCE="$src" -DCMAKE_BUILD_TYPE=Release >"$work/configure.log"
+    # crowdskin is not the top-level project: no tests, benchmarks or examples among its targets.
+    if cmake --build "$work/cmake" --target help | grep -E "crowdskin_tests|crowdskin_bench|crowd_example"; then
+      echo "FAIL: add_subdirectory brought in crowdskin's tests, benchmarks or examples"; exit 1
+    fi
+    cmake --build "$work/cmake" --target consumer -j"$jobs" >"$work/build.log"
+    echo "add_subdirectory consumer:"
+    "$work/cmake/consumer"
+    ;;
+  *)
+    echo "usage: $0 install|subdirectory BUILD_DIR" >&2; exit 2 ;;
+esac
+rm -rf "$work"
