@@ -72,6 +72,7 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/asset/gltf_export.cpp
   host/asset/generate.cpp
   host/asset/scaled_rigs.cpp
+  host/asset/lod.cpp
   host/asset/synthetic.cpp
   # ref: the double-precision CPU reference
   host/ref/mesh.cpp

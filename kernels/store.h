@@ -54,7 +54,7 @@ CS_INLINE lf pack_half2(lf a, lf b) {
 }
 #endif
 
-CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw, uint vl CS_TILE_PARAM) {
+CS_INLINE void store(global float* out, const size_t* row, const cs_skin_params prm, uint v, uint i0, v3 p, v3 n, v3 t, lf tw, uint vl CS_TILE_PARAM) {
   lf s[CS_STREAM_FLOATS_TANGENTS];
   s[0] = p.x;
   s[1] = p.y;
@@ -87,7 +87,7 @@ CS_INLINE void store(global float* out, const cs_skin_params prm, uint v, uint i
   for (uint k = 0; k < CS_S; ++k) CS_VSTORE(s[k], 0, tmp + k * CS_VEC);
   const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
   for (uint l = 0; l < lanes; ++l) {
-    global float* o = out + (size_t)(i0 + l) * prm.instance_stride + (size_t)v * CS_S;
+    global float* o = out + row[l] + (size_t)v * CS_S;
     for (uint k = 0; k < CS_S; ++k) o[k] = tmp[k * CS_VEC + l];
   }
 #endif
@@ -150,9 +150,9 @@ CS_INLINE void transpose(lf* r) {
 #define CS_UNPCK_HI_PS 2, 10, 3, 11, 6, 14, 7, 15
 #define CS_UNPCK_LO_PD 0, 1, 8, 9, 4, 5, 12, 13
 #define CS_UNPCK_HI_PD 2, 3, 10, 11, 6, 7, 14, 15
-CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
+CS_INLINE void flush_group(global float* out, const size_t* row, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
   const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
-  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S + g * 16;
+  global float* base = out + (size_t)v_begin * CS_S + g * 16;
   const float* t = (const float*)(tile + g * 16); /* row q (staged value q of the group), lane l: t[q * CS_VEC + l] */
   _Pragma("unroll") for (int a = 0; a < CS_VEC; a += 4) {
     float8 o[2][4]; /* o[h][i]: lane a + i, values 8h..8h+7 */
@@ -168,7 +168,7 @@ CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0,
       o[h][3] = __builtin_shufflevector(u1, u3, CS_UNPCK_HI_PD);
     }
     _Pragma("unroll") for (int i = 0; i < 4; ++i) if (a + i < lanes) {
-      global float8* p = (global float8*)(base + (size_t)(a + i) * prm.instance_stride);
+      global float8* p = (global float8*)(base + row[a + i]);
       __builtin_nontemporal_store(o[0][i], p);
       __builtin_nontemporal_store(o[1][i], p + 1);
     }
@@ -179,14 +179,14 @@ CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0,
  * transpose (two 8 x 8 ones for float8), then one whole 64-byte line to each instance (the two
  * halves back to back for float8: whole lines stream faster than halves). Aligned:
  * instance_stride and v_begin * S (v_begin a multiple of CS_TILE_VERTICES) are multiples of 16. */
-CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
+CS_INLINE void flush_group(global float* out, const size_t* row, const cs_skin_params prm, uint i0, uint v_begin, uint g, const lf* tile) {
   const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
-  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S + g * 16;
+  global float* base = out + (size_t)v_begin * CS_S + g * 16;
   lf r[16];
   _Pragma("unroll") for (int q = 0; q < 16; ++q) r[q] = tile[g * 16 + q];
   _Pragma("unroll") for (int h = 0; h < 16; h += CS_VEC) transpose(r + h);
   _Pragma("unroll") for (uint l = 0; l < CS_VEC; ++l) if (l < lanes) {
-    _Pragma("unroll") for (int h = 0; h < 16; h += CS_VEC) store_stream(r[h + l], base + (size_t)l * prm.instance_stride + h);
+    _Pragma("unroll") for (int h = 0; h < 16; h += CS_VEC) store_stream(r[h + l], base + row[l] + h);
   }
 }
 #endif
@@ -194,14 +194,14 @@ CS_INLINE void flush_group(global float* out, const cs_skin_params prm, uint i0,
 #if CS_TILED
 /* Writes the values of a tile of v_end - v_begin vertices from group g on, value by value: what a
  * short tile (the last of a work-item's range) leaves after its whole groups; nothing for a full one. */
-CS_INLINE void flush_rest(global float* out, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, uint g, const lf* tile) {
+CS_INLINE void flush_rest(global float* out, const size_t* row, const cs_skin_params prm, uint i0, uint v_begin, uint v_end, uint g, const lf* tile) {
   const uint n = (v_end - v_begin) * CS_S;
   const uint lanes = min((uint)CS_VEC, prm.instance_count - i0);
-  global float* base = out + (size_t)i0 * prm.instance_stride + (size_t)v_begin * CS_S;
+  global float* base = out + (size_t)v_begin * CS_S;
   for (uint f = g * 16; f < n; ++f) {
     float tmp[CS_VEC];
     CS_VSTORE(tile[f], 0, tmp);
-    for (uint l = 0; l < lanes; ++l) base[(size_t)l * prm.instance_stride + f] = tmp[l];
+    for (uint l = 0; l < lanes; ++l) base[row[l] + f] = tmp[l];
   }
 }
 #endif

@@ -68,8 +68,23 @@ glm::dvec3 elongate(const glm::dmat4& a, const glm::dmat3& s, const glm::dvec3& 
 void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method, const anim::TwoPhaseBind* bind_in,
                     std::vector<glm::dmat4>& out, ProportionSplit* split) {
   thread_local anim::Pose pose;  // reused: a crowd calls this per instance per frame
-  anim::evaluate(c, spec.clip, spec.time(t), spec.wrap, pose, true);
   const std::size_t n = c.joints.size();
+  if (spec.fed && !spec.fed->model.empty()) {
+    // The engine's model-space joint matrices: the joint nodes' model matrices (all that is read
+    // below), and the skinning matrices G_j IBM_j.
+    pose.model.resize(c.nodes.size());
+    pose.skinning.resize(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      pose.model[std::size_t(c.joints[j].node)] = spec.fed->model[j];
+      pose.skinning[j] = dq::affine_mul(spec.fed->model[j], c.joints[j].inverse_bind);
+    }
+  } else {
+    pose_locals(c, spec, t, pose.locals);
+    pose.model.resize(c.nodes.size());
+    asset::local_to_model(c, pose.locals, pose.model);
+    pose.skinning.resize(n);
+    skinning_matrices(c, pose.model, pose.skinning);
+  }
   out.resize(n);
   const bool proportions = method == skin::Method::kDlbScale && !spec.proportion.empty();
   if (!proportions) {
@@ -116,6 +131,53 @@ void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double 
   }
 }
 
+void pose_locals(const asset::Character& c, const InstanceSpec& spec, double t, std::vector<asset::Trs>& out) {
+  if (spec.fed && !spec.fed->locals.empty()) {
+    out.resize(c.nodes.size());
+    for (std::size_t n = 0; n < c.nodes.size(); ++n) out[n] = c.nodes[n].rest;
+    for (std::size_t j = 0; j < c.joints.size(); ++j) out[std::size_t(c.joints[j].node)] = spec.fed->locals[j];
+    return;
+  }
+  if (spec.layers.empty()) {
+    anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, out);
+    return;
+  }
+  const std::size_t nodes = c.nodes.size();
+  thread_local std::vector<asset::Trs> layer;
+  thread_local std::vector<double> total;
+  thread_local std::vector<int> joint_of;  // node -> palette joint, -1 for the other nodes
+  joint_of.assign(nodes, -1);
+  for (std::size_t j = 0; j < c.joints.size(); ++j) joint_of[std::size_t(c.joints[j].node)] = int(j);
+  out.assign(nodes, asset::Trs{glm::dvec3(0.0), glm::dquat(0.0, 0.0, 0.0, 0.0), glm::dvec3(0.0)});
+  total.assign(nodes, 0.0);
+  for (const ClipLayer& l : spec.layers) {
+    if (!(l.weight > 0)) continue;
+    anim::sample_locals(c, l.clip, l.time(t), l.wrap, layer);
+    for (std::size_t n = 0; n < nodes; ++n) {
+      const double w = l.weight * (l.joint_weights.empty() || joint_of[n] < 0 ? 1.0 : l.joint_weights[std::size_t(joint_of[n])]);
+      if (!(w > 0)) continue;
+      asset::Trs& o = out[n];
+      const asset::Trs& a = layer[n];
+      o.translation += w * a.translation;
+      o.scale += w * a.scale;
+      const double d = glm::dot(o.rotation, a.rotation);
+      o.rotation = o.rotation + (d < 0 ? -w : w) * a.rotation;
+      total[n] += w;
+    }
+  }
+  for (std::size_t n = 0; n < nodes; ++n) {
+    asset::Trs& o = out[n];
+    const double len = glm::length(o.rotation);
+    if (!(total[n] > 0) || !(len > 0)) {
+      o = c.nodes[n].rest;
+      continue;
+    }
+    o.translation /= total[n];
+    o.scale /= total[n];
+    o.rotation = o.rotation / len;
+  }
+}
+
 void instance_palette(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method,
                       const anim::TwoPhaseBind* bind, skin::InstancePalette& p) {
   p.matrices.clear();
@@ -136,8 +198,9 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
     // rotation-translation pairs without matrices.
     const auto root = spec.root == glm::dmat4(1.0) ? dq::FromMatrix<double>{dq::identity<double>(), {}}
                                                    : dq::from_rigid_matrix(spec.root, anim::kRigidTolerance);
-    if (root.dq) anim::sample_locals(c, spec.clip, spec.time(t), spec.wrap, locals);
-    if (root.dq && anim::rigid_dq_skinning(c, locals, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
+    const bool fed_model = spec.fed && !spec.fed->model.empty();
+    if (root.dq && !fed_model) pose_locals(c, spec, t, locals);
+    if (root.dq && !fed_model && anim::rigid_dq_skinning(c, locals, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
       dlb_signs();
       return;
     }

@@ -7,10 +7,31 @@
 #include "skin/palette.h"
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace cs::anim {
+
+// One clip of a blend: sampled at time_offset + speed * t, weighted by weight times the joint's
+// entry of joint_weights (per palette joint, in [0, 1]; empty: 1 for every joint).
+struct ClipLayer {
+  int clip{-1};
+  double weight{1};
+  double time_offset{0};
+  double speed{1};
+  asset::Wrap wrap{asset::Wrap::kLoop};
+  std::vector<double> joint_weights;
+  double time(double t) const { return time_offset + speed * t; }
+};
+
+// A pose the engine computed (its own animation system): per palette joint, either the joint's
+// model-space matrix G_j (skinning matrix root G_j IBM_j), or its local transform (the other nodes
+// keep their rest transforms).
+struct FedPose {
+  std::vector<glm::dmat4> model;
+  std::vector<asset::Trs> locals;
+};
 
 struct InstanceSpec {
   int clip{-1};          // -1: the rest pose
@@ -19,8 +40,20 @@ struct InstanceSpec {
   asset::Wrap wrap{asset::Wrap::kLoop};
   std::vector<glm::dmat3> proportion;  // per palette joint local scale S_j (two-phase); empty: none
   glm::dmat4 root{1.0};                // placement of the instance in the world (applied to every joint)
+  // Not empty: the instance plays these clips blended in local space (pose_locals) instead of `clip`.
+  std::vector<ClipLayer> layers;
+  // Set: the engine's pose instead of any clip (shared: the Service keeps it between frames).
+  std::shared_ptr<const FedPose> fed;
   double time(double t) const { return time_offset + speed * t; }
 };
+
+// The local transform of every node of an instance at time t, without an engine-fed model pose:
+// its clip sampled, the engine's joint locals over the rest pose, or its layers blended as
+// ozz-animation's BlendingJob does: per node, with each layer's weight w_i (times its joint weight),
+// translation and scale are the w-weighted means, the rotation the normalised w-weighted sum of the
+// quaternions, each flipped to the hemisphere of the sum so far (the shortest path); a node whose
+// weights sum to 0 keeps its rest transform.
+void pose_locals(const asset::Character& c, const InstanceSpec& spec, double t, std::vector<asset::Trs>& out);
 
 // `n` instances with clips cycling through the character's clips, seeded random time offsets within
 // the clip and speeds in [0.8, 1.25]; with `proportions`, about a third of the joints get a random

@@ -3,6 +3,7 @@
 #include "anim/crowd.h"
 #include "asset/generate.h"
 #include "asset/gltf_import.h"
+#include "asset/lod.h"
 #include "cl/errors.h"
 #include "cl/runtime.h"
 #include "engine/thread_pool.h"
@@ -13,11 +14,11 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
-#include <mutex>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <mutex>
 #include <numeric>
 #include <stdexcept>
 
@@ -34,7 +35,7 @@ bool is_allocation_failure(int err) {
 
 struct Service::Impl {
   struct BatchBuffers {
-    cs::sched::Batch plan;
+    cs::sched::Batch plan;  // a range of the character's instances (rows first .. first + count)
     int dev{0};
     ::cl::Buffer palette[2];
     // Devices that share host memory: palette[s] is mapped and written in place, no copy. Others: the
@@ -42,22 +43,55 @@ struct Service::Impl {
     bool mapped_palette{false};
     std::vector<float> staging[2];
     ::cl::Event written[2];
+    // The output row of each palette lane (the batch's instances skinned this frame), per set; sent
+    // only when it changes.
+    ::cl::Buffer rows[2];
+    std::vector<std::uint32_t> rows_sent[2];
+    ::cl::Event rows_written[2];
     ::cl::Buffer out[2];
     ::cl::Event done[2];
+    int ran_frame{-1};          // the frame whose kernel last ran on this batch
+    std::uint32_t ran_count{0}; // and the instances it skinned
     float* mapped[2]{nullptr, nullptr};
     cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};  // the last frame's (tried first)
     cs::skin::InstancePalette decided;                        // the palette that set it (its report)
   };
-  struct Character {
-    cs::asset::Character data;
+  // One LOD of a character: its mesh on each device and its batches.
+  struct Mesh {
     std::vector<std::unique_ptr<cs::skin::Skinner>> skinners;  // one per device
-    std::vector<int> instances;
     std::vector<BatchBuffers> batches;
-    cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
     float* user_out{nullptr};  // caller memory for the output (set_output_memory)
     std::size_t user_floats{0};
+    std::uint32_t vertex_count() const { return skinners[0]->vertex_count(); }
+  };
+  struct Character {
+    cs::asset::Character data;  // LOD 0's: the skeleton, the clips and LOD 0's mesh
+    std::vector<Mesh> meshes;   // LOD 0, 1, ...
+    std::vector<double> lod_distances;
+    std::vector<int> instances;
+    cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
     Method method{Method::kDlb};          // what skin() uses for it
     Method planned_method{Method::kDlb};  // what its batches were planned for
+  };
+  struct Fade {
+    bool active{false};
+    std::vector<ClipLayer> from;
+    ClipLayer to;
+    double start{0}, duration{1};
+  };
+  struct Instance {
+    InstanceDesc desc;
+    cs::anim::InstanceSpec spec;
+    int character{-1};       // -1: removed
+    std::uint32_t slot{0};   // index in its character's instance list (its row)
+    bool visible{true};
+    int lod_pin{-1};
+    int lod{0};              // this frame's
+    int last_lod{-1};        // the LOD its output is at; -1: never skinned since the plan
+    double last_time{0};     // the service time it was last skinned at
+    int written[2]{-1, -1};  // per output set: the frame that last wrote its row (-1: none)
+    Fade fade;
+    std::shared_ptr<const cs::anim::FedPose> fed;
   };
 
   Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
@@ -75,11 +109,10 @@ struct Service::Impl {
   std::vector<std::unique_ptr<cs::cl::Runtime>> rts;
   cs::engine::ThreadPool pool;
   std::vector<Character> chars;
-  std::vector<InstanceDesc> inst;
-  std::vector<cs::anim::InstanceSpec> spec;
-  std::vector<std::pair<int, std::uint32_t>> where;  // instance -> (character, index within its list); character -1: removed
-  bool repacked{false};                               // an instance was removed since the last skin()
+  std::vector<Instance> inst;
+  bool repacked{false};  // an instance was removed since the last skin()
   double t{0};
+  glm::dvec3 camera{0.0};
   bool planned{false};
   int frame{-1};  // frames skinned since the last plan - 1; buffer set = frame & 1
   std::vector<BatchOutput> outputs;
@@ -104,14 +137,20 @@ struct Service::Impl {
     return ::cl::Buffer(rts[std::size_t(dev)]->context(), flags | CL_MEM_ALLOC_HOST_PTR, bytes);
   }
 
-  void unmap_all() {
+  template <class F> void each_batch(F f) {
     for (auto& c : chars)
-      for (auto& b : c.batches)
-        for (int s = 0; s < 2; ++s)
-          if (b.mapped[s]) {
-            queue(b.dev).enqueueUnmapMemObject(b.out[s], b.mapped[s]);
-            b.mapped[s] = nullptr;
-          }
+      for (auto& m : c.meshes)
+        for (auto& b : m.batches) f(c, m, b);
+  }
+
+  void unmap_all() {
+    each_batch([&](Character&, Mesh&, BatchBuffers& b) {
+      for (int s = 0; s < 2; ++s)
+        if (b.mapped[s]) {
+          queue(b.dev).enqueueUnmapMemObject(b.out[s], b.mapped[s]);
+          b.mapped[s] = nullptr;
+        }
+    });
   }
 
   // Splits n instances between the devices by weight: contiguous ranges, multiples of 16 but the last.
@@ -128,59 +167,70 @@ struct Service::Impl {
     return parts;
   }
 
-  // Plans every character's batches for its method (the palette sizes depend on it).
+  // Plans every character's batches for its method (the palette sizes depend on it), at every LOD: a
+  // row for each instance in each LOD's buffers, so that an instance keeps its rows while it is
+  // invisible or at another LOD.
   void plan() {
     unmap_all();
     for (auto& r : rts) r->queue().finish();
-    // Each character's share of the memory budget, by what its buffers need.
-    std::vector<std::uint64_t> need(chars.size());
+    // Each mesh's share of the memory budget, by what its buffers need.
+    std::vector<std::vector<std::uint64_t>> need(chars.size());
     std::uint64_t need_total = 0;
     for (std::size_t k = 0; k < chars.size(); ++k) {
       const auto& c = chars[k];
-      need[k] = std::uint64_t(c.instances.size()) *
-                (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) + std::uint64_t(c.skinners[0]->vertex_count()) * stream_floats()) * 4;
-      need_total += need[k];
+      for (const auto& m : c.meshes) {
+        need[k].push_back(std::uint64_t(c.instances.size()) *
+                          (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) +
+                           std::uint64_t(m.vertex_count()) * stream_floats()) *
+                          4);
+        need_total += need[k].back();
+      }
     }
     std::uint32_t limit = opt.max_batch;
     for (;;) {
       try {
         std::fill(share.begin(), share.end(), 0);
+        for (auto& c : chars)
+          for (auto& m : c.meshes) m.batches.clear();
         for (std::size_t d = 0; d < rts.size(); ++d) {
           const std::uint64_t global = rts[d]->info().global_mem_bytes;
           const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : std::uint64_t(double(global) * opt.memory_share);
           for (std::size_t k = 0; k < chars.size(); ++k) {
             auto& c = chars[k];
-            if (d == 0) c.batches.clear();
             const auto parts = split(std::uint32_t(c.instances.size()));
             const std::uint32_t begin = std::accumulate(parts.begin(), parts.begin() + std::ptrdiff_t(d), 0u);
             if (parts[d] == 0) continue;
-            cs::sched::PlanInput in;
-            in.instances = parts[d];
-            in.vertex_count = c.skinners[d]->vertex_count();
-            in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
-            in.stream_floats = stream_floats();
-            in.vertex_major = opt.layout == Layout::kVertexMajor;
-            in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
-            in.budget_bytes = need_total ? std::uint64_t(double(cap) * double(need[k]) / double(need_total)) : cap;
-            in.buffers = 2;
-            in.max_batch = limit;
-            for (auto p : cs::sched::plan_batches(in)) {
-              p.first += begin;
-              BatchBuffers b;
-              b.plan = p;
-              b.dev = int(d);
-              b.mapped_palette = rts[d]->info().host_unified_memory;
-              for (int s = 0; s < 2; ++s) {
-                b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
-                if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+            for (std::size_t l = 0; l < c.meshes.size(); ++l) {
+              auto& m = c.meshes[l];
+              cs::sched::PlanInput in;
+              in.instances = parts[d];
+              in.vertex_count = m.skinners[d]->vertex_count();
+              in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
+              in.stream_floats = stream_floats();
+              in.vertex_major = opt.layout == Layout::kVertexMajor;
+              in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
+              in.budget_bytes = need_total ? std::uint64_t(double(cap) * double(need[k][l]) / double(need_total)) : cap;
+              in.buffers = 2;
+              in.max_batch = limit;
+              for (auto p : cs::sched::plan_batches(in)) {
+                p.first += begin;
+                BatchBuffers b;
+                b.plan = p;
+                b.dev = int(d);
+                b.mapped_palette = rts[d]->info().host_unified_memory;
+                for (int s = 0; s < 2; ++s) {
+                  b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
+                  if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+                  b.rows[s] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_ONLY, std::size_t(p.stride) * sizeof(std::uint32_t));
+                }
+                if (m.user_out) {
+                  float* at = m.user_out + std::size_t(p.first) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
+                  b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
+                } else {
+                  for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
+                }
+                m.batches.push_back(std::move(b));
               }
-              if (c.user_out) {
-                float* at = c.user_out + std::size_t(p.first) * cs::skin::instance_stride(c.skinners[d]->vertex_count(), stream_floats());
-                b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
-              } else {
-                for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
-              }
-              c.batches.push_back(std::move(b));
             }
             share[d] += parts[d];
           }
@@ -189,9 +239,9 @@ struct Service::Impl {
       } catch (const ::cl::Error& e) {
         if (!is_allocation_failure(e.err())) rts[0]->fail(e, "allocating batch buffers");
         std::uint32_t largest = 0;
+        each_batch([&](Character&, Mesh&, BatchBuffers& b) { largest = std::max(largest, b.plan.count); });
         for (auto& c : chars)
-          for (auto& b : c.batches) largest = std::max(largest, b.plan.count);
-        for (auto& c : chars) c.batches.clear();
+          for (auto& m : c.meshes) m.batches.clear();
         const std::uint32_t current = limit ? limit : std::max<std::uint32_t>(largest, CS_LANES * 2);
         if (current <= CS_LANES)
           throw std::runtime_error("allocating batch buffers failed even for " + std::to_string(CS_LANES) + " instances: " +
@@ -202,6 +252,7 @@ struct Service::Impl {
     }
     planned = true;
     for (auto& c : chars) c.planned_method = c.method;
+    for (auto& i : inst) i.written[0] = i.written[1] = -1;  // new buffers: every row is empty
     frame = -1;
   }
 
@@ -212,60 +263,164 @@ struct Service::Impl {
                                   std::to_string(chars.size()) + " characters)");
     return chars[std::size_t(id)];
   }
+  Mesh& mesh(int character_id, int lod, const char* call) {
+    auto& c = character(character_id, call);
+    if (lod < 0 || std::size_t(lod) >= c.meshes.size())
+      throw std::invalid_argument(std::string(call) + ": character " + std::to_string(character_id) + " has no LOD " + std::to_string(lod) +
+                                  " (it has " + std::to_string(c.meshes.size()) + ")");
+    return c.meshes[std::size_t(lod)];
+  }
 
-  // Throws std::out_of_range unless `id` is an instance that was added and not removed.
-  void live_instance(int id, const char* call) const {
+  // The instance `id`, or std::out_of_range unless it was added and not removed.
+  Instance& live(int id, const char* call) {
     if (id < 0 || std::size_t(id) >= inst.size())
       throw std::out_of_range(std::string(call) + ": instance " + std::to_string(id) + " does not exist");
-    if (where[std::size_t(id)].first < 0) throw std::out_of_range(std::string(call) + ": instance " + std::to_string(id) + " was removed");
+    if (inst[std::size_t(id)].character < 0) throw std::out_of_range(std::string(call) + ": instance " + std::to_string(id) + " was removed");
+    return inst[std::size_t(id)];
+  }
+
+  // A clip index of character c, checked; -1 (the rest pose) allowed; clip 0 of a model without
+  // animation is its rest pose (the default of InstanceDesc).
+  static int clip_of(const cs::asset::Character& c, int clip, const char* call) {
+    if (clip < -1 || (clip >= int(c.clips.size()) && !(c.clips.empty() && clip == 0)))
+      throw std::invalid_argument(std::string(call) + ": clip " + std::to_string(clip) + " does not exist (the character has " +
+                                  std::to_string(c.clips.size()) + " clips; -1 is the rest pose)");
+    return c.clips.empty() ? -1 : clip;
   }
 
   // Checks an instance's description against its character; its pose description. Throws
-  // std::invalid_argument for an unknown character or clip, proportions of another joint count, or
-  // a time offset or speed that is not finite.
+  // std::invalid_argument for an unknown character or clip, proportions of another joint count, a
+  // time offset or speed that is not finite, or layers whose weights are not >= 0 with a positive sum
+  // or whose joint weights are not one per joint in [0, 1].
   cs::anim::InstanceSpec spec_of(const InstanceDesc& d, const char* call) {
     const auto& c = character(d.character, call).data;
-    // Clip 0 of a model without animation is its rest pose (the default of InstanceDesc).
-    if (d.clip < -1 || (d.clip >= int(c.clips.size()) && !(c.clips.empty() && d.clip == 0)))
-      throw std::invalid_argument(std::string(call) + ": clip " + std::to_string(d.clip) + " does not exist (the character has " +
-                                  std::to_string(c.clips.size()) + " clips; -1 is the rest pose)");
+    const std::string at = std::string(call) + ": ";
     if (!d.proportions.empty() && d.proportions.size() != c.joints.size())
-      throw std::invalid_argument(std::string(call) + ": " + std::to_string(d.proportions.size()) + " proportion scales for " +
-                                  std::to_string(c.joints.size()) + " joints");
-    if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed))
-      throw std::invalid_argument(std::string(call) + ": time offset and speed must be finite");
+      throw std::invalid_argument(at + std::to_string(d.proportions.size()) + " proportion scales for " + std::to_string(c.joints.size()) +
+                                  " joints");
+    if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed)) throw std::invalid_argument(at + "time offset and speed must be finite");
     cs::anim::InstanceSpec s;
-    s.clip = c.clips.empty() ? -1 : d.clip;
+    s.clip = clip_of(c, d.clip, call);
     s.time_offset = d.time_offset;
     s.speed = d.speed;
     s.wrap = d.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
-    s.proportion.clear();
     for (const auto& m : d.proportions) s.proportion.push_back(to_glm(m));
     s.root = to_glm(d.root);
+    double sum = 0;
+    for (std::size_t k = 0; k < d.layers.size(); ++k) {
+      const ClipLayer& l = d.layers[k];
+      const std::string layer = at + "layer " + std::to_string(k) + ": ";
+      if (!(l.weight >= 0) || !std::isfinite(l.weight))
+        throw std::invalid_argument(layer + "weight " + std::to_string(l.weight) + " (weights must be finite and >= 0)");
+      if (!std::isfinite(l.time_offset) || !std::isfinite(l.speed)) throw std::invalid_argument(layer + "time offset and speed must be finite");
+      if (!l.joint_weights.empty() && l.joint_weights.size() != c.joints.size())
+        throw std::invalid_argument(layer + std::to_string(l.joint_weights.size()) + " joint weights for " + std::to_string(c.joints.size()) +
+                                    " joints");
+      cs::anim::ClipLayer o;
+      o.clip = clip_of(c, l.clip, call);
+      o.weight = l.weight;
+      o.time_offset = l.time_offset;
+      o.speed = l.speed;
+      o.wrap = l.loop ? cs::asset::Wrap::kLoop : cs::asset::Wrap::kClamp;
+      for (std::size_t j = 0; j < l.joint_weights.size(); ++j) {
+        const float w = l.joint_weights[j];
+        if (!(w >= 0.f && w <= 1.f))
+          throw std::invalid_argument(layer + "joint weight " + std::to_string(w) + " of joint '" + cs::asset::joint_name(c, j) +
+                                      "' is not in [0, 1]");
+        o.joint_weights.push_back(double(w));
+      }
+      sum += l.weight;
+      s.layers.push_back(std::move(o));
+    }
+    if (!d.layers.empty() && !(sum > 0))
+      throw std::invalid_argument(at + "the layers' weights sum to " + std::to_string(sum) + " (they must sum to more than 0)");
     return s;
   }
 
-  BatchBuffers& locate(int instance, std::uint32_t* lane) {
-    live_instance(instance, "vertices");
-    if (frame < 0) throw std::logic_error("no frame has been skinned yet");
-    if (repacked) throw std::logic_error("instances were removed since the last frame: call skin() before reading results");
-    auto& c = chars[std::size_t(where[std::size_t(instance)].first)];
-    const std::uint32_t k = where[std::size_t(instance)].second;
-    for (auto& b : c.batches)
-      if (k >= b.plan.first && k < b.plan.first + b.plan.count) {
-        *lane = k - b.plan.first;
-        return b;
-      }
-    throw std::logic_error("instance " + std::to_string(instance) + " is in no batch");
+  // What a fading instance plays at time t: the layers it faded from, weighted by 1 - a, and the
+  // layer it fades to, weighted by a = (t - start) / duration.
+  InstanceDesc fading(const Instance& i, double now) const {
+    InstanceDesc d = i.desc;
+    const double a = std::clamp((now - i.fade.start) / i.fade.duration, 0.0, 1.0);
+    d.layers = i.fade.from;
+    for (auto& l : d.layers) l.weight *= 1 - a;
+    d.layers.push_back(i.fade.to);
+    d.layers.back().weight *= a;
+    if (a <= 0) d.layers.pop_back();  // the sum stays positive at both ends
+    if (a >= 1) d.layers.erase(d.layers.begin(), d.layers.end() - 1);
+    return d;
   }
 
-  const float* map_out(BatchBuffers& b, int s, std::uint32_t vertex_count, std::uint32_t lane) {
+  // The LOD instance i takes this frame: its pin, or the camera distance of its root.
+  int lod_of(const Character& c, const Instance& i) const {
+    if (i.lod_pin >= 0) return i.lod_pin;
+    if (c.meshes.size() < 2) return 0;
+    const glm::dvec3 at(i.desc.root.m[12], i.desc.root.m[13], i.desc.root.m[14]);
+    const double dist = glm::length(at - camera);
+    int l = 0;
+    while (std::size_t(l) < c.lod_distances.size() && dist >= c.lod_distances[std::size_t(l)]) ++l;
+    return l;
+  }
+
+  // The batch of `mesh` that holds instance slot k, and its row there.
+  BatchBuffers& batch_of(Mesh& m, std::uint32_t k, std::uint32_t* row) {
+    for (auto& b : m.batches)
+      if (k >= b.plan.first && k < b.plan.first + b.plan.count) {
+        *row = k - b.plan.first;
+        return b;
+      }
+    throw std::logic_error("instance slot " + std::to_string(k) + " is in no batch");
+  }
+
+  // Instance `id`'s output of the frame written into set `s` (-1: its latest); nullptr for none.
+  const float* output(int id, bool previous) {
+    Instance& i = live(id, previous ? "previous_vertices" : "vertices");
+    if (frame < 0 || repacked)
+      throw std::logic_error(repacked ? "instances were removed since the last frame: call skin() before reading results"
+                                      : "no frame has been skinned yet");
+    if (i.last_lod < 0) throw std::logic_error("instance " + std::to_string(id) + " has not been skinned yet (it has been invisible)");
     if (opt.layout != Layout::kInstanceMajor) throw std::logic_error("vertices() needs the instance-major layout");
+    const int latest = i.written[1] > i.written[0] ? 1 : 0;
+    int s = latest;
+    if (previous) {
+      s = 1 - latest;
+      if (i.written[s] < 0 || i.written[s] != i.written[latest] - 1) return nullptr;
+    }
+    auto& m = chars[std::size_t(i.character)].meshes[std::size_t(i.last_lod)];
+    std::uint32_t row = 0;
+    BatchBuffers& b = batch_of(m, i.slot, &row);
     if (!b.mapped[s]) {
-      b.done[s].wait();
+      if (b.done[s]()) b.done[s].wait();
       b.mapped[s] = static_cast<float*>(queue(b.dev).enqueueMapBuffer(b.out[s], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
     }
-    return b.mapped[s] + std::size_t(lane) * cs::skin::instance_stride(vertex_count, stream_floats());
+    return b.mapped[s] + std::size_t(row) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
+  }
+
+  // Copies an engine pose into the instance, through `element` (the index's values into a FedPose).
+  template <class Fill> void feed(int id, const float* data, std::size_t count, std::size_t stride_bytes, std::size_t floats,
+                                  const char* call, Fill fill) {
+    Instance& i = live(id, call);
+    const auto& c = chars[std::size_t(i.character)].data;
+    const std::string at = std::string(call) + ": instance " + std::to_string(id) + ": ";
+    if (!data) throw std::invalid_argument(at + "no data");
+    if (count < c.joints.size())
+      throw std::invalid_argument(at + "the span holds " + std::to_string(count) + " joints, the character has " + std::to_string(c.joints.size()));
+    const std::size_t stride = stride_bytes ? stride_bytes : floats * sizeof(float);
+    if (stride < floats * sizeof(float) || stride % alignof(float) != 0)
+      throw std::invalid_argument(at + "stride " + std::to_string(stride_bytes) + " bytes is shorter than an element (" +
+                                  std::to_string(floats * sizeof(float)) + " bytes) or not a multiple of 4");
+    auto pose = std::make_shared<cs::anim::FedPose>();
+    const char* base = reinterpret_cast<const char*>(data);
+    for (std::size_t j = 0; j < c.joints.size(); ++j) {
+      float e[16];
+      std::memcpy(e, base + j * stride, floats * sizeof(float));
+      for (std::size_t k = 0; k < floats; ++k)
+        if (!std::isfinite(e[k]))
+          throw std::invalid_argument(at + "joint " + std::to_string(j) + " ('" + cs::asset::joint_name(c, j) + "') has a non-finite value");
+      fill(*pose, e, at + "joint " + std::to_string(j) + " ('" + cs::asset::joint_name(c, j) + "')");
+    }
+    i.fed = pose;
+    i.spec.fed = pose;
   }
 };
 
@@ -303,63 +458,185 @@ Service::~Service() {
 
 int Service::add_character(const std::string& model) { return ServiceAccess::add_character(*this, cs::asset::load_model(model)); }
 
+int Service::add_character(const std::vector<std::string>& lods) {
+  if (lods.empty()) throw std::invalid_argument("add_character: the list of LODs is empty");
+  if (lods.size() == 1) return add_character(lods[0]);
+  std::vector<cs::asset::Character> meshes;
+  meshes.push_back(cs::asset::load_model(lods[0]));
+  for (std::size_t k = 1; k < lods.size(); ++k) meshes.push_back(cs::asset::with_mesh_of(meshes[0], cs::asset::load_model(lods[k])));
+  return ServiceAccess::add_character(*this, std::move(meshes));
+}
+
 const cs::cl::DeviceInfo& ServiceAccess::device(const Service& s) { return s.impl_->rts[0]->info(); }
 
-int ServiceAccess::add_character(Service& s, cs::asset::Character c) {
+int ServiceAccess::add_character(Service& s, cs::asset::Character c) { return add_character(s, cs::asset::split_lods(c)); }
+
+int ServiceAccess::add_character(Service& s, std::vector<cs::asset::Character> lods) {
   auto& impl_ = s.impl_;
+  if (lods.empty()) throw std::invalid_argument("add_character: the list of LODs is empty");
   Service::Impl::Character ch;
-  if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
-  const auto rest = cs::skin::pack_rest(c);
-  for (auto& rt : impl_->rts) ch.skinners.push_back(std::make_unique<cs::skin::Skinner>(*rt, rest));
-  ch.bind = cs::anim::two_phase_bind(c);
-  ch.data = std::move(c);
+  for (const auto& c : lods) {
+    if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
+    Service::Impl::Mesh m;
+    const auto rest = cs::skin::pack_rest(c);
+    for (auto& rt : impl_->rts) m.skinners.push_back(std::make_unique<cs::skin::Skinner>(*rt, rest));
+    ch.meshes.push_back(std::move(m));
+  }
+  ch.bind = cs::anim::two_phase_bind(lods[0]);
+  ch.data = std::move(lods[0]);
+  ch.lod_distances.assign(ch.meshes.size() - 1, std::numeric_limits<double>::infinity());
   impl_->chars.push_back(std::move(ch));
   impl_->planned = false;
   return int(impl_->chars.size()) - 1;
 }
 
+std::uint32_t Service::lod_count(int character) const { return std::uint32_t(impl_->character(character, "lod_count").meshes.size()); }
+
+void Service::set_lod_distances(int character, const std::vector<double>& distances) {
+  auto& c = impl_->character(character, "set_lod_distances");
+  if (distances.size() + 1 != c.meshes.size())
+    throw std::invalid_argument("set_lod_distances: character " + std::to_string(character) + " has " + std::to_string(c.meshes.size()) +
+                                " LODs, so " + std::to_string(c.meshes.size() - 1) + " distances, not " + std::to_string(distances.size()));
+  for (std::size_t k = 0; k < distances.size(); ++k)
+    if (!(distances[k] >= 0) || (k > 0 && !(distances[k] > distances[k - 1])))
+      throw std::invalid_argument("set_lod_distances: the distances must be >= 0 and ascending (distance " + std::to_string(k) + " is " +
+                                  std::to_string(distances[k]) + ")");
+  c.lod_distances = distances;
+}
+
+void Service::set_camera(double x, double y, double z) {
+  if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) throw std::invalid_argument("set_camera: the position must be finite");
+  impl_->camera = glm::dvec3(x, y, z);
+}
+
+void Service::set_lod(int id, int lod) {
+  auto& i = impl_->live(id, "set_lod");
+  if (lod != -1) impl_->mesh(i.character, lod, "set_lod");
+  i.lod_pin = lod;
+}
+
+int Service::lod(int id) const {
+  const auto& i = impl_->live(id, "lod");
+  return i.last_lod < 0 ? impl_->lod_of(impl_->chars[std::size_t(i.character)], i) : i.last_lod;
+}
+
 int Service::add_instance(const InstanceDesc& d) {
-  const cs::anim::InstanceSpec s = impl_->spec_of(d, "instance");
+  Impl::Instance i;
+  i.spec = impl_->spec_of(d, "instance");
   auto& ch = impl_->chars[std::size_t(d.character)];
-  if (ch.user_out)
-    throw std::invalid_argument("instance: character " + std::to_string(d.character) + " writes into caller memory sized for its instances; "
-                                "call set_output_memory again after adding instances");
-  impl_->inst.push_back(d);
-  impl_->spec.push_back(s);
-  impl_->where.emplace_back(d.character, std::uint32_t(ch.instances.size()));
+  for (const auto& m : ch.meshes)
+    if (m.user_out)
+      throw std::invalid_argument("instance: character " + std::to_string(d.character) + " writes into caller memory sized for its instances; "
+                                  "call set_output_memory again after adding instances");
+  i.desc = d;
+  i.character = d.character;
+  i.slot = std::uint32_t(ch.instances.size());
+  impl_->inst.push_back(std::move(i));
   ch.instances.push_back(int(impl_->inst.size()) - 1);
   impl_->planned = false;
   return int(impl_->inst.size()) - 1;
 }
 
 void Service::remove_instance(int id) {
-  impl_->live_instance(id, "remove_instance");
-  auto& [ci, k] = impl_->where[std::size_t(id)];
-  auto& ch = impl_->chars[std::size_t(ci)];
-  if (ch.user_out)
-    throw std::invalid_argument("remove_instance: character " + std::to_string(ci) + " writes into caller memory laid out by its instances; "
-                                "call set_output_memory(" + std::to_string(ci) + ", nullptr, 0) first");
-  ch.instances.erase(ch.instances.begin() + std::ptrdiff_t(k));
-  for (std::size_t n = k; n < ch.instances.size(); ++n) impl_->where[std::size_t(ch.instances[n])].second = std::uint32_t(n);
-  ci = -1;  // removed: the id is never given again
+  auto& i = impl_->live(id, "remove_instance");
+  auto& ch = impl_->chars[std::size_t(i.character)];
+  for (const auto& m : ch.meshes)
+    if (m.user_out)
+      throw std::invalid_argument("remove_instance: character " + std::to_string(i.character) +
+                                  " writes into caller memory laid out by its instances; call set_output_memory(" +
+                                  std::to_string(i.character) + ", nullptr, 0) first");
+  ch.instances.erase(ch.instances.begin() + std::ptrdiff_t(i.slot));
+  for (std::size_t n = i.slot; n < ch.instances.size(); ++n) impl_->inst[std::size_t(ch.instances[n])].slot = std::uint32_t(n);
+  i.character = -1;  // removed: the id is never given again
+  i.fed.reset();
+  i.spec = {};
   impl_->planned = false;
   impl_->repacked = true;
 }
 
 void Service::set_instance(int id, const InstanceDesc& d) {
-  impl_->live_instance(id, "set_instance");
-  if (d.character != impl_->inst[std::size_t(id)].character)
-    throw std::invalid_argument("set_instance: instance " + std::to_string(id) + " is of character " +
-                                std::to_string(impl_->inst[std::size_t(id)].character) + ", not " + std::to_string(d.character) +
-                                " (remove it and add one of the other character)");
-  impl_->spec[std::size_t(id)] = impl_->spec_of(d, "set_instance");
-  impl_->inst[std::size_t(id)] = d;
+  auto& i = impl_->live(id, "set_instance");
+  if (d.character != i.character)
+    throw std::invalid_argument("set_instance: instance " + std::to_string(id) + " is of character " + std::to_string(i.character) + ", not " +
+                                std::to_string(d.character) + " (remove it and add one of the other character)");
+  i.spec = impl_->spec_of(d, "set_instance");
+  i.spec.fed = i.fed;
+  i.desc = d;
+  i.fade.active = false;
 }
 
-const InstanceDesc& Service::instance(int id) const {
-  impl_->live_instance(id, "instance");
-  return impl_->inst[std::size_t(id)];
+const InstanceDesc& Service::instance(int id) const { return impl_->live(id, "instance").desc; }
+
+void Service::cross_fade(int id, int clip, double seconds) {
+  ClipLayer to;
+  to.clip = clip;
+  to.time_offset = -impl_->t;  // starts now, at the clip's beginning
+  cross_fade(id, to, seconds);
 }
+
+void Service::cross_fade(int id, const ClipLayer& to, double seconds) {
+  auto& i = impl_->live(id, "cross_fade");
+  if (!(seconds > 0) || !std::isfinite(seconds))
+    throw std::invalid_argument("cross_fade: the fade must last more than 0 seconds, not " + std::to_string(seconds));
+  Impl::Fade f;
+  const InstanceDesc now = i.fade.active ? impl_->fading(i, impl_->t) : i.desc;
+  f.from = now.layers;
+  if (f.from.empty()) {
+    ClipLayer l;
+    l.clip = now.clip;
+    l.time_offset = now.time_offset;
+    l.speed = now.speed;
+    l.loop = now.loop;
+    f.from.push_back(l);
+  }
+  f.to = to;
+  f.start = impl_->t;
+  f.duration = seconds;
+  f.active = true;
+  InstanceDesc check = i.desc;
+  check.layers = f.from;
+  check.layers.push_back(to);
+  impl_->spec_of(check, "cross_fade");  // the target layer is checked now
+  i.fade = std::move(f);
+}
+
+void Service::set_pose_matrices(int id, const float* matrices, std::size_t count, std::size_t stride_bytes) {
+  impl_->feed(id, matrices, count, stride_bytes, 16, "set_pose_matrices", [](cs::anim::FedPose& p, const float* e, const std::string& at) {
+    glm::dmat4 m;
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r) m[c][r] = double(e[4 * c + r]);
+    if (std::abs(m[0][3]) + std::abs(m[1][3]) + std::abs(m[2][3]) + std::abs(m[3][3] - 1.0) > 1e-5)
+      throw std::invalid_argument(at + ": the matrix's last row is not 0 0 0 1 (an affine transform)");
+    p.model.push_back(m);
+  });
+}
+
+void Service::set_pose_locals(int id, const float* trs, std::size_t count, std::size_t stride_bytes) {
+  impl_->feed(id, trs, count, stride_bytes, 10, "set_pose_locals", [](cs::anim::FedPose& p, const float* e, const std::string& at) {
+    cs::asset::Trs l;
+    l.translation = glm::dvec3(e[0], e[1], e[2]);
+    l.rotation = glm::dquat(double(e[6]), double(e[3]), double(e[4]), double(e[5]));  // (w, x, y, z)
+    const double len = glm::length(l.rotation);
+    if (!(len > 1e-6)) throw std::invalid_argument(at + ": the rotation quaternion is zero");
+    l.rotation /= len;
+    l.scale = glm::dvec3(e[7], e[8], e[9]);
+    p.locals.push_back(l);
+  });
+}
+
+void Service::clear_pose(int id) {
+  auto& i = impl_->live(id, "clear_pose");
+  i.fed.reset();
+  i.spec.fed.reset();
+}
+
+void Service::set_visible(int id, bool visible) {
+  auto& i = impl_->live(id, "set_visible");
+  if (!visible && impl_->opt.layout != Layout::kInstanceMajor)
+    throw std::invalid_argument("set_visible: needs the instance-major layout (vertex-major batches skin every lane)");
+  i.visible = visible;
+}
+bool Service::visible(int id) const { return impl_->live(id, "visible").visible; }
 
 std::size_t Service::instance_count() const {
   std::size_t n = 0;
@@ -367,32 +644,42 @@ std::size_t Service::instance_count() const {
   return n;
 }
 
-std::size_t Service::instance_stride(int character) const {
-  return cs::skin::instance_stride(vertex_count(character), stream_floats());
+std::size_t Service::instance_stride(int character, int lod) const {
+  return cs::skin::instance_stride(vertex_count(character, lod), stream_floats());
 }
 
-void Service::set_output_memory(int character, float* memory, std::size_t floats) {
-  auto& c = impl_->character(character, "set_output_memory");
+void Service::set_output_memory(int character, float* memory, std::size_t floats, int lod) {
+  auto& m = impl_->mesh(character, lod, "set_output_memory");
+  const auto& c = impl_->chars[std::size_t(character)];
   if (memory) {
     if (impl_->opt.keep_previous) throw std::invalid_argument("set_output_memory: not with keep_previous");
     if (impl_->opt.layout != Layout::kInstanceMajor) throw std::invalid_argument("set_output_memory: needs the instance-major layout");
     if (reinterpret_cast<std::uintptr_t>(memory) % 64 != 0) throw std::invalid_argument("set_output_memory: memory must be 64-byte aligned");
-    const std::size_t need = c.instances.size() * instance_stride(character);
+    const std::size_t need = c.instances.size() * instance_stride(character, lod);
     if (floats < need)
       throw std::invalid_argument("set_output_memory: " + std::to_string(floats) + " floats given, " + std::to_string(need) + " needed (" +
-                                  std::to_string(c.instances.size()) + " instances x " + std::to_string(instance_stride(character)) + ")");
+                                  std::to_string(c.instances.size()) + " instances x " + std::to_string(instance_stride(character, lod)) + ")");
   }
   impl_->unmap_all();
   for (auto& r : impl_->rts) r->queue().finish();
-  c.user_out = memory;
-  c.user_floats = floats;
+  m.user_out = memory;
+  m.user_floats = floats;
   impl_->planned = false;
 }
-std::uint32_t Service::vertex_count(int character) const { return impl_->character(character, "vertex_count").skinners[0]->vertex_count(); }
+std::uint32_t Service::vertex_count(int character, int lod) const { return impl_->mesh(character, lod, "vertex_count").vertex_count(); }
+std::uint32_t Service::joint_count(int character) const { return std::uint32_t(impl_->character(character, "joint_count").data.joints.size()); }
+std::vector<std::string> Service::clip_names(int character) const {
+  std::vector<std::string> names;
+  for (const auto& c : impl_->character(character, "clip_names").data.clips) names.push_back(c.name);
+  return names;
+}
 std::uint32_t Service::stream_floats() const { return impl_->stream_floats(); }
 void Service::set_time(double t) { impl_->t = t; }
 void Service::advance(double dt) { impl_->t += dt; }
 double Service::time() const { return impl_->t; }
+int Service::allocation_retries() const { return impl_->retries; }
+const std::vector<BatchOutput>& Service::outputs() const { return impl_->outputs; }
+
 DeviceInfo Service::device() const {
   const auto& i = impl_->rts[0]->info();
   DeviceInfo d;
@@ -405,28 +692,6 @@ DeviceInfo Service::device() const {
   d.host_unified_memory = i.host_unified_memory;
   return d;
 }
-std::uint32_t Service::joint_count(int character) const { return std::uint32_t(impl_->character(character, "joint_count").data.joints.size()); }
-std::vector<std::string> Service::clip_names(int character) const {
-  std::vector<std::string> names;
-  for (const auto& c : impl_->character(character, "clip_names").data.clips) names.push_back(c.name);
-  return names;
-}
-
-const char* version() { return CROWDSKIN_VERSION; }
-std::string assets_dir() { return cs::asset::assets_dir(); }
-std::string default_model() { return cs::asset::default_model_path(); }
-const char* to_string(Method m) { return cs::skin::method_name(m); }
-Vertex decode_vertex(Format f, const float* words) {
-  const auto d = cs::skin::decode_vertex(f, words);
-  Vertex v;
-  for (int k = 0; k < 3; ++k) {
-    v.position[k] = d.position[k];
-    v.normal[k] = d.normal[k];
-  }
-  return v;
-}
-int Service::allocation_retries() const { return impl_->retries; }
-const std::vector<BatchOutput>& Service::outputs() const { return impl_->outputs; }
 
 std::vector<Service::DeviceShare> Service::device_shares() const {
   std::vector<DeviceShare> v;
@@ -442,13 +707,14 @@ std::vector<Service::ScaleReport> Service::scale_paths() const {
     const Method method = c.planned_method;
     if (method == Method::kLbs) r.reason = "lbs";
     const cs::skin::InstancePalette* decided = nullptr;
-    for (const auto& b : c.batches) {
-      if (!decided || b.path > r.path) {
-        r.path = b.path;
-        decided = &b.decided;
+    for (const auto& m : c.meshes)
+      for (const auto& b : m.batches) {
+        if (!decided || b.path > r.path) {
+          r.path = b.path;
+          decided = &b.decided;
+        }
+        if (b.decided.singular_joint >= 0 && r.singular_joint.empty()) r.singular_joint = name(b.decided.singular_joint);
       }
-      if (b.decided.singular_joint >= 0 && r.singular_joint.empty()) r.singular_joint = name(b.decided.singular_joint);
-    }
     if (decided && method != Method::kLbs) {
       r.reason = cs::skin::path_reason(decided->deciding_joint, decided->deciding, decided->deciding_joint < 0 ? "" : name(decided->deciding_joint));
       if (method == Method::kDlbScale) r.reason = "dlb-scale always takes the two-phase path; " + r.reason;
@@ -462,7 +728,8 @@ std::vector<std::vector<std::uint32_t>> Service::batch_sizes() const {
   std::vector<std::vector<std::uint32_t>> out;
   for (const auto& c : impl_->chars) {
     out.emplace_back();
-    for (const auto& b : c.batches) out.back().push_back(b.plan.count);
+    for (const auto& m : c.meshes)
+      for (const auto& b : m.batches) out.back().push_back(b.plan.count);
   }
   return out;
 }
@@ -487,99 +754,169 @@ FrameStats Service::skin() {
   I.repacked = false;
   I.started = Clock::now();
   ++I.frame;
+  const bool restore = I.frame == 0;  // new buffers: invisible instances are skinned once at their last time
   const int s = I.set(), os = I.out_set(I.frame);
-  for (auto& c : I.chars)  // the output set this frame writes may still be mapped from an earlier frame
-    for (auto& b : c.batches)
-      if (b.mapped[os]) {
-        I.queue(b.dev).enqueueUnmapMemObject(b.out[os], b.mapped[os]);
-        b.mapped[os] = nullptr;
-      }
+  I.each_batch([&](Impl::Character&, Impl::Mesh&, Impl::BatchBuffers& b) {  // the set this frame writes may still be mapped
+    if (b.mapped[os]) {
+      I.queue(b.dev).enqueueUnmapMemObject(b.out[os], b.mapped[os]);
+      b.mapped[os] = nullptr;
+    }
+  });
   I.outputs.clear();
   I.stats = FrameStats{};
   double pose_ms = 0;
+  // This frame's descriptions of fading instances, and each instance's LOD.
+  for (auto& c : I.chars)
+    for (int id : c.instances) {
+      auto& i = I.inst[std::size_t(id)];
+      if (i.fade.active) {
+        const InstanceDesc d = I.fading(i, I.t);
+        i.spec = I.spec_of(d, "cross_fade");
+        i.spec.fed = i.fed;
+        if (I.t >= i.fade.start + i.fade.duration) {  // done: the instance plays the target alone
+          i.desc.clip = i.fade.to.clip;
+          i.desc.time_offset = i.fade.to.time_offset;
+          i.desc.speed = i.fade.to.speed;
+          i.desc.loop = i.fade.to.loop;
+          i.desc.layers.clear();
+          if (i.fade.to.weight != 1 || !i.fade.to.joint_weights.empty()) i.desc.layers.push_back(i.fade.to);
+          i.spec = I.spec_of(i.desc, "cross_fade");
+          i.spec.fed = i.fed;
+          i.fade.active = false;
+        }
+      }
+      i.lod = I.lod_of(c, i);
+    }
+  std::vector<std::uint32_t> active;  // the batch's instances skinned this frame (slots)
+  std::vector<double> when;           // and the service time each is posed at
   try {
     for (std::size_t ci = 0; ci < I.chars.size(); ++ci) {
       auto& c = I.chars[ci];
       const Method method = c.method;
-      for (auto& b : c.batches) {
-        float* pal;
-        if (b.mapped_palette) {
-          // Blocking: the in-order queue first finishes what it holds, the kernel that last read this
-          // palette included (on a CPU device the pose threads and the kernels share the cores, so
-          // there is no overlap to lose). Measured: see docs/PERFORMANCE.md, "End to end".
-          pal = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.palette[s], CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, b.plan.palette_bytes));
-        } else {
-          if (b.written[s]()) b.written[s].wait();  // the copy sent from this staging area two frames ago
-          pal = b.staging[s].data();
-        }
-        const auto t0 = Clock::now();
-        const std::uint32_t stride = b.plan.stride;
-        // The batch's path: the one its palettes took last frame, tried first; when an instance needs
-        // a more general one (a scale appeared), the batch is evaluated again with that path.
-        using cs::skin::ScalePath;
-        ScalePath path = cs::skin::kernel_path(method, b.path);
-        try {
-          for (;;) {
-            std::atomic<int> seen{int(ScalePath::kRigid)};
-            std::atomic<bool> singular{false};
-            std::mutex decided_lock;
-            cs::skin::InstancePalette decided;
-            I.pool.parallel_for(b.plan.count, [&](std::size_t lo, std::size_t hi) {
-              // One tile's lanes at a time, so that each palette row is written once per tile: reused by
-              // the range's tiles.
-              std::array<cs::skin::InstancePalette, CS_LANES> p;
-              for (std::size_t k = lo; k < hi;) {
-                const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
-                ScalePath tile = ScalePath::kRigid;
-                for (std::size_t m = k; m < end; ++m) {
-                  const int id = c.instances[b.plan.first + m];
-                  cs::anim::instance_palette(c.data, I.spec[std::size_t(id)], I.t, method, &c.bind, p[m - k]);
-                  const ScalePath q = cs::skin::kernel_path(method, p[m - k].path);
-                  if (q > tile) tile = q;
-                  const bool first_singular = p[m - k].singular_joint >= 0 && !singular.load();
-                  if (int(q) > seen.load() || first_singular) {
-                    std::lock_guard<std::mutex> g(decided_lock);
-                    if (int(q) > seen.load()) {
-                      const int keep = decided.singular_joint;
-                      decided = p[m - k];
-                      decided.path = q;
-                      if (decided.singular_joint < 0) decided.singular_joint = keep;
-                      seen = int(q);
-                    }
-                    if (p[m - k].singular_joint >= 0 && decided.singular_joint < 0) decided.singular_joint = p[m - k].singular_joint;
-                    if (decided.singular_joint >= 0) singular = true;
-                  }
-                }
-                if (tile <= path) cs::skin::write_lanes(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
-                k = end;
-              }
-            });
-            b.path = ScalePath(seen.load());
-            b.decided = std::move(decided);
-            if (b.path <= path) break;
-            path = b.path;
+      const std::uint32_t joints = std::uint32_t(c.data.joints.size());
+      for (std::size_t lod = 0; lod < c.meshes.size(); ++lod) {
+        auto& mesh = c.meshes[lod];
+        for (auto& b : mesh.batches) {
+          active.clear();
+          when.clear();
+          for (std::uint32_t k = b.plan.first; k < b.plan.first + b.plan.count; ++k) {
+            const auto& i = I.inst[std::size_t(c.instances[k])];
+            if (i.visible && i.lod == int(lod)) {
+              active.push_back(k);
+              when.push_back(I.t);
+            } else if (restore && !i.visible && i.last_lod == int(lod)) {
+              active.push_back(k);
+              when.push_back(i.last_time);
+            }
           }
-        } catch (...) {
-          if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
-          throw;
+          BatchOutput o;
+          o.character = int(ci);
+          o.lod = int(lod);
+          o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
+          o.buffer = b.out[os]();
+          const std::uint32_t n = std::uint32_t(active.size());
+          if (n == 0) {
+            I.outputs.push_back(std::move(o));
+            continue;
+          }
+          // Vertex-major output keeps every lane (set_visible refuses invisibility there); instance-major
+          // output skins the active lanes only, writing their rows.
+          const std::uint32_t stride = I.opt.layout == Layout::kVertexMajor ? b.plan.stride : cs::skin::palette_stride(n);
+          float* pal;
+          if (b.mapped_palette) {
+            // Blocking: the in-order queue first finishes what it holds, the kernel that last read this
+            // palette included (on a CPU device the pose threads and the kernels share the cores, so
+            // there is no overlap to lose). Measured: see docs/PERFORMANCE.md, "End to end".
+            pal = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.palette[s], CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, b.plan.palette_bytes));
+          } else {
+            if (b.written[s]()) b.written[s].wait();  // the copy sent from this staging area two frames ago
+            pal = b.staging[s].data();
+          }
+          const auto t0 = Clock::now();
+          // The batch's path: the one its palettes took last frame, tried first; when an instance needs
+          // a more general one (a scale appeared), the batch is evaluated again with that path.
+          using cs::skin::ScalePath;
+          ScalePath path = cs::skin::kernel_path(method, b.path);
+          try {
+            for (;;) {
+              std::atomic<int> seen{int(ScalePath::kRigid)};
+              std::atomic<bool> singular{false};
+              std::mutex decided_lock;
+              cs::skin::InstancePalette decided;
+              I.pool.parallel_for(n, [&](std::size_t lo, std::size_t hi) {
+                // One tile's lanes at a time, so that each palette row is written once per tile: reused by
+                // the range's tiles.
+                std::array<cs::skin::InstancePalette, CS_LANES> p;
+                for (std::size_t k = lo; k < hi;) {
+                  const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
+                  ScalePath tile = ScalePath::kRigid;
+                  for (std::size_t m = k; m < end; ++m) {
+                    const auto& inst = I.inst[std::size_t(c.instances[active[m]])];
+                    cs::anim::instance_palette(c.data, inst.spec, when[m], method, &c.bind, p[m - k]);
+                    const ScalePath q = cs::skin::kernel_path(method, p[m - k].path);
+                    if (q > tile) tile = q;
+                    const bool first_singular = p[m - k].singular_joint >= 0 && !singular.load();
+                    if (int(q) > seen.load() || first_singular) {
+                      std::lock_guard<std::mutex> g(decided_lock);
+                      if (int(q) > seen.load()) {
+                        const int keep = decided.singular_joint;
+                        decided = p[m - k];
+                        decided.path = q;
+                        if (decided.singular_joint < 0) decided.singular_joint = keep;
+                        seen = int(q);
+                      }
+                      if (p[m - k].singular_joint >= 0 && decided.singular_joint < 0) decided.singular_joint = p[m - k].singular_joint;
+                      if (decided.singular_joint >= 0) singular = true;
+                    }
+                  }
+                  if (tile <= path) cs::skin::write_lanes(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
+                  k = end;
+                }
+              });
+              b.path = ScalePath(seen.load());
+              b.decided = std::move(decided);
+              if (b.path <= path) break;
+              path = b.path;
+            }
+          } catch (...) {
+            if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
+            throw;
+          }
+          cs::skin::pad_lanes(method, path, joints, n, stride, pal);
+          const auto J = cs::skin::palette_entries(method, path, joints);
+          pose_ms += ms_since(t0);
+          // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
+          if (b.mapped_palette)
+            I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
+          else
+            I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
+          // The lanes' rows, sent when they differ from what this set's buffer holds.
+          auto& rows = b.rows_sent[s];
+          bool same = rows.size() == n;
+          for (std::uint32_t m = 0; same && m < n; ++m) same = rows[m] == active[m] - b.plan.first;
+          if (!same) {
+            if (b.rows_written[s]()) b.rows_written[s].wait();
+            rows.resize(n);
+            for (std::uint32_t m = 0; m < n; ++m) rows[m] = active[m] - b.plan.first;
+            I.queue(b.dev).enqueueWriteBuffer(b.rows[s], CL_FALSE, 0, n * sizeof(std::uint32_t), rows.data(), nullptr, &b.rows_written[s]);
+          }
+          b.done[os] = mesh.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], J, n, stride, b.out[os], I.opt.tangents,
+                                                                  nullptr, I.opt.format, path, &b.rows[s]);
+          I.queue(b.dev).flush();
+          for (std::uint32_t m = 0; m < n; ++m) {
+            const int id = c.instances[active[m]];
+            auto& i = I.inst[std::size_t(id)];
+            o.skinned.push_back(id);
+            i.written[os] = I.frame;
+            i.last_lod = int(lod);
+            i.last_time = when[m];
+          }
+          o.done = b.done[os]();
+          b.ran_frame = I.frame;
+          b.ran_count = n;
+          I.outputs.push_back(std::move(o));
+          ++I.stats.batches;
         }
-        cs::skin::pad_lanes(method, path, std::uint32_t(c.data.joints.size()), b.plan.count, stride, pal);
-        const auto J = cs::skin::palette_entries(method, path, std::uint32_t(c.data.joints.size()));
-        pose_ms += ms_since(t0);
-        // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
-        if (b.mapped_palette)
-          I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
-        else
-          I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-        b.done[os] = c.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], J, b.plan.count, stride, b.out[os], I.opt.tangents, nullptr, I.opt.format, path);
-        I.queue(b.dev).flush();
-        BatchOutput o;
-        o.character = int(ci);
-        o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
-        o.buffer = b.out[os]();
-        o.done = b.done[os]();
-        I.outputs.push_back(std::move(o));
-        ++I.stats.batches;
       }
     }
   } catch (const ::cl::Error& e) {
@@ -595,20 +932,20 @@ FrameStats Service::finish() {
   const int os = I.out_set(I.frame);
   std::vector<double> dev_ms(I.rts.size(), 0.0), dev_verts(I.rts.size(), 0.0);
   double kernel = 0;
-  for (auto& c : I.chars)
-    for (auto& b : c.batches) {
-      b.done[os].wait();
-      if (I.rts[std::size_t(b.dev)]->profiling()) {
-        const double ms = double(b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_END>() - b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
-        kernel += ms;
-        dev_ms[std::size_t(b.dev)] += ms;
-        dev_verts[std::size_t(b.dev)] += double(b.plan.count) * c.skinners[0]->vertex_count();
-      }
+  I.each_batch([&](Impl::Character&, Impl::Mesh& m, Impl::BatchBuffers& b) {
+    if (b.ran_frame != I.frame) return;
+    b.done[os].wait();
+    if (I.rts[std::size_t(b.dev)]->profiling()) {
+      const double ms = double(b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_END>() - b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
+      kernel += ms;
+      dev_ms[std::size_t(b.dev)] += ms;
+      dev_verts[std::size_t(b.dev)] += double(b.ran_count) * m.vertex_count();
     }
-  for (auto& c : I.chars)
-    if (c.user_out)
-      for (auto& b : c.batches)
-        if (!b.mapped[os]) b.mapped[os] = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.out[os], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
+  });
+  I.each_batch([&](Impl::Character&, Impl::Mesh& m, Impl::BatchBuffers& b) {
+    if (m.user_out && !b.mapped[os])
+      b.mapped[os] = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.out[os], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
+  });
   I.stats.kernel_ms = kernel;
   I.stats.wall_ms = ms_since(I.started);
   for (std::size_t d = 0; d < I.rts.size(); ++d)
@@ -638,23 +975,18 @@ FrameStats Service::finish() {
   return I.stats;
 }
 
-const float* Service::vertices(int instance) {
-  std::uint32_t lane = 0;
-  auto& b = impl_->locate(instance, &lane);
-  return impl_->map_out(b, impl_->out_set(impl_->frame), vertex_count(impl_->where[std::size_t(instance)].first), lane);
-}
+const float* Service::vertices(int instance) { return impl_->output(instance, false); }
 
 const float* Service::previous_vertices(int instance) {
   if (!impl_->opt.keep_previous) throw std::logic_error("previous_vertices() needs ServiceOptions::keep_previous");
   if (impl_->frame < 1) return nullptr;
-  std::uint32_t lane = 0;
-  auto& b = impl_->locate(instance, &lane);
-  return impl_->map_out(b, impl_->out_set(impl_->frame - 1), vertex_count(impl_->where[std::size_t(instance)].first), lane);
+  return impl_->output(instance, true);
 }
 
 Bounds Service::bounds(int instance) {
   const float* v = vertices(instance);
-  const std::uint32_t n = vertex_count(impl_->where[std::size_t(instance)].first), S = stream_floats();
+  const auto& i = impl_->inst[std::size_t(instance)];
+  const std::uint32_t n = vertex_count(i.character, i.last_lod), S = stream_floats();
   glm::vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
   for (std::uint32_t k = 0; k < n; ++k) {
     const glm::vec3 p = cs::skin::decode_vertex(impl_->opt.format, v + std::size_t(k) * S).position;
@@ -667,6 +999,20 @@ Bounds Service::bounds(int instance) {
     b.max[k] = hi[k];
   }
   return b;
+}
+
+const char* version() { return CROWDSKIN_VERSION; }
+std::string assets_dir() { return cs::asset::assets_dir(); }
+std::string default_model() { return cs::asset::default_model_path(); }
+const char* to_string(Method m) { return cs::skin::method_name(m); }
+Vertex decode_vertex(Format f, const float* words) {
+  const auto d = cs::skin::decode_vertex(f, words);
+  Vertex v;
+  for (int k = 0; k < 3; ++k) {
+    v.position[k] = d.position[k];
+    v.normal[k] = d.normal[k];
+  }
+  return v;
 }
 
 }  // namespace crowdskin

@@ -12,12 +12,16 @@
 namespace crowdskin {
 
 struct ServiceAccess {
-  // add_character(model) for a character already loaded (or generated).
+  // add_character(model) for a character already loaded (or generated): its LODs from its mesh
+  // nodes' names (asset/lod.h).
   static int add_character(Service& s, cs::asset::Character c);
+  // Its LODs given (LOD 0 first; asset::with_mesh_of makes the others from files).
+  static int add_character(Service& s, std::vector<cs::asset::Character> lods);
   static const cs::cl::DeviceInfo& device(const Service& s);
 };
 
 inline int add_character(Service& s, cs::asset::Character c) { return ServiceAccess::add_character(s, std::move(c)); }
+inline int add_character(Service& s, std::vector<cs::asset::Character> lods) { return ServiceAccess::add_character(s, std::move(lods)); }
 
 inline glm::dmat4 to_glm(const Mat4& a) {
   glm::dmat4 r;

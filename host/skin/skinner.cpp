@@ -72,15 +72,26 @@ void Skinner::set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl:
   k.setArg(5, out);
 }
 
+const ::cl::Buffer& Skinner::identity_rows(std::uint32_t n) {
+  if (n > identity_count_) {
+    std::vector<std::uint32_t> v(n);
+    for (std::uint32_t k = 0; k < n; ++k) v[k] = k;
+    identity_rows_ = ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, n * sizeof(std::uint32_t), v.data());
+    identity_count_ = n;
+  }
+  return identity_rows_;
+}
+
 ::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                              std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
-                             Format format, ScalePath path) {
+                             Format format, ScalePath path, const ::cl::Buffer* rows) {
   ::cl::Kernel k = kernel(method, layout, format, tangents, path);  // throws first for tangents in a format without them
   const cs_skin_params prm = params(joints, instances, stride, tangents, format);
   const KernelEntry& entry = kernel_entry(method, path);
   try {
     set_args(k, entry.weights == CS_WEIGHTS_RELATIVE ? relative_weights_ : weights_, palette, out);
     k.setArg(6, sizeof(prm), &prm);
+    k.setArg(7, rows ? *rows : identity_rows(stride));
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
     // Instance-major output has rows for the real instances only: with 8 lanes, a block's upper half
     // may hold none of them and is not launched. Vertex-major output keeps the padding lanes.

@@ -33,10 +33,11 @@ class Skinner {
   // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
   // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
   // `path` picks the kernel of the dual quaternion methods (kernel_path; the palette must be packed
-  // for it).
+  // for it). `rows` (instance-major): a buffer of at least `instances` uints, lane k's output row
+  // (instance k of the palette is written at rows[k] * instance_stride); nullptr: row k = k.
   ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                       std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr,
-                      Format format = Format::kF32, ScalePath path = ScalePath::kRigid);
+                      Format format = Format::kF32, ScalePath path = ScalePath::kRigid, const ::cl::Buffer* rows = nullptr);
 
   // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
   // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)
@@ -64,6 +65,9 @@ class Skinner {
   ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
   std::map<std::tuple<int, int, int, bool, int>, ::cl::Kernel> kernels_;  // by method, layout, format, tangents, path
   ::cl::Kernel implicit_;
+  ::cl::Buffer identity_rows_;  // 0, 1, 2, ...: the rows when the caller gives none
+  std::uint32_t identity_count_{0};
+  const ::cl::Buffer& identity_rows(std::uint32_t n);
   std::uint32_t lanes_{0};
   cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
   // The buffers, arguments 0-5; `weights` is weights_ or relative_weights_ (KernelEntry::weights).

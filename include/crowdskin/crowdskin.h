@@ -150,6 +150,18 @@ struct ServiceOptions {
   std::uint32_t max_batch{0};     // cap on instances per batch (0: as large as memory allows)
 };
 
+// One clip of a blend (InstanceDesc::layers): played at time_offset + speed * time(), weighted by
+// `weight` times, per joint, joint_weights[j] (a mask: one entry in [0, 1] per joint, in the order
+// of joint_count(); empty: 1 for every joint).
+struct ClipLayer {
+  int clip{0};
+  double weight{1};  // >= 0; the layers' weights must sum to more than 0
+  double time_offset{0};
+  double speed{1};
+  bool loop{true};
+  std::vector<float> joint_weights;
+};
+
 // One instance of a character: what it plays and where it stands.
 struct InstanceDesc {
   int character{0};
@@ -159,6 +171,11 @@ struct InstanceDesc {
   bool loop{true};                // loop the clip, else clamp at its ends
   Mat4 root;                      // world placement
   std::vector<Mat3> proportions;  // per joint local scale (Method::kDlbScale); empty: none
+  // Not empty: the instance plays these clips blended in local space instead of `clip` (and its
+  // time_offset, speed and loop), as ozz-animation's BlendingJob does: per joint, translations and
+  // scales are weighted means, rotations the normalised weighted sum with each quaternion on the
+  // shortest path; a joint whose weights are all 0 keeps its rest transform.
+  std::vector<ClipLayer> layers;
 };
 
 struct FrameStats {
@@ -168,12 +185,16 @@ struct FrameStats {
   std::size_t batches{0};
 };
 
-// One batch of a frame's results.
+// One batch of a frame's results: a buffer with a row (instance_stride floats) per instance of a
+// range of the character's instances, at one LOD. The frame's kernel wrote the rows of `skinned`
+// only; the others keep what they held (invisible instances, instances at another LOD).
 struct BatchOutput {
   int character{0};
-  std::vector<int> instances;  // instance ids, in the buffer's order
+  int lod{0};
+  std::vector<int> instances;  // instance ids, one per row, in row order
+  std::vector<int> skinned;    // the ids whose rows this frame wrote
   cl_mem buffer{nullptr};      // the batch's output (owned by the Service)
-  cl_event done{nullptr};      // completes when the kernel has written it
+  cl_event done{nullptr};      // completes when the kernel has written it (nullptr: no kernel this frame)
 };
 
 class Service {
@@ -186,19 +207,36 @@ class Service {
   Service& operator=(const Service&) = delete;
 
   // Loads a character (a .glb / .gltf file, or "synthetic:V,J,K": V vertices, J joints, K influences)
-  // and returns its id. Throws std::runtime_error naming the file and the element for a bad model.
+  // and returns its id. Mesh nodes named for LODs as exporters name them ("Body_LOD0",
+  // "Body_LOD1", ...) become its LODs. Throws std::runtime_error naming the file and the element for
+  // a bad model.
   int add_character(const std::string& model);
+  // A character with several meshes of one skeleton, LOD 0 (the finest) first; LOD 0's file gives
+  // the skeleton and the clips, the others must have the same joints, by name, in order, with the
+  // same bind pose. Throws std::invalid_argument for an empty list or a LOD of another skeleton.
+  int add_character(const std::vector<std::string>& lods);
+  std::uint32_t lod_count(int character) const;
+  // The camera distances at which `character`'s instances switch LOD: lod_count - 1 ascending
+  // distances; an instance whose root is nearer the camera than distances[k] is skinned at LOD k
+  // at most, the farthest at the last LOD. Takes effect at the next skin(); may change every frame.
+  // Throws std::invalid_argument for another count or distances that are not ascending.
+  void set_lod_distances(int character, const std::vector<double>& distances);
+  void set_camera(double x, double y, double z);  // for the LOD choice (the origin by default)
+  // Pin an instance to a LOD (-1: chosen from the camera again).
+  void set_lod(int id, int lod);
+  // The LOD an instance's output is at: the one it was last skinned at (vertices() reads there).
+  int lod(int id) const;
   // Floats between consecutive instances of `character` in the (instance-major) output: its vertex
   // count times stream_floats(), rounded up to an odd number of 16-float (64-byte) lines: every
   // instance 64-byte aligned, and the kernels' 16 interleaved store streams off the same banks.
-  std::size_t instance_stride(int character) const;
-  // Have the kernels write `character`'s results into caller memory: its k-th instance (in the order
-  // added) at memory + k * instance_stride(character). `memory` must be 64-byte aligned, hold
+  std::size_t instance_stride(int character, int lod = 0) const;
+  // Have the kernels write `character`'s results (at `lod`) into caller memory: its k-th instance (in
+  // the order added) at memory + k * instance_stride(character, lod). `memory` must be 64-byte aligned, hold
   // instances x instance_stride floats and stay valid while the Service uses it. On devices that
   // share host memory (PoCL) the kernels write there directly (no copy); after finish() the memory
   // holds the frame. Not with keep_previous or the vertex-major layout. nullptr goes back to the
   // Service's own buffers. Throws std::invalid_argument.
-  void set_output_memory(int character, float* memory, std::size_t floats);
+  void set_output_memory(int character, float* memory, std::size_t floats, int lod = 0);
   // Returns the instance id; throws std::invalid_argument for an unknown character or clip, or
   // proportions of another joint count.
   int add_instance(const InstanceDesc& d);
@@ -211,8 +249,34 @@ class Service {
   // (the character stays). Throws as add_instance, and std::out_of_range for an unknown id.
   void set_instance(int id, const InstanceDesc& d);
   const InstanceDesc& instance(int id) const;  // as added or last set
+  // Blends from what the instance plays now (its clip or layers) to `clip`, started now and played
+  // at speed 1, looping, over `seconds`: the new clip's weight rises linearly from 0 to 1 while the
+  // current layers' fall. At the end the instance plays `clip` alone (instance() says so). A
+  // set_instance() cancels the fade. Throws as set_instance, and for seconds that are not > 0.
+  void cross_fade(int id, int clip, double seconds);
+  // The same to any layer (its time_offset and speed as in InstanceDesc, against time()).
+  void cross_fade(int id, const ClipLayer& to, double seconds);
+
+  // Engine-fed poses (ozz-animation's SkinningJob style): the engine's own animation system hands
+  // per joint (joint_count(character) of them, in that order) either model-space matrices G_j
+  // (column-major 4x4 floats, the joint's transform in the character's model space: the Service
+  // skins with root * G_j * IBM_j) or local transforms (10 floats each: translation xyz, rotation
+  // quaternion xyzw, scale xyz; the joint's transform relative to its parent node, the other nodes
+  // at rest). `stride_bytes` between joints (0: packed). The pose is copied, holds from the next
+  // skin() until replaced or cleared, and replaces the clips; the Service builds the palettes (signs,
+  // scale paths) and skins as for a clip. Throws std::invalid_argument for a span shorter than the
+  // joints, a stride shorter than an element, non-finite values or a zero quaternion.
+  void set_pose_matrices(int id, const float* matrices, std::size_t count, std::size_t stride_bytes = 0);
+  void set_pose_locals(int id, const float* trs, std::size_t count, std::size_t stride_bytes = 0);
+  void clear_pose(int id);  // back to the clips
+
+  // Visibility: an invisible instance is neither posed nor skinned, and its output keeps the last
+  // frame it was skinned at (also after the Service repacks its batches: it is then skinned once
+  // more at the time of that frame). Visible by default.
+  void set_visible(int id, bool visible);
+  bool visible(int id) const;
   std::size_t instance_count() const;          // instances added and not removed
-  std::uint32_t vertex_count(int character) const;
+  std::uint32_t vertex_count(int character, int lod = 0) const;
   std::uint32_t joint_count(int character) const;      // palette joints (the skin's joints, in order)
   std::vector<std::string> clip_names(int character) const;  // its clips, by index
   std::uint32_t stream_floats() const;                 // floats per output vertex
@@ -236,8 +300,12 @@ class Service {
   FrameStats finish();
 
   const std::vector<BatchOutput>& outputs() const;
-  const float* vertices(int instance);           // waits for the instance's batch
-  const float* previous_vertices(int instance);  // needs keep_previous; nullptr before the second frame
+  // The instance's last skinned output (at lod(instance)): waits for its batch. Throws
+  // std::logic_error before it was ever skinned.
+  const float* vertices(int instance);
+  // The output of the frame before that, when the instance was skinned in both (keep_previous;
+  // nullptr otherwise).
+  const float* previous_vertices(int instance);
   Bounds bounds(int instance);                   // of the skinned positions (waits)
 
   DeviceInfo device() const;  // the first device
@@ -248,7 +316,8 @@ class Service {
     double vertices_per_s{0};
   };
   std::vector<DeviceShare> device_shares() const;
-  // How the instances were packed into batches in the last frame (per character: batch sizes), and
+  // How the instances were packed into batches in the last frame (per character: batch sizes, LOD 0's
+  // first, then LOD 1's, ...), and
   // how many times an allocation failure made the Service halve its batches.
   std::vector<std::vector<std::uint32_t>> batch_sizes() const;
   int allocation_retries() const;

@@ -68,8 +68,8 @@ TEST(ValidateCommand, JsonAndExitZero) {
 TEST(ValidateCommand, AWrongKernelExitsOne) {
   CROWDSKIN_REQUIRE_OPENCL();
   // LBS of the heaviest joint only.
-  const std::string dir = cs::test::mutated_kernels("wrong", "skin.cl", "store(out, prm, v, i0, rows_point(m, rest_position(geom, v))",
-                                                    "store(out, prm, v, i0, rows_point(m0, rest_position(geom, v))");
+  const std::string dir = cs::test::mutated_kernels("wrong", "skin.cl", "store(out, row, prm, v, i0, rows_point(m, rest_position(geom, v))",
+                                                    "store(out, row, prm, v, i0, rows_point(m0, rest_position(geom, v))");
   const auto r = run("validate --method lbs --instances 4 --frames 2", "CROWDSKIN_KERNEL_DIR=" + dir);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_NE(r.out.find("FAIL"), std::string::npos) << r.out;
