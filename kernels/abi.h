@@ -93,6 +93,15 @@ CS_ABI_FN cs_size cs_palette_index(cs_u32 j, cs_u32 c, cs_u32 i, cs_u32 comps, c
   return (((cs_size)(i / CS_LANES) * joints + j) * comps + c) * CS_LANES + i % CS_LANES;
 }
 
+/* The small-batch palette (kernels/skin_small.cl: batches of at most CS_SMALL_BATCH instances, the
+ * lanes over vertices): each instance's joints contiguous, each joint's components contiguous.
+ * CS_SMALL_BATCH is where the 16-lane kernels become the faster (docs/PERFORMANCE.md). */
+#define CS_SMALL_BATCH 8
+#define CS_SMALL_VERTICES 64 /* per work-item */
+CS_ABI_FN cs_size cs_small_palette_index(cs_u32 j, cs_u32 c, cs_u32 i, cs_u32 comps, cs_u32 joints) {
+  return ((cs_size)i * joints + j) * comps + c;
+}
+
 /* Floats from one instance's output to the next (instance-major): V * S rounded up to an odd number of
  * 16-float lines. Whole lines keep every instance aligned for streaming stores; an odd count keeps a
  * work-item's 16 store streams off the same memory banks (docs/PERFORMANCE.md). */

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Compiles kernels/skin.cl (with its headers), probe.cl and abi_check.cl with clang-15 (a dependency of Debian's PoCL) for the
+# Compiles kernels/skin.cl (with its headers), skin_small.cl, probe.cl and abi_check.cl with clang-15 (a dependency of Debian's PoCL) for the
 # instruction sets the kernels have code paths for: AVX-512 (skylake-avx512), AVX2 (haswell), plain
 # x86-64 and NVIDIA PTX, each with float16 and float8 work-items and every output layout, format,
 # tangents and influence count (5 combinations that cover each option); fails on any error or warning, and when the AVX-512 or the AVX2
@@ -39,6 +39,11 @@ for t in "x86_64-unknown-linux-gnu skylake-avx512" "x86_64-unknown-linux-gnu has
   [ "$target" != "nvptx64-nvidia-nvcl" ] && cpu="-DCS_DEVICE_CPU=1"
   build "$target" "$arch" kernels/probe.cl $cpu
   build "$target" "$arch" kernels/abi_check.cl $cpu
+  # The small-batch kernels: float8 on every target, each format, 4 and 8 influences.
+  for variant in "-DCS_MAXINF=4" "-DCS_MAXINF=8" "-DCS_MAXINF=4 -DCS_FORMAT=1" "-DCS_MAXINF=4 -DCS_FORMAT=2"; do
+    # shellcheck disable=SC2086
+    build "$target" "$arch" kernels/skin_small.cl $cpu $variant
+  done
   for vec in 16 8; do
     for variant in "-DCS_MAXINF=4" "-DCS_MAXINF=8 -DCS_LAYOUT=1 -DCS_TANGENTS=1" "-DCS_MAXINF=4 -DCS_FORMAT=1" "-DCS_MAXINF=4 -DCS_FORMAT=2" "-DCS_MAXINF=8 -DCS_TANGENTS=1"; do
       # shellcheck disable=SC2086

@@ -9,7 +9,9 @@
 //            a trailing "%8" or "%16" its lanes per work-item (as CROWDSKIN_KERNEL_LANES;
 //            default: cs::skin::kernel_lanes()), e.g. "-%16 -%8", and a trailing "#rigid", "#shared",
 //            "#uniform" or "#general" the scale path of DLB and dlb-precomputed (skin/scale_split.h: the rigid
-//            synthetic palettes promoted to it, the same arithmetic as real scales), e.g. "- -#uniform".
+//            synthetic palettes promoted to it, the same arithmetic as real scales), e.g. "- -#uniform",
+//            and a trailing "!small" the small-batch kernel (kernels/skin_small.cl; lanes over
+//            vertices, up to 8 instances in the Service), e.g. "--instances 1 - -!small".
 //
 // Every round launches each variant once, in turn, on the same palette and output buffer, on the
 // synthetic:5002,54,4 workload (or --model's); the speed of each variant against the first is the
@@ -36,6 +38,7 @@ struct Variant {
   cs::skin::Layout layout;
   std::string lanes;  // "8" or "16"; "" for cs::skin::kernel_lanes()
   cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};
+  bool small{false};  // the small-batch kernel (lanes over vertices)
 };
 
 double median(std::vector<double> v) {
@@ -47,7 +50,7 @@ int usage(const char* why) {
   std::fprintf(stderr,
                "crowdskin_kernel_ab: %s\nusage: crowdskin_kernel_ab [--instances N] [--method lbs|dlb|dlb-precomputed|dlb-scale]\n"
                "       [--layout instance-major|vertex-major] [--vertex-format f32|oct16|f16] [--rounds R] [--model synthetic:V,J,K]\n"
-               "       DIR[:OPTIONS][@LAYOUT][%%LANES][#PATH]...\n",
+               "       DIR[:OPTIONS][@LAYOUT][%%LANES][#PATH][!small]...\n",
                why);
   return 2;
 }
@@ -85,6 +88,10 @@ int main(int argc, char** argv) try {
     if (n == 0 || rounds < 1) return usage("--instances and --rounds must be positive");
     for (const auto& s : specs) {
       Variant v{s, "", s, layout, "", cs::skin::ScalePath::kRigid};
+      if (const auto bang = v.dir.rfind("!small"); bang != std::string::npos && bang + 6 == v.dir.size()) {
+        v.small = true;
+        v.dir.resize(bang);
+      }
       if (const auto hash = v.dir.rfind('#'); hash != std::string::npos) {
         v.path = cs::skin::parse_scale_path(v.dir.substr(hash + 1));
         v.dir.resize(hash);
@@ -117,7 +124,8 @@ int main(int argc, char** argv) try {
     pal.push_back(cs::anim::instance_palette(c, s, 0.1, method));
   std::vector<cl::Buffer> palettes;  // per variant: packed for its path
   for (const auto& v : variants) {
-    const auto host = cs::skin::pack_palettes(method, pal, stride, std::max(v.path, cs::skin::batch_path(method, pal)));
+    const auto path = std::max(v.path, cs::skin::batch_path(method, pal));
+    const auto host = v.small ? cs::skin::pack_small(method, pal, path) : cs::skin::pack_palettes(method, pal, stride, path);
     palettes.emplace_back(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   }
   std::vector<std::unique_ptr<cs::skin::Skinner>> skinners;
@@ -130,7 +138,7 @@ int main(int argc, char** argv) try {
   auto launch = [&](std::size_t k) {
     const auto path = std::max(variants[k].path, cs::skin::batch_path(method, pal));
     cl::Event ev = skinners[k]->enqueue(method, variants[k].layout, palettes[k], cs::skin::palette_entries(method, path, joints), n, stride, out,
-                                        false, nullptr, format, path);
+                                        false, nullptr, format, path, nullptr, variants[k].small);
     ev.wait();
     return double(ev.getProfilingInfo<CL_PROFILING_COMMAND_END>() - ev.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-9;
   };

@@ -837,8 +837,10 @@ FrameStats Service::skin() {
           // a more general one (a scale appeared), the batch is evaluated again with that path.
           using cs::skin::ScalePath;
           ScalePath path = cs::skin::kernel_path(method, b.path);
+          bool small = false;  // the small-batch kernel: lanes over vertices (fewer instances than lanes)
           try {
             for (;;) {
+              small = cs::skin::takes_small_kernel(method, path, I.opt.layout, I.opt.tangents, n);
               std::atomic<int> seen{int(ScalePath::kRigid)};
               std::atomic<bool> singular{false};
               std::mutex decided_lock;
@@ -869,7 +871,8 @@ FrameStats Service::skin() {
                       if (decided.singular_joint >= 0) singular = true;
                     }
                   }
-                  if (tile <= path) cs::skin::write_lanes(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
+                  if (tile <= path)
+                    (small ? cs::skin::write_small : cs::skin::write_lanes)(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
                   k = end;
                 }
               });
@@ -882,7 +885,7 @@ FrameStats Service::skin() {
             if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
             throw;
           }
-          cs::skin::pad_lanes(method, path, joints, n, stride, pal);
+          if (!small) cs::skin::pad_lanes(method, path, joints, n, stride, pal);
           const auto J = cs::skin::palette_entries(method, path, joints);
           pose_ms += ms_since(t0);
           // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
@@ -901,7 +904,7 @@ FrameStats Service::skin() {
             I.queue(b.dev).enqueueWriteBuffer(b.rows[s], CL_FALSE, 0, n * sizeof(std::uint32_t), rows.data(), nullptr, &b.rows_written[s]);
           }
           b.done[os] = mesh.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], J, n, stride, b.out[os], I.opt.tangents,
-                                                                  nullptr, I.opt.format, path, &b.rows[s]);
+                                                                  nullptr, I.opt.format, path, &b.rows[s], small);
           I.queue(b.dev).flush();
           for (std::uint32_t m = 0; m < n; ++m) {
             const int id = c.instances[active[m]];

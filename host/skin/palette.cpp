@@ -1,5 +1,7 @@
 #include "skin/palette.h"
 
+#include "skin/variants.h"
+
 #include <algorithm>
 #include <stdexcept>
 #include <string>
@@ -46,6 +48,37 @@ void check_lane(Method method, ScalePath path, const InstancePalette& p, std::si
 std::size_t palette_joints(Method method, const InstancePalette& p) { return method == Method::kLbs ? p.matrices.size() : p.dqs.size(); }
 }  // namespace
 
+namespace {
+// Lane palette p's components of joint j for `method` on `path`, put(c, value) for c = 0, 1, ...
+template <class Put> void joint_components(Method method, ScalePath path, const InstancePalette& p, std::size_t j, Put put) {
+  std::uint32_t c = 0;
+  if (method == Method::kLbs || path == ScalePath::kGeneral) {  // 12 matrix rows first
+    const glm::dmat4 m = method == Method::kLbs || method == Method::kDlbScale ? p.matrices[j] : p.scale_matrix(j);
+    for (int r = 0; r < 3; ++r)
+      for (int col = 0; col < 4; ++col) put(c++, float(m[col][r]));
+  }
+  if (method != Method::kLbs) {
+    const dq::dualquatd& q = p.dqs[j];
+    // Shared: [R | t / s], the scale factored out (dual part / s); the kernel scales the position.
+    const double d = path == ScalePath::kShared ? 1.0 / p.shared : 1.0;
+    for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, d * q.dual.x, d * q.dual.y, d * q.dual.z, d * q.dual.w}) put(c++, float(x));
+  }
+  if (path == ScalePath::kUniform) {
+    const glm::dvec4 u = p.path == ScalePath::kUniform ? p.uniform[j]
+                         : p.path == ScalePath::kShared ? glm::dvec4(p.shared, 0.0, 0.0, 0.0)
+                                                        : glm::dvec4(1.0, 0.0, 0.0, 0.0);
+    for (int k = 0; k < 4; ++k) put(c++, float(u[k]));
+  }
+}
+
+// The checks of write_lanes and write_small: the path and the joints of the lanes' palettes.
+std::size_t checked_joints(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, const char* call) {
+  const std::size_t joints = palette_joints(method, p[0]);
+  for (std::size_t l = 0; l < p.size(); ++l) check_lane(method, path, p[l], joints, std::string(call) + ": lane " + std::to_string(lane + l));
+  return joints;
+}
+}  // namespace
+
 void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out) {
   if (p.empty()) return;
   if (lane % CS_LANES + p.size() > CS_LANES)
@@ -53,34 +86,13 @@ void write_lanes(Method method, ScalePath path, std::span<const InstancePalette>
                                 " cross a tile of " + std::to_string(CS_LANES));
   path = kernel_path(method, path);
   const std::uint32_t comps = palette_components(method, path);
-  const std::size_t joints = palette_joints(method, p[0]);
-  for (std::size_t l = 0; l < p.size(); ++l) check_lane(method, path, p[l], joints, "write_lanes: lane " + std::to_string(lane + l));
-  const bool rows = method == Method::kLbs || path == ScalePath::kGeneral;  // 12 matrix rows first
+  const std::size_t joints = checked_joints(method, path, p, lane, "write_lanes");
   // Component c of joint j is CS_LANES floats after component c - 1, and joint j + 1 follows joint j's
   // last component: one pointer walks the tile's rows.
   float* o = out + palette_index(0, 0, lane, comps, palette_entries(method, path, std::uint32_t(joints)));
   float row[kMaxPaletteComponents][CS_LANES];  // one joint's rows for these lanes
   for (std::size_t j = 0; j < joints; ++j) {
-    for (std::size_t l = 0; l < p.size(); ++l) {
-      std::uint32_t c = 0;
-      if (rows) {
-        const glm::dmat4 m = method == Method::kLbs || method == Method::kDlbScale ? p[l].matrices[j] : p[l].scale_matrix(j);
-        for (int r = 0; r < 3; ++r)
-          for (int col = 0; col < 4; ++col) row[c++][l] = float(m[col][r]);
-      }
-      if (method != Method::kLbs) {
-        const dq::dualquatd& q = p[l].dqs[j];
-        // Shared: [R | t / s], the scale factored out (dual part / s); the kernel scales the position.
-        const double d = path == ScalePath::kShared ? 1.0 / p[l].shared : 1.0;
-        for (double x : {q.real.x, q.real.y, q.real.z, q.real.w, d * q.dual.x, d * q.dual.y, d * q.dual.z, d * q.dual.w}) row[c++][l] = float(x);
-      }
-      if (path == ScalePath::kUniform) {
-        const glm::dvec4 u = p[l].path == ScalePath::kUniform ? p[l].uniform[j]
-                             : p[l].path == ScalePath::kShared ? glm::dvec4(p[l].shared, 0.0, 0.0, 0.0)
-                                                               : glm::dvec4(1.0, 0.0, 0.0, 0.0);
-        for (int k = 0; k < 4; ++k) row[c++][l] = float(u[k]);
-      }
-    }
+    for (std::size_t l = 0; l < p.size(); ++l) joint_components(method, path, p[l], j, [&](std::uint32_t c, float x) { row[c][l] = x; });
     for (std::uint32_t c = 0; c < comps; ++c, o += CS_LANES) std::copy_n(row[c], p.size(), o);
   }
   if (path == ScalePath::kShared) {  // the last entry: each lane's scale
@@ -89,6 +101,32 @@ void write_lanes(Method method, ScalePath path, std::span<const InstancePalette>
       std::copy_n(row[c], p.size(), o + c * CS_LANES);
     }
   }
+}
+
+bool has_small_layout(Method method, ScalePath path) { return small_kernel_entry(method, path) != nullptr; }
+
+void write_small(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out) {
+  if (p.empty()) return;
+  path = kernel_path(method, path);
+  if (!has_small_layout(method, path))
+    throw std::invalid_argument(std::string("write_small: no small-batch kernel for ") + method_name(method) + " on the " + scale_path_name(path) +
+                                " path");
+  const std::uint32_t comps = palette_components(method, path);
+  const std::size_t joints = checked_joints(method, path, p, lane, "write_small");
+  for (std::size_t l = 0; l < p.size(); ++l)
+    for (std::size_t j = 0; j < joints; ++j) {
+      float* o = out + cs_small_palette_index(std::uint32_t(j), 0, lane + std::uint32_t(l), comps, std::uint32_t(joints));
+      joint_components(method, path, p[l], j, [&](std::uint32_t c, float x) { o[c] = x; });
+    }
+}
+
+std::vector<float> pack_small(Method method, const std::vector<InstancePalette>& instances, ScalePath path) {
+  if (instances.empty()) throw std::invalid_argument("pack_small: no instances");
+  path = kernel_path(method, path);
+  const std::size_t joints = palette_joints(method, instances[0]);
+  std::vector<float> out(instances.size() * joints * palette_components(method, path));
+  write_small(method, path, instances, 0, out.data());
+  return out;
 }
 
 void pad_lanes(Method method, ScalePath path, std::uint32_t joints, std::uint32_t count, std::uint32_t stride, float* out) {

@@ -44,6 +44,12 @@ std::vector<float> pack_palettes(Method method, const std::vector<InstancePalett
 // Throws std::invalid_argument when the lanes cross a tile, the palettes differ in size or one
 // needs a more general path than `path`.
 void write_lanes(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
+// Whether a method on a path has small-batch kernels (kernels/skin_small.cl: the rigid DLB pair and
+// LBS), whose palettes write_small packs: each lane's joints contiguous (cs_small_palette_index).
+bool has_small_layout(Method method, ScalePath path);
+void write_small(Method method, ScalePath path, std::span<const InstancePalette> p, std::uint32_t lane, float* out);
+// Every instance in the small layout (the tools' and tests' packing).
+std::vector<float> pack_small(Method method, const std::vector<InstancePalette>& instances, ScalePath path = ScalePath::kRigid);
 // Fills the padding lanes [count, stride) of a batch palette of `joints` joints with lane 0's palette,
 // so that the kernels' padding lanes compute finite values (vertex-major output keeps them).
 void pad_lanes(Method method, ScalePath path, std::uint32_t joints, std::uint32_t count, std::uint32_t stride, float* out);

@@ -10,13 +10,22 @@ namespace cs::skin {
 
 using cl::ClError;
 
+
 Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
   if (rest.vertex_count == 0) throw std::invalid_argument("Skinner: the character has no vertices");
   try {
+    // Each stream padded to whole groups of 8 vertices with copies of the last vertex: the small-batch
+    // kernels (skin_small.cl) read 8 vertices at a time without a bound per lane.
+    const std::size_t padded = (std::size_t(rest.vertex_count) + 7) / 8 * 8;
     auto upload = [&](const auto& v) {
       using T = typename std::decay_t<decltype(v)>::value_type;
-      return ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(1, v.size()) * sizeof(T),
-                          const_cast<T*>(v.empty() ? nullptr : v.data()));
+      std::vector<T> p = v;
+      if (!v.empty()) {
+        const std::size_t per = v.size() / rest.vertex_count;
+        for (std::size_t k = rest.vertex_count; k < padded; ++k) p.insert(p.end(), v.end() - std::ptrdiff_t(per), v.end());
+      }
+      return ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(1, p.size()) * sizeof(T),
+                          p.empty() ? nullptr : p.data());
     };
     geom_ = upload(rest_.geom);
     joints_ = upload(rest_.joints);
@@ -32,12 +41,12 @@ std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::
   return skin::output_floats(layout, rest_.vertex_count, instances, stride, stream_floats(tangents, f));
 }
 
-::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path) {
+::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path, bool small) {
   path = kernel_path(method, path);
-  const auto key = std::make_tuple(int(method), int(layout), int(format), tangents, int(path));
+  const auto key = std::make_tuple(int(method), int(layout), int(format), tangents, int(path), small);
   if (auto it = kernels_.find(key); it != kernels_.end()) return it->second;
   if (!lanes_) lanes_ = kernel_lanes();
-  const KernelBuild b = kernel_build({method, path, layout, format, tangents, rest_.slots, lanes_});
+  const KernelBuild b = kernel_build({method, path, layout, format, tangents, rest_.slots, lanes_, small});
   ::cl::Program p = rt_.program(b.program, b.options);
   try {
     ::cl::Kernel k(p, b.entry->name);
@@ -84,14 +93,20 @@ const ::cl::Buffer& Skinner::identity_rows(std::uint32_t n) {
 
 ::cl::Event Skinner::enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                              std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait,
-                             Format format, ScalePath path, const ::cl::Buffer* rows) {
-  ::cl::Kernel k = kernel(method, layout, format, tangents, path);  // throws first for tangents in a format without them
+                             Format format, ScalePath path, const ::cl::Buffer* rows, bool small) {
+  ::cl::Kernel k = kernel(method, layout, format, tangents, path, small);  // throws first for a variant there is no kernel for
   const cs_skin_params prm = params(joints, instances, stride, tangents, format);
-  const KernelEntry& entry = kernel_entry(method, path);
+  const KernelEntry& entry = small ? *small_kernel_entry(method, path) : kernel_entry(method, path);
   try {
     set_args(k, entry.weights == CS_WEIGHTS_RELATIVE ? relative_weights_ : weights_, palette, out);
     k.setArg(6, sizeof(prm), &prm);
     k.setArg(7, rows ? *rows : identity_rows(stride));
+    if (small) {  // one work-item per CS_SMALL_VERTICES vertices of one instance
+      const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_SMALL_VERTICES - 1) / CS_SMALL_VERTICES;
+      ::cl::Event ev;
+      rt_.queue().enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(chunks, instances), ::cl::NDRange(1, 1), wait, &ev);
+      return ev;
+    }
     const std::size_t chunks = (std::size_t(rest_.vertex_count) + CS_WORK_GROUP_VERTICES - 1) / CS_WORK_GROUP_VERTICES;
     // Instance-major output has rows for the real instances only: with 8 lanes, a block's upper half
     // may hold none of them and is not launched. Vertex-major output keeps the padding lanes.

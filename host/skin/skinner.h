@@ -33,11 +33,13 @@ class Skinner {
   // Skins `instances` instances whose palettes are in `palette` (kernel layout, `stride`), writing
   // `out`. tangents requires rest tangents. Throws std::invalid_argument for bad sizes and ClError.
   // `path` picks the kernel of the dual quaternion methods (kernel_path; the palette must be packed
-  // for it). `rows` (instance-major): a buffer of at least `instances` uints, lane k's output row
+  // for it). `small`: the small-batch kernel (takes_small_kernel; the palette in the small layout,
+  // write_small). `rows` (instance-major): a buffer of at least `instances` uints, lane k's output row
   // (instance k of the palette is written at rows[k] * instance_stride); nullptr: row k = k.
   ::cl::Event enqueue(Method method, Layout layout, const ::cl::Buffer& palette, std::uint32_t joints, std::uint32_t instances,
                       std::uint32_t stride, const ::cl::Buffer& out, bool tangents, const std::vector<::cl::Event>* wait = nullptr,
-                      Format format = Format::kF32, ScalePath path = ScalePath::kRigid, const ::cl::Buffer* rows = nullptr);
+                      Format format = Format::kF32, ScalePath path = ScalePath::kRigid, const ::cl::Buffer* rows = nullptr,
+                      bool small = false);
 
   // Convenience for tools and tests: uploads `palette`, skins, reads the result back. Checks the
   // sizes against CL_DEVICE_MAX_MEM_ALLOC_SIZE first and throws ClError (CL_INVALID_BUFFER_SIZE)
@@ -48,7 +50,7 @@ class Skinner {
 
   // The compiled kernel of a variant of this character's (its slots and this Skinner's lanes;
   // programs are cached by the Runtime).
-  ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path = ScalePath::kRigid);
+  ::cl::Kernel kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path = ScalePath::kRigid, bool small = false);
   // The lanes per work-item of this Skinner's kernels: kernel_lanes(), read when the first kernel is
   // built (so a tool may set CROWDSKIN_KERNEL_LANES per Skinner, as CROWDSKIN_KERNEL_DIR); 0 before.
   std::uint32_t lanes() const { return lanes_; }
@@ -63,7 +65,7 @@ class Skinner {
   Runtime& rt_;
   RestData rest_;
   ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
-  std::map<std::tuple<int, int, int, bool, int>, ::cl::Kernel> kernels_;  // by method, layout, format, tangents, path
+  std::map<std::tuple<int, int, int, bool, int, bool>, ::cl::Kernel> kernels_;  // by method, layout, format, tangents, path, small
   ::cl::Kernel implicit_;
   ::cl::Buffer identity_rows_;  // 0, 1, 2, ...: the rows when the caller gives none
   std::uint32_t identity_count_{0};

@@ -34,6 +34,20 @@ inline constexpr std::array<KernelEntry, 10> kKernelEntries{{
     {Method::kDlbPrecomputed, ScalePath::kGeneral, "skin_dlb_scale_precomputed", CS_WEIGHTS_ABSOLUTE, 365},
     {Method::kDlbScale, ScalePath::kGeneral, "skin_dlb_scale", CS_WEIGHTS_ABSOLUTE, 385},
 }};
+// The small-batch entry points (kernels/skin_small.cl: the lanes over vertices, for batches of at
+// most CS_SMALL_BATCH instances): rigid DLB and LBS, absolute weights, no tangents, instance-major.
+inline constexpr std::array<KernelEntry, 3> kSmallKernelEntries{{
+    {Method::kLbs, ScalePath::kRigid, "skin_lbs_small", CS_WEIGHTS_ABSOLUTE, 220},
+    {Method::kDlb, ScalePath::kRigid, "skin_dlb_small", CS_WEIGHTS_ABSOLUTE, 170},
+    {Method::kDlbPrecomputed, ScalePath::kRigid, "skin_dlb_precomputed_small", CS_WEIGHTS_ABSOLUTE, 150},
+}};
+// The small-batch entry point of a method on a path (through kernel_path), nullptr if there is none.
+const KernelEntry* small_kernel_entry(Method m, ScalePath path = ScalePath::kRigid);
+// Whether a batch of `instances` takes the small-batch kernel: at most CS_SMALL_BATCH (where the
+// 16-lane kernels become faster), one exists for the method and path, instance-major output without
+// tangents. CROWDSKIN_SMALL_BATCH=0 turns it off (A/B).
+bool takes_small_kernel(Method m, ScalePath path, Layout layout, bool tangents, std::uint32_t instances);
+
 // The entry point of a method on a path (the path through kernel_path first).
 const KernelEntry& kernel_entry(Method m, ScalePath path = ScalePath::kRigid);
 inline const char* kernel_name(Method m, ScalePath path = ScalePath::kRigid) { return kernel_entry(m, path).name; }
@@ -52,6 +66,7 @@ struct KernelVariant {
   bool tangents{false};
   std::uint32_t slots{4};   // influence slots: 4 or 8
   std::uint32_t lanes{16};  // lanes per work-item: 16 or 8
+  bool small{false};        // the small-batch kernel (kernels/skin_small.cl; lanes ignored)
 };
 struct KernelBuild {
   const char* program;  // kernels/<program>.cl
@@ -59,7 +74,8 @@ struct KernelBuild {
   std::string options;  // the program's build options
 };
 // The program, entry point and build options of a variant; throws std::invalid_argument for
-// tangents in a format without them, or slots / lanes the kernels do not have.
+// tangents in a format without them, slots / lanes the kernels do not have, or a small-batch variant
+// that has no kernel.
 KernelBuild kernel_build(const KernelVariant& v);
 
 }  // namespace cs::skin

@@ -507,3 +507,69 @@ TEST(Service, AMethodPerCharacter) {
   EXPECT_GT(position_error(svc.vertices(0), 6, clip_reference(crowdskin::Method::kDlb, c, 0, 0.4, glm::dmat4(1.0))), 1e-4);
   EXPECT_THROW(svc.set_method(5, crowdskin::Method::kLbs), std::invalid_argument);
 }
+
+namespace {
+// The largest distance of instance id's positions from the reference of its description (its clip).
+double desc_error(crowdskin::Service& svc, int id, const cs::asset::Character& c, const crowdskin::InstanceDesc& d, double t,
+                  crowdskin::Method m) {
+  cs::anim::InstanceSpec s;
+  s.clip = c.clips.empty() ? -1 : d.clip;
+  s.time_offset = d.time_offset;
+  s.speed = d.speed;
+  s.root = crowdskin::to_glm(d.root);
+  const auto want = cs::skin::reference_skin(m, cs::ref::to_ref_mesh(c), cs::anim::instance_palette(c, s, t, m));
+  return position_error(svc.vertices(id), svc.stream_floats(), want);
+}
+}  // namespace
+
+// Batches of 1, 3, 15 and 17 instances (16 + 1 with max_batch 16): the small-batch kernel for 1 and
+// 3 and the 17th, the 16-lane one for 15 and 16; every instance equal to the reference, LBS and DLB.
+TEST(SmallBatch, ServiceBatchesOfOneThreeFifteenSeventeen) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  for (const auto m : {crowdskin::Method::kLbs, crowdskin::Method::kDlb})
+    for (const int n : {1, 3, 15, 17}) {
+      crowdskin::ServiceOptions o;
+      o.max_batch = 16;
+      crowdskin::Service svc(o);
+      const int ch = crowdskin::add_character(svc, walker());
+      svc.set_method(ch, m);
+      for (int i = 0; i < n; ++i) svc.add_instance(member(ch, i));
+      svc.set_time(0.45);
+      svc.skin();
+      svc.finish();
+      for (int i = 0; i < n; ++i)
+        EXPECT_LT(desc_error(svc, i, walker(), member(ch, i), 0.45, m), 1e-4) << crowdskin::to_string(m) << " n=" << n << " instance " << i;
+    }
+}
+
+// A mixed crowd: characters of 4 and 8 influences and a scaled rig (a scale path, which has no
+// small-batch kernel), 2 to 5 instances each, the last with LBS; all in one frame, each equal to its
+// reference.
+TEST(SmallBatch, MixedCrowd) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::vector<cs::asset::Character> chars = {walker(), cs::asset::load_gltf(cs::asset::assets_dir() + "/tentacle8.glb"),
+                                                   cs::asset::load_gltf(cs::asset::assets_dir() + "/scaled_arm.glb"), walker()};
+  crowdskin::Service svc;
+  std::vector<std::pair<int, crowdskin::InstanceDesc>> made;  // (character index, description)
+  for (std::size_t k = 0; k < chars.size(); ++k) {
+    const int ch = crowdskin::add_character(svc, chars[k]);
+    for (int i = 0; i < int(k) + 2; ++i) {
+      crowdskin::InstanceDesc d;
+      d.character = ch;
+      d.time_offset = 0.2 * i;
+      d.root = crowdskin::Mat4::translation(3.0 * double(k), 0, i);
+      svc.add_instance(d);
+      made.emplace_back(int(k), d);
+    }
+  }
+  svc.set_method(3, crowdskin::Method::kLbs);  // the last character with LBS, the others with DLB
+  svc.set_time(0.8);
+  svc.skin();
+  svc.finish();
+  for (std::size_t id = 0; id < made.size(); ++id) {
+    const auto& [k, d] = made[id];
+    const auto m = k == 3 ? crowdskin::Method::kLbs : crowdskin::Method::kDlb;
+    const double size = k == 2 ? 100.0 : 1.0;  // scaled_arm is centimetre-scale
+    EXPECT_LT(desc_error(svc, int(id), chars[std::size_t(k)], d, 0.8, m), 1e-4 * size) << "character " << k << " instance " << id;
+  }
+}

@@ -294,7 +294,9 @@ TEST(Service, MemoryShareSplitsTheDefaultCap) {
 
 TEST(Service, ReducedPrecisionVertexFormats) {
   CROWDSKIN_REQUIRE_OPENCL();
-  crowdskin::Service f32;
+  crowdskin::ServiceOptions same;
+  same.max_batch = 16;  // the same batches (and kernels: the 3-instance one is a small batch) as below
+  crowdskin::Service f32(same);
   add_crowd(f32, crowdskin::add_character(f32, walker()), 19);
   f32.set_time(0.7);
   f32.skin(crowdskin::Method::kDlb);
