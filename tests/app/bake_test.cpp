@@ -28,6 +28,10 @@
 #include <thread>
 #include <unistd.h>
 
+// How closely two kernels of the same method agree on a ~2 m character (float rounding of different
+// operation orders: the small-batch and the 16-lane kernels).
+constexpr double kKernelsAgree = 2e-5;
+
 namespace {
 
 using cs::test::run;
@@ -188,7 +192,9 @@ TEST(Bake, PackedVertexFormatsDecodeToTheF32Bake) {
         const auto d = cs::skin::decode_vertex(f, vb + k * S);
         for (int c = 0; c < 3; ++c) {
           const double want = va[k * S32 + std::size_t(c)];
-          over += std::abs(d.position[c] - want) > (f == cs::skin::Format::kF16 ? std::ldexp(std::abs(want), -11) + 1e-7 : 1e-7);
+          // The two bakes may take different kernels (with tangents the 16-lane one, without them the
+          // small-batch one for 5 instances), which agree to float rounding (kKernelsAgree).
+          over += std::abs(d.position[c] - want) > (f == cs::skin::Format::kF16 ? std::ldexp(std::abs(want), -11) + kKernelsAgree : kKernelsAgree);
         }
         const glm::dvec3 n(va[k * S32 + 3], va[k * S32 + 4], va[k * S32 + 5]);
         en = std::max(en, glm::degrees(std::acos(std::min(1.0, glm::dot(glm::normalize(glm::dvec3(d.normal)), glm::normalize(n))))));

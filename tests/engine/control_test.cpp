@@ -168,7 +168,9 @@ TEST(Visibility, InvisibleInstancesKeepTheirLastFrame) {
     const auto now = copy_of(svc, i);
     double d = 0;
     for (std::size_t k = 0; k < now.size(); ++k) d = std::max(d, double(std::abs(now[k] - kept[i][k])));
-    EXPECT_LT(d, 1e-6) << "invisible instance " << i << " after the repack";
+    // The same pose; the repacked batch may take the other kernel (small-batch or 16-lane), which
+    // agrees to float rounding.
+    EXPECT_LT(d, 2e-5) << "invisible instance " << i << " after the repack";
   }
   EXPECT_LT(member_error(svc, ch, 40, 1.2), 1e-4);
   svc.set_visible(20, true);
