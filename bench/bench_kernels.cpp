@@ -52,6 +52,7 @@ void BM_Kernel(benchmark::State& st) {
   const auto format = cs::skin::Format(st.range(4));
   const bool implicit = st.range(5) != 0;  // skin_dlb_implicit (DLB, vertex-major, f32 only)
   const auto path = cs::skin::ScalePath(st.range(6));
+  const bool small = st.range(7) != 0;  // the small-batch kernel (kernels/skin_small.cl)
   auto& rt = runtime();
   const auto& c = workload(w);
   cs::skin::Skinner sk(rt, cs::skin::pack_rest(c));
@@ -60,7 +61,7 @@ void BM_Kernel(benchmark::State& st) {
   std::vector<cs::skin::InstancePalette> pal;
   for (const auto& s : specs) pal.push_back(cs::anim::instance_palette(c, s, 0.1, method));
   const auto kpath = std::max(path, cs::skin::batch_path(method, pal));
-  const auto host = cs::skin::pack_palettes(method, pal, stride, kpath);
+  const auto host = small ? cs::skin::pack_small(method, pal, kpath) : cs::skin::pack_palettes(method, pal, stride, kpath);
   cl::Buffer palette(rt.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, host.size() * 4, const_cast<float*>(host.data()));
   const std::size_t out_bytes = sk.output_floats(layout, n, stride, false, format) * 4;
   // As the Service allocates outputs (huge pages on PoCL); CROWDSKIN_BENCH_PLAIN_OUTPUT=1 for plain
@@ -71,7 +72,8 @@ void BM_Kernel(benchmark::State& st) {
   const auto joints = std::uint32_t(c.joints.size());
   auto launch = [&] {
     return implicit ? sk.enqueue_implicit_dlb(palette, joints, n, stride, out)
-                    : sk.enqueue(method, layout, palette, cs::skin::palette_entries(method, kpath, joints), n, stride, out, false, nullptr, format, kpath);
+                    : sk.enqueue(method, layout, palette, cs::skin::palette_entries(method, kpath, joints), n, stride, out, false, nullptr, format, kpath,
+                                 nullptr, small);
   };
   launch().wait();  // compile, first touch
   double wall_ms = 0;
@@ -90,28 +92,37 @@ void BM_Kernel(benchmark::State& st) {
   st.counters["wall_ms"] = benchmark::Counter(wall_ms, benchmark::Counter::kAvgIterations);
   st.SetLabel(std::string(workload_name(w)) + " " + cs::skin::method_name(method) + " " +
               cs::skin::layout_name(layout) + (format == cs::skin::Format::kF32 ? std::string() : std::string("/") + cs::skin::format_name(format)) + (implicit ? "/implicit" : "") +
-              (path != cs::skin::ScalePath::kRigid ? std::string("/") + cs::skin::scale_path_name(path) : std::string()) + " N=" + std::to_string(n));
+              (path != cs::skin::ScalePath::kRigid ? std::string("/") + cs::skin::scale_path_name(path) : std::string()) + (small ? "/small" : "") +
+              " N=" + std::to_string(n));
 }
 
 // Every kernel x {crowd_walker, synthetic with 4, 1, 2, 8 influences} x 1..4096 instances, instance-major;
-// the vertex-major (lanes) layout at 4096, the oct16 format, and the implicit-vectoriser DLB kernel.
-// Arguments: workload, method, instances, layout, format, implicit, scale path.
+// the vertex-major (lanes) layout at 4096, the oct16 format, the implicit-vectoriser DLB kernel, and
+// the small-batch kernels at 1, 3 and 8 instances.
+// Arguments: workload, method, instances, layout, format, implicit, scale path, small.
 void Args(benchmark::internal::Benchmark* b) {
+  auto add = [&](std::vector<std::int64_t> a) {
+    a.resize(8, 0);
+    b->Args(a);
+  };
   for (int w : {0, 1, 2, 3, 4})
     for (int m = 0; m < 4; ++m)
-      for (int n : {1, 16, 256, 4096}) b->Args({w, m, n, 0, 0, 0, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 1, 0, 0, 0});
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 1, 0, 0});  // 16-byte oct16 output
-  for (int m = 0; m < 4; ++m) b->Args({1, m, 4096, 0, 2, 0, 0});  // 12-byte f16 output
+      for (int n : {1, 16, 256, 4096}) add({w, m, n});
+  for (int m = 0; m < 4; ++m) add({1, m, 4096, 1});
+  for (int m = 0; m < 4; ++m) add({1, m, 4096, 0, 1});  // 16-byte oct16 output
+  for (int m = 0; m < 4; ++m) add({1, m, 4096, 0, 2});  // 12-byte f16 output
   // DLB in the scalar style of PoCL's implicit vectoriser against the explicit float16 kernel, both
   // vertex-major (the implicit kernel's stores are only contiguous across work-items there).
-  b->Args({1, 1, 256, 1, 0, 0, 0});  // (4096 is above)
-  for (int n : {256, 4096}) b->Args({1, 1, n, 1, 0, 1, 0});
+  add({1, 1, 256, 1});  // (4096 is above)
+  for (int n : {256, 4096}) add({1, 1, n, 1, 0, 1});
   // The scale paths of DLB and dlb-precomputed (anim/scale_split.h): shared (the scale after the
   // rigid blend), uniform (12 floats per joint) and general (the two-phase kernel), the rigid
   // palettes promoted to them.
   for (int m : {1, 2})
-    for (int path : {1, 2, 3}) b->Args({1, m, 4096, 0, 0, 0, path});
+    for (int path : {1, 2, 3}) add({1, m, 4096, 0, 0, 0, path});
+  // The small-batch kernels (lanes over vertices) against the 16-lane ones above at 1 instance.
+  for (int m : {0, 1, 2})
+    for (int n : {1, 3, 8}) add({1, m, n, 0, 0, 0, 0, 1});
 }
 BENCHMARK(BM_Kernel)->Apply(Args)->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(0.2);
 

@@ -63,6 +63,20 @@ glm::dvec3 elongate(const glm::dmat4& a, const glm::dmat3& s, const glm::dvec3& 
   return l * (s * (glm::inverse(l) * d));
 }
 
+// Engine-fed model matrices G_j of a rigid rig as rigid transforms: root G_j IBM_j composed without
+// the scale split; false (out unspecified) when some G_j is not rigid within kRigidTolerance.
+bool rigid_fed(std::span<const glm::dmat4> model, std::span<const dq::RigidTransform<double>> inverse_bind,
+               const dq::RigidTransform<double>& root, std::vector<dq::dualquatd>& out) {
+  if (model.size() != inverse_bind.size()) return false;
+  out.resize(model.size());
+  for (std::size_t j = 0; j < model.size(); ++j) {
+    const auto g = dq::from_rigid_matrix(model[j], anim::kRigidTolerance);
+    if (!g.dq) return false;
+    out[j] = dq::to_dualquat(root * dq::to_rigid(*g.dq) * inverse_bind[j]);
+  }
+  return true;
+}
+
 }  // namespace
 
 void truth_matrices(const asset::Character& c, const InstanceSpec& spec, double t, skin::Method method, const anim::TwoPhaseBind* bind_in,
@@ -201,6 +215,10 @@ void instance_palette(const asset::Character& c, const InstanceSpec& spec, doubl
     const bool fed_model = spec.fed && !spec.fed->model.empty();
     if (root.dq && !fed_model) pose_locals(c, spec, t, locals);
     if (root.dq && !fed_model && anim::rigid_dq_skinning(c, locals, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
+      dlb_signs();
+      return;
+    }
+    if (root.dq && fed_model && rigid_fed(spec.fed->model, bind->inverse_bind_rigid, dq::to_rigid(*root.dq), p.dqs)) {
       dlb_signs();
       return;
     }

@@ -20,6 +20,7 @@
 #include <limits>
 #include <mutex>
 #include <numeric>
+#include <optional>
 #include <stdexcept>
 
 namespace crowdskin {
@@ -41,6 +42,7 @@ struct Service::Impl {
     // Devices that share host memory: palette[s] is mapped and written in place, no copy. Others: the
     // palettes are written into host staging copies, then sent non-blocking.
     bool mapped_palette{false};
+    bool caller_memory{false};  // out[0] wraps the caller's memory (set_output_memory)
     std::vector<float> staging[2];
     ::cl::Event written[2];
     // The output row of each palette lane (the batch's instances skinned this frame), per set; sent
@@ -186,6 +188,22 @@ struct Service::Impl {
         need_total += need[k].back();
       }
     }
+    // The current buffers, taken again by a batch of the same range and sizes on the same device (a
+    // removal and an addition leave most of them so): a repack then allocates only what changed.
+    std::vector<std::vector<std::vector<BatchBuffers>>> old(chars.size());
+    for (std::size_t k = 0; k < chars.size(); ++k)
+      for (auto& m : chars[k].meshes) old[k].push_back(std::move(m.batches));
+    auto reuse = [&](std::size_t k, std::size_t l, const cs::sched::Batch& p, int dev, bool user) -> std::optional<BatchBuffers> {
+      if (user || k >= old.size() || l >= old[k].size()) return std::nullopt;
+      for (auto& b : old[k][l])
+        if (b.palette[0]() && !b.caller_memory && b.dev == dev && b.plan.first == p.first && b.plan.count == p.count && b.plan.stride == p.stride &&
+            b.plan.palette_bytes == p.palette_bytes && b.plan.output_bytes == p.output_bytes) {
+          BatchBuffers r = std::move(b);
+          b.palette[0] = ::cl::Buffer();  // taken
+          return r;
+        }
+      return std::nullopt;
+    };
     std::uint32_t limit = opt.max_batch;
     for (;;) {
       try {
@@ -214,6 +232,10 @@ struct Service::Impl {
               in.max_batch = limit;
               for (auto p : cs::sched::plan_batches(in)) {
                 p.first += begin;
+                if (auto kept = reuse(k, l, p, int(d), m.user_out != nullptr)) {
+                  m.batches.push_back(std::move(*kept));
+                  continue;
+                }
                 BatchBuffers b;
                 b.plan = p;
                 b.dev = int(d);
@@ -223,6 +245,7 @@ struct Service::Impl {
                   if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
                   b.rows[s] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_ONLY, std::size_t(p.stride) * sizeof(std::uint32_t));
                 }
+                b.caller_memory = m.user_out != nullptr;
                 if (m.user_out) {
                   float* at = m.user_out + std::size_t(p.first) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
                   b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
@@ -396,7 +419,8 @@ struct Service::Impl {
     return b.mapped[s] + std::size_t(row) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
   }
 
-  // Copies an engine pose into the instance, through `element` (the index's values into a FedPose).
+  // Copies an engine pose of `floats` per joint into the instance, each joint's values checked and
+  // put into the FedPose by fill(pose, values, joint), joint() naming it for a message.
   template <class Fill> void feed(int id, const float* data, std::size_t count, std::size_t stride_bytes, std::size_t floats,
                                   const char* call, Fill fill) {
     Instance& i = live(id, call);
@@ -410,14 +434,17 @@ struct Service::Impl {
       throw std::invalid_argument(at + "stride " + std::to_string(stride_bytes) + " bytes is shorter than an element (" +
                                   std::to_string(floats * sizeof(float)) + " bytes) or not a multiple of 4");
     auto pose = std::make_shared<cs::anim::FedPose>();
+    pose->model.reserve(floats == 16 ? c.joints.size() : 0);
+    pose->locals.reserve(floats == 16 ? 0 : c.joints.size());
     const char* base = reinterpret_cast<const char*>(data);
     for (std::size_t j = 0; j < c.joints.size(); ++j) {
+      // The joint, for a message (built only then: this runs per joint per instance per frame).
+      auto joint = [&] { return at + "joint " + std::to_string(j) + " ('" + cs::asset::joint_name(c, j) + "')"; };
       float e[16];
       std::memcpy(e, base + j * stride, floats * sizeof(float));
       for (std::size_t k = 0; k < floats; ++k)
-        if (!std::isfinite(e[k]))
-          throw std::invalid_argument(at + "joint " + std::to_string(j) + " ('" + cs::asset::joint_name(c, j) + "') has a non-finite value");
-      fill(*pose, e, at + "joint " + std::to_string(j) + " ('" + cs::asset::joint_name(c, j) + "')");
+        if (!std::isfinite(e[k])) throw std::invalid_argument(joint() + " has a non-finite value");
+      fill(*pose, e, joint);
     }
     i.fed = pose;
     i.spec.fed = pose;
@@ -601,23 +628,23 @@ void Service::cross_fade(int id, const ClipLayer& to, double seconds) {
 }
 
 void Service::set_pose_matrices(int id, const float* matrices, std::size_t count, std::size_t stride_bytes) {
-  impl_->feed(id, matrices, count, stride_bytes, 16, "set_pose_matrices", [](cs::anim::FedPose& p, const float* e, const std::string& at) {
+  impl_->feed(id, matrices, count, stride_bytes, 16, "set_pose_matrices", [](cs::anim::FedPose& p, const float* e, const auto& at) {
     glm::dmat4 m;
     for (int c = 0; c < 4; ++c)
       for (int r = 0; r < 4; ++r) m[c][r] = double(e[4 * c + r]);
     if (std::abs(m[0][3]) + std::abs(m[1][3]) + std::abs(m[2][3]) + std::abs(m[3][3] - 1.0) > 1e-5)
-      throw std::invalid_argument(at + ": the matrix's last row is not 0 0 0 1 (an affine transform)");
+      throw std::invalid_argument(at() + ": the matrix's last row is not 0 0 0 1 (an affine transform)");
     p.model.push_back(m);
   });
 }
 
 void Service::set_pose_locals(int id, const float* trs, std::size_t count, std::size_t stride_bytes) {
-  impl_->feed(id, trs, count, stride_bytes, 10, "set_pose_locals", [](cs::anim::FedPose& p, const float* e, const std::string& at) {
+  impl_->feed(id, trs, count, stride_bytes, 10, "set_pose_locals", [](cs::anim::FedPose& p, const float* e, const auto& at) {
     cs::asset::Trs l;
     l.translation = glm::dvec3(e[0], e[1], e[2]);
     l.rotation = glm::dquat(double(e[6]), double(e[3]), double(e[4]), double(e[5]));  // (w, x, y, z)
     const double len = glm::length(l.rotation);
-    if (!(len > 1e-6)) throw std::invalid_argument(at + ": the rotation quaternion is zero");
+    if (!(len > 1e-6)) throw std::invalid_argument(at() + ": the rotation quaternion is zero");
     l.rotation /= len;
     l.scale = glm::dvec3(e[7], e[8], e[9]);
     p.locals.push_back(l);

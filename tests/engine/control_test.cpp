@@ -361,10 +361,21 @@ TEST(EnginePose, FedMatricesAndLocalsReproduceTheClip) {
   const auto want = clip_reference(crowdskin::Method::kDlb, c, 0, 0.7, root);
   EXPECT_LT(position_error(svc.vertices(0), svc.stream_floats(), want), 2e-4);
   EXPECT_LT(position_error(svc.vertices(1), svc.stream_floats(), want), 2e-4);
+  // Matrices with a scale (the rigid shortcut does not apply: the scale split does), each joint
+  // 1.25 times larger about the model origin.
+  std::vector<float> scaled(c.joints.size() * 16);
+  std::vector<glm::dmat4> want_scaled(c.joints.size());
+  for (std::size_t j = 0; j < c.joints.size(); ++j) {
+    const glm::dmat4 g = glm::scale(glm::dmat4(1.0), glm::dvec3(1.25)) * pose.model[std::size_t(c.joints[j].node)];
+    for (int k = 0; k < 16; ++k) scaled[j * 16 + std::size_t(k)] = float(g[k / 4][k % 4]);
+    want_scaled[j] = root * g * c.joints[j].inverse_bind;
+  }
+  svc.set_pose_matrices(1, scaled.data(), c.joints.size());
   svc.clear_pose(0);
   svc.skin();
   svc.finish();
   EXPECT_LT(position_error(svc.vertices(0), svc.stream_floats(), clip_reference(crowdskin::Method::kDlb, c, 1, 3.0, root)), 1e-4);
+  EXPECT_LT(position_error(svc.vertices(1), svc.stream_floats(), reference_of(crowdskin::Method::kDlb, c, want_scaled)), 2e-4);
   // Bad spans.
   EXPECT_THROW(svc.set_pose_matrices(0, joints[0].matrix, joints.size() - 1, sizeof(Joint)), std::invalid_argument);
   EXPECT_THROW(svc.set_pose_matrices(0, joints[0].matrix, joints.size(), 32), std::invalid_argument);
