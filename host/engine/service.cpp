@@ -230,6 +230,7 @@ struct Service::Impl {
               in.budget_bytes = need_total ? std::uint64_t(double(cap) * double(need[k][l]) / double(need_total)) : cap;
               in.buffers = 2;
               in.max_batch = limit;
+              in.split_rest = !opt.tangents;  // the rest for the small-batch kernel (it has no tangents)
               for (auto p : cs::sched::plan_batches(in)) {
                 p.first += begin;
                 if (auto kept = reuse(k, l, p, int(d), m.user_out != nullptr)) {

@@ -58,7 +58,14 @@ std::vector<Batch> plan_batches(const PlanInput& in) {
       if (next == in.instances) break;
     }
   }
-  return replan(in, count);
+  auto plan = replan(in, count);
+  const std::uint32_t rest = plan.back().count % CS_LANES;
+  if (in.split_rest && !in.vertex_major && plan.back().count > CS_LANES && rest > 0 && rest <= CS_SMALL_BATCH) {
+    const Batch last = plan.back();
+    plan.back() = sized(in, last.first, last.count - rest);
+    plan.push_back(sized(in, last.first + last.count - rest, rest));
+  }
+  return plan;
 }
 
 }  // namespace cs::sched

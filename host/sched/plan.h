@@ -26,10 +26,14 @@ struct PlanInput {
   std::uint64_t budget_bytes{0};     // what this character's buffers may use in all (global memory or the cap)
   std::uint32_t buffers{2};          // copies of each buffer (double buffering)
   std::uint32_t max_batch{0};        // upper bound on instances per batch (0: none)
+  // Instance-major: a last batch of more than 16 whose last tile holds at most CS_SMALL_BATCH
+  // instances is split into its whole tiles and that rest (the small-batch kernel's), so that the
+  // 16-lane kernel runs no mostly empty tile.
+  bool split_rest{false};
 };
 
 // Batches covering instances [0, instances) exactly once, in order; every batch but the last holds a
-// multiple of 16 instances. Each batch's palette and output fit max_alloc_bytes, and `buffers`
+// multiple of 16 instances (with split_rest, but the last two). Each batch's palette and output fit max_alloc_bytes, and `buffers`
 // copies of the largest batch fit the budget. Throws std::runtime_error when not even 16 instances
 // (or the only instance) fit, naming the sizes.
 std::vector<Batch> plan_batches(const PlanInput& in);

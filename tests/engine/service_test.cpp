@@ -134,7 +134,8 @@ TEST(Service, TinyMemoryCapGivesManyBatchesAndTheSameOutput) {
     s->skin(crowdskin::Method::kLbs);
     s->finish();
   }
-  EXPECT_EQ(a.batch_sizes()[0].size(), 1u);
+  // Everything fits: one batch of whole tiles and the last 6 apart (the small-batch kernel's).
+  EXPECT_EQ(a.batch_sizes()[0], (std::vector<std::uint32_t>{64, 6}));
   EXPECT_GE(b.batch_sizes()[0].size(), 4u);
   EXPECT_EQ(frame(a, 70), frame(b, 70));
 }

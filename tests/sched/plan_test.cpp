@@ -137,3 +137,28 @@ TEST(Plan, BatchesCoverEveryInstanceOnce) {
   tiny.budget_bytes = 1000;  // not even one batch of 16
   EXPECT_THROW(cs::sched::plan_batches(tiny), std::runtime_error);
 }
+
+// With split_rest, a last tile of at most 8 instances becomes a batch of its own (the small-batch
+// kernel's); 9 or more, a single batch, vertex-major or 16 instances stay as they are.
+TEST(Plan, SplitRestGivesTheLastFewInstancesTheirOwnBatch) {
+  auto in = input(50, 1ull << 40, 1ull << 42);
+  in.split_rest = true;
+  auto plan = cs::sched::plan_batches(in);
+  ASSERT_EQ(plan.size(), 2u);
+  EXPECT_EQ(plan[0].count, 48u);
+  EXPECT_EQ(plan[1].count, 2u);
+  EXPECT_EQ(plan[1].first, 48u);
+  for (std::uint32_t n : {16u, 8u, 1u, 57u, 64u}) {
+    in.instances = n;
+    EXPECT_EQ(cs::sched::plan_batches(in).size(), 1u) << n;  // 57: a rest of 9 stays with its batch
+  }
+  in.instances = 50;
+  in.vertex_major = true;
+  EXPECT_EQ(cs::sched::plan_batches(in).size(), 1u);
+  in.vertex_major = false;
+  in.instances = 1000;
+  in.max_batch = 512;
+  plan = cs::sched::plan_batches(in);
+  ASSERT_EQ(plan.size(), 3u);  // 512, 480, 8
+  EXPECT_EQ(plan[2].count, 8u);
+}
