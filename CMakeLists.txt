@@ -228,4 +228,9 @@ if(CROWDSKIN_BUILD_EXAMPLES)
   add_executable(crowd_example examples/crowd_example.cpp)
   target_compile_options(crowd_example PRIVATE ${CROWDSKIN_WARNINGS})
   target_link_libraries(crowd_example PRIVATE crowdskin::crowdskin)  # the public interface only
+  if(CROWDSKIN_BUILD_TESTS)
+    add_test(NAME Example.FrameLoop COMMAND crowd_example)
+    add_test(NAME Example.FrameLoopWithTwoLods COMMAND crowd_example ${CMAKE_CURRENT_SOURCE_DIR}/assets/crowd_walker.glb
+                                                                     ${CMAKE_CURRENT_SOURCE_DIR}/assets/crowd_walker.glb)
+  endif()
 endif()

@@ -323,6 +323,11 @@ struct Service::Impl {
       throw std::invalid_argument(at + std::to_string(d.proportions.size()) + " proportion scales for " + std::to_string(c.joints.size()) +
                                   " joints");
     if (!std::isfinite(d.time_offset) || !std::isfinite(d.speed)) throw std::invalid_argument(at + "time offset and speed must be finite");
+    for (double x : d.root.m)
+      if (!std::isfinite(x)) throw std::invalid_argument(at + "the root transform is not finite");
+    for (const auto& m : d.proportions)
+      for (double x : m.m)
+        if (!std::isfinite(x)) throw std::invalid_argument(at + "a proportion scale is not finite");
     cs::anim::InstanceSpec s;
     s.clip = clip_of(c, d.clip, call);
     s.time_offset = d.time_offset;
@@ -591,6 +596,14 @@ void Service::set_instance(int id, const InstanceDesc& d) {
   i.spec.fed = i.fed;
   i.desc = d;
   i.fade.active = false;
+}
+
+void Service::set_root(int id, const Mat4& root) {
+  auto& i = impl_->live(id, "set_root");
+  for (double x : root.m)
+    if (!std::isfinite(x)) throw std::invalid_argument("set_root: instance " + std::to_string(id) + ": the root transform is not finite");
+  i.desc.root = root;
+  i.spec.root = to_glm(root);
 }
 
 const InstanceDesc& Service::instance(int id) const { return impl_->live(id, "instance").desc; }

@@ -248,6 +248,9 @@ class Service {
   // Changes an instance from the next skin() on: root, clip, time offset, speed, loop, proportions
   // (the character stays). Throws as add_instance, and std::out_of_range for an unknown id.
   void set_instance(int id, const InstanceDesc& d);
+  // Moves an instance (its root transform) from the next skin() on, leaving what it plays, and any
+  // cross-fade, as they are: what an engine calls every frame for every moving agent.
+  void set_root(int id, const Mat4& root);
   const InstanceDesc& instance(int id) const;  // as added or last set
   // Blends from what the instance plays now (its clip or layers) to `clip`, started now and played
   // at speed 1, looping, over `seconds`: the new clip's weight rises linearly from 0 to 1 while the

@@ -272,9 +272,11 @@ TEST(Blend, CrossFadeGoesFromOneClipToTheOther) {
   svc.finish();
   EXPECT_LT(position_error(svc.vertices(0), svc.stream_floats(), clip_reference(crowdskin::Method::kDlb, c, 0, 1.25, glm::dmat4(1.0))), 1e-4);
   svc.set_time(1.2);
+  svc.set_root(0, crowdskin::Mat4::translation(2, 0, 0));  // moving the agent keeps the fade
   svc.skin();
   svc.finish();
-  const auto half = skinning_of(c, blended_locals(c, {{0, 0.5, 0.25, 1.0, {}}, {1, 0.5, -1.0, 1.0, {}}}, 1.2), glm::dmat4(1.0));
+  const auto half = skinning_of(c, blended_locals(c, {{0, 0.5, 0.25, 1.0, {}}, {1, 0.5, -1.0, 1.0, {}}}, 1.2),
+                                glm::translate(glm::dmat4(1.0), glm::dvec3(2, 0, 0)));
   EXPECT_LT(position_error(svc.vertices(0), svc.stream_floats(), reference_of(crowdskin::Method::kDlb, c, half)), 1e-4);
   EXPECT_EQ(svc.instance(0).clip, 0);  // still fading
   svc.set_time(1.5);
@@ -283,7 +285,14 @@ TEST(Blend, CrossFadeGoesFromOneClipToTheOther) {
   EXPECT_EQ(svc.instance(0).clip, 1);
   EXPECT_TRUE(svc.instance(0).layers.empty());
   EXPECT_DOUBLE_EQ(svc.instance(0).time_offset, -1.0);
-  EXPECT_LT(position_error(svc.vertices(0), svc.stream_floats(), clip_reference(crowdskin::Method::kDlb, c, 1, 0.5, glm::dmat4(1.0))), 1e-4);
+  EXPECT_LT(position_error(svc.vertices(0), svc.stream_floats(), clip_reference(crowdskin::Method::kDlb, c, 1, 0.5,
+                                                                               glm::translate(glm::dmat4(1.0), glm::dvec3(2, 0, 0)))), 1e-4);
+  crowdskin::Mat4 bad;
+  bad.m[13] = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(svc.set_root(0, bad), std::invalid_argument);
+  auto d2 = svc.instance(0);
+  d2.root = bad;
+  EXPECT_THROW(svc.set_instance(0, d2), std::invalid_argument);
 }
 
 TEST(Blend, BadLayersAreRejected) {
