@@ -207,38 +207,23 @@ CS_INLINE void small_lbs(global const float* geom, global const ushort* joints, 
 #define CS_SMALL_ARGS                                                                                        \
   global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
       global const float *pal, global float *out, const cs_skin_params prm, global const uint *rows
-/* The work-item's instance i, its palette and output row, and its vertices [begin, end). */
-#define CS_SMALL_RANGE(COMPS)                                                                          \
-  const uint i = get_global_id(1);                                                                     \
-  if (i >= prm.instance_count) return;                                                                 \
-  global const float* p_i = pal + cs_small_palette_index(0, 0, i, COMPS, prm.joint_count);            \
-  global float* o = out + (size_t)rows[i] * prm.instance_stride;                                       \
-  const uint begin = get_global_id(0) * CS_SMALL_VERTICES;                                             \
-  const uint end = min(begin + (uint)CS_SMALL_VERTICES, prm.vertex_count);
-
-kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_small(CS_SMALL_ARGS) {
-  CS_SMALL_RANGE(CS_DQ_FLOATS)
-  for (uint v0 = begin; v0 < end; v0 += 8) {
-    lf s[8];
-    small_dlb(geom, joints, weights, p_i, v0, CS_SIGNS_PER_VERTEX, s);
-    small_store(o, v0, prm.vertex_count, s);
+/* An entry point: the work-item's instance i (its palette, from COMPS floats per joint, and its
+ * output row) and its vertices [begin, end), 8 at a time, GROUP skinning those from v0 into s. */
+#define CS_SMALL_KERNEL(NAME, COMPS, GROUP)                                                                \
+  kernel __attribute__((reqd_work_group_size(1, 1, 1))) void NAME(CS_SMALL_ARGS) {                          \
+    const uint i = get_global_id(1);                                                                       \
+    if (i >= prm.instance_count) return;                                                                   \
+    global const float* p_i = pal + cs_small_palette_index(0, 0, i, COMPS, prm.joint_count);              \
+    global float* o = out + (size_t)rows[i] * prm.instance_stride;                                         \
+    const uint begin = get_global_id(0) * CS_SMALL_VERTICES;                                               \
+    const uint end = min(begin + (uint)CS_SMALL_VERTICES, prm.vertex_count);                               \
+    for (uint v0 = begin; v0 < end; v0 += 8) {                                                             \
+      lf s[8];                                                                                             \
+      GROUP;                                                                                               \
+      small_store(o, v0, prm.vertex_count, s);                                                             \
+    }                                                                                                      \
   }
-}
 
-kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_dlb_precomputed_small(CS_SMALL_ARGS) {
-  CS_SMALL_RANGE(CS_DQ_FLOATS)
-  for (uint v0 = begin; v0 < end; v0 += 8) {
-    lf s[8];
-    small_dlb(geom, joints, weights, p_i, v0, CS_SIGNS_PALETTE, s);
-    small_store(o, v0, prm.vertex_count, s);
-  }
-}
-
-kernel __attribute__((reqd_work_group_size(1, 1, 1))) void skin_lbs_small(CS_SMALL_ARGS) {
-  CS_SMALL_RANGE(CS_LBS_FLOATS)
-  for (uint v0 = begin; v0 < end; v0 += 8) {
-    lf s[8];
-    small_lbs(geom, joints, weights, p_i, v0, s);
-    small_store(o, v0, prm.vertex_count, s);
-  }
-}
+CS_SMALL_KERNEL(skin_dlb_small, CS_DQ_FLOATS, small_dlb(geom, joints, weights, p_i, v0, CS_SIGNS_PER_VERTEX, s))
+CS_SMALL_KERNEL(skin_dlb_precomputed_small, CS_DQ_FLOATS, small_dlb(geom, joints, weights, p_i, v0, CS_SIGNS_PALETTE, s))
+CS_SMALL_KERNEL(skin_lbs_small, CS_LBS_FLOATS, small_lbs(geom, joints, weights, p_i, v0, s))

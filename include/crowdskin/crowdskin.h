@@ -78,6 +78,12 @@ enum class ScalePath : int { kRigid = 0, kShared = 1, kUniform = 2, kGeneral = 3
 // "lbs", "dlb", "dlb-precomputed", "dlb-scale": the names the command line uses.
 const char* to_string(Method m);
 
+// m[N * column + row] = a[column][row]: Mat4::from and Mat3::from.
+template <int N, class M> void columns_from(const M& a, double* m) {
+  for (int c = 0; c < N; ++c)
+    for (int r = 0; r < N; ++r) m[N * c + r] = double(a[c][r]);
+}
+
 // A 4x4 affine transform in double precision, column-major (m[4 * column + row]), as GLM, glTF and
 // OpenGL store it; the identity by default.
 struct Mat4 {
@@ -92,8 +98,7 @@ struct Mat4 {
   // From any matrix type indexed a[column][row] (glm::mat4, glm::dmat4, ...).
   template <class M> static Mat4 from(const M& a) {
     Mat4 t;
-    for (int c = 0; c < 4; ++c)
-      for (int r = 0; r < 4; ++r) t.m[4 * c + r] = double(a[c][r]);
+    columns_from<4>(a, t.m);
     return t;
   }
 };
@@ -109,8 +114,7 @@ struct Mat3 {
   }
   template <class M> static Mat3 from(const M& a) {
     Mat3 t;
-    for (int c = 0; c < 3; ++c)
-      for (int r = 0; r < 3; ++r) t.m[3 * c + r] = double(a[c][r]);
+    columns_from<3>(a, t.m);
     return t;
   }
 };
@@ -284,6 +288,7 @@ class Service {
   std::vector<std::string> clip_names(int character) const;  // its clips, by index
   std::uint32_t stream_floats() const;                 // floats per output vertex
 
+  // The service clock (seconds) that clips are played against: set it, or advance it per frame.
   void set_time(double t);
   void advance(double dt);
   double time() const;
@@ -302,6 +307,7 @@ class Service {
   // Waits for the frame and completes its stats (kernel and wall time).
   FrameStats finish();
 
+  // The last skin()'s batches, one per buffer (see BatchOutput); valid until the next skin().
   const std::vector<BatchOutput>& outputs() const;
   // The instance's last skinned output (at lod(instance)): waits for its batch. Throws
   // std::logic_error before it was ever skinned.
@@ -311,7 +317,7 @@ class Service {
   const float* previous_vertices(int instance);
   Bounds bounds(int instance);                   // of the skinned positions (waits)
 
-  DeviceInfo device() const;  // the first device
+  DeviceInfo device() const;  // the first device (of ServiceOptions::devices)
   // Per device: its name, the instances it skinned in the last frame and its measured throughput.
   struct DeviceShare {
     std::string name;
