@@ -131,11 +131,12 @@ target_compile_features(crowdskin_lib PUBLIC cxx_std_17)
 set(CROWDSKIN_PRIVATE_DEFS ${CROWDSKIN_GLM_DEFS} ${CROWDSKIN_CL_DEFS})
 target_compile_definitions(crowdskin_lib PRIVATE ${CROWDSKIN_PRIVATE_DEFS}
   CROWDSKIN_VERSION="${PROJECT_VERSION}" CROWDSKIN_SOURCE_ASSETS="${CMAKE_CURRENT_SOURCE_DIR}/assets"
-  CROWDSKIN_LIBDIR_TO_ASSETS="${CROWDSKIN_LIBDIR_TO_ASSETS}" CROWDSKIN_BINDIR_TO_ASSETS="${CROWDSKIN_BINDIR_TO_ASSETS}")
+  CROWDSKIN_LIBDIR_TO_ASSETS="${CROWDSKIN_LIBDIR_TO_ASSETS}" CROWDSKIN_BINDIR_TO_ASSETS="${CROWDSKIN_BINDIR_TO_ASSETS}"
+  CROWDSKIN_INSTALL_ASSETS="${CMAKE_INSTALL_FULL_DATADIR}/crowdskin/assets")
 target_compile_options(crowdskin_lib PRIVATE ${CROWDSKIN_WARNINGS})
-# Header-only dependencies only while building; OpenCL and libcrypto are linked (a static
-# libcrowdskin passes them on: the package config finds them then).
-target_link_libraries(crowdskin_lib PRIVATE $<BUILD_INTERFACE:glm::glm> $<BUILD_INTERFACE:TinyGLTF::TinyGLTF> OpenCL::OpenCL OpenSSL::Crypto ${CMAKE_DL_LIBS})
+# GLM (header-only) only while building; OpenCL, libcrypto and Debian's libtinygltf are linked (a
+# static libcrowdskin passes them on: the package config finds them then).
+target_link_libraries(crowdskin_lib PRIVATE $<BUILD_INTERFACE:glm::glm> TinyGLTF::TinyGLTF OpenCL::OpenCL OpenSSL::Crypto ${CMAKE_DL_LIBS})
 
 # The library's own programs and tests: the public target plus the internal headers and settings.
 add_library(crowdskin_internal INTERFACE)
@@ -204,7 +205,9 @@ if(CROWDSKIN_BUILD_TESTS)
   if(NOT CROWDSKIN_SANITIZE AND CROWDSKIN_BUILD_CLI)
     add_test(NAME Consumer.FindPackageAndPkgConfigAgainstTheInstalledPackage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/consumer_test.sh install ${CMAKE_CURRENT_BINARY_DIR})
     add_test(NAME Consumer.AddSubdirectory COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/consumer_test.sh subdirectory ${CMAKE_CURRENT_BINARY_DIR})
-    set_tests_properties(Consumer.FindPackageAndPkgConfigAgainstTheInstalledPackage Consumer.AddSubdirectory PROPERTIES TIMEOUT 900)
+    add_test(NAME Consumer.StaticLibraryThroughFindPackage COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/consumer_test.sh static ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(Consumer.FindPackageAndPkgConfigAgainstTheInstalledPackage Consumer.AddSubdirectory Consumer.StaticLibraryThroughFindPackage
+                         PROPERTIES TIMEOUT 900)
   endif()
   # scripts/kernel_mca.py's parsers (the analysis itself needs valgrind and llvm-mca, and minutes).
   find_program(CROWDSKIN_PYTHON3 python3)

@@ -4,6 +4,9 @@
 #                                                    consumer with find_package and with pkg-config; run
 #                                                    both and the installed command
 #   scripts/consumer_test.sh subdirectory BUILD_DIR  the consumer with add_subdirectory(<source tree>)
+#   scripts/consumer_test.sh static BUILD_DIR        a static libcrowdskin (CROWDSKIN_SHARED=OFF) built,
+#                                                    installed into the prefix it is configured for, and the
+#                                                    consumer with find_package against it
 set -euo pipefail
 mode=$1
 build=$(cd "$2" && pwd)
@@ -47,7 +50,19 @@ case "$mode" in
     echo "add_subdirectory consumer:"
     "$work/cmake/consumer"
     ;;
+  static)
+    prefix="$work/prefix"
+    cmake -S "$src" -B "$work/lib" -DCMAKE_BUILD_TYPE=Release -DCROWDSKIN_SHARED=OFF -DCROWDSKIN_BUILD_TESTS=OFF -DCROWDSKIN_BUILD_BENCH=OFF \
+      -DCROWDSKIN_BUILD_EXAMPLES=OFF -DCROWDSKIN_BUILD_CLI=OFF -DCMAKE_INSTALL_PREFIX="$prefix" >"$work/configure-lib.log"
+    cmake --build "$work/lib" -j"$jobs" >"$work/build-lib.log"
+    cmake --install "$work/lib" >"$work/install.log"
+    [ -f "$(find "$prefix" -name libcrowdskin.a | head -1)" ] || { echo "FAIL: no libcrowdskin.a installed"; exit 1; }
+    cmake -S "$src/tests/consumer" -B "$work/cmake" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE=Release >"$work/configure.log"
+    cmake --build "$work/cmake" -j"$jobs" >"$work/build.log"
+    echo "static find_package consumer:"
+    "$work/cmake/consumer" "$prefix"
+    ;;
   *)
-    echo "usage: $0 install|subdirectory BUILD_DIR" >&2; exit 2 ;;
+    echo "usage: $0 install|subdirectory|static BUILD_DIR" >&2; exit 2 ;;
 esac
 rm -rf "$work"

@@ -358,7 +358,14 @@ std::string installed_assets() {
 
 std::string assets_dir() {
   if (const char* e = std::getenv("CROWDSKIN_ASSETS"); e && *e) return e;
-  static const std::string installed = installed_assets();
+  static const std::string installed = [] {
+    std::string dir = installed_assets();
+    std::error_code ec;
+    // A static library inside a program installed elsewhere: the prefix it was configured for.
+    if (dir.empty() && std::filesystem::exists(std::filesystem::path(CROWDSKIN_INSTALL_ASSETS) / "crowd_walker.glb", ec))
+      dir = CROWDSKIN_INSTALL_ASSETS;
+    return dir;
+  }();
   return installed.empty() ? CROWDSKIN_SOURCE_ASSETS : installed;
 }
 

@@ -25,8 +25,9 @@ struct GeneratedAsset {
 const std::vector<GeneratedAsset>& generated_assets();
 
 // The bundled default character, as the commands find it: $CROWDSKIN_ASSETS/crowd_walker.glb, else
-// share/crowdskin/assets of the installed prefix (found from where the library was loaded), else
-// the source tree's assets/ folder (compiled in, for a build that is not installed).
+// share/crowdskin/assets of the installed prefix (found from where the library was loaded, or, for a
+// static library in a program installed elsewhere, the prefix it was configured for), else the
+// source tree's assets/ folder (compiled in, for a build that is not installed).
 std::string default_model_path();
 std::string assets_dir();
 

@@ -222,7 +222,8 @@ class Service {
   std::uint32_t lod_count(int character) const;
   // The camera distances at which `character`'s instances switch LOD: lod_count - 1 ascending
   // distances; an instance whose root is nearer the camera than distances[k] is skinned at LOD k
-  // at most, the farthest at the last LOD. Takes effect at the next skin(); may change every frame.
+  // at most, the farthest at the last LOD (until set: every instance at LOD 0). Takes effect at the
+  // next skin(); may change every frame.
   // Throws std::invalid_argument for another count or distances that are not ascending.
   void set_lod_distances(int character, const std::vector<double>& distances);
   void set_camera(double x, double y, double z);  // for the LOD choice (the origin by default)

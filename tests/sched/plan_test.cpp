@@ -26,7 +26,9 @@ void expect_valid(const cs::sched::PlanInput& in, const std::vector<cs::sched::B
     const auto& b = plan[k];
     EXPECT_EQ(b.first, next) << "batch " << k;
     EXPECT_GT(b.count, 0u);
-    if (k + 1 < plan.size()) EXPECT_EQ(b.count % CS_LANES, 0u) << "batch " << k;
+    if (k + 1 < plan.size()) {
+      EXPECT_EQ(b.count % CS_LANES, 0u) << "batch " << k;
+    }
     EXPECT_EQ(b.stride, cs::skin::palette_stride(b.count));
     EXPECT_LE(b.palette_bytes, in.max_alloc_bytes);
     EXPECT_LE(b.output_bytes, in.max_alloc_bytes);
