@@ -242,16 +242,19 @@ class Service {
   // holds the frame. Not with keep_previous or the vertex-major layout. nullptr goes back to the
   // Service's own buffers. Throws std::invalid_argument.
   void set_output_memory(int character, float* memory, std::size_t floats, int lod = 0);
-  // Returns the instance id; throws std::invalid_argument for an unknown character or clip, or
-  // proportions of another joint count.
+  // Returns the instance id; throws std::invalid_argument for an unknown character or clip,
+  // proportions of another joint count, a root, time offset or speed that is not finite, or layers
+  // whose weights are not >= 0 with a positive sum or whose joint weights are not one per joint in
+  // [0, 1].
   int add_instance(const InstanceDesc& d);
   // Removes an instance: its id is never given again, the other ids stay, and the next skin()
   // repacks its character's batches (results of the removed frame are not readable until then).
   // Throws std::out_of_range for an id that does not exist or was removed, std::invalid_argument
   // while its character writes into caller memory (set_output_memory).
   void remove_instance(int id);
-  // Changes an instance from the next skin() on: root, clip, time offset, speed, loop, proportions
-  // (the character stays). Throws as add_instance, and std::out_of_range for an unknown id.
+  // Changes an instance from the next skin() on: root, clip, time offset, speed, loop, proportions,
+  // layers (the character stays; a cross-fade in progress ends). Throws as add_instance, and
+  // std::out_of_range for an unknown id.
   void set_instance(int id, const InstanceDesc& d);
   // Moves an instance (its root transform) from the next skin() on, leaving what it plays, and any
   // cross-fade, as they are: what an engine calls every frame for every moving agent.
