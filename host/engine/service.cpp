@@ -63,7 +63,6 @@ struct Service::Impl {
     std::vector<std::unique_ptr<cs::skin::Skinner>> skinners;  // one per device
     std::vector<BatchBuffers> batches;
     float* user_out{nullptr};  // caller memory for the output (set_output_memory)
-    std::size_t user_floats{0};
     std::uint32_t vertex_count() const { return skinners[0]->vertex_count(); }
   };
   struct Character {
@@ -704,7 +703,6 @@ void Service::set_output_memory(int character, float* memory, std::size_t floats
   impl_->unmap_all();
   for (auto& r : impl_->rts) r->queue().finish();
   m.user_out = memory;
-  m.user_floats = floats;
   impl_->planned = false;
 }
 std::uint32_t Service::vertex_count(int character, int lod) const { return impl_->mesh(character, lod, "vertex_count").vertex_count(); }

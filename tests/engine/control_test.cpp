@@ -500,6 +500,7 @@ TEST(Lod, InstancesSwitchWithTheCamera) {
   EXPECT_THROW(svc.set_lod_distances(ch, {}), std::invalid_argument);
   EXPECT_THROW(svc.set_lod_distances(ch, {-1.0}), std::invalid_argument);
   EXPECT_THROW(svc.set_lod(0, 2), std::invalid_argument);
+  EXPECT_THROW(svc.set_camera(std::numeric_limits<double>::quiet_NaN(), 0, 0), std::invalid_argument);
   EXPECT_THROW(svc.add_character(std::vector<std::string>{}), std::invalid_argument);
   EXPECT_THROW(svc.add_character(std::vector<std::string>{cs::asset::default_model_path(), cs::asset::assets_dir() + "/tentacle8.glb"}),
                std::invalid_argument);
