@@ -74,6 +74,7 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/asset/scaled_rigs.cpp
   host/asset/lod.cpp
   host/asset/synthetic.cpp
+  host/asset/look.cpp
   # ref: the double-precision CPU reference
   host/ref/mesh.cpp
   host/ref/character_mesh.cpp
@@ -104,15 +105,9 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/sched/plan.cpp
   host/engine/thread_pool.cpp
   host/engine/service.cpp
-  # render, demo, app: pictures, the paper's demo, the commands
+  # render, demo: pictures, the paper's demo
   host/render/raster.cpp
   host/demo/candy_wrapper.cpp
-  host/app/inspect.cpp
-  host/app/options.cpp
-  host/app/validate.cpp
-  host/app/run.cpp
-  host/app/bake.cpp
-  host/app/render.cpp
 )
 add_library(crowdskin::crowdskin ALIAS crowdskin_lib)
 # Where the installed library (or a program linking it statically) finds share/crowdskin/assets.
@@ -144,10 +139,31 @@ target_include_directories(crowdskin_internal INTERFACE ${CMAKE_CURRENT_SOURCE_D
 target_compile_definitions(crowdskin_internal INTERFACE ${CROWDSKIN_PRIVATE_DEFS})
 target_link_libraries(crowdskin_internal INTERFACE crowdskin_lib glm::glm OpenCL::OpenCL)
 
+# The commands (host/app/): a static library of the command line's own, not part of libcrowdskin,
+# so that the bake's file formats (OpenEXR and libpng for vertex animation textures) are no
+# dependency of the library that engines link.
+if(CROWDSKIN_BUILD_CLI OR CROWDSKIN_BUILD_TESTS OR CROWDSKIN_BUILD_BENCH)
+  find_package(OpenEXR CONFIG REQUIRED)  # Debian's libopenexr-dev
+  find_package(PNG REQUIRED)             # Debian's libpng-dev: 16-bit PNG, which stb cannot write
+  add_library(crowdskin_app STATIC
+    host/app/inspect.cpp
+    host/app/options.cpp
+    host/app/validate.cpp
+    host/app/run.cpp
+    host/app/progress.cpp
+    host/app/placement.cpp
+    host/app/vat.cpp
+    host/app/bake.cpp
+    host/app/render.cpp)
+  target_compile_options(crowdskin_app PRIVATE ${CROWDSKIN_WARNINGS})
+  target_compile_definitions(crowdskin_app PRIVATE CROWDSKIN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  target_link_libraries(crowdskin_app PUBLIC crowdskin_internal PRIVATE OpenEXR::OpenEXR PNG::PNG OpenSSL::Crypto TinyGLTF::TinyGLTF)
+endif()
+
 if(CROWDSKIN_BUILD_CLI)
   add_executable(crowdskin host/cli/main.cpp)
   target_compile_options(crowdskin PRIVATE ${CROWDSKIN_WARNINGS})
-  target_link_libraries(crowdskin PRIVATE crowdskin_internal CLI11::CLI11)
+  target_link_libraries(crowdskin PRIVATE crowdskin_app CLI11::CLI11)
   set_target_properties(crowdskin PROPERTIES INSTALL_RPATH "$ORIGIN/${CROWDSKIN_BINDIR_TO_LIBDIR}")
 endif()
 # Paired A/B of kernel variants (bench/ab/kernel_ab.cpp): how kernel changes are measured here. Needs
@@ -169,6 +185,7 @@ if(CROWDSKIN_BUILD_CLI)
 endif()
 install(DIRECTORY include/crowdskin DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
 install(DIRECTORY assets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/crowdskin/assets FILES_MATCHING PATTERN "*.glb")
+install(PROGRAMS scripts/crowdskin_usd.py DESTINATION ${CMAKE_INSTALL_DATADIR}/crowdskin)
 install(EXPORT crowdskinTargets NAMESPACE crowdskin:: DESTINATION ${CROWDSKIN_CMAKE_DIR})
 configure_package_config_file(cmake/crowdskinConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/crowdskinConfig.cmake
   INSTALL_DESTINATION ${CROWDSKIN_CMAKE_DIR})
@@ -189,7 +206,7 @@ if(CROWDSKIN_BUILD_TESTS)
     CROWDSKIN_KERNEL_AB_BINARY="$<TARGET_FILE:crowdskin_kernel_ab>"
     CROWDSKIN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   target_include_directories(crowdskin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/tests)
-  target_link_libraries(crowdskin_tests PRIVATE crowdskin_internal GTest::gtest GTest::gtest_main)
+  target_link_libraries(crowdskin_tests PRIVATE crowdskin_app TinyGLTF::TinyGLTF GTest::gtest GTest::gtest_main)
   add_dependencies(crowdskin_tests crowdskin crowdskin_kernel_ab)
   include(GoogleTest)
   gtest_discover_tests(crowdskin_tests DISCOVERY_TIMEOUT 60)
@@ -222,7 +239,7 @@ if(CROWDSKIN_BUILD_BENCH)
   file(GLOB CROWDSKIN_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
   add_executable(crowdskin_bench ${CROWDSKIN_BENCH_SOURCES})
   target_compile_options(crowdskin_bench PRIVATE ${CROWDSKIN_WARNINGS})
-  target_link_libraries(crowdskin_bench PRIVATE crowdskin_internal benchmark::benchmark)
+  target_link_libraries(crowdskin_bench PRIVATE crowdskin_app benchmark::benchmark)
   # The native peer is the best plain C++ we can write for this machine.
   set_source_files_properties(bench/native_peer.cpp PROPERTIES COMPILE_OPTIONS "-O3;-march=native;-mprefer-vector-width=512")
 endif()

@@ -5,7 +5,8 @@ set -euo pipefail
 packages=(build-essential cmake pkg-config
   pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
   libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev libssl-dev libcli11-dev
-  libgtest-dev libbenchmark-dev)
+  libgtest-dev libbenchmark-dev
+  libopenexr-dev libpng-dev openmpi-bin)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -16,5 +17,12 @@ if [ ${#missing[@]} -gt 0 ]; then
   [ "$(id -u)" -eq 0 ] || sudo="sudo"
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+# Python packages of the bake's USD export (Pixar's usd-core) and the manifest schema check, from PyPI.
+python=${CROWDSKIN_PYTHON:-python3}
+if ! "$python" -c 'import pxr.Usd, numpy, jsonschema' 2>/dev/null; then
+  echo "crowdskin setup: installing usd-core numpy jsonschema for $python (pip)"
+  "$python" -m pip install --quiet --disable-pip-version-check usd-core numpy jsonschema 2>&1 | grep -v "as the 'root' user" || true
+  "$python" -c 'import pxr.Usd, numpy, jsonschema' || { echo "crowdskin setup: pip could not install usd-core numpy jsonschema" >&2; exit 1; }
 fi
 echo "crowdskin setup: all packages present"

@@ -1,12 +1,17 @@
 #include "app/bake.h"
 
+#include "app/placement.h"
 #include "app/run.h"
+#include "app/vat.h"
 #include "anim/crowd.h"
-#include "asset/gltf_export.h"
-#include "engine/service.h"
 #include "asset/bounds.h"
-#include "io/json.h"
+#include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
+#include "asset/look.h"
+#include "engine/service.h"
+#include "io/json.h"
+
+#include <crowdskin/crowdskin.h>
 
 #include <glm/gtc/matrix_transform.hpp>
 #include <nlohmann/json.hpp>
@@ -16,15 +21,36 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <set>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace cs::app {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+
+const char* bake_format_name(BakeFormat f) {
+  switch (f) {
+    case BakeFormat::kRaw: return "raw";
+    case BakeFormat::kGlb: return "glb";
+    case BakeFormat::kUsd: return "usd";
+    case BakeFormat::kVat: return "vat";
+  }
+  return "?";
+}
+
+BakeFormat parse_bake_format(const std::string& s) {
+  for (BakeFormat f : {BakeFormat::kRaw, BakeFormat::kGlb, BakeFormat::kUsd, BakeFormat::kVat})
+    if (s == bake_format_name(f)) return f;
+  throw std::invalid_argument("--format '" + s + "': one of raw, glb, usd, vat");
+}
 
 std::string sha256_file(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -46,8 +72,177 @@ std::string sha256_file(const std::string& path) {
   return hex;
 }
 
+std::string usd_exporter_path() {
+  if (const char* e = std::getenv("CROWDSKIN_USD_EXPORTER"); e && *e) return e;
+  std::error_code ec;
+  const fs::path installed = fs::path(crowdskin::assets_dir()).parent_path() / "crowdskin_usd.py";
+  if (fs::is_regular_file(installed, ec)) return installed.string();
+  return std::string(CROWDSKIN_SOURCE_DIR) + "/scripts/crowdskin_usd.py";
+}
+
 namespace {
 
+// The keys two manifests of the same bake agree on (a resume and a merge check them).
+const char* const kIdentity[] = {"format", "schema_version", "model_sha256", "method", "fps", "time", "clip", "instances",
+                                 "vertex_count", "frame_range", "vertex_format"};
+
+std::string manifest_name(std::uint32_t i, std::uint32_t n) {
+  return n == 1 ? "manifest.json" : "manifest.shard-" + std::to_string(i) + "-of-" + std::to_string(n) + ".json";
+}
+
+std::string frame_file(std::int64_t f, const char* ext) {
+  char name[64];
+  std::snprintf(name, sizeof name, "frame_%06lld.%s", static_cast<long long>(f), ext);
+  return name;
+}
+
+json read_manifest(const fs::path& p) {
+  try {
+    std::ifstream f(p);
+    return json::parse(f);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(p.string() + ": unreadable manifest (" + e.what() + "); remove it to start over");
+  }
+}
+
+void write_json(const fs::path& p, const json& j, const std::string& tmp_suffix = ".tmp") {
+  const std::string text = j.dump(1);
+  io::write_file(p, text.data(), text.size(), tmp_suffix);
+}
+
+// Every file a manifest lists as done, with its size: frames (raw, glb, usd) or VAT pages' files.
+std::vector<std::pair<std::string, std::uint64_t>> listed_files(const json& m) {
+  std::vector<std::pair<std::string, std::uint64_t>> out;
+  for (const auto& p : m.value("pages", json::array()))
+    for (const auto& f : p.at("files")) out.emplace_back(f.at("file").get<std::string>(), f.at("bytes").get<std::uint64_t>());
+  if (!m.contains("pages"))
+    for (const auto& fr : m.value("frames", json::array())) out.emplace_back(fr.at("file").get<std::string>(), fr.at("bytes").get<std::uint64_t>());
+  return out;
+}
+
+bool present(const fs::path& dir, const std::string& file, std::uint64_t bytes) {
+  std::error_code ec;
+  const fs::path p = dir / file;
+  return fs::is_regular_file(p, ec) && fs::file_size(p, ec) == bytes;
+}
+
+// Runs a program (no shell) and returns its exit status; -1 when it cannot be started.
+int run_program(const std::vector<std::string>& args) {
+  std::fflush(stdout);
+  std::fflush(stderr);
+  const pid_t pid = fork();
+  if (pid < 0) return -1;
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execvp(argv[0], argv.data());
+    std::fprintf(stderr, "crowdskin: cannot start %s: %s\n", argv[0], std::strerror(errno));
+    _exit(127);
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+
+// The USD exporter on a manifest: its frames' layers, and with `root` the root layer over all of them.
+void export_usd(const std::string& python, const fs::path& manifest, bool root, ProgressMode progress) {
+  std::vector<std::string> args = {python, usd_exporter_path(), "--manifest", manifest.string(), "--progress",
+                                   progress == ProgressMode::kOff ? "off" : progress == ProgressMode::kBar ? "bar" : "lines"};
+  if (root) args.push_back("--root");
+  const int rc = run_program(args);
+  if (rc == 3) throw io::WriteError(manifest.parent_path().string() + ": the USD exporter could not write its layers (see above)");
+  if (rc == 4)
+    throw std::invalid_argument("bake --format usd needs Pixar's USD for Python ('" + python +
+                                " -m pip install usd-core numpy'), or CROWDSKIN_PYTHON naming an interpreter that has it");
+  if (rc != 0)
+    throw std::invalid_argument("the USD exporter (" + python + " " + usd_exporter_path() + ") failed with exit status " + std::to_string(rc));
+}
+
+// The bake's shared files: triangles and UVs (topology.bin) and the source's images (textures/).
+// Written by every shard, each through its own temporary name; the same bytes every time.
+json write_shared(const asset::Character& c, const asset::Look& look, const fs::path& dir, const std::string& tmp_suffix) {
+  std::vector<unsigned char> bin(c.indices.size() * 4 + c.mesh.uvs.size() * 8);
+  std::memcpy(bin.data(), c.indices.data(), c.indices.size() * 4);
+  for (std::size_t v = 0; v < c.mesh.uvs.size(); ++v) std::memcpy(bin.data() + c.indices.size() * 4 + v * 8, &c.mesh.uvs[v], 8);
+  io::write_file(dir / "topology.bin", bin.data(), bin.size(), tmp_suffix);
+  json topo = {{"file", "topology.bin"},
+               {"bytes", bin.size()},
+               {"indices", {{"offset", 0}, {"count", c.indices.size()}, {"type", "uint32"}}},
+               {"uvs", c.mesh.uvs.empty() ? json(nullptr) : json({{"offset", c.indices.size() * 4}, {"count", c.mesh.uvs.size()}, {"type", "float32"}, {"components", 2}})}};
+  std::vector<std::string> image_files;
+  if (!look.images.empty()) {
+    std::error_code ec;
+    fs::create_directories(dir / "textures", ec);
+  }
+  for (std::size_t i = 0; i < look.images.size(); ++i) {
+    const auto& im = look.images[i];
+    const std::string name = "textures/image_" + std::to_string(i) + "." + im.extension();
+    io::write_file(dir / name, im.bytes.data(), im.bytes.size(), tmp_suffix);
+    image_files.push_back(name);
+  }
+  json materials = json::array();
+  for (const auto& m : look.materials)
+    materials.push_back({{"name", m.name},
+                         {"base_color", m.base_color},
+                         {"metallic", m.metallic},
+                         {"roughness", m.roughness},
+                         {"emissive", m.emissive},
+                         {"double_sided", m.double_sided},
+                         {"alpha_mode", m.alpha_mode},
+                         {"alpha_cutoff", m.alpha_cutoff},
+                         {"base_color_texture", m.base_color_image >= 0 ? json(image_files[std::size_t(m.base_color_image)]) : json(nullptr)},
+                         {"normal_texture", m.normal_image >= 0 ? json(image_files[std::size_t(m.normal_image)]) : json(nullptr)}});
+  return {{"topology", topo}, {"materials", materials}};
+}
+
+// The crowd: the placement file's instances, else a grid of --instances (seeded variety).
+std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOptions& opt, int clip, std::uint32_t* count) {
+  if (!opt.placement.empty()) {
+    const auto rows = load_placement(opt.placement);
+    if (opt.instances_given && rows.size() != opt.instances)
+      throw std::invalid_argument("--instances " + std::to_string(opt.instances) + " but " + opt.placement + " places " +
+                                  std::to_string(rows.size()) + " instances: give one or the other");
+    if (rows.size() > (1u << 20)) throw std::invalid_argument(opt.placement + ": " + std::to_string(rows.size()) + " instances, more than 1048576");
+    std::vector<anim::InstanceSpec> specs(rows.size());
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      auto& s = specs[i];
+      if (rows[i].clip.empty()) {
+        s.clip = clip;
+      } else {
+        try {
+          s.clip = asset::find_clip(c, rows[i].clip);
+        } catch (const std::invalid_argument& e) {
+          throw std::invalid_argument(opt.placement + ": instance " + std::to_string(i) + ": " + e.what());
+        }
+      }
+      s.time_offset = rows[i].time_offset;
+      s.speed = rows[i].speed;
+      s.wrap = asset::Wrap::kLoop;
+      s.root = rows[i].root;
+    }
+    *count = std::uint32_t(rows.size());
+    return specs;
+  }
+  *count = opt.instances;
+  const bool vary = opt.instances > 1;
+  auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
+  const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
+  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
+  for (std::uint32_t i = 0; i < opt.instances; ++i) {
+    specs[i].clip = clip;
+    if (vary) specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
+  }
+  return specs;
+}
+
+// One VAT page being built: positions and normals of its frames, row-major RGB.
+struct VatPage {
+  std::vector<std::int64_t> frames;
+  std::vector<float> pos, nrm;
+  float lo[3]{}, hi[3]{};
+};
 
 }  // namespace
 
@@ -57,10 +252,12 @@ BakeResult bake(const BakeOptions& opt) {
   if (!(opt.fps > 0) || !std::isfinite(opt.fps)) throw std::invalid_argument("--fps must be a positive number");
   if (!std::isfinite(opt.time)) throw std::invalid_argument("--time must be finite");
   if (opt.out_dir.empty()) throw std::invalid_argument("bake needs --out DIR");
-  if (opt.glb && opt.vertex_format != skin::Format::kF32)
-    throw std::invalid_argument(std::string("--vertex-format ") + skin::format_name(opt.vertex_format) +
-                                " needs --format raw: glTF vertex attributes cannot be half floats or octahedral normals");
+  if (opt.format != BakeFormat::kRaw && opt.vertex_format != skin::Format::kF32)
+    throw std::invalid_argument(std::string("--vertex-format ") + skin::format_name(opt.vertex_format) + " needs --format raw: " +
+                                bake_format_name(opt.format) + " takes float32 positions and normals");
+  const auto started = std::chrono::steady_clock::now();
   const asset::Character c = asset::load_model(opt.model);
+  const asset::Look look = asset::load_look(opt.model);
   const int clip = asset::find_clip(c, opt.clip);
   const double clip_end = clip >= 0 ? c.clips[std::size_t(clip)].end : 0.0;
   std::int64_t fb = opt.frame_begin, fe = opt.frame_end;
@@ -68,12 +265,16 @@ BakeResult bake(const BakeOptions& opt) {
   if (fb < 0 || fe <= fb) throw std::invalid_argument("--frames " + std::to_string(fb) + ":" + std::to_string(fe) + " is an empty or negative range");
   const bool synthetic = opt.model.rfind("synthetic:", 0) == 0;
   const std::string sha = synthetic ? "" : sha256_file(opt.model);
-
   std::error_code ec;
+  const std::string model_abs = synthetic ? opt.model : fs::absolute(opt.model, ec).lexically_normal().string();
+
   fs::create_directories(opt.out_dir, ec);
   if (!fs::is_directory(opt.out_dir, ec)) throw io::WriteError(opt.out_dir + ": cannot be created" + (ec ? ": " + ec.message() : ""));
+  const fs::path dir(opt.out_dir);
 
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
+  std::uint32_t n_inst = 0;
+  auto specs = crowd_of(c, opt, clip, &n_inst);
   crowdskin::ServiceOptions so;
   so.device = opt.device;
   so.devices = split_devices(opt.device);
@@ -81,33 +282,31 @@ BakeResult bake(const BakeOptions& opt) {
   so.format = opt.vertex_format;
   crowdskin::Service svc(so);
   const int ch = crowdskin::add_character(svc, c);
-  const bool vary = opt.instances > 1;
-  auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
-  const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
-  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
+  add_instances(svc, ch, specs);
   json instances = json::array();
-  for (std::uint32_t i = 0; i < opt.instances; ++i) {
-    auto& s = specs[i];
-    s.clip = clip;
-    if (vary) s.root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
+  for (const auto& s : specs) {
     json root = json::array();
     for (int col = 0; col < 4; ++col)
       for (int r = 0; r < 4; ++r) root.push_back(float(s.root[col][r]));
-    instances.push_back({{"clip", clip}, {"time_offset", s.time_offset}, {"speed", s.speed}, {"loop", vary}, {"root", root}});
+    instances.push_back({{"clip", s.clip}, {"time_offset", s.time_offset}, {"speed", s.speed}, {"loop", s.wrap == asset::Wrap::kLoop}, {"root", root}});
   }
-  add_instances(svc, ch, specs);
   json parts = json::array();
   for (const auto& p : c.parts)
-    parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset}, {"vertex_count", p.vertex_count}});
+    parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset},
+                     {"vertex_count", p.vertex_count}, {"index_offset", p.index_offset}, {"index_count", p.index_count},
+                     {"material", p.material >= 0 ? json(p.material) : json(nullptr)}});
   // Each vertex's words, in order (kernels/abi.h): f32 position, normal (tangent); oct16 an f32
   // position and one word of two snorm16 octahedral coordinates; f16 six halves, two per word.
   const bool half = opt.vertex_format == skin::Format::kF16, oct = opt.vertex_format == skin::Format::kOct16;
   json streams = json::array({{{"name", "position"}, {"type", half ? "float16" : "float32"}, {"components", 3}},
                               {{"name", "normal"}, {"type", oct ? "oct16" : half ? "float16" : "float32"}, {"components", oct ? 2 : 3}}});
   if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
-  json header = {{"format", opt.glb ? "crowdskin-bake-glb" : "crowdskin-bake-raw"},
+  const std::uint32_t V = svc.vertex_count(ch), S = svc.stream_floats();
+  json header = {{"format", std::string("crowdskin-bake-") + bake_format_name(opt.format)},
                  {"schema_version", io::kJsonSchemaVersion},
+                 {"generator", "crowdskin " + std::string(crowdskin::version())},
                  {"model", opt.model},
+                 {"model_absolute", model_abs},
                  {"model_sha256", sha},
                  {"method", skin::method_name(opt.method)},
                  {"fps", opt.fps},
@@ -115,108 +314,288 @@ BakeResult bake(const BakeOptions& opt) {
                  {"clip", clip >= 0 ? json(c.clips[std::size_t(clip)].name) : json(nullptr)},
                  {"frame_range", {fb, fe}},
                  {"shard", {opt.shard_index, opt.shard_count}},
-                 {"vertex_count", svc.vertex_count(ch)},
+                 {"vertex_count", V},
                  {"vertex_format", skin::format_name(opt.vertex_format)},
-                 {"vertex_bytes", svc.stream_floats() * 4},
+                 {"vertex_bytes", S * 4},
                  {"instances", instances},
                  {"parts", parts},
                  {"streams", streams}};
-  const std::string manifest_name = opt.shard_count == 1 ? "manifest.json"
-                                                         : "manifest.shard-" + std::to_string(opt.shard_index) + "-of-" + std::to_string(opt.shard_count) + ".json";
-  const fs::path manifest_path = fs::path(opt.out_dir) / manifest_name;
-  const std::size_t frame_bytes = std::size_t(opt.instances) * svc.vertex_count(ch) * svc.stream_floats() * sizeof(float);
+  const std::string tmp_suffix = ".tmp" + std::to_string(opt.shard_index) + "-of-" + std::to_string(opt.shard_count);
+  const json shared = write_shared(c, look, dir, tmp_suffix);
+  for (const auto& [k, v] : shared.items()) header[k] = v;
 
-  // An interrupted run can leave a partly written temporary file: remove those first.
-  for (const auto& e : fs::directory_iterator(opt.out_dir, ec)) {
-    const std::string n = e.path().filename().string();
-    if ((n.rfind("frame_", 0) == 0 || n.rfind("manifest", 0) == 0) && e.path().extension() == ".tmp") fs::remove(e.path(), ec);
-  }
-  // Resume: keep the frames an earlier run of the same bake completed.
-  std::map<std::int64_t, json> done;
-  if (fs::is_regular_file(manifest_path, ec)) {
-    json old;
-    try {
-      std::ifstream f(manifest_path);
-      old = json::parse(f);
-    } catch (const std::exception& e) {
-      throw std::invalid_argument(manifest_path.string() + ": unreadable manifest (" + e.what() + "); remove it to start over");
+  // This shard's frames, and for VAT its pages (consecutive runs of them).
+  std::vector<std::int64_t> todo;
+  for (std::int64_t f = fb + opt.shard_index; f < fe; f += opt.shard_count) todo.push_back(f);
+  const bool vat = opt.format == BakeFormat::kVat;
+  VatLayout layout;
+  std::map<std::int64_t, std::vector<std::int64_t>> pages;  // first frame -> frames
+  std::map<std::int64_t, std::int64_t> page_of;
+  if (vat) {
+    layout = VatLayout::make(V, n_inst, opt.vat_max_width, opt.vat_max_rows, opt.vat_page_bytes);
+    for (std::size_t i = 0; i < todo.size(); i += layout.frames_per_page) {
+      auto& pg = pages[todo[i]];
+      for (std::size_t k = i; k < std::min(todo.size(), i + layout.frames_per_page); ++k) {
+        pg.push_back(todo[k]);
+        page_of[todo[k]] = todo[i];
+      }
     }
+    header["vat"] = {{"width", layout.width},
+                     {"rows_per_instance", layout.rows_per_instance},
+                     {"padding", layout.padding},
+                     {"rows_per_frame", layout.rows_per_frame},
+                     {"frames_per_page", layout.frames_per_page},
+                     {"frame_count", fe - fb},
+                     {"exr_pixel_type", opt.vat_half ? "half" : "float"},
+                     {"png_bits", 16},
+                     {"normal_encoding", {{"exr", "xyz"}, {"png", "xyz * 0.5 + 0.5"}}},
+                     {"position_encoding", {{"exr", "xyz"}, {"png", "(xyz - page bounds min) / (max - min)"}}},
+                     {"mesh", "vat_mesh.glb"}};
+  }
+  const fs::path manifest_path = dir / manifest_name(opt.shard_index, opt.shard_count);
+  const std::set<std::int64_t> mine(todo.begin(), todo.end());
+
+  // An interrupted run of this shard can leave partly written temporary files: remove those (only
+  // this shard's: another shard may be writing into the same directory now).
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    const auto tmp = n.find(".tmp");
+    if (tmp == std::string::npos) continue;
+    const bool own_suffix = n.size() >= tmp_suffix.size() && n.compare(n.size() - tmp_suffix.size(), tmp_suffix.size(), tmp_suffix) == 0;
+    long long f = -1;
+    const bool framed = std::sscanf(n.c_str(), "frame_%lld.", &f) == 1 || std::sscanf(n.c_str(), "vat_position_%lld.", &f) == 1 ||
+                        std::sscanf(n.c_str(), "vat_normal_%lld.", &f) == 1;
+    if ((framed && mine.count(f)) || own_suffix || n == manifest_path.filename().string() + ".tmp") fs::remove(e.path(), ec);
+  }
+  // Resume: keep the frames (VAT: the pages) an earlier run of the same bake completed.
+  std::map<std::int64_t, json> done, done_pages;
+  if (fs::is_regular_file(manifest_path, ec)) {
+    json old = read_manifest(manifest_path);
     if (!old.contains("vertex_format")) old["vertex_format"] = "f32";  // manifests written before the option
     if (!old.contains("schema_version") && old.value("version", 0) == 1) {  // the same manifest, before JSON versions
       old["schema_version"] = io::kJsonSchemaVersion;
       old.erase("version");
     }
-    for (const char* k : {"format", "schema_version", "model_sha256", "method", "fps", "time", "clip", "instances", "vertex_count", "frame_range",
-                          "vertex_format"})
+    for (const char* k : kIdentity)
       if (old.value(k, json()) != header[k])
         throw std::invalid_argument(opt.out_dir + " holds a different bake (its manifest's '" + std::string(k) +
                                     "' differs); use another --out directory or remove it");
-    for (const auto& fr : old.value("frames", json::array())) {
-      const fs::path p = fs::path(opt.out_dir) / fr.at("file").get<std::string>();
-      if (fs::is_regular_file(p, ec) && fs::file_size(p, ec) == fr.at("bytes").get<std::size_t>()) done[fr.at("index").get<std::int64_t>()] = fr;
+    if (vat) {
+      if (old.value("vat", json()) != header["vat"])
+        throw std::invalid_argument(opt.out_dir + " holds a VAT bake with another texture layout; use another --out directory or remove it");
+      for (const auto& pg : old.value("pages", json::array())) {
+        bool whole = pages.count(pg.at("index").get<std::int64_t>()) > 0;
+        for (const auto& f : pg.at("files")) whole = whole && present(dir, f.at("file").get<std::string>(), f.at("bytes").get<std::uint64_t>());
+        if (whole) done_pages[pg.at("index").get<std::int64_t>()] = pg;
+      }
+      for (const auto& fr : old.value("frames", json::array()))
+        if (done_pages.count(fr.at("page").get<std::int64_t>())) done[fr.at("index").get<std::int64_t>()] = fr;
+    } else {
+      for (const auto& fr : old.value("frames", json::array()))
+        if (present(dir, fr.at("file").get<std::string>(), fr.at("bytes").get<std::uint64_t>())) done[fr.at("index").get<std::int64_t>()] = fr;
     }
   }
 
-  std::vector<std::int64_t> todo;
-  for (std::int64_t f = fb + opt.shard_index; f < fe; f += opt.shard_count) todo.push_back(f);
   BakeResult res;
   res.manifest = manifest_path.string();
-  const auto t0 = std::chrono::steady_clock::now();
-  std::size_t k = 0;
   auto write_manifest = [&] {
     json m = header;
     m["device"] = svc.device().name;
     json frames = json::array();
     for (const auto& [idx, fr] : done) frames.push_back(fr);
     m["frames"] = frames;
-    const std::string text = m.dump(1);
-    io::write_file(manifest_path, text.data(), text.size());
+    if (vat) {
+      json pg = json::array();
+      for (const auto& [idx, p] : done_pages) pg.push_back(p);
+      m["pages"] = pg;
+    }
+    write_json(manifest_path, m);
   };
+  if (vat) {
+    // The rest mesh the textures play on: TEXCOORD_1 = (column centre, row within the instance).
+    std::vector<float> rest(std::size_t(V) * S, 0.f), uv1(std::size_t(V) * 2);
+    for (std::uint32_t v = 0; v < V; ++v) {
+      std::memcpy(&rest[std::size_t(v) * S], &c.mesh.positions[v], 12);
+      std::memcpy(&rest[std::size_t(v) * S + 3], &c.mesh.normals[v], 12);
+      if (S >= 10) std::memcpy(&rest[std::size_t(v) * S + 6], &c.mesh.tangents[v], 16);
+      uv1[std::size_t(v) * 2] = (float(v % layout.width) + 0.5f) / float(layout.width);
+      uv1[std::size_t(v) * 2 + 1] = float(v / layout.width);
+    }
+    asset::save_static_meshes(c, &look, {rest.data()}, S, (dir / "vat_mesh.glb").string(), &uv1, tmp_suffix);
+  }
+
+  Progress progress(opt.progress, "bake", "frames", todo.size(), opt.progress_interval);
+  const std::size_t per = std::size_t(V) * S;
+  std::vector<float> buf;
+  VatPage page;
+  std::uint64_t k = 0;
   for (std::int64_t f : todo) {
     ++k;
     if (done.count(f)) {
       ++res.frames_skipped;
+      progress.update(k, res.frames_skipped, res.bytes_written);
       continue;
     }
     const double t = opt.time + double(f) / opt.fps;
     svc.set_time(t);
     svc.skin(opt.method);
     svc.finish();
-    char name[64];
-    std::snprintf(name, sizeof name, "frame_%06lld.%s", static_cast<long long>(f), opt.glb ? "glb" : "bin");
-    const fs::path path = fs::path(opt.out_dir) / name;
-    const std::size_t per = std::size_t(svc.vertex_count(ch)) * svc.stream_floats();
     json bounds = json::array();
     std::vector<const float*> inst_ptr;
-    for (std::uint32_t i = 0; i < opt.instances; ++i) {
+    for (std::uint32_t i = 0; i < n_inst; ++i) {
       const auto b = svc.bounds(int(i));
       bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
       inst_ptr.push_back(svc.vertices(int(i)));
     }
-    std::size_t bytes = 0;
-    if (opt.glb) {
-      asset::save_static_meshes(c, inst_ptr, svc.stream_floats(), path.string());
-      bytes = fs::file_size(path, ec);
+    if (vat) {
+      // Pack the frame's rows into the page; write the page when its last frame is in.
+      const std::int64_t first = page_of.at(f);
+      const auto& frames = pages.at(first);
+      if (page.frames.empty()) {
+        const std::size_t texels = std::size_t(frames.size()) * layout.rows_per_frame * layout.width;
+        page.pos.assign(texels * 3, 0.f);
+        page.nrm.assign(texels * 3, 0.f);
+        for (int a = 0; a < 3; ++a) {
+          page.lo[a] = std::numeric_limits<float>::infinity();
+          page.hi[a] = -std::numeric_limits<float>::infinity();
+        }
+      }
+      const std::size_t row0 = page.frames.size() * layout.rows_per_frame;
+      for (std::uint32_t i = 0; i < n_inst; ++i) {
+        const float* src = inst_ptr[i];
+        float* dp = page.pos.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
+        float* dn = page.nrm.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
+        for (std::uint32_t v = 0; v < layout.rows_per_instance * layout.width; ++v) {
+          const float* s = src + std::size_t(std::min(v, V - 1)) * S;  // padding repeats the last vertex
+          for (int a = 0; a < 3; ++a) {
+            dp[v * 3 + std::uint32_t(a)] = s[a];
+            dn[v * 3 + std::uint32_t(a)] = s[3 + a];
+            page.lo[a] = std::min(page.lo[a], s[a]);
+            page.hi[a] = std::max(page.hi[a], s[a]);
+          }
+        }
+      }
+      page.frames.push_back(f);
+      done[f] = {{"index", f}, {"time", t}, {"page", first}, {"row", row0}, {"bounds", bounds}};
+      if (page.frames.size() == frames.size()) {
+        const auto height = std::uint32_t(page.frames.size() * layout.rows_per_frame);
+        char stem[64];
+        json files = json::array();
+        auto record = [&](const std::string& name, const char* stream, const char* encoding) {
+          const auto bytes = fs::file_size(dir / name, ec);
+          res.bytes_written += bytes;
+          files.push_back({{"file", name}, {"bytes", bytes}, {"stream", stream}, {"encoding", encoding}});
+        };
+        for (const char* stream : {"position", "normal"}) {
+          std::snprintf(stem, sizeof stem, "vat_%s_%06lld", stream, static_cast<long long>(first));
+          const bool is_pos = stream[0] == 'p';
+          const std::vector<float>& data = is_pos ? page.pos : page.nrm;
+          write_exr_rgb(dir / (std::string(stem) + ".exr"), layout.width, height, data.data(), opt.vat_half);
+          record(std::string(stem) + ".exr", stream, opt.vat_half ? "exr-half" : "exr-float");
+          std::vector<std::uint16_t> q(data.size());
+          for (std::size_t x = 0; x < data.size(); ++x)
+            q[x] = is_pos ? unorm16(data[x], page.lo[x % 3], page.hi[x % 3]) : unorm16(data[x], -1.f, 1.f);
+          write_png16_rgb(dir / (std::string(stem) + ".png"), layout.width, height, q.data(), opt.vat_png_level);
+          record(std::string(stem) + ".png", stream, "png16");
+        }
+        done_pages[first] = {{"index", first},
+                             {"frames", page.frames},
+                             {"rows", height},
+                             {"bounds", {{"min", {page.lo[0], page.lo[1], page.lo[2]}}, {"max", {page.hi[0], page.hi[1], page.hi[2]}}}},
+                             {"files", files}};
+        page = VatPage{};
+        write_manifest();
+      }
     } else {
-      std::vector<float> buf(per * opt.instances);
-      for (std::uint32_t i = 0; i < opt.instances; ++i) std::memcpy(buf.data() + per * i, inst_ptr[i], per * sizeof(float));
-      io::write_file(path, buf.data(), buf.size() * sizeof(float));
-      bytes = frame_bytes;
+      const std::string name = frame_file(f, opt.format == BakeFormat::kGlb ? "glb" : "bin");
+      const fs::path path = dir / name;
+      std::size_t bytes = 0;
+      if (opt.format == BakeFormat::kGlb) {
+        asset::save_static_meshes(c, &look, inst_ptr, S, path.string());
+        bytes = fs::file_size(path, ec);
+      } else {
+        buf.resize(per * n_inst);
+        for (std::uint32_t i = 0; i < n_inst; ++i) std::memcpy(buf.data() + per * i, inst_ptr[i], per * sizeof(float));
+        io::write_file(path, buf.data(), buf.size() * sizeof(float));
+        bytes = buf.size() * sizeof(float);
+      }
+      res.bytes_written += bytes;
+      done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bytes", bytes}, {"bounds", bounds}};
+      write_manifest();
     }
-    done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bytes", bytes}, {"bounds", bounds}};
-    write_manifest();
     ++res.frames_written;
-    if (opt.progress) {
-      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      const double eta = res.frames_written ? el / res.frames_written * double(todo.size() - k) : 0;
-      const int width = 30, fill = int(width * double(k) / double(todo.size()));
-      std::fprintf(stderr, "\r[%s%s] %zu/%zu frames  ETA %.1f s   ", std::string(std::size_t(fill), '#').c_str(),
-                   std::string(std::size_t(width - fill), '.').c_str(), k, todo.size(), eta);
-    }
+    progress.update(k, res.frames_skipped, res.bytes_written);
   }
   if (res.frames_written == 0) write_manifest();
-  if (opt.progress) std::fprintf(stderr, "\n");
+  progress.finish(k, res.frames_skipped, res.bytes_written);
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  if (opt.format == BakeFormat::kUsd) export_usd(opt.python, manifest_path, opt.shard_count == 1, opt.progress);
   return res;
+}
+
+MergeResult merge_bake(const std::string& dir_name, const std::string& python) {
+  const fs::path dir(dir_name);
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw std::invalid_argument(dir_name + ": no such directory");
+  std::map<std::uint32_t, json> shards;
+  std::uint32_t count = 0;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    unsigned i = 0, n = 0;
+    char tail[8] = {};
+    const std::string name = e.path().filename().string();
+    if (std::sscanf(name.c_str(), "manifest.shard-%u-of-%u.jso%1s", &i, &n, tail) != 3 || name != manifest_name(i, n)) continue;
+    if (count && n != count)
+      throw std::invalid_argument(dir_name + ": shard manifests of different splits (of " + std::to_string(count) + " and of " + std::to_string(n) +
+                                  "); remove the stale ones");
+    count = n;
+    shards[i] = read_manifest(e.path());
+  }
+  if (shards.empty()) throw std::invalid_argument(dir_name + ": no shard manifests (manifest.shard-I-of-N.json) to merge");
+  for (std::uint32_t i = 0; i < count; ++i)
+    if (!shards.count(i))
+      throw std::invalid_argument(dir_name + ": shard " + std::to_string(i) + " of " + std::to_string(count) + " is missing (no " + manifest_name(i, count) +
+                                  "); run it with --shard " + std::to_string(i) + "/" + std::to_string(count));
+  const json& first = shards.at(0);
+  json merged = first;
+  json frames = json::array(), pages = json::array();
+  std::set<std::int64_t> have;
+  for (const auto& [i, m] : shards) {
+    const std::string mname = manifest_name(i, count);
+    for (const char* k : kIdentity)
+      if (m.value(k, json()) != first.value(k, json()))
+        throw std::invalid_argument(dir_name + ": " + mname + " is of another bake than shard 0 (its '" + std::string(k) + "' differs)");
+    if (m.value("shard", json()) != json({i, count}))
+      throw std::invalid_argument(dir_name + ": " + mname + " says it is shard " + m.value("shard", json()).dump());
+    for (const auto& [file, bytes] : listed_files(m))
+      if (!present(dir, file, bytes))
+        throw std::invalid_argument(dir_name + ": " + mname + " lists " + file + " (" + std::to_string(bytes) + " bytes), which is missing or of another size; rerun shard " +
+                                    std::to_string(i) + "/" + std::to_string(count) + " to bake it again");
+    const auto range = m.at("frame_range");
+    const std::int64_t fb = range[0].get<std::int64_t>(), fe = range[1].get<std::int64_t>();
+    std::set<std::int64_t> listed;
+    for (const auto& fr : m.at("frames")) listed.insert(fr.at("index").get<std::int64_t>());
+    for (std::int64_t f = fb + i; f < fe; f += count)
+      if (!listed.count(f))
+        throw std::invalid_argument(dir_name + ": shard " + std::to_string(i) + "/" + std::to_string(count) + " is incomplete: frame " + std::to_string(f) +
+                                    " is not baked (" + std::to_string(listed.size()) + " of its frames are); rerun it with --shard " + std::to_string(i) + "/" +
+                                    std::to_string(count));
+    for (const auto& fr : m.at("frames")) {
+      const auto f = fr.at("index").get<std::int64_t>();
+      if (f < fb || f >= fe || (f - fb) % count != i || !have.insert(f).second)
+        throw std::invalid_argument(dir_name + ": " + mname + " lists frame " + std::to_string(f) + ", which is not shard " + std::to_string(i) + "'s");
+      frames.push_back(fr);
+    }
+    for (const auto& p : m.value("pages", json::array())) pages.push_back(p);
+  }
+  std::sort(frames.begin(), frames.end(), [](const json& a, const json& b) { return a.at("index") < b.at("index"); });
+  merged["frames"] = frames;
+  if (first.contains("pages")) merged["pages"] = pages;
+  merged["shard"] = {0, 1};
+  merged["merged_from"] = count;
+  const fs::path out = dir / "manifest.json";
+  write_json(out, merged);
+  if (first.value("format", "") == "crowdskin-bake-usd") export_usd(python, out, true, ProgressMode::kOff);
+  return {count, std::uint32_t(frames.size()), out.string()};
 }
 
 }  // namespace cs::app

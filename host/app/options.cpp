@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <stdexcept>
 
 namespace cs::app {
@@ -14,7 +15,8 @@ std::uint64_t whole(const std::string& option, const std::string& v, std::uint64
   char* end = nullptr;
   errno = 0;
   const unsigned long long x = std::strtoull(v.c_str(), &end, 10);
-  if (v.empty() || v[0] == '-' || *end != '\0' || errno != 0 || x < lo || x > hi)
+  const bool digits = !v.empty() && std::all_of(v.begin(), v.end(), [](unsigned char ch) { return std::isdigit(ch) != 0; });
+  if (!digits || *end != '\0' || errno != 0 || x < lo || x > hi)
     throw std::invalid_argument(option + " needs a whole number from " + std::to_string(lo) + " to " + std::to_string(hi) + ", not '" + v + "'");
   return x;
 }
@@ -80,6 +82,43 @@ std::pair<std::uint32_t, std::uint32_t> parse_shard(const std::string& s) {
   const auto n = std::uint32_t(whole("--shard N", s.substr(slash + 1), 1, 1u << 20));
   if (i >= n) throw std::invalid_argument("--shard " + s + ": I must be below N");
   return {i, n};
+}
+
+ShardChoice choose_shard(const std::string& option, const std::function<const char*(const char*)>& env) {
+  if (!option.empty()) {
+    const auto [i, n] = parse_shard(option);
+    return {i, n, "--shard"};
+  }
+  auto get = [&](const char* name) -> std::string {
+    const char* v = env(name);
+    return v ? v : "";
+  };
+  auto num = [&](const char* name, std::uint64_t lo) { return std::uint32_t(whole(std::string("the environment's ") + name, get(name), lo, 1u << 20)); };
+  // A Slurm job array (sbatch --array=A-B): task ids from A (SLURM_ARRAY_TASK_MIN) with no step.
+  if (!get("SLURM_ARRAY_TASK_ID").empty()) {
+    const std::uint32_t id = num("SLURM_ARRAY_TASK_ID", 0);
+    const std::uint32_t lo = get("SLURM_ARRAY_TASK_MIN").empty() ? 0 : num("SLURM_ARRAY_TASK_MIN", 0);
+    std::uint32_t count = 0;
+    if (!get("SLURM_ARRAY_TASK_COUNT").empty()) count = num("SLURM_ARRAY_TASK_COUNT", 1);
+    else if (!get("SLURM_ARRAY_TASK_MAX").empty()) count = num("SLURM_ARRAY_TASK_MAX", 0) + 1 - lo;
+    else throw std::invalid_argument("SLURM_ARRAY_TASK_ID is set but neither SLURM_ARRAY_TASK_COUNT nor SLURM_ARRAY_TASK_MAX: give --shard I/N");
+    if (!get("SLURM_ARRAY_TASK_STEP").empty() && num("SLURM_ARRAY_TASK_STEP", 1) != 1)
+      throw std::invalid_argument("a Slurm job array with a step (SLURM_ARRAY_TASK_STEP " + get("SLURM_ARRAY_TASK_STEP") +
+                                  ") does not number shards 0..N-1: use --array=0-N or give --shard I/N");
+    if (id < lo || id - lo >= count)
+      throw std::invalid_argument("SLURM_ARRAY_TASK_ID " + std::to_string(id) + " is outside the array's " + std::to_string(lo) + ".." +
+                                  std::to_string(lo + count - 1) + ": give --shard I/N");
+    return {id - lo, count, "SLURM_ARRAY_TASK_ID"};
+  }
+  // MPI launchers: Open MPI (mpirun), then MPICH / Intel MPI / srun's PMI.
+  for (const auto& [rank, size] : {std::pair{"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE"}, std::pair{"PMI_RANK", "PMI_SIZE"}}) {
+    if (get(rank).empty()) continue;
+    if (get(size).empty()) throw std::invalid_argument(std::string(rank) + " is set but " + size + " is not: give --shard I/N");
+    const std::uint32_t i = num(rank, 0), n = num(size, 1);
+    if (i >= n) throw std::invalid_argument(std::string(rank) + " " + std::to_string(i) + " is not below " + size + " " + std::to_string(n));
+    return {i, n, rank};
+  }
+  return {};
 }
 
 std::pair<int, int> parse_size(const std::string& s) {

@@ -5,6 +5,7 @@
 #include "skin/contract.h"
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -23,6 +24,16 @@ std::vector<double> parse_numbers(const std::string& option, const std::string& 
 std::pair<std::int64_t, std::int64_t> parse_frame_range(const std::string& s);
 // --shard I/N, I < N.
 std::pair<std::uint32_t, std::uint32_t> parse_shard(const std::string& s);
+// Which share of a bake this process makes: --shard I/N when given, else the environment of a job
+// scheduler (a Slurm job array: SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT;
+// Open MPI: OMPI_COMM_WORLD_RANK of OMPI_COMM_WORLD_SIZE; MPICH, Intel MPI, srun: PMI_RANK of
+// PMI_SIZE), else 0/1. `source` names where it came from ("" for none). Malformed values throw
+// std::invalid_argument naming the variable.
+struct ShardChoice {
+  std::uint32_t index{0}, count{1};
+  std::string source;
+};
+ShardChoice choose_shard(const std::string& option, const std::function<const char*(const char*)>& env);
 // --size WxH, each 64..8192.
 std::pair<int, int> parse_size(const std::string& s);
 // A picture's file name must end in .png (any case): render writes PNG only.

@@ -46,6 +46,7 @@ struct Part {
   std::uint32_t vertex_offset{0}, vertex_count{0};
   std::uint32_t index_offset{0}, index_count{0};  // triangles in Character::indices (absolute vertex ids)
   int max_influences{0};                  // over the part's vertices
+  int material{-1};                       // the primitive's material in the source file, -1 none
   bool fits_fast_path() const { return max_influences <= kFastPathInfluences; }
 };
 
@@ -55,6 +56,7 @@ struct RestMesh {
   std::vector<glm::vec3> positions;
   std::vector<glm::vec3> normals;
   std::vector<glm::vec4> tangents;  // empty when no part has tangents; w (handedness) kept
+  std::vector<glm::vec2> uvs;       // TEXCOORD_0; empty when no part has one (parts without get 0,0)
   std::vector<std::uint8_t> influence_count;
   std::vector<std::array<std::uint16_t, kMaxInfluences>> joints;
   std::vector<std::array<float, kMaxInfluences>> weights;

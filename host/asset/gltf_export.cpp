@@ -70,11 +70,11 @@ tg::Node mesh_node(tg::Model& m, const tg::Primitive& prim, const std::string& n
   return node;
 }
 
-void write_model(tg::Model& m, const std::string& path, Format format) {
+void write_model(tg::Model& m, const std::string& path, Format format, const std::string& tmp_suffix = ".tmp") {
   const bool binary = format == Format::kGlb;
   const std::filesystem::path target(path);
   io::require_directory_of(target);
-  const std::string tmp = path + ".tmp";
+  const std::string tmp = path + tmp_suffix;
   tg::TinyGLTF writer;
   const bool embed = format != Format::kGltfSeparate;
   if (!embed) m.buffers[0].uri = target.stem().string() + ".bin";
@@ -88,38 +88,106 @@ void write_model(tg::Model& m, const std::string& path, Format format) {
 
 }  // namespace
 
-void save_static_meshes(const Character& c, const std::vector<const float*>& instance_vertices, std::uint32_t stream_floats,
-                        const std::string& path) {
+namespace {
+
+// Copies the source's materials, textures, samplers and images into `m` (images as buffer views of
+// m's buffer, their bytes as the source encoded them), so that part materials keep their indices.
+void copy_look(const Look& look, tg::Model& m) {
+  if (!look.source) return;
+  const tg::Model& src = *look.source;
+  m.materials = src.materials;
+  m.textures = src.textures;
+  m.samplers = src.samplers;
+  for (const std::string& e : src.extensionsUsed)
+    if (e.rfind("KHR_materials_", 0) == 0 || e.rfind("KHR_texture_", 0) == 0 || e == "EXT_texture_webp") m.extensionsUsed.push_back(e);
+  for (const std::string& e : src.extensionsRequired)
+    if (e.rfind("KHR_materials_", 0) == 0 || e.rfind("KHR_texture_", 0) == 0 || e == "EXT_texture_webp") m.extensionsRequired.push_back(e);
+  std::vector<unsigned char>& buf = m.buffers[0].data;
+  for (const Image& im : look.images) {
+    while (buf.size() % 4) buf.push_back(0);
+    tg::BufferView bv;
+    bv.buffer = 0;
+    bv.byteOffset = buf.size();
+    bv.byteLength = im.bytes.size();
+    buf.insert(buf.end(), im.bytes.begin(), im.bytes.end());
+    m.bufferViews.push_back(bv);
+    tg::Image ti;
+    ti.name = im.name;
+    ti.mimeType = im.mime_type;
+    ti.bufferView = int(m.bufferViews.size()) - 1;
+    m.images.push_back(ti);
+  }
+}
+
+}  // namespace
+
+void save_static_meshes(const Character& c, const Look* look, const std::vector<const float*>& instance_vertices, std::uint32_t stream_floats,
+                        const std::string& path, const std::vector<float>* texcoord1, const std::string& tmp_suffix) {
   tg::Model m;
   m.asset.version = "2.0";
   m.asset.generator = "crowdskin bake";
   Builder b(m);
+  if (look) copy_look(*look, m);
   tg::Scene scene;
-  const std::size_t n = c.mesh.vertex_count();
-  const int idx = c.indices.empty() ? -1
-                                    : b.add(c.indices, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, c.indices.size(),
-                                            TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-  for (std::size_t i = 0; i < instance_vertices.size(); ++i) {
-    std::vector<float> pos, nrm, tan;
-    const float* v = instance_vertices[i];
-    for (std::size_t k = 0; k < n; ++k) {
-      const float* p = v + k * stream_floats;
-      pos.insert(pos.end(), {p[0], p[1], p[2]});
-      nrm.insert(nrm.end(), {p[3], p[4], p[5]});
-      if (stream_floats >= 10) tan.insert(tan.end(), {p[6], p[7], p[8], p[9]});
+  const bool uvs = !c.mesh.uvs.empty();
+  // What every instance shares: each part's triangles (part-relative) and UVs, one accessor each.
+  std::vector<int> part_indices(c.parts.size(), -1), part_uvs(c.parts.size(), -1), part_uv1(c.parts.size(), -1);
+  for (std::size_t pi = 0; pi < c.parts.size(); ++pi) {
+    const Part& p = c.parts[pi];
+    std::vector<std::uint32_t> idx(c.indices.begin() + p.index_offset, c.indices.begin() + p.index_offset + p.index_count);
+    for (auto& i : idx) i -= p.vertex_offset;
+    if (!idx.empty())
+      part_indices[pi] = b.add(idx, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, idx.size(), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    if (uvs) {
+      std::vector<float> uv;
+      for (std::uint32_t v = p.vertex_offset; v < p.vertex_offset + p.vertex_count; ++v) uv.insert(uv.end(), {c.mesh.uvs[v].x, c.mesh.uvs[v].y});
+      part_uvs[pi] = b.add(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, p.vertex_count, TINYGLTF_TARGET_ARRAY_BUFFER);
     }
-    tg::Primitive prim;
-    prim.mode = TINYGLTF_MODE_TRIANGLES;
-    prim.attributes["POSITION"] = b.add(pos, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER, false, true, 3);
-    prim.attributes["NORMAL"] = b.add(nrm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
-    if (!tan.empty()) prim.attributes["TANGENT"] = b.add(tan, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
-    prim.indices = idx;
-    m.nodes.push_back(mesh_node(m, prim, "instance " + std::to_string(i)));
+    if (texcoord1) {
+      std::vector<float> uv(texcoord1->begin() + std::ptrdiff_t(p.vertex_offset) * 2, texcoord1->begin() + std::ptrdiff_t(p.vertex_offset + p.vertex_count) * 2);
+      part_uv1[pi] = b.add(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, p.vertex_count, TINYGLTF_TARGET_ARRAY_BUFFER);
+    }
+  }
+  for (std::size_t i = 0; i < instance_vertices.size(); ++i) {
+    tg::Mesh mesh;
+    mesh.name = "instance " + std::to_string(i);
+    for (std::size_t pi = 0; pi < c.parts.size(); ++pi) {
+      const Part& part = c.parts[pi];
+      const std::size_t n = part.vertex_count;
+      std::vector<float> pos, nrm, tan;
+      pos.reserve(n * 3);
+      nrm.reserve(n * 3);
+      const float* v = instance_vertices[i] + std::size_t(part.vertex_offset) * stream_floats;
+      for (std::size_t k = 0; k < n; ++k) {
+        const float* p = v + k * stream_floats;
+        pos.insert(pos.end(), {p[0], p[1], p[2]});
+        nrm.insert(nrm.end(), {p[3], p[4], p[5]});
+        if (stream_floats >= 10) tan.insert(tan.end(), {p[6], p[7], p[8], p[9]});
+      }
+      tg::Primitive prim;
+      prim.mode = TINYGLTF_MODE_TRIANGLES;
+      prim.attributes["POSITION"] = b.add(pos, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER, false, true, 3);
+      prim.attributes["NORMAL"] = b.add(nrm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+      if (!tan.empty()) prim.attributes["TANGENT"] = b.add(tan, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+      if (part_uvs[pi] >= 0) prim.attributes["TEXCOORD_0"] = part_uvs[pi];
+      if (part_uv1[pi] >= 0) {
+        if (part_uvs[pi] < 0) prim.attributes["TEXCOORD_0"] = part_uv1[pi];  // glTF: TEXCOORD_1 only after TEXCOORD_0
+        prim.attributes["TEXCOORD_1"] = part_uv1[pi];
+      }
+      prim.indices = part_indices[pi];
+      if (look && look->source && part.material >= 0 && std::size_t(part.material) < m.materials.size()) prim.material = part.material;
+      mesh.primitives.push_back(prim);
+    }
+    m.meshes.push_back(mesh);
+    tg::Node node;
+    node.name = mesh.name;
+    node.mesh = int(m.meshes.size()) - 1;
+    m.nodes.push_back(node);
     scene.nodes.push_back(int(m.nodes.size()) - 1);
   }
   m.scenes.push_back(scene);
   m.defaultScene = 0;
-  write_model(m, path, Format::kGlb);
+  write_model(m, path, Format::kGlb, tmp_suffix);
 }
 
 void save_gltf(const Character& c, const std::string& path, Format format) {
@@ -188,6 +256,11 @@ void save_gltf(const Character& c, const std::string& path, Format format) {
     prim.attributes["POSITION"] = b.add(pos, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER, false, true, 3);
     prim.attributes["NORMAL"] = b.add(nrm, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, n, TINYGLTF_TARGET_ARRAY_BUFFER);
     if (c.has_tangents()) prim.attributes["TANGENT"] = b.add(tan, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    if (!rm.uvs.empty()) {
+      std::vector<float> uv;
+      for (std::uint32_t v = p.vertex_offset; v < p.vertex_offset + p.vertex_count; ++v) uv.insert(uv.end(), {rm.uvs[v].x, rm.uvs[v].y});
+      prim.attributes["TEXCOORD_0"] = b.add(uv, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, n, TINYGLTF_TARGET_ARRAY_BUFFER);
+    }
     if (skin_out[std::size_t(p.skin)] >= 0) {
       prim.attributes["JOINTS_0"] = b.add(j0, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);
       prim.attributes["WEIGHTS_0"] = b.add(w0, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC4, n, TINYGLTF_TARGET_ARRAY_BUFFER);

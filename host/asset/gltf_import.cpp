@@ -587,6 +587,23 @@ class Importer {
     } else if (!rm.tangents.empty()) {
       rm.tangents.resize(rm.positions.size(), glm::vec4(1, 0, 0, 1));
     }
+    const int uv_acc = attr("TEXCOORD_0");
+    if (uv_acc >= 0) {
+      rd_.require(uv_acc, el + " TEXCOORD_0", {2},
+                  {{TINYGLTF_COMPONENT_TYPE_FLOAT, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, true}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, true},
+                   {TINYGLTF_COMPONENT_TYPE_BYTE, false}, {TINYGLTF_COMPONENT_TYPE_BYTE, true}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, false},
+                   {TINYGLTF_COMPONENT_TYPE_SHORT, false}, {TINYGLTF_COMPONENT_TYPE_SHORT, true}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, false}},
+                  "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
+      const Decoded uv = rd_.read(uv_acc, el + " TEXCOORD_0");
+      same_count(uv, "TEXCOORD_0");
+      rm.uvs.resize(part.vertex_offset, glm::vec2(0));
+      for (std::size_t v = 0; v < vc; ++v) rm.uvs.emplace_back(uv.at(v, 0), uv.at(v, 1));
+    } else if (!rm.uvs.empty()) {
+      rm.uvs.resize(rm.positions.size(), glm::vec2(0));
+    }
+    if (p.material >= 0 && std::size_t(p.material) >= m_.materials.size())
+      rep_.fail(el, "material " + std::to_string(p.material) + " out of range (file has " + std::to_string(m_.materials.size()) + " materials)");
+    part.material = p.material;
     influences(p, el, skin, skinned, vc, part);
     out_.parts.push_back(part);
   }

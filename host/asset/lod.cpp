@@ -32,7 +32,7 @@ template <class Keep> Character with_parts(const Character& c, Keep keep) {
   out.indices.clear();
   RestMesh& m = out.mesh;
   m = RestMesh{};
-  const bool tangents = c.has_tangents();
+  const bool tangents = c.has_tangents(), uvs = !c.mesh.uvs.empty();
   for (const Part& p : c.parts) {
     if (!keep(p)) continue;
     Part q = p;
@@ -42,6 +42,7 @@ template <class Keep> Character with_parts(const Character& c, Keep keep) {
       m.positions.push_back(c.mesh.positions[v]);
       m.normals.push_back(c.mesh.normals[v]);
       if (tangents) m.tangents.push_back(c.mesh.tangents[v]);
+      if (uvs) m.uvs.push_back(c.mesh.uvs[v]);
       m.influence_count.push_back(c.mesh.influence_count[v]);
       m.joints.push_back(c.mesh.joints[v]);
       m.weights.push_back(c.mesh.weights[v]);

@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <functional>
 #include <string>
@@ -256,12 +257,17 @@ int main(int argc, char** argv) {
   run->callback([&] { action = [&] { return cmd_run(o, batch_opt, batch); }; });
 
   cs::app::BakeOptions b;
-  std::string bake_method = "dlb", bake_frames, bake_shard, bake_format = "raw";
+  std::string bake_method = "dlb", bake_frames, bake_shard, bake_format = "raw", bake_merge;
+  bool bake_quiet = false;
   CLI::App* bake = app.add_subcommand(
-      "bake", "offline baking: frames of a clip at --fps into DIR/frame_*.bin + manifest.json (raw) or frame_*.glb; resumable and shardable; with --instances 1 instance 0 is the model exactly as its file animates it");
-  bake->add_option("MODEL", b.model, "a glTF file or synthetic:V,J,K")->required();
-  bake->add_option("--out", b.out_dir, "output directory")->required();
-  bake->add_option("--instances", b.instances, "instances")->check(CLI::Range(1u, 1u << 20))->capture_default_str();
+      "bake", "offline baking of a crowd for DCC tools and engines: raw frames, glb scenes, USD point caches or vertex animation textures "
+              "(docs/BAKE.md); resumable, shardable over a farm (--shard, Slurm arrays, MPI ranks) and merged with --merge DIR; with "
+              "--instances 1 instance 0 is the model exactly as its file animates it");
+  bake->add_option("MODEL", b.model, "a glTF file or synthetic:V,J,K");
+  bake->add_option("--out", b.out_dir, "output directory");
+  auto* inst_opt = bake->add_option("--instances", b.instances, "instances on a grid (default 1)")->check(CLI::Range(1u, 1u << 20));
+  bake->add_option("--placement", b.placement, "per-instance placement, CSV or JSON (docs/BAKE.md): position, heading or transform, scale, clip, time offset, speed")
+      ->check(CLI::ExistingFile);
   bake->add_option("--clip", b.clip, "the clip, by name or index (default: clip 0)");
   bake->add_option("--frames", bake_frames, "frames A:B (A..B-1), or N (0..N-1); default: the whole clip")
       ->check(parsed_by([](const std::string& v) { cs::app::parse_frame_range(v); }, "A:B|N"));
@@ -270,22 +276,46 @@ int main(int argc, char** argv) {
   bake->add_option("--method", bake_method, "one method: " + cs::skin::method_names())
       ->check(parsed_by([](const std::string& v) { cs::skin::parse_method(v); }, "METHOD"))
       ->capture_default_str();
-  bake->add_option("--format", bake_format, "file format: raw or glb")->check(CLI::IsMember({"raw", "glb"}))->capture_default_str();
+  bake->add_option("--format", bake_format, "raw, glb, usd or vat")->check(CLI::IsMember({"raw", "glb", "usd", "vat"}))->capture_default_str();
   add_vertex_format(bake, o);
   add_seed(bake, o);
-  bake->add_option("--shard", bake_shard, "this machine's share I/N of the frames (frames I, I + N, ...)")
+  bake->add_option("--shard", bake_shard,
+                   "this machine's share I/N of the frames (frames I, I + N, ...); default: from SLURM_ARRAY_TASK_ID or an MPI rank when set")
       ->check(parsed_by([](const std::string& v) { cs::app::parse_shard(v); }, "I/N"));
+  bake->add_option("--merge", bake_merge, "check that every shard's manifest in DIR is complete and write DIR/manifest.json (no baking)");
+  bake->add_flag("--quiet,-q", bake_quiet, "no progress (default: a bar on a terminal, else a line every --progress-every seconds)");
+  bake->add_option("--progress-every", b.progress_interval, "seconds between progress lines when stderr is not a terminal")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  bake->add_option("--vat-max-width", b.vat_max_width, "VAT: texels per row at most")->check(CLI::Range(1u, 65536u))->capture_default_str();
+  bake->add_option("--vat-max-rows", b.vat_max_rows, "VAT: rows per texture page at most")->check(CLI::Range(1u, 65536u))->capture_default_str();
+  bake->add_flag("--vat-half", b.vat_half, "VAT: EXR pages in half floats (default float32)");
+  bake->add_option("--vat-png-level", b.vat_png_level, "VAT: zlib level of the 16-bit PNG pages, 0 (stored) to 9")->check(CLI::Range(0, 9))->capture_default_str();
   add_device(bake, o);
   bake->callback([&] {
     action = [&] {
+      if (const char* py = std::getenv("CROWDSKIN_PYTHON"); py && *py) b.python = py;
+      if (!bake_merge.empty()) {
+        if (!b.model.empty()) throw std::invalid_argument("bake --merge DIR takes no MODEL: it merges the shards already in DIR");
+        const auto m = cs::app::merge_bake(bake_merge, b.python);
+        std::printf("merged %u shards, %u frames, into %s\n", m.shards, m.frames, m.manifest.c_str());
+        return kExitOk;
+      }
+      if (b.model.empty()) throw std::invalid_argument("bake needs MODEL (a glTF file), or --merge DIR");
+      if (b.out_dir.empty()) throw std::invalid_argument("bake needs --out DIR");
+      b.instances_given = inst_opt->count() > 0;
       b.method = cs::skin::parse_method(bake_method);
-      b.glb = bake_format == "glb";
+      b.format = cs::app::parse_bake_format(bake_format);
       b.vertex_format = cs::skin::parse_format(o.vertex_format);
       b.seed = o.seed;
       b.device = o.device;
       if (!bake_frames.empty()) std::tie(b.frame_begin, b.frame_end) = cs::app::parse_frame_range(bake_frames);
-      if (!bake_shard.empty()) std::tie(b.shard_index, b.shard_count) = cs::app::parse_shard(bake_shard);
-      b.progress = isatty(2) != 0;
+      const auto shard = cs::app::choose_shard(bake_shard, [](const char* n) { return std::getenv(n); });
+      b.shard_index = shard.index;
+      b.shard_count = shard.count;
+      b.progress = cs::app::progress_mode_for_stderr(bake_quiet);
+      if (!shard.source.empty() && shard.source != "--shard" && !bake_quiet)
+        std::fprintf(stderr, "bake: shard %u/%u from %s\n", shard.index, shard.count, shard.source.c_str());
       const auto r = cs::app::bake(b);
       std::printf("baked %u frames (%u already complete) into %s; manifest %s\n", r.frames_written, r.frames_skipped, b.out_dir.c_str(),
                   r.manifest.c_str());

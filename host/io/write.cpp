@@ -25,16 +25,16 @@ void rename_into_place(const fs::path& tmp, const fs::path& path) {
   }
 }
 
-void write_file(const fs::path& path, const void* data, std::size_t bytes) {
+void write_file(const fs::path& path, const void* data, std::size_t bytes, const std::string& tmp_suffix) {
   require_directory_of(path);
-  const fs::path tmp = path.string() + ".tmp";
+  const fs::path tmp = path.string() + tmp_suffix;
   FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
   const std::size_t n = bytes ? std::fwrite(data, 1, bytes, f) : 0;
   const int err = errno;
-  const bool ok = n == bytes && std::fflush(f) == 0;
+  bool ok = n == bytes && std::fflush(f) == 0;
+  ok = std::fclose(f) == 0 && ok;  // a full disk can show only at close (NFS, some file systems)
   const int err2 = errno;
-  std::fclose(f);
   if (!ok) {
     std::error_code ec;
     fs::remove(tmp, ec);

@@ -14,9 +14,9 @@ struct WriteError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// Writes `bytes` bytes to `path` through path.tmp and a rename, so a reader never sees half a file.
-// Throws WriteError.
-void write_file(const std::filesystem::path& path, const void* data, std::size_t bytes);
+// Writes `bytes` bytes to `path` through path + tmp_suffix and a rename, so a reader never sees half
+// a file (processes that may write the same file at once give different suffixes). Throws WriteError.
+void write_file(const std::filesystem::path& path, const void* data, std::size_t bytes, const std::string& tmp_suffix = ".tmp");
 // Renames a finished `tmp` into place as `path`; throws WriteError (and removes tmp) when it fails.
 void rename_into_place(const std::filesystem::path& tmp, const std::filesystem::path& path);
 // Throws WriteError when `path`'s directory does not exist.

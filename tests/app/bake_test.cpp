@@ -15,6 +15,7 @@
 
 #include "support/cli.h"
 #include "support/files.h"
+#include "support/bake.h"
 #include "skin/decode.h"
 
 #include <gtest/gtest.h>
@@ -77,7 +78,7 @@ TEST(Bake, BundledCharacterEqualsTheReference) {
   CROWDSKIN_REQUIRE_OPENCL();
   const auto dir = cs::test::temp_dir("bake-walker");
   expect_bake_matches_reference(cs::asset::default_model_path(), dir, cs::skin::Method::kDlb);
-  std::filesystem::remove_all(dir);
+  cs::test::check_manifests_and_remove(dir);
 }
 
 TEST(Bake, SharedModelEqualsTheReference) {
@@ -85,7 +86,7 @@ TEST(Bake, SharedModelEqualsTheReference) {
   CROWDSKIN_REQUIRE_SHARED_ASSETS();
   const auto dir = cs::test::temp_dir("bake-cesium");
   expect_bake_matches_reference(cs::test::shared("CesiumMan/glTF-Binary/CesiumMan.glb"), dir, cs::skin::Method::kLbs);
-  std::filesystem::remove_all(dir);
+  cs::test::check_manifests_and_remove(dir);
 }
 
 TEST(Bake, GlbFramesAreGltfFiles) {
@@ -97,7 +98,7 @@ TEST(Bake, GlbFramesAreGltfFiles) {
   const auto c = cs::asset::load_gltf(dir + "/frame_000003.glb");
   EXPECT_EQ(c.mesh.vertex_count(), 3u * 5108u);
   EXPECT_EQ(c.parts.size(), 3u);
-  std::filesystem::remove_all(dir);
+  cs::test::check_manifests_and_remove(dir);
 }
 
 // A bake killed midway, then rerun, produces files identical to an uninterrupted bake.
@@ -136,8 +137,8 @@ TEST(Bake, InterruptedThenRerunEqualsUninterrupted) {
   for (const auto& f : a) EXPECT_EQ(read(full + "/" + f), read(cut + "/" + f)) << f;
   const auto ma = nlohmann::json::parse(read(full + "/manifest.json")), mb = nlohmann::json::parse(read(cut + "/manifest.json"));
   EXPECT_EQ(ma["frames"], mb["frames"]);
-  std::filesystem::remove_all(full);
-  std::filesystem::remove_all(cut);
+  cs::test::check_manifests_and_remove(full);
+  cs::test::check_manifests_and_remove(cut);
 }
 
 TEST(Bake, ShardsTogetherEqualTheUnshardedBake) {
@@ -155,8 +156,8 @@ TEST(Bake, ShardsTogetherEqualTheUnshardedBake) {
   EXPECT_EQ(s0["frames"].size() + s1["frames"].size(), m["frames"].size());
   EXPECT_EQ(s0["frames"][0]["index"], 3);
   EXPECT_EQ(s1["frames"][0]["index"], 4);
-  std::filesystem::remove_all(whole);
-  std::filesystem::remove_all(sharded);
+  cs::test::check_manifests_and_remove(whole);
+  cs::test::check_manifests_and_remove(sharded);
 }
 
 // --vertex-format oct16 / f16: the manifest names the words of a vertex, the frames hold them, and
@@ -205,9 +206,9 @@ TEST(Bake, PackedVertexFormatsDecodeToTheF32Bake) {
     const auto again = run("bake " + model + " --out " + dir + args);  // resuming with f32 would mix formats
     EXPECT_EQ(again.code, 2) << again.out;
     EXPECT_NE(again.out.find("'vertex_format' differs"), std::string::npos) << again.out;
-    std::filesystem::remove_all(dir);
+    cs::test::check_manifests_and_remove(dir);
   }
-  std::filesystem::remove_all(base);
+  cs::test::check_manifests_and_remove(base);
 }
 
 // A bake whose manifest was written before JSON outputs were versioned ("version": 1, the same
@@ -227,7 +228,7 @@ TEST(Bake, AManifestFromBeforeSchemaVersionsResumes) {
   m = nlohmann::json::parse(read(dir + "/manifest.json"));
   EXPECT_EQ(m["schema_version"], cs::io::kJsonSchemaVersion);
   EXPECT_FALSE(m.contains("version"));
-  std::filesystem::remove_all(dir);
+  cs::test::check_manifests_and_remove(dir);
 }
 
 TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {
@@ -238,6 +239,6 @@ TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {
   const auto r = run("bake " + model + " --out " + dir + " --frames 0:2 --method lbs");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("holds a different bake"), std::string::npos) << r.out;
-  std::filesystem::remove_all(dir);
+  cs::test::check_manifests_and_remove(dir);
 }
 
