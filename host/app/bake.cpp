@@ -25,6 +25,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <iterator>
 #include <map>
 #include <set>
@@ -237,12 +238,46 @@ std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOp
   return specs;
 }
 
-// One VAT page being built: positions and normals of its frames, row-major RGB.
+// One VAT page being built: positions and normals of its frames, row-major RGB, and the manifest
+// entries of its frames (listed once the page is written).
 struct VatPage {
+  std::int64_t first{-1};
   std::vector<std::int64_t> frames;
-  std::vector<float> pos, nrm;
+  std::vector<json> entries;
+  std::vector<float> pos, nrm;  // kept between pages: no allocation (and page faults) per page
+  std::uint32_t rows{0};
   float lo[3]{}, hi[3]{};
 };
+
+// Writes a page's four files (EXR and 16-bit PNG, positions and normals); returns the manifest's
+// "files" of the page.
+json write_vat_page(const fs::path& dir, const VatLayout& layout, const VatPage& page, const BakeOptions& opt) {
+  const std::size_t n = std::size_t(page.rows) * layout.width * 3;
+  auto stream_files = [&](bool is_pos) {
+    const char* stream = is_pos ? "position" : "normal";
+    char stem[64];
+    std::snprintf(stem, sizeof stem, "vat_%s_%06lld", stream, static_cast<long long>(page.first));
+    const float* data = is_pos ? page.pos.data() : page.nrm.data();
+    const std::string exr = std::string(stem) + ".exr", png = std::string(stem) + ".png";
+    write_exr_rgb(dir / exr, layout.width, page.rows, data, opt.vat_half);
+    float lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
+    if (is_pos)
+      for (int a = 0; a < 3; ++a) lo[a] = page.lo[a], hi[a] = page.hi[a];
+    std::vector<std::uint16_t> q(n);
+    for (std::size_t x = 0; x < n; x += 3)
+      for (std::size_t a = 0; a < 3; ++a) q[x + a] = unorm16(data[x + a], lo[a], hi[a]);
+    write_png16_rgb(dir / png, layout.width, page.rows, q.data(), opt.vat_png_level);
+    std::error_code ec;
+    return json::array({{{"file", exr}, {"bytes", fs::file_size(dir / exr, ec)}, {"stream", stream}, {"encoding", opt.vat_half ? "exr-half" : "exr-float"}},
+                        {{"file", png}, {"bytes", fs::file_size(dir / png, ec)}, {"stream", stream}, {"encoding", "png16"}}});
+  };
+  // The two streams on two threads: libpng's CRC and zlib's Adler-32 make a PNG slower to write
+  // than the disk takes it.
+  auto normals = std::async(std::launch::async, stream_files, false);
+  json files = stream_files(true);
+  for (auto& f : normals.get()) files.push_back(f);
+  return files;
+}
 
 }  // namespace
 
@@ -398,7 +433,18 @@ BakeResult bake(const BakeOptions& opt) {
 
   BakeResult res;
   res.manifest = manifest_path.string();
-  auto write_manifest = [&] {
+  // The manifest is rewritten at most every kManifestEvery seconds and at the end: a large crowd's
+  // manifest (bounds per instance and frame) grows with every frame, and a frame baked but not yet
+  // listed is only baked again on a resume.
+  constexpr double kManifestEvery = 2.0;
+  auto last_manifest = std::chrono::steady_clock::now() - std::chrono::hours(1);
+  bool unlisted = false;
+  auto write_manifest = [&](bool force) {
+    const auto now = std::chrono::steady_clock::now();
+    unlisted = true;
+    if (!force && std::chrono::duration<double>(now - last_manifest).count() < kManifestEvery) return;
+    last_manifest = now;
+    unlisted = false;
     json m = header;
     m["device"] = svc.device().name;
     json frames = json::array();
@@ -424,10 +470,30 @@ BakeResult bake(const BakeOptions& opt) {
     asset::save_static_meshes(c, &look, {rest.data()}, S, (dir / "vat_mesh.glb").string(), &uv1, tmp_suffix);
   }
 
+  VatPage vat_pages[2];
+  int cur = 0, writing_page = -1;
+  std::future<json> writing;
+  // The page being written is done: its files and frames go into the manifest.
+  auto finish_page = [&] {
+    if (!writing.valid()) return;
+    VatPage& p = vat_pages[writing_page];
+    json files = writing.get();
+    for (const auto& fl : files) res.bytes_written += fl.at("bytes").get<std::uint64_t>();
+    done_pages[p.first] = {{"index", p.first},
+                           {"frames", p.frames},
+                           {"rows", p.rows},
+                           {"bounds", {{"min", {p.lo[0], p.lo[1], p.lo[2]}}, {"max", {p.hi[0], p.hi[1], p.hi[2]}}}},
+                           {"files", files}};
+    for (auto& e : p.entries) {
+      const auto idx = e.at("index").get<std::int64_t>();
+      done[idx] = std::move(e);
+    }
+    p.frames.clear();
+    p.entries.clear();
+    write_manifest(false);
+  };
   Progress progress(opt.progress, "bake", "frames", todo.size(), opt.progress_interval);
   const std::size_t per = std::size_t(V) * S;
-  std::vector<float> buf;
-  VatPage page;
   std::uint64_t k = 0;
   for (std::int64_t f : todo) {
     ++k;
@@ -448,63 +514,51 @@ BakeResult bake(const BakeOptions& opt) {
       inst_ptr.push_back(svc.vertices(int(i)));
     }
     if (vat) {
-      // Pack the frame's rows into the page; write the page when its last frame is in.
+      // Pack the frame's rows into the page; when its last frame is in, a thread writes it while the
+      // next page's frames are skinned and packed into the other buffer.
+      VatPage& page = vat_pages[cur];
       const std::int64_t first = page_of.at(f);
       const auto& frames = pages.at(first);
       if (page.frames.empty()) {
-        const std::size_t texels = std::size_t(frames.size()) * layout.rows_per_frame * layout.width;
-        page.pos.assign(texels * 3, 0.f);
-        page.nrm.assign(texels * 3, 0.f);
+        page.first = first;
+        page.rows = std::uint32_t(frames.size() * layout.rows_per_frame);
+        const std::size_t floats = std::size_t(page.rows) * layout.width * 3;
+        if (page.pos.size() < floats) {
+          page.pos.resize(floats);
+          page.nrm.resize(floats);
+        }
         for (int a = 0; a < 3; ++a) {
           page.lo[a] = std::numeric_limits<float>::infinity();
           page.hi[a] = -std::numeric_limits<float>::infinity();
         }
       }
-      const std::size_t row0 = page.frames.size() * layout.rows_per_frame;
+      const std::size_t row0 = page.frames.size() * layout.rows_per_frame, texels = std::size_t(layout.rows_per_instance) * layout.width;
       for (std::uint32_t i = 0; i < n_inst; ++i) {
         const float* src = inst_ptr[i];
         float* dp = page.pos.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
         float* dn = page.nrm.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
-        for (std::uint32_t v = 0; v < layout.rows_per_instance * layout.width; ++v) {
-          const float* s = src + std::size_t(std::min(v, V - 1)) * S;  // padding repeats the last vertex
-          for (int a = 0; a < 3; ++a) {
-            dp[v * 3 + std::uint32_t(a)] = s[a];
-            dn[v * 3 + std::uint32_t(a)] = s[3 + a];
-            page.lo[a] = std::min(page.lo[a], s[a]);
-            page.hi[a] = std::max(page.hi[a], s[a]);
+        for (std::size_t v = 0; v < texels; ++v) {
+          const float* sv = src + std::min(v, std::size_t(V) - 1) * S;  // padding repeats the last vertex
+          for (std::size_t a = 0; a < 3; ++a) {
+            dp[v * 3 + a] = sv[a];
+            dn[v * 3 + a] = sv[3 + a];
           }
         }
       }
-      page.frames.push_back(f);
-      done[f] = {{"index", f}, {"time", t}, {"page", first}, {"row", row0}, {"bounds", bounds}};
-      if (page.frames.size() == frames.size()) {
-        const auto height = std::uint32_t(page.frames.size() * layout.rows_per_frame);
-        char stem[64];
-        json files = json::array();
-        auto record = [&](const std::string& name, const char* stream, const char* encoding) {
-          const auto bytes = fs::file_size(dir / name, ec);
-          res.bytes_written += bytes;
-          files.push_back({{"file", name}, {"bytes", bytes}, {"stream", stream}, {"encoding", encoding}});
-        };
-        for (const char* stream : {"position", "normal"}) {
-          std::snprintf(stem, sizeof stem, "vat_%s_%06lld", stream, static_cast<long long>(first));
-          const bool is_pos = stream[0] == 'p';
-          const std::vector<float>& data = is_pos ? page.pos : page.nrm;
-          write_exr_rgb(dir / (std::string(stem) + ".exr"), layout.width, height, data.data(), opt.vat_half);
-          record(std::string(stem) + ".exr", stream, opt.vat_half ? "exr-half" : "exr-float");
-          std::vector<std::uint16_t> q(data.size());
-          for (std::size_t x = 0; x < data.size(); ++x)
-            q[x] = is_pos ? unorm16(data[x], page.lo[x % 3], page.hi[x % 3]) : unorm16(data[x], -1.f, 1.f);
-          write_png16_rgb(dir / (std::string(stem) + ".png"), layout.width, height, q.data(), opt.vat_png_level);
-          record(std::string(stem) + ".png", stream, "png16");
+      for (std::uint32_t i = 0; i < n_inst; ++i) {  // the page's bounds from the instances' (their union)
+        const auto& b = bounds[i];
+        for (std::size_t a = 0; a < 3; ++a) {
+          page.lo[a] = std::min(page.lo[a], b[a].get<float>());
+          page.hi[a] = std::max(page.hi[a], b[3 + a].get<float>());
         }
-        done_pages[first] = {{"index", first},
-                             {"frames", page.frames},
-                             {"rows", height},
-                             {"bounds", {{"min", {page.lo[0], page.lo[1], page.lo[2]}}, {"max", {page.hi[0], page.hi[1], page.hi[2]}}}},
-                             {"files", files}};
-        page = VatPage{};
-        write_manifest();
+      }
+      page.frames.push_back(f);
+      page.entries.push_back({{"index", f}, {"time", t}, {"page", first}, {"row", row0}, {"bounds", bounds}});
+      if (page.frames.size() == frames.size()) {
+        finish_page();
+        writing = std::async(std::launch::async, [&dir, &layout, &page, &opt] { return write_vat_page(dir, layout, page, opt); });
+        writing_page = cur;
+        cur ^= 1;
       }
     } else {
       const std::string name = frame_file(f, opt.format == BakeFormat::kGlb ? "glb" : "bin");
@@ -514,19 +568,20 @@ BakeResult bake(const BakeOptions& opt) {
         asset::save_static_meshes(c, &look, inst_ptr, S, path.string());
         bytes = fs::file_size(path, ec);
       } else {
-        buf.resize(per * n_inst);
-        for (std::uint32_t i = 0; i < n_inst; ++i) std::memcpy(buf.data() + per * i, inst_ptr[i], per * sizeof(float));
-        io::write_file(path, buf.data(), buf.size() * sizeof(float));
-        bytes = buf.size() * sizeof(float);
+        std::vector<io::Piece> pieces;
+        for (std::uint32_t i = 0; i < n_inst; ++i) pieces.push_back({inst_ptr[i], per * sizeof(float)});
+        io::write_file(path, pieces);
+        bytes = per * n_inst * sizeof(float);
       }
       res.bytes_written += bytes;
       done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bytes", bytes}, {"bounds", bounds}};
-      write_manifest();
+      write_manifest(false);
     }
     ++res.frames_written;
     progress.update(k, res.frames_skipped, res.bytes_written);
   }
-  if (res.frames_written == 0) write_manifest();
+  finish_page();
+  if (res.frames_written == 0 || unlisted) write_manifest(true);
   progress.finish(k, res.frames_skipped, res.bytes_written);
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   if (opt.format == BakeFormat::kUsd) export_usd(opt.python, manifest_path, opt.shard_count == 1, opt.progress);

@@ -26,12 +26,23 @@ void rename_into_place(const fs::path& tmp, const fs::path& path) {
 }
 
 void write_file(const fs::path& path, const void* data, std::size_t bytes, const std::string& tmp_suffix) {
+  write_file(path, std::vector<Piece>{{data, bytes}}, tmp_suffix);
+}
+
+void write_file(const fs::path& path, const std::vector<Piece>& pieces, const std::string& tmp_suffix) {
   require_directory_of(path);
   const fs::path tmp = path.string() + tmp_suffix;
   FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
-  const std::size_t n = bytes ? std::fwrite(data, 1, bytes, f) : 0;
-  const int err = errno;
+  std::size_t n = 0, bytes = 0;
+  int err = 0;
+  for (const Piece& p : pieces) {
+    bytes += p.bytes;
+    if (n != bytes - p.bytes) continue;  // an earlier piece failed: count the rest, write nothing
+    const std::size_t w = p.bytes ? std::fwrite(p.data, 1, p.bytes, f) : 0;
+    n += w;
+    if (w != p.bytes) err = errno;
+  }
   bool ok = n == bytes && std::fflush(f) == 0;
   ok = std::fclose(f) == 0 && ok;  // a full disk can show only at close (NFS, some file systems)
   const int err2 = errno;

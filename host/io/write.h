@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace cs::io {
 
@@ -17,6 +18,12 @@ struct WriteError : std::runtime_error {
 // Writes `bytes` bytes to `path` through path + tmp_suffix and a rename, so a reader never sees half
 // a file (processes that may write the same file at once give different suffixes). Throws WriteError.
 void write_file(const std::filesystem::path& path, const void* data, std::size_t bytes, const std::string& tmp_suffix = ".tmp");
+// The same for data in pieces, written one after the other (no copy into one buffer).
+struct Piece {
+  const void* data;
+  std::size_t bytes;
+};
+void write_file(const std::filesystem::path& path, const std::vector<Piece>& pieces, const std::string& tmp_suffix = ".tmp");
 // Renames a finished `tmp` into place as `path`; throws WriteError (and removes tmp) when it fails.
 void rename_into_place(const std::filesystem::path& tmp, const std::filesystem::path& path);
 // Throws WriteError when `path`'s directory does not exist.
