@@ -245,6 +245,7 @@ struct VatPage {
   std::vector<std::int64_t> frames;
   std::vector<json> entries;
   std::vector<float> pos, nrm;  // kept between pages: no allocation (and page faults) per page
+  mutable std::vector<std::uint16_t> q_pos, q_nrm;  // the PNG codes, filled by the writer
   std::uint32_t rows{0};
   float lo[3]{}, hi[3]{};
 };
@@ -263,9 +264,11 @@ json write_vat_page(const fs::path& dir, const VatLayout& layout, const VatPage&
     float lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
     if (is_pos)
       for (int a = 0; a < 3; ++a) lo[a] = page.lo[a], hi[a] = page.hi[a];
-    std::vector<std::uint16_t> q(n);
+    std::vector<std::uint16_t>& q = is_pos ? page.q_pos : page.q_nrm;
+    q.resize(n);
+    const double scale[3] = {unorm16_scale(lo[0], hi[0]), unorm16_scale(lo[1], hi[1]), unorm16_scale(lo[2], hi[2])};
     for (std::size_t x = 0; x < n; x += 3)
-      for (std::size_t a = 0; a < 3; ++a) q[x + a] = unorm16(data[x + a], lo[a], hi[a]);
+      for (std::size_t a = 0; a < 3; ++a) q[x + a] = unorm16(data[x + a], lo[a], scale[a]);
     write_png16_rgb(dir / png, layout.width, page.rows, q.data(), opt.vat_png_level);
     std::error_code ec;
     return json::array({{{"file", exr}, {"bytes", fs::file_size(dir / exr, ec)}, {"stream", stream}, {"encoding", opt.vat_half ? "exr-half" : "exr-float"}},
@@ -315,6 +318,7 @@ BakeResult bake(const BakeOptions& opt) {
   so.devices = split_devices(opt.device);
   so.tangents = c.has_tangents() && opt.vertex_format == skin::Format::kF32;  // the packed formats carry none
   so.format = opt.vertex_format;
+  so.keep_previous = opt.format != BakeFormat::kVat;  // a frame is written while the next one is skinned
   crowdskin::Service svc(so);
   const int ch = crowdskin::add_character(svc, c);
   add_instances(svc, ch, specs);
@@ -492,6 +496,18 @@ BakeResult bake(const BakeOptions& opt) {
     p.entries.clear();
     write_manifest(false);
   };
+  std::future<std::size_t> frame_write;
+  json frame_entry;
+  // The frame being written is done: it goes into the manifest.
+  auto finish_frame = [&] {
+    if (!frame_write.valid()) return;
+    const std::size_t bytes = frame_write.get();
+    res.bytes_written += bytes;
+    frame_entry["bytes"] = bytes;
+    const auto idx = frame_entry.at("index").get<std::int64_t>();
+    done[idx] = std::move(frame_entry);
+    write_manifest(false);
+  };
   Progress progress(opt.progress, "bake", "frames", todo.size(), opt.progress_interval);
   const std::size_t per = std::size_t(V) * S;
   std::uint64_t k = 0;
@@ -561,25 +577,27 @@ BakeResult bake(const BakeOptions& opt) {
         cur ^= 1;
       }
     } else {
+      // A thread writes the frame while the next one is skinned: the Service keeps this frame's
+      // outputs (keep_previous) until the skin() after next, and the write is waited for before it.
+      finish_frame();
       const std::string name = frame_file(f, opt.format == BakeFormat::kGlb ? "glb" : "bin");
-      const fs::path path = dir / name;
-      std::size_t bytes = 0;
-      if (opt.format == BakeFormat::kGlb) {
-        asset::save_static_meshes(c, &look, inst_ptr, S, path.string());
-        bytes = fs::file_size(path, ec);
-      } else {
+      frame_entry = {{"index", f}, {"time", t}, {"file", name}, {"bounds", bounds}};
+      frame_write = std::async(std::launch::async, [&c, &look, inst_ptr, S, per, path = dir / name, glb = opt.format == BakeFormat::kGlb] {
+        if (glb) {
+          asset::save_static_meshes(c, &look, inst_ptr, S, path.string());
+          std::error_code e;
+          return std::size_t(fs::file_size(path, e));
+        }
         std::vector<io::Piece> pieces;
-        for (std::uint32_t i = 0; i < n_inst; ++i) pieces.push_back({inst_ptr[i], per * sizeof(float)});
+        for (const float* p : inst_ptr) pieces.push_back({p, per * sizeof(float)});
         io::write_file(path, pieces);
-        bytes = per * n_inst * sizeof(float);
-      }
-      res.bytes_written += bytes;
-      done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bytes", bytes}, {"bounds", bounds}};
-      write_manifest(false);
+        return per * inst_ptr.size() * sizeof(float);
+      });
     }
     ++res.frames_written;
     progress.update(k, res.frames_skipped, res.bytes_written);
   }
+  finish_frame();
   finish_page();
   if (res.frames_written == 0 || unlisted) write_manifest(true);
   progress.finish(k, res.frames_skipped, res.bytes_written);

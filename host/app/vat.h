@@ -33,12 +33,14 @@ void write_png16_rgb(const std::filesystem::path& path, std::uint32_t width, std
 std::vector<float> read_exr_rgb(const std::filesystem::path& path, std::uint32_t* width, std::uint32_t* height);
 std::vector<std::uint16_t> read_png16_rgb(const std::filesystem::path& path, std::uint32_t* width, std::uint32_t* height);
 
-// The 16-bit code of x in [lo, hi] (lo == hi: 0) and back.
-inline std::uint16_t unorm16(float x, float lo, float hi) {
-  if (!(hi > lo)) return 0;
-  const float t = (x - lo) / (hi - lo);
-  return std::uint16_t(t <= 0 ? 0.f : t >= 1 ? 65535.f : t * 65535.f + 0.5f);
+// The 16-bit code of x in [lo, hi], rounded to nearest (lo == hi: 0), and back. `scale` is
+// unorm16_scale(lo, hi); the arithmetic is in double, so the code is within half a step of x.
+inline double unorm16_scale(float lo, float hi) { return hi > lo ? 65535.0 / (double(hi) - double(lo)) : 0.0; }
+inline std::uint16_t unorm16(float x, float lo, double scale) {
+  const double t = (double(x) - double(lo)) * scale;
+  return std::uint16_t((t < 0 ? 0.0 : t > 65535.0 ? 65535.0 : t) + 0.5);
 }
+inline std::uint16_t unorm16(float x, float lo, float hi) { return unorm16(x, lo, unorm16_scale(lo, hi)); }
 inline float from_unorm16(std::uint16_t c, float lo, float hi) { return lo + (hi - lo) * (float(c) / 65535.f); }
 
 }  // namespace cs::app
