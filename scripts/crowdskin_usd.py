@@ -277,6 +277,9 @@ def main():
     except OSError as e:
         print(f"crowdskin_usd: {e}", file=sys.stderr)
         return 3
+    except Exception as e:  # USD's own errors (Tf.ErrorException) and anything unforeseen: named, not a traceback
+        print(f"crowdskin_usd: {a.manifest}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
     return 0
 
 

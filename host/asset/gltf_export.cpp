@@ -3,6 +3,7 @@
 #include <tiny_gltf.h>
 
 #include <cstring>
+#include <sstream>
 #include <filesystem>
 
 namespace cs::asset {
@@ -74,16 +75,25 @@ void write_model(tg::Model& m, const std::string& path, Format format, const std
   const bool binary = format == Format::kGlb;
   const std::filesystem::path target(path);
   io::require_directory_of(target);
-  const std::string tmp = path + tmp_suffix;
   tg::TinyGLTF writer;
-  const bool embed = format != Format::kGltfSeparate;
-  if (!embed) m.buffers[0].uri = target.stem().string() + ".bin";
-  if (!writer.WriteGltfSceneToFile(&m, tmp, true, embed, !binary, binary)) {
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw io::WriteError(path + ": could not be written (disk full or not writable?)");
+  if (format == Format::kGltfSeparate) {
+    // tinygltf writes the .bin beside it itself.
+    const std::string tmp = path + tmp_suffix;
+    m.buffers[0].uri = target.stem().string() + ".bin";
+    if (!writer.WriteGltfSceneToFile(&m, tmp, true, false, true, false)) {
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw io::WriteError(path + ": could not be written (disk full or not writable?)");
+    }
+    io::rename_into_place(tmp, path);
+    return;
   }
-  io::rename_into_place(tmp, path);
+  // Serialised in memory, then written by io::write_file, which checks every byte reached the file
+  // (tinygltf's own file writer does not report a full disk).
+  std::ostringstream out;
+  if (!writer.WriteGltfSceneToStream(&m, out, !binary, binary)) throw io::WriteError(path + ": tinygltf could not serialise the model");
+  const std::string bytes = std::move(out).str();
+  io::write_file(target, bytes.data(), bytes.size(), tmp_suffix);
 }
 
 }  // namespace

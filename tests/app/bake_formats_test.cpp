@@ -519,3 +519,67 @@ TEST(BakeFormats, ProgressIsLinesInALogAndQuietIsSilent) {
   cs::test::check_manifests_and_remove(dir + "/b");
   fs::remove_all(dir);
 }
+
+// A full disk (a small tmpfs, filled up): every format exits 3 with the file and the system's reason,
+// leaves no file under a final name that is not whole (each file the manifest lists has its size),
+// and once there is space the same command finishes the bake, equal to one that never failed.
+TEST(BakeFormats, AFullDiskExitsThreeLeavesNoPartialFileAndResumes) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  if (geteuid() != 0) GTEST_SKIP() << "SKIPPED: mounting a small tmpfs needs root";
+  const auto mnt = cs::test::temp_dir("fmt-full-disk"), ref = cs::test::temp_dir("fmt-full-ref");
+  if (std::system(("mount -t tmpfs -o size=16m tmpfs " + mnt + " 2>/dev/null").c_str()) != 0)
+    GTEST_SKIP() << "SKIPPED: cannot mount a tmpfs here (a container without CAP_SYS_ADMIN?)";
+  const bool usd = std::system("python3 -c 'import pxr.Usd, numpy' 2>/dev/null") == 0;
+  for (const std::string format : {"raw", "glb", "vat", "usd"}) {
+    if (format == "usd" && !usd) continue;
+    SCOPED_TRACE(format);
+    const std::string args = " --instances 4 --frames 0:8 --seed 2 -q --format " + format + " --out ";
+    const std::string dir = mnt + "/" + format;
+    ASSERT_EQ(run("bake " + walker() + args + ref + "/" + format).code, 0);
+    // Leave about 3 MB: the bake (5 to 9 MB) runs out partway.
+    ASSERT_EQ(std::system(("head -c 13000000 /dev/zero > " + mnt + "/filler").c_str()), 0);
+    auto r = run("bake " + walker() + args + dir);
+    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_NE(r.out.find("No space left on device"), std::string::npos) << r.out;
+    if (fs::exists(dir + "/manifest.json")) {
+      const auto m = manifest(dir);
+      for (const auto& fr : m["frames"])
+        if (fr.contains("file")) EXPECT_EQ(fs::file_size(dir + "/" + fr["file"].get<std::string>()), fr["bytes"].get<std::uintmax_t>());
+      for (const auto& pg : m.value("pages", json::array()))
+        for (const auto& f : pg["files"]) EXPECT_EQ(fs::file_size(dir + "/" + f["file"].get<std::string>()), f["bytes"].get<std::uintmax_t>());
+    }
+    for (const auto& e : fs::directory_iterator(dir)) {  // what is under a final name is whole
+      const std::string n = e.path().filename().string();
+      if (n.rfind("frame_", 0) == 0 && n.find(".tmp") == std::string::npos && fs::exists(ref + "/" + format + "/" + n))
+        EXPECT_EQ(read(e.path().string()), read(ref + "/" + format + "/" + n)) << n;
+    }
+    fs::remove(mnt + "/filler");
+    r = run("bake " + walker() + args + dir);
+    ASSERT_EQ(r.code, 0) << r.out;
+    for (const auto& e : fs::directory_iterator(ref + "/" + format)) {
+      const std::string n = e.path().filename().string();
+      if (e.is_regular_file() && n != "manifest.json") EXPECT_EQ(read(dir + "/" + n), read(e.path().string())) << n;
+    }
+    EXPECT_EQ(manifest(dir)["frames"], manifest(ref + "/" + format)["frames"]);
+    cs::test::expect_manifests_valid(dir);
+    fs::remove_all(dir);
+  }
+  EXPECT_EQ(std::system(("umount " + mnt).c_str()), 0);
+  fs::remove_all(mnt);
+  fs::remove_all(ref);
+}
+
+// Without usd-core the USD bake says what to install (exit 2), after keeping the raw frames.
+TEST(BakeFormats, UsdWithoutUsdCoreSaysWhatToInstall) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("fmt-no-usd");
+  const std::string python = dir + "/python-without-site-packages";
+  write_text(python, "#!/bin/sh\nexec python3 -S \"$@\"\n");
+  fs::permissions(python, fs::perms::owner_all);
+  const auto r = run("bake " + walker() + " --out " + dir + "/out --frames 0:2 --format usd -q", "CROWDSKIN_PYTHON=" + python);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("bake --format usd needs Pixar's USD for Python"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("-m pip install usd-core numpy"), std::string::npos) << r.out;
+  EXPECT_EQ(cs::test::frame_files(dir + "/out").size(), 2u);  // the raw frames are kept: a rerun only exports
+  fs::remove_all(dir);
+}
