@@ -3,7 +3,6 @@
 #include <tiny_gltf.h>
 
 #include <cstring>
-#include <sstream>
 #include <filesystem>
 
 namespace cs::asset {
@@ -88,12 +87,14 @@ void write_model(tg::Model& m, const std::string& path, Format format, const std
     io::rename_into_place(tmp, path);
     return;
   }
-  // Serialised in memory, then written by io::write_file, which checks every byte reached the file
-  // (tinygltf's own file writer does not report a full disk).
-  std::ostringstream out;
-  if (!writer.WriteGltfSceneToStream(&m, out, !binary, binary)) throw io::WriteError(path + ": tinygltf could not serialise the model");
-  const std::string bytes = std::move(out).str();
-  io::write_file(target, bytes.data(), bytes.size(), tmp_suffix);
+  // Streamed through io::write_file, which checks that every byte reached the file (tinygltf's own
+  // file writer does not report a full disk).
+  io::write_file(
+      target,
+      [&](std::ostream& out) {
+        if (!writer.WriteGltfSceneToStream(&m, out, !binary, binary)) throw std::runtime_error("tinygltf could not serialise the model");
+      },
+      tmp_suffix);
 }
 
 }  // namespace
@@ -137,6 +138,13 @@ void save_static_meshes(const Character& c, const Look* look, const std::vector<
   m.asset.version = "2.0";
   m.asset.generator = "crowdskin bake";
   Builder b(m);
+  {  // one allocation for the whole buffer (it is hundreds of MB for a large crowd)
+    std::size_t bytes = c.indices.size() * 4 + c.mesh.vertex_count() * 16 + instance_vertices.size() * c.mesh.vertex_count() * stream_floats * 4 +
+                        64 * (c.parts.size() * (instance_vertices.size() + 1) * 4);
+    if (look)
+      for (const Image& im : look->images) bytes += im.bytes.size() + 4;
+    m.buffers[0].data.reserve(bytes);
+  }
   if (look) copy_look(*look, m);
   tg::Scene scene;
   const bool uvs = !c.mesh.uvs.empty();

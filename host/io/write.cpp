@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <streambuf>
 #include <system_error>
 
 namespace cs::io {
@@ -51,6 +52,63 @@ void write_file(const fs::path& path, const std::vector<Piece>& pieces, const st
     fs::remove(tmp, ec);
     throw WriteError(tmp.string() + ": write failed after " + std::to_string(n) + " of " + std::to_string(bytes) +
                      " bytes: " + std::strerror(n == bytes ? err2 : err));
+  }
+  rename_into_place(tmp, path);
+}
+
+namespace {
+
+// A streambuf over a FILE* that remembers the first failed write and its errno.
+class FileBuf : public std::streambuf {
+ public:
+  explicit FileBuf(FILE* f) : f_(f) {}
+  int error() const { return err_; }
+  std::size_t written() const { return n_; }
+
+ protected:
+  std::streamsize xsputn(const char* s, std::streamsize n) override {
+    if (err_) return 0;
+    const std::size_t w = std::fwrite(s, 1, std::size_t(n), f_);
+    n_ += w;
+    if (w != std::size_t(n)) err_ = errno ? errno : EIO;
+    return std::streamsize(w);
+  }
+  int_type overflow(int_type ch) override {
+    if (traits_type::eq_int_type(ch, traits_type::eof())) return traits_type::not_eof(ch);
+    const char c = traits_type::to_char_type(ch);
+    return xsputn(&c, 1) == 1 ? ch : traits_type::eof();
+  }
+
+ private:
+  FILE* f_;
+  int err_{0};
+  std::size_t n_{0};
+};
+
+}  // namespace
+
+void write_file(const fs::path& path, const std::function<void(std::ostream&)>& write, const std::string& tmp_suffix) {
+  require_directory_of(path);
+  const fs::path tmp = path.string() + tmp_suffix;
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
+  FileBuf buf(f);
+  std::ostream out(&buf);
+  std::string thrown;
+  try {
+    write(out);
+  } catch (const std::exception& e) {
+    thrown = e.what();
+  }
+  int err = buf.error();
+  bool ok = thrown.empty() && !err && out.good() && std::fflush(f) == 0;
+  if (ok || !err) err = errno;
+  ok = std::fclose(f) == 0 && ok;
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw WriteError(tmp.string() + ": write failed after " + std::to_string(buf.written()) + " bytes: " +
+                     (thrown.empty() ? std::strerror(err ? err : EIO) : thrown));
   }
   rename_into_place(tmp, path);
 }

@@ -3,6 +3,8 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <functional>
+#include <ostream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -24,6 +26,9 @@ struct Piece {
   std::size_t bytes;
 };
 void write_file(const std::filesystem::path& path, const std::vector<Piece>& pieces, const std::string& tmp_suffix = ".tmp");
+// The same for output a serialiser streams: `write` gets an ostream over path + tmp_suffix whose
+// every failed write is kept and reported (with the system's reason) once it returns.
+void write_file(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write, const std::string& tmp_suffix = ".tmp");
 // Renames a finished `tmp` into place as `path`; throws WriteError (and removes tmp) when it fails.
 void rename_into_place(const std::filesystem::path& tmp, const std::filesystem::path& path);
 // Throws WriteError when `path`'s directory does not exist.
