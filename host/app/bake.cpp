@@ -525,9 +525,10 @@ BakeResult bake(const BakeOptions& opt) {
     json bounds = json::array();
     std::vector<const float*> inst_ptr;
     for (std::uint32_t i = 0; i < n_inst; ++i) {
+      inst_ptr.push_back(svc.vertices(int(i)));
+      if (vat) continue;  // the packing below computes them on its way
       const auto b = svc.bounds(int(i));
       bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
-      inst_ptr.push_back(svc.vertices(int(i)));
     }
     if (vat) {
       // Pack the frame's rows into the page; when its last frame is in, a thread writes it while the
@@ -553,19 +554,20 @@ BakeResult bake(const BakeOptions& opt) {
         const float* src = inst_ptr[i];
         float* dp = page.pos.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
         float* dn = page.nrm.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
+        float lo[3] = {src[0], src[1], src[2]}, hi[3] = {src[0], src[1], src[2]};
         for (std::size_t v = 0; v < texels; ++v) {
           const float* sv = src + std::min(v, std::size_t(V) - 1) * S;  // padding repeats the last vertex
           for (std::size_t a = 0; a < 3; ++a) {
             dp[v * 3 + a] = sv[a];
             dn[v * 3 + a] = sv[3 + a];
+            lo[a] = std::min(lo[a], sv[a]);
+            hi[a] = std::max(hi[a], sv[a]);
           }
         }
-      }
-      for (std::uint32_t i = 0; i < n_inst; ++i) {  // the page's bounds from the instances' (their union)
-        const auto& b = bounds[i];
-        for (std::size_t a = 0; a < 3; ++a) {
-          page.lo[a] = std::min(page.lo[a], b[a].get<float>());
-          page.hi[a] = std::max(page.hi[a], b[3 + a].get<float>());
+        bounds.push_back({lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]});
+        for (std::size_t a = 0; a < 3; ++a) {  // the page's bounds: the union of its instances'
+          page.lo[a] = std::min(page.lo[a], lo[a]);
+          page.hi[a] = std::max(page.hi[a], hi[a]);
         }
       }
       page.frames.push_back(f);

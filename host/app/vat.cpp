@@ -72,9 +72,12 @@ void write_exr_rgb(const fs::path& path, std::uint32_t width, std::uint32_t heig
 namespace {
 struct PngError {
   std::string message;
+  int sys{0};  // errno when libpng failed (its "Write Error" is a failed fwrite)
 };
 void png_fail(png_structp png, png_const_charp msg) {
-  static_cast<PngError*>(png_get_error_ptr(png))->message = msg;
+  auto* e = static_cast<PngError*>(png_get_error_ptr(png));
+  e->message = msg;
+  e->sys = errno;
   png_longjmp(png, 1);
 }
 void png_quiet(png_structp, png_const_charp) {}
@@ -109,7 +112,8 @@ void write_png16_rgb(const fs::path& path, std::uint32_t width, std::uint32_t he
   if (!ok) {
     std::error_code ec;
     fs::remove(tmp, ec);
-    throw io::WriteError(path.string() + ": could not be written: " + (err.message.empty() ? std::strerror(e) : err.message));
+    throw io::WriteError(path.string() + ": could not be written: " +
+                         (err.message.empty() ? std::strerror(e) : err.message + (err.sys ? std::string(": ") + std::strerror(err.sys) : std::string())));
   }
   io::rename_into_place(tmp, path);
 }
