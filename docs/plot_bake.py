@@ -28,7 +28,8 @@ def main():
     ax.set_xticklabels(names)
     ax.set_ylabel("MB/s written (to the final sync)")
     inst = int(rows[0]["instances"]) if rows else 0
-    ax.set_title(f"crowdskin bake, {inst} instances of the bundled character (medians of 3)")
+    reps = rows[0].get("repetitions", 1) if rows else 0
+    ax.set_title(f"crowdskin bake, {inst} instances of the bundled character (medians of {reps})")
     ax.set_ylim(0, max(disk + bake) * 1.3)
     ax.legend(loc="upper right", fontsize=9)
     fig.tight_layout()
