@@ -496,6 +496,7 @@ BakeResult bake(const BakeOptions& opt) {
     p.entries.clear();
     write_manifest(false);
   };
+  std::vector<float> frame_copies[2];  // several devices: the frames being written (see below)
   std::future<std::size_t> frame_write;
   json frame_entry;
   // The frame being written is done: it goes into the manifest.
@@ -581,7 +582,17 @@ BakeResult bake(const BakeOptions& opt) {
     } else {
       // A thread writes the frame while the next one is skinned: the Service keeps this frame's
       // outputs (keep_previous) until the skin() after next, and the write is waited for before it.
+      // With several devices the Service rebalances them after the first frames, which replans the
+      // batches and frees their buffers: then the frame is copied first, into one of two buffers.
       finish_frame();
+      if (!so.devices.empty()) {
+        auto& copy = frame_copies[std::size_t(res.frames_written % 2)];
+        copy.resize(per * n_inst);
+        for (std::uint32_t i = 0; i < n_inst; ++i) {
+          std::memcpy(copy.data() + per * i, inst_ptr[i], per * sizeof(float));
+          inst_ptr[i] = copy.data() + per * i;
+        }
+      }
       const std::string name = frame_file(f, opt.format == BakeFormat::kGlb ? "glb" : "bin");
       frame_entry = {{"index", f}, {"time", t}, {"file", name}, {"bounds", bounds}};
       frame_write = std::async(std::launch::async, [&c, &look, inst_ptr, S, per, path = dir / name, glb = opt.format == BakeFormat::kGlb] {

@@ -5,6 +5,7 @@
 #include "cl/runtime.h"
 #include "io/json.h"
 
+#include "support/bake.h"
 #include "support/cli.h"
 #include "support/files.h"
 #include "support/opencl.h"
@@ -131,6 +132,6 @@ TEST(MultiDevice, SplitByMeasuredThroughputAndSameOutput) {
     for (std::size_t k = 0; k < a.size() / 4; ++k) e = std::max(e, double(std::abs(fa[k] - fb[k])));
     EXPECT_LT(e, 1e-5) << f;
   }
-  std::filesystem::remove_all(one_dir);
-  std::filesystem::remove_all(two_dir);
+  cs::test::check_manifests_and_remove(one_dir);
+  cs::test::check_manifests_and_remove(two_dir);
 }

@@ -2,6 +2,7 @@
 #include "asset/generate.h"
 #include "io/json.h"
 
+#include "support/bake.h"
 #include "support/cli.h"
 #include "support/opencl.h"
 #include "support/shared_assets.h"
@@ -145,7 +146,7 @@ TEST(Cli, EveryJsonOutputIsVersionedAndKeyedByMethod) {
   ASSERT_EQ(r.code, 0) << r.out;
   std::ifstream f(dir + "/manifest.json");
   EXPECT_EQ(nlohmann::json::parse(f)["schema_version"], cs::io::kJsonSchemaVersion);
-  std::filesystem::remove_all(dir);
+  cs::test::check_manifests_and_remove(dir);
 }
 
 // Exit 1: a check failed (validate; a kernel wrong on purpose is in tests/app/validate_test.cpp).
