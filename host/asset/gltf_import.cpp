@@ -248,6 +248,13 @@ bool no_image_loader(tg::Image*, const int, std::string*, std::string*, int, int
   return true;  // textures are not needed for skinning
 }
 
+// Keeps every image's bytes (buffer view, data URI or file) encoded, as the file has them.
+bool keep_encoded(tg::Image* image, const int, std::string*, std::string*, int, int, const unsigned char* bytes, int size, void*) {
+  image->image.assign(bytes, bytes + size);
+  image->as_is = true;
+  return true;
+}
+
 asset::Trs node_trs(const tg::Node& n, std::size_t index, const Reporter& rep, const LoadOptions& opt) {
   asset::Trs t;
   const std::string el = idx("node", index);
@@ -817,7 +824,7 @@ class Importer {
 
 }  // namespace
 
-Character load_gltf(const std::string& path, const LoadOptions& options) {
+std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw LoadError(path + ": no such file");
   std::ifstream probe(path, std::ios::binary);
@@ -826,16 +833,20 @@ Character load_gltf(const std::string& path, const LoadOptions& options) {
   probe.read(magic, 4);
   const bool glb = probe.gcount() == 4 && std::memcmp(magic, "glTF", 4) == 0;
   probe.close();
-
   tg::TinyGLTF loader;
-  loader.SetImageLoader(no_image_loader, nullptr);
-  tg::Model model;
+  loader.SetImageLoader(keep_images ? keep_encoded : no_image_loader, nullptr);
   std::string err, warn;
   const bool ok = glb ? loader.LoadBinaryFromFile(&model, &err, &warn, path) : loader.LoadASCIIFromFile(&model, &err, &warn, path);
   if (!ok) {
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
     throw LoadError(path + ": not a valid glTF 2.0 file" + (glb ? " (.glb)" : "") + ": " + (err.empty() ? "unknown parse error" : err));
   }
+  return warn;
+}
+
+Character load_gltf(const std::string& path, const LoadOptions& options) {
+  tg::Model model;
+  read_gltf_document(path, model, false);
   Character c;
   c.source = path;
   Importer(model, path, options, c).run();

@@ -24,6 +24,10 @@
 #include <string>
 #include <vector>
 
+namespace tinygltf {
+class Model;
+}
+
 namespace cs::asset {
 
 struct LoadError : std::runtime_error {
@@ -35,6 +39,9 @@ struct LoadOptions {
   double unit_quat_tolerance = 1e-3;   // | |q| - 1 | above this is repaired with a warning
 };
 
+// The glTF document of a .glb or .gltf file as tinygltf reads it, images kept encoded or skipped;
+// returns tinygltf's warnings. Throws LoadError naming the file.
+std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images);
 // Throws LoadError.
 Character load_gltf(const std::string& path, const LoadOptions& options = {});
 // A model as the commands name it: synthetic:V,J,K (asset/synthetic.h) or a glTF file.

@@ -6,21 +6,12 @@
 #include <tiny_gltf.h>
 
 #include <cstring>
-#include <filesystem>
-#include <fstream>
 
 namespace cs::asset {
 
 namespace tg = tinygltf;
 
 namespace {
-
-// tinygltf hands every image's bytes (buffer view, data URI or file) to this loader: keep them encoded.
-bool keep_encoded(tg::Image* image, const int, std::string*, std::string*, int, int, const unsigned char* bytes, int size, void*) {
-  image->image.assign(bytes, bytes + size);
-  image->as_is = true;
-  return true;
-}
 
 std::string sniff_mime(const std::vector<unsigned char>& b) {
   auto starts = [&](const char* sig, std::size_t n, std::size_t at = 0) { return b.size() >= at + n && std::memcmp(b.data() + at, sig, n) == 0; };
@@ -45,18 +36,8 @@ Look load_look(const std::string& path) {
   Look look;
   std::uint32_t v = 0, j = 0, k = 0;
   if (path.empty() || parse_synthetic(path, &v, &j, &k)) return look;
-  std::ifstream probe(path, std::ios::binary);
-  if (!probe) throw LoadError(path + ": cannot be read");
-  char magic[4] = {};
-  probe.read(magic, 4);
-  const bool glb = probe.gcount() == 4 && std::memcmp(magic, "glTF", 4) == 0;
-  probe.close();
-  tg::TinyGLTF loader;
-  loader.SetImageLoader(keep_encoded, nullptr);
   auto model = std::make_shared<tg::Model>();
-  std::string err, warn;
-  const bool ok = glb ? loader.LoadBinaryFromFile(model.get(), &err, &warn, path) : loader.LoadASCIIFromFile(model.get(), &err, &warn, path);
-  if (!ok) throw LoadError(path + ": its materials and images cannot be read: " + (err.empty() ? "unknown parse error" : err));
+  const std::string warn = read_gltf_document(path, *model, true);
   for (std::size_t i = 0; i < model->images.size(); ++i) {
     const tg::Image& im = model->images[i];
     if (im.image.empty())

@@ -543,22 +543,28 @@ TEST(BakeFormats, AFullDiskExitsThreeLeavesNoPartialFileAndResumes) {
     EXPECT_NE(r.out.find("No space left on device"), std::string::npos) << r.out;
     if (fs::exists(dir + "/manifest.json")) {
       const auto m = manifest(dir);
-      for (const auto& fr : m["frames"])
-        if (fr.contains("file")) EXPECT_EQ(fs::file_size(dir + "/" + fr["file"].get<std::string>()), fr["bytes"].get<std::uintmax_t>());
+      for (const auto& fr : m["frames"]) {
+        if (fr.contains("file")) {
+          EXPECT_EQ(fs::file_size(dir + "/" + fr["file"].get<std::string>()), fr["bytes"].get<std::uintmax_t>());
+        }
+      }
       for (const auto& pg : m.value("pages", json::array()))
         for (const auto& f : pg["files"]) EXPECT_EQ(fs::file_size(dir + "/" + f["file"].get<std::string>()), f["bytes"].get<std::uintmax_t>());
     }
     for (const auto& e : fs::directory_iterator(dir)) {  // what is under a final name is whole
       const std::string n = e.path().filename().string();
-      if (n.rfind("frame_", 0) == 0 && n.find(".tmp") == std::string::npos && fs::exists(ref + "/" + format + "/" + n))
+      if (n.rfind("frame_", 0) == 0 && n.find(".tmp") == std::string::npos && fs::exists(ref + "/" + format + "/" + n)) {
         EXPECT_EQ(read(e.path().string()), read(ref + "/" + format + "/" + n)) << n;
+      }
     }
     fs::remove(mnt + "/filler");
     r = run("bake " + walker() + args + dir);
     ASSERT_EQ(r.code, 0) << r.out;
     for (const auto& e : fs::directory_iterator(ref + "/" + format)) {
       const std::string n = e.path().filename().string();
-      if (e.is_regular_file() && n != "manifest.json") EXPECT_EQ(read(dir + "/" + n), read(e.path().string())) << n;
+      if (e.is_regular_file() && n != "manifest.json") {
+        EXPECT_EQ(read(dir + "/" + n), read(e.path().string())) << n;
+      }
     }
     EXPECT_EQ(manifest(dir)["frames"], manifest(ref + "/" + format)["frames"]);
     cs::test::expect_manifests_valid(dir);
