@@ -174,7 +174,7 @@ def define_materials(stage, d, m):
         if mat.get("base_color_texture"):
             reader = UsdShade.Shader.Define(stage, path + "/st")
             reader.CreateIdAttr("UsdPrimvarReader_float2")
-            reader.CreateInput("varname", Sdf.ValueTypeNames.Token).Set("st")
+            reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
             tex = UsdShade.Shader.Define(stage, path + "/BaseColor")
             tex.CreateIdAttr("UsdUVTexture")
             tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + mat["base_color_texture"]))

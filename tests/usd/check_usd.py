@@ -25,6 +25,17 @@ def main(usd_dir, raw_dir):
     stage = Usd.Stage.Open(os.path.join(usd_dir, "crowd.usda"))
     if stage is None:
         fail("crowd.usda does not open")
+    # USD's own validators (UsdValidation: schema, shader, material-binding and stage-metadata rules).
+    try:
+        from pxr import UsdValidation
+        reg = UsdValidation.ValidationRegistry()
+        ctx = UsdValidation.ValidationContext(reg.GetOrLoadAllValidators())
+        problems = [e for e in ctx.Validate(stage) if e.GetType() == UsdValidation.ValidationErrorType.Error]
+        if problems:
+            fail("USD's validators: " + "; ".join(e.GetMessage() for e in problems[:5]))
+        validated = "USD's validators pass"
+    except ImportError:
+        validated = "(this usd-core has no UsdValidation)"
     fb, fe = m["frame_range"]
     if stage.GetTimeCodesPerSecond() != m["fps"] or stage.GetFramesPerSecond() != m["fps"]:
         fail(f"timeCodesPerSecond {stage.GetTimeCodesPerSecond()} != fps {m['fps']}")
@@ -70,7 +81,7 @@ def main(usd_dir, raw_dir):
                 fail(f"frame {t} instance {i}: extent {ext.tolist()} != the manifest's bounds {fr['bounds'][i]}")
     if worst_p != 0 or worst_n != 0:
         fail(f"USD samples differ from the raw bake: positions by {worst_p}, normals by {worst_n}")
-    print(f"OK: {n_inst} instances x {len(raw['frames'])} frames equal the raw bake exactly; time range, topology, UVs, materials checked")
+    print(f"OK: {n_inst} instances x {len(raw['frames'])} frames equal the raw bake exactly; time range, topology, UVs, materials checked; {validated}")
     return 0
 
 
