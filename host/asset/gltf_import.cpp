@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <functional>
 #include <map>
 #include <set>
@@ -398,10 +399,28 @@ class Importer {
                     "NODE_PARENT_OVERRIDE");
         parent[std::size_t(c)] = int(i);
       }
-    for (std::size_t i = 0; i < n; ++i) {  // a cycle: walking up never reaches a root
-      std::size_t steps = 0;
-      for (int k = int(i); k >= 0; k = parent[std::size_t(k)])
-        if (++steps > n) rep_.fail(idx("node", i), "is part of a cycle in the node hierarchy", "NODE_LOOP");
+    // A cycle (walking up never reaches a root) and each node's depth, in one pass: every node is
+    // walked once (state 1 while on the current path, 2 once its depth is known).
+    std::vector<std::uint8_t> state(n, 0);
+    std::vector<std::uint32_t> depth(n, 0);
+    std::vector<int> path;
+    for (std::size_t i = 0; i < n; ++i) {
+      path.clear();
+      int k = int(i);
+      while (k >= 0 && state[std::size_t(k)] == 0) {
+        state[std::size_t(k)] = 1;
+        path.push_back(k);
+        k = parent[std::size_t(k)];
+      }
+      if (k >= 0 && state[std::size_t(k)] == 1) rep_.fail(idx("node", std::size_t(k)), "is part of a cycle in the node hierarchy", "NODE_LOOP");
+      std::uint32_t d = k >= 0 ? depth[std::size_t(k)] + 1 : 0;
+      for (auto it = path.rbegin(); it != path.rend(); ++it, ++d) {
+        depth[std::size_t(*it)] = d;
+        state[std::size_t(*it)] = 2;
+        if (d >= kMaxHierarchyDepth)
+          rep_.fail(idx("node", std::size_t(*it)), "is " + std::to_string(d + 1) + " levels deep in the node hierarchy, more than the limit of " +
+                                                     std::to_string(kMaxHierarchyDepth));
+      }
     }
     std::vector<int> roots;
     if (!m_.scenes.empty()) {
@@ -413,22 +432,30 @@ class Importer {
         if (parent[i] < 0) roots.push_back(int(i));
     }
     node_map_.assign(n, -1);
-    std::function<void(int, int)> visit = [&](int src, int par) {
-      if (node_map_[std::size_t(src)] >= 0) return;
-      Node nd;
-      nd.name = m_.nodes[std::size_t(src)].name;
-      nd.parent = par;
-      nd.source = src;
-      nd.rest = node_trs(m_.nodes[std::size_t(src)], std::size_t(src), rep_, opt_);
-      node_map_[std::size_t(src)] = int(out_.nodes.size());
-      out_.nodes.push_back(nd);
-      const int me = node_map_[std::size_t(src)];
-      for (int c : m_.nodes[std::size_t(src)].children) visit(c, me);
+    // Depth first, children in order, without recursion: (file node, Character parent) pairs.
+    std::vector<std::pair<int, int>> stack;
+    auto visit = [&](int root) {
+      stack.assign(1, {root, -1});
+      while (!stack.empty()) {
+        const auto [src, par] = stack.back();
+        stack.pop_back();
+        if (node_map_[std::size_t(src)] >= 0) continue;
+        Node nd;
+        nd.name = m_.nodes[std::size_t(src)].name;
+        nd.parent = par;
+        nd.source = src;
+        nd.rest = node_trs(m_.nodes[std::size_t(src)], std::size_t(src), rep_, opt_);
+        node_map_[std::size_t(src)] = int(out_.nodes.size());
+        out_.nodes.push_back(nd);
+        const int me = node_map_[std::size_t(src)];
+        const auto& children = m_.nodes[std::size_t(src)].children;
+        for (auto it = children.rbegin(); it != children.rend(); ++it) stack.emplace_back(*it, me);
+      }
     };
     for (int r : roots) {
       if (r < 0 || std::size_t(r) >= n) rep_.fail("scene " + std::to_string(scene_), "root node " + std::to_string(r) + " does not exist");
       if (parent[std::size_t(r)] >= 0) rep_.fail("scene " + std::to_string(scene_), "root node " + std::to_string(r) + " has a parent", "SCENE_NON_ROOT_NODE");
-      visit(r, -1);
+      visit(r);
     }
   }
 
@@ -480,6 +507,7 @@ class Importer {
       if (node_to_entry.count(node_map_[std::size_t(src)]))
         rep_.fail(el, "joint " + std::to_string(k) + " (node " + std::to_string(src) + ") is listed twice");
       node_to_entry[node_map_[std::size_t(src)]] = out.palette_offset + int(k);
+      if (out_.joints.size() >= kMaxPaletteJoints) palette_full(el);
       Joint j;
       j.node = node_map_[std::size_t(src)];
       j.inverse_bind = ibm[k];
@@ -500,9 +528,15 @@ class Importer {
   }
 
   // A one-joint palette for a mesh attached rigidly to a node.
+  [[noreturn]] void palette_full(const std::string& el) {
+    rep_.fail(el, "needs palette joint " + std::to_string(kMaxPaletteJoints + 1) + ": the model's skins and rigid attachments together may have at most " +
+                      std::to_string(kMaxPaletteJoints) + " (joint ids are 16-bit)");
+  }
+
   int rigid_skin(int node) {
     const auto it = rigid_.find(node);
     if (it != rigid_.end()) return it->second;
+    if (out_.joints.size() >= kMaxPaletteJoints) palette_full(idx("node", std::size_t(out_.nodes[std::size_t(node)].source)) + " (a mesh attached rigidly)");
     Skin s;
     s.name = "rigid:" + out_.nodes[std::size_t(node)].name;
     s.palette_offset = int(out_.joints.size());
@@ -824,6 +858,46 @@ class Importer {
 
 }  // namespace
 
+namespace {
+
+// Throws when the JSON text nests arrays and objects deeper than kMaxJsonDepth (tinygltf's conversion
+// of `extras` recurses once per level: a 40 KB file can overflow the stack).
+void check_json_depth(const std::string& path, const char* p, std::size_t n) {
+  int depth = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < n; ++i) {
+    const char ch = p[i];
+    if (in_string) {
+      if (ch == '\\') ++i;
+      else if (ch == '"') in_string = false;
+    } else if (ch == '"') {
+      in_string = true;
+    } else if (ch == '[' || ch == '{') {
+      if (++depth > kMaxJsonDepth)
+        throw LoadError(path + ": the JSON nests arrays and objects more than " + std::to_string(kMaxJsonDepth) + " deep (at byte " + std::to_string(i) +
+                        "); the limit is " + std::to_string(kMaxJsonDepth));
+    } else if (ch == ']' || ch == '}') {
+      --depth;
+    }
+  }
+}
+
+// The JSON text of a .gltf file, or of a .glb's first chunk ("" when the header is malformed: tinygltf says why).
+std::string json_text(std::ifstream& f, bool glb) {
+  f.seekg(0);
+  if (!glb) return std::string(std::istreambuf_iterator<char>(f), {});
+  unsigned char h[20] = {};
+  f.read(reinterpret_cast<char*>(h), 20);
+  if (f.gcount() != 20 || std::memcmp(h + 16, "JSON", 4) != 0) return "";
+  const std::uint32_t len = std::uint32_t(h[12]) | std::uint32_t(h[13]) << 8 | std::uint32_t(h[14]) << 16 | std::uint32_t(h[15]) << 24;
+  std::string text(len, '\0');
+  f.read(text.data(), std::streamsize(len));
+  text.resize(std::size_t(f.gcount()));
+  return text;
+}
+
+}  // namespace
+
 std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw LoadError(path + ": no such file");
@@ -832,6 +906,9 @@ std::string read_gltf_document(const std::string& path, tinygltf::Model& model, 
   char magic[4] = {};
   probe.read(magic, 4);
   const bool glb = probe.gcount() == 4 && std::memcmp(magic, "glTF", 4) == 0;
+  probe.clear();
+  const std::string text = json_text(probe, glb);
+  check_json_depth(path, text.data(), text.size());
   probe.close();
   tg::TinyGLTF loader;
   loader.SetImageLoader(keep_images ? keep_encoded : no_image_loader, nullptr);

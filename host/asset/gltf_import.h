@@ -34,6 +34,12 @@ struct LoadError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Limits on what a file may hold, so that every input is loaded in bounded time and memory (each
+// is an error naming the element past it; README "Limits").
+inline constexpr std::uint32_t kMaxHierarchyDepth = 1024;  // levels of the node hierarchy
+inline constexpr std::size_t kMaxPaletteJoints = 65535;    // palette entries (skins' joints and rigid attachments): 16-bit ids
+inline constexpr int kMaxJsonDepth = 64;                   // nesting of the JSON document (arrays and objects)
+
 struct LoadOptions {
   double weight_sum_tolerance = 1e-3;  // |sum w - 1| above this is repaired with a warning
   double unit_quat_tolerance = 1e-3;   // | |q| - 1 | above this is repaired with a warning

@@ -205,31 +205,38 @@ TEST(BakeFormats, VatRefusesAFrameTallerThanATexture) {
 // sample (tests/usd/check_usd.py); sharded USD bakes merge into one stage over both shards' layers.
 TEST(BakeFormats, UsdStageReopensEqualToTheRawBake) {
   CROWDSKIN_REQUIRE_OPENCL();
-  CROWDSKIN_REQUIRE_SHARED_ASSETS();
   if (std::system("python3 -c 'import pxr.Usd, numpy' 2>/dev/null") != 0)
     GTEST_SKIP() << "SKIPPED: python3 has no usd-core (python3 -m pip install usd-core numpy); scripts/setup.sh installs it";
-  const auto usd = cs::test::temp_dir("fmt-usd"), raw = cs::test::temp_dir("fmt-usd-raw"), shards = cs::test::temp_dir("fmt-usd-shards");
-  const std::string args = " --instances 3 --frames 0:6 --fps 12 -q";
-  ASSERT_EQ(run("bake " + cesium() + " --out " + raw + args).code, 0);
-  auto r = run("bake " + cesium() + " --out " + usd + args + " --format usd");
-  ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_EQ(manifest(usd)["format"], "crowdskin-bake-usd");
-  r = run(usd + " " + raw, "", "python3 " CROWDSKIN_SOURCE_DIR "/tests/usd/check_usd.py");
-  EXPECT_EQ(r.code, 0) << r.out;
-  std::printf("%s", r.out.c_str());
-  ASSERT_EQ(run("bake " + cesium() + " --out " + shards + args + " --format usd --shard 0/2").code, 0);
-  ASSERT_EQ(run("bake " + cesium() + " --out " + shards + args + " --format usd --shard 1/2").code, 0);
-  EXPECT_FALSE(fs::exists(shards + "/crowd.usda"));  // no root until the shards are merged
-  r = run("bake --merge " + shards);
-  ASSERT_EQ(r.code, 0) << r.out;
-  r = run(shards + " " + raw, "", "python3 " CROWDSKIN_SOURCE_DIR "/tests/usd/check_usd.py");
-  EXPECT_EQ(r.code, 0) << r.out;
-  std::size_t layers = 0;
-  for (const auto& e : fs::directory_iterator(shards + "/usd")) layers += e.path().extension() == ".usdc";
-  EXPECT_EQ(layers, 2u);  // one per shard
-  cs::test::check_manifests_and_remove(usd);
-  cs::test::check_manifests_and_remove(raw);
-  cs::test::check_manifests_and_remove(shards);
+  // The bundled character (tangents, no UVs or materials) and, where the shared models are,
+  // CesiumMan (UVs, a textured material).
+  std::vector<std::string> models = {walker()};
+  if (cs::test::have_shared_gltf()) models.push_back(cesium());
+  else std::printf("SKIPPED part: the textured CesiumMan (shared glTF models not found at %s)\n", cs::test::shared_gltf_dir().c_str());
+  for (const auto& model : models) {
+    SCOPED_TRACE(model);
+    const auto usd = cs::test::temp_dir("fmt-usd"), raw = cs::test::temp_dir("fmt-usd-raw"), shards = cs::test::temp_dir("fmt-usd-shards");
+    const std::string args = " --instances 3 --frames 0:6 --fps 12 -q";
+    ASSERT_EQ(run("bake " + model + " --out " + raw + args).code, 0);
+    auto r = run("bake " + model + " --out " + usd + args + " --format usd");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_EQ(manifest(usd)["format"], "crowdskin-bake-usd");
+    r = run(usd + " " + raw, "", "python3 " CROWDSKIN_SOURCE_DIR "/tests/usd/check_usd.py");
+    EXPECT_EQ(r.code, 0) << r.out;
+    std::printf("%s", r.out.c_str());
+    ASSERT_EQ(run("bake " + model + " --out " + shards + args + " --format usd --shard 0/2").code, 0);
+    ASSERT_EQ(run("bake " + model + " --out " + shards + args + " --format usd --shard 1/2").code, 0);
+    EXPECT_FALSE(fs::exists(shards + "/crowd.usda"));  // no root until the shards are merged
+    r = run("bake --merge " + shards);
+    ASSERT_EQ(r.code, 0) << r.out;
+    r = run(shards + " " + raw, "", "python3 " CROWDSKIN_SOURCE_DIR "/tests/usd/check_usd.py");
+    EXPECT_EQ(r.code, 0) << r.out;
+    std::size_t layers = 0;
+    for (const auto& e : fs::directory_iterator(shards + "/usd")) layers += e.path().extension() == ".usdc";
+    EXPECT_EQ(layers, 2u);  // one per shard
+    cs::test::check_manifests_and_remove(usd);
+    cs::test::check_manifests_and_remove(raw);
+    cs::test::check_manifests_and_remove(shards);
+  }
 }
 
 // --placement: each row's transform, clip, time offset and speed, against one-instance bakes of the
