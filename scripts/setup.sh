@@ -7,14 +7,14 @@ packages=(build-essential cmake pkg-config
   libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev libssl-dev libcli11-dev
   libgtest-dev libbenchmark-dev
   libopenexr-dev libpng-dev openmpi-bin)
+sudo=""
+[ "$(id -u)" -eq 0 ] || sudo="sudo"
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if [ ${#missing[@]} -gt 0 ]; then
   echo "crowdskin setup: installing ${missing[*]}"
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
@@ -22,7 +22,13 @@ fi
 python=${CROWDSKIN_PYTHON:-python3}
 if ! "$python" -c 'import pxr.Usd, numpy, jsonschema' 2>/dev/null; then
   echo "crowdskin setup: installing usd-core numpy jsonschema for $python (pip)"
-  "$python" -m pip install --quiet --disable-pip-version-check usd-core numpy jsonschema 2>&1 | grep -v "as the 'root' user" || true
+  if ! "$python" -m pip --version >/dev/null 2>&1; then  # Debian's own python3 comes without pip
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends python3-pip >/dev/null
+  fi
+  pip_args=(install --quiet --disable-pip-version-check usd-core numpy jsonschema)
+  # Debian 12's python3 is "externally managed" (PEP 668): pip then needs --break-system-packages.
+  "$python" -m pip "${pip_args[@]}" 2>/dev/null || "$python" -m pip "${pip_args[@]}" --break-system-packages 2>&1 | grep -v "as the 'root' user" || true
   "$python" -c 'import pxr.Usd, numpy, jsonschema' || { echo "crowdskin setup: pip could not install usd-core numpy jsonschema" >&2; exit 1; }
 fi
 echo "crowdskin setup: all packages present"
