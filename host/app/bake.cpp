@@ -230,12 +230,32 @@ std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOp
   const bool vary = opt.instances > 1;
   auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
   const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
+  if (opt.instances > 1 && !(spacing * std::ceil(std::sqrt(double(opt.instances))) < 1e7))
+    throw std::invalid_argument(opt.model + ": its rest mesh spans " + std::to_string(spacing / 1.2) + " units: a grid of " + std::to_string(opt.instances) +
+                                " instances would reach beyond 1e7, where float has no precision left; place them with --placement");
   const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
   for (std::uint32_t i = 0; i < opt.instances; ++i) {
     specs[i].clip = clip;
     if (vary) specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
   }
   return specs;
+}
+
+// Throws when a skinned vertex of an instance is not finite (a model whose transforms overflow float:
+// the README promises no NaN or Inf in the output for finite input, so this is refused, not
+// written), naming the frame, the instance and the first bad vertex. One pass that vectorises:
+// v * 0 is 0 for every finite v and NaN otherwise.
+void require_finite(const float* v, std::size_t floats, std::size_t stride, std::int64_t frame, double t, std::uint32_t instance) {
+  float acc = 0.f;
+  for (std::size_t k = 0; k < floats; ++k) acc += v[k] * 0.f;
+  if (acc == 0.f) return;
+  for (std::size_t k = 0; k < floats; ++k)
+    if (!std::isfinite(v[k])) {
+      char at[160];
+      std::snprintf(at, sizeof at, "frame %lld (%.6g s), instance %u, vertex %zu: the skinned %s is %s", static_cast<long long>(frame), t, instance,
+                    k / stride, k % stride < 3 ? "position" : k % stride < 6 ? "normal" : "tangent", std::isnan(v[k]) ? "NaN" : "infinite");
+      throw std::invalid_argument(std::string(at) + "; the model's transforms (or the placement) overflow float precision at this size; the frame is not written");
+    }
 }
 
 // One VAT page being built: positions and normals of its frames, row-major RGB, and the manifest
@@ -527,6 +547,7 @@ BakeResult bake(const BakeOptions& opt) {
     std::vector<const float*> inst_ptr;
     for (std::uint32_t i = 0; i < n_inst; ++i) {
       inst_ptr.push_back(svc.vertices(int(i)));
+      if (opt.vertex_format == skin::Format::kF32) require_finite(inst_ptr.back(), per, S, f, t, i);
       if (vat) continue;  // the packing below computes them on its way
       const auto b = svc.bounds(int(i));
       bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});

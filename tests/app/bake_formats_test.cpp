@@ -5,6 +5,7 @@
 #include "app/options.h"
 #include "app/placement.h"
 #include "app/vat.h"
+#include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
 #include "asset/look.h"
 #include "asset/generate.h"
@@ -594,5 +595,38 @@ TEST(BakeFormats, UsdWithoutUsdCoreSaysWhatToInstall) {
   EXPECT_NE(r.out.find("bake --format usd needs Pixar's USD for Python"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("-m pip install usd-core numpy"), std::string::npos) << r.out;
   EXPECT_EQ(cs::test::frame_files(dir + "/out").size(), 2u);  // the raw frames are kept: a rerun only exports
+  fs::remove_all(dir);
+}
+
+// Finite input that overflows float in the skinning (translations near 3e38: the dual quaternion
+// methods' products overflow) is refused with the frame, instance and vertex, never written as NaN;
+// a grid that would place instances beyond 1e7 is refused before anything is baked.
+TEST(BakeFormats, OverflowingTransformsAreRefusedNotWrittenAsInfOrNaN) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("fmt-huge");
+  auto c = cs::asset::load_gltf(walker());
+  for (auto& n : c.nodes)
+    if (n.parent < 0) n.rest.translation = {3e38, 0, 0};
+  for (auto& clip : c.clips) {  // the walk's own root keys would override the rest translation
+    std::vector<cs::asset::Channel> keep;
+    for (const auto& ch : clip.channels)
+      if (c.nodes[std::size_t(ch.node)].parent >= 0) keep.push_back(ch);
+    clip.channels = keep;
+  }
+  cs::asset::save_gltf(c, dir + "/huge.glb");
+  auto r = run("bake " + dir + "/huge.glb --out " + dir + "/dlb --frames 0:2 -q");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("frame 0 (0 s), instance 0, vertex "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("the skinned position is"), std::string::npos) << r.out;
+  EXPECT_TRUE(cs::test::frame_files(dir + "/dlb").empty());
+  r = run("bake " + dir + "/huge.glb --out " + dir + "/lbs --frames 0:2 -q --method lbs");  // LBS stays finite: written
+  EXPECT_EQ(r.code, 0) << r.out;
+  // One vertex at 3e38: the grid's spacing would overflow.
+  auto v = cs::asset::load_gltf(walker());
+  v.mesh.positions[0] = {3e38f, 0, 0};
+  cs::asset::save_gltf(v, dir + "/far.glb");
+  r = run("bake " + dir + "/far.glb --out " + dir + "/grid --instances 2 --frames 0:1 -q");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("would reach beyond 1e7, where float has no precision left; place them with --placement"), std::string::npos) << r.out;
   fs::remove_all(dir);
 }
