@@ -900,7 +900,11 @@ std::string json_text(std::ifstream& f, bool glb) {
 
 std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw LoadError(path + ": no such file");
+  const auto st = std::filesystem::status(path, ec);
+  if (st.type() == std::filesystem::file_type::directory) throw LoadError(path + ": is a directory, not a glTF file");
+  if (std::filesystem::exists(st) && st.type() != std::filesystem::file_type::regular)
+    throw LoadError(path + ": is not a regular file (a FIFO, socket or device): a glTF file is read whole");
+  if (!std::filesystem::is_regular_file(st)) throw LoadError(path + ": no such file");
   std::ifstream probe(path, std::ios::binary);
   if (!probe) throw LoadError(path + ": cannot be read");
   char magic[4] = {};

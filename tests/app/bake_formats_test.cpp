@@ -578,6 +578,18 @@ TEST(BakeFormats, AFullDiskExitsThreeLeavesNoPartialFileAndResumes) {
     cs::test::expect_manifests_valid(dir);
     fs::remove_all(dir);
   }
+  // The other commands that write: a picture and the generated characters, each exit 3 and leave no
+  // file under its final name.
+  fs::create_directories(mnt + "/assets");
+  ASSERT_EQ(std::system(("cat /dev/zero > " + mnt + "/filler 2>/dev/null; true").c_str()), 0);  // every byte taken
+  auto r = run("render " + walker() + " --size 512x512 --out " + mnt + "/picture.png");
+  EXPECT_EQ(r.code, 3) << r.out;
+  EXPECT_NE(r.out.find("No space left on device"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(mnt + "/picture.png"));
+  r = run("gen-assets --out " + mnt + "/assets");
+  EXPECT_EQ(r.code, 3) << r.out;
+  EXPECT_NE(r.out.find("No space left on device"), std::string::npos) << r.out;
+  for (const auto& e : fs::directory_iterator(mnt + "/assets")) ADD_FAILURE() << "left behind: " << e.path();
   EXPECT_EQ(std::system(("umount " + mnt).c_str()), 0);
   fs::remove_all(mnt);
   fs::remove_all(ref);
