@@ -3,7 +3,7 @@
 // same number of bytes in frame-sized files through the bake's own writer); `of_disk` is the bake's
 // fraction of it. Every measurement starts after a sync and ends with one, so that what the page
 // cache holds is counted as written only once it is on disk.
-// Run (about 5 minutes at 2000 instances; CROWDSKIN_BAKE_INSTANCES and CROWDSKIN_BAKE_FRAMES change
+// Run (several minutes at 2000 instances; CROWDSKIN_BAKE_INSTANCES and CROWDSKIN_BAKE_FRAMES change
 // the crowd, CROWDSKIN_BAKE_DIR where it goes, /tmp by default):
 //   build/crowdskin_bench --benchmark_filter='Bake' --benchmark_repetitions=3 --benchmark_report_aggregates_only
 #include "app/bake.h"

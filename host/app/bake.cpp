@@ -199,7 +199,7 @@ json write_shared(const asset::Character& c, const asset::Look& look, const fs::
 }
 
 // The crowd: the placement file's instances, else a grid of --instances (seeded variety).
-std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOptions& opt, int clip, std::uint32_t* count) {
+std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOptions& opt, int clip) {
   if (!opt.placement.empty()) {
     const auto rows = load_placement(opt.placement);
     if (opt.instances_given && rows.size() != opt.instances)
@@ -223,17 +223,15 @@ std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOp
       s.wrap = asset::Wrap::kLoop;
       s.root = rows[i].root;
     }
-    *count = std::uint32_t(rows.size());
     return specs;
   }
-  *count = opt.instances;
   const bool vary = opt.instances > 1;
   auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
   const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
-  if (opt.instances > 1 && !(spacing * std::ceil(std::sqrt(double(opt.instances))) < 1e7))
+  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
+  if (vary && !(spacing * side < 1e7))
     throw std::invalid_argument(opt.model + ": its rest mesh spans " + std::to_string(spacing / 1.2) + " units: a grid of " + std::to_string(opt.instances) +
                                 " instances would reach beyond 1e7, where float has no precision left; place them with --placement");
-  const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
   for (std::uint32_t i = 0; i < opt.instances; ++i) {
     specs[i].clip = clip;
     if (vary) specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
@@ -241,38 +239,53 @@ std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOp
   return specs;
 }
 
-// Throws when a skinned vertex of an instance is not finite (a model whose transforms overflow float:
-// the README promises no NaN or Inf in the output for finite input, so this is refused, not
-// written), naming the frame, the instance and the first bad vertex. One pass that vectorises:
-// v * 0 is 0 for every finite v and NaN otherwise.
-void require_finite(const float* v, std::size_t floats, std::size_t stride, std::int64_t frame, double t, std::uint32_t instance) {
-  float acc = 0.f;
-  for (std::size_t k = 0; k < floats; ++k) acc += v[k] * 0.f;
-  if (acc == 0.f) return;
-  for (std::size_t k = 0; k < floats; ++k)
-    if (!std::isfinite(v[k])) {
-      char at[160];
-      std::snprintf(at, sizeof at, "frame %lld (%.6g s), instance %u, vertex %zu: the skinned %s is %s", static_cast<long long>(frame), t, instance,
-                    k / stride, k % stride < 3 ? "position" : k % stride < 6 ? "normal" : "tangent", std::isnan(v[k]) ? "NaN" : "infinite");
-      throw std::invalid_argument(std::string(at) + "; the model's transforms (or the placement) overflow float precision at this size; the frame is not written");
+// Throws for the first skinned float of an instance that is not finite (finite input whose transforms
+// overflow float: the README promises no NaN or Inf in the output, so such a frame is refused, not
+// written), naming the frame, the instance and the vertex. Called once a scan found one.
+[[noreturn]] void refuse_non_finite(const float* v, std::size_t floats, std::size_t stride, std::int64_t frame, double t, std::uint32_t instance) {
+  std::size_t k = 0;
+  while (k + 1 < floats && std::isfinite(v[k])) ++k;
+  char at[160];
+  std::snprintf(at, sizeof at, "frame %lld (%.6g s), instance %u, vertex %zu: the skinned %s is %s", static_cast<long long>(frame), t, instance,
+                k / stride, k % stride < 3 ? "position" : k % stride < 6 ? "normal" : "tangent", std::isnan(v[k]) ? "NaN" : "infinite");
+  throw std::invalid_argument(std::string(at) + "; the model's transforms (or the placement) overflow float precision at this size; the frame is not written");
+}
+
+// Whether a float is Inf or NaN, from its bits (all exponent bits set): an integer test, so that a
+// loop OR-ing it vectorises (a float accumulation would not: its order is fixed).
+inline std::uint32_t non_finite(float x) {
+  std::uint32_t b;
+  std::memcpy(&b, &x, 4);
+  return (b & 0x7f800000u) == 0x7f800000u;
+}
+
+// An f32 instance's position bounds, and whether all its floats are finite.
+bool scan_f32(const float* v, std::size_t vertices, std::size_t stride, float lo[3], float hi[3]) {
+  for (int a = 0; a < 3; ++a) lo[a] = hi[a] = v[a];
+  for (std::size_t k = 0; k < vertices; ++k)
+    for (std::size_t a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], v[k * stride + a]);
+      hi[a] = std::max(hi[a], v[k * stride + a]);
     }
+  std::uint32_t bad = 0;
+  for (std::size_t k = 0; k < vertices * stride; ++k) bad |= non_finite(v[k]);
+  return bad == 0;
 }
 
 // One VAT page being built: positions and normals of its frames, row-major RGB, and the manifest
 // entries of its frames (listed once the page is written).
 struct VatPage {
   std::int64_t first{-1};
-  std::vector<std::int64_t> frames;
-  std::vector<json> entries;
+  std::vector<json> entries;    // one per frame packed so far
   std::vector<float> pos, nrm;  // kept between pages: no allocation (and page faults) per page
-  mutable std::vector<std::uint16_t> q_pos, q_nrm;  // the PNG codes, filled by the writer
+  std::vector<std::uint16_t> q_pos, q_nrm;  // the PNG codes, filled by the writer
   std::uint32_t rows{0};
   float lo[3]{}, hi[3]{};
 };
 
 // Writes a page's four files (EXR and 16-bit PNG, positions and normals); returns the manifest's
 // "files" of the page.
-json write_vat_page(const fs::path& dir, const VatLayout& layout, const VatPage& page, const BakeOptions& opt) {
+json write_vat_page(const fs::path& dir, const VatLayout& layout, VatPage& page, const BakeOptions& opt) {
   const std::size_t n = std::size_t(page.rows) * layout.width * 3;
   auto stream_files = [&](bool is_pos) {
     const char* stream = is_pos ? "position" : "normal";
@@ -331,8 +344,8 @@ BakeResult bake(const BakeOptions& opt) {
   const fs::path dir(opt.out_dir);
 
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
-  std::uint32_t n_inst = 0;
-  auto specs = crowd_of(c, opt, clip, &n_inst);
+  const auto specs = crowd_of(c, opt, clip);
+  const auto n_inst = std::uint32_t(specs.size());
   crowdskin::ServiceOptions so;
   so.device = opt.device;
   so.devices = split_devices(opt.device);
@@ -503,8 +516,10 @@ BakeResult bake(const BakeOptions& opt) {
     VatPage& p = vat_pages[writing_page];
     json files = writing.get();
     for (const auto& fl : files) res.bytes_written += fl.at("bytes").get<std::uint64_t>();
+    json frames = json::array();
+    for (const auto& e : p.entries) frames.push_back(e.at("index"));
     done_pages[p.first] = {{"index", p.first},
-                           {"frames", p.frames},
+                           {"frames", frames},
                            {"rows", p.rows},
                            {"bounds", {{"min", {p.lo[0], p.lo[1], p.lo[2]}}, {"max", {p.hi[0], p.hi[1], p.hi[2]}}}},
                            {"files", files}};
@@ -512,7 +527,6 @@ BakeResult bake(const BakeOptions& opt) {
       const auto idx = e.at("index").get<std::int64_t>();
       done[idx] = std::move(e);
     }
-    p.frames.clear();
     p.entries.clear();
     write_manifest(false);
   };
@@ -547,10 +561,15 @@ BakeResult bake(const BakeOptions& opt) {
     std::vector<const float*> inst_ptr;
     for (std::uint32_t i = 0; i < n_inst; ++i) {
       inst_ptr.push_back(svc.vertices(int(i)));
-      if (opt.vertex_format == skin::Format::kF32) require_finite(inst_ptr.back(), per, S, f, t, i);
-      if (vat) continue;  // the packing below computes them on its way
-      const auto b = svc.bounds(int(i));
-      bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
+      if (vat) continue;  // the packing below scans them on its way
+      if (opt.vertex_format == skin::Format::kF32) {
+        float lo[3], hi[3];
+        if (!scan_f32(inst_ptr.back(), V, S, lo, hi)) refuse_non_finite(inst_ptr.back(), per, S, f, t, i);
+        bounds.push_back({lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]});
+      } else {  // the packed formats (raw bakes only): decoded
+        const auto b = svc.bounds(int(i));
+        bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
+      }
     }
     if (vat) {
       // Pack the frame's rows into the page; when its last frame is in, a thread writes it while the
@@ -558,7 +577,7 @@ BakeResult bake(const BakeOptions& opt) {
       VatPage& page = vat_pages[cur];
       const std::int64_t first = page_of.at(f);
       const auto& frames = pages.at(first);
-      if (page.frames.empty()) {
+      if (page.entries.empty()) {
         page.first = first;
         page.rows = std::uint32_t(frames.size() * layout.rows_per_frame);
         const std::size_t floats = std::size_t(page.rows) * layout.width * 3;
@@ -571,12 +590,13 @@ BakeResult bake(const BakeOptions& opt) {
           page.hi[a] = -std::numeric_limits<float>::infinity();
         }
       }
-      const std::size_t row0 = page.frames.size() * layout.rows_per_frame, texels = std::size_t(layout.rows_per_instance) * layout.width;
+      const std::size_t row0 = page.entries.size() * layout.rows_per_frame, texels = std::size_t(layout.rows_per_instance) * layout.width;
       for (std::uint32_t i = 0; i < n_inst; ++i) {
         const float* src = inst_ptr[i];
         float* dp = page.pos.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
         float* dn = page.nrm.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
         float lo[3] = {src[0], src[1], src[2]}, hi[3] = {src[0], src[1], src[2]};
+        std::uint32_t bad = 0;
         for (std::size_t v = 0; v < texels; ++v) {
           const float* sv = src + std::min(v, std::size_t(V) - 1) * S;  // padding repeats the last vertex
           for (std::size_t a = 0; a < 3; ++a) {
@@ -584,17 +604,18 @@ BakeResult bake(const BakeOptions& opt) {
             dn[v * 3 + a] = sv[3 + a];
             lo[a] = std::min(lo[a], sv[a]);
             hi[a] = std::max(hi[a], sv[a]);
+            bad |= non_finite(sv[a]) | non_finite(sv[3 + a]);
           }
         }
+        if (bad) refuse_non_finite(src, per, S, f, t, i);
         bounds.push_back({lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]});
         for (std::size_t a = 0; a < 3; ++a) {  // the page's bounds: the union of its instances'
           page.lo[a] = std::min(page.lo[a], lo[a]);
           page.hi[a] = std::max(page.hi[a], hi[a]);
         }
       }
-      page.frames.push_back(f);
       page.entries.push_back({{"index", f}, {"time", t}, {"page", first}, {"row", row0}, {"bounds", bounds}});
-      if (page.frames.size() == frames.size()) {
+      if (page.entries.size() == frames.size()) {
         finish_page();
         writing = std::async(std::launch::async, [&dir, &layout, &page, &opt] { return write_vat_page(dir, layout, page, opt); });
         writing_page = cur;

@@ -24,10 +24,15 @@ std::string Progress::line(std::uint64_t done, std::uint64_t skipped, std::uint6
     const int width = 30, fill = total_ ? int(width * double(done) / double(total_)) : width;
     head += "[" + std::string(std::size_t(fill), '#') + std::string(std::size_t(width - fill), '.') + "] ";
   }
-  std::snprintf(buf, sizeof buf, "%llu/%llu %s (%.0f %%), %.2f %s/s, %.1f MB/s, %.1f s elapsed, ETA %.1f s",
-                static_cast<unsigned long long>(done), static_cast<unsigned long long>(total_), unit_.c_str(),
-                total_ ? 100.0 * double(done) / double(total_) : 100.0, rate, unit_.c_str(), el > 0 ? double(bytes) / 1e6 / el : 0.0, el, eta);
+  std::snprintf(buf, sizeof buf, "%llu/%llu %s (%.0f %%), %.2f %s/s", static_cast<unsigned long long>(done),
+                static_cast<unsigned long long>(total_), unit_.c_str(), total_ ? 100.0 * double(done) / double(total_) : 100.0, rate, unit_.c_str());
   std::string s = head + buf;
+  if (bytes) {  // what writes files says how fast
+    std::snprintf(buf, sizeof buf, ", %.1f MB/s", el > 0 ? double(bytes) / 1e6 / el : 0.0);
+    s += buf;
+  }
+  std::snprintf(buf, sizeof buf, ", %.1f s elapsed, ETA %.1f s", el, eta);
+  s += buf;
   if (skipped) s += ", " + std::to_string(skipped) + " already done";
   return s;
 }

@@ -21,7 +21,8 @@ class Progress {
  public:
   // `what` starts each line ("bake"), `unit` names what is counted ("frames").
   Progress(ProgressMode mode, std::string what, std::string unit, std::uint64_t total, double interval_s = 5.0, std::FILE* out = stderr);
-  // `done` items of `total` so far (some may have been done before: `skipped`), `bytes` written so far.
+  // `done` items of `total` so far (some may have been done before: `skipped`), `bytes` written so
+  // far (0: the line shows no MB/s).
   void update(std::uint64_t done, std::uint64_t skipped, std::uint64_t bytes);
   // The last line (kLines: always; kBar: ends the bar's line).
   void finish(std::uint64_t done, std::uint64_t skipped, std::uint64_t bytes);

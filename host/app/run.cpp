@@ -111,6 +111,7 @@ RunResult run_crowd(const RunOptions& opt) {
     pm.svc->finish();
     runs.push_back(std::move(pm));
   }
+  Progress progress(opt.progress, "run", "frames", opt.frames);
   for (std::uint32_t f = 0; f < opt.frames; ++f) {
     for (PerMethod& pm : runs) {
       pm.svc->set_time(f / opt.fps);
@@ -124,10 +125,9 @@ RunResult run_crowd(const RunOptions& opt) {
       pm.sum_kernel += st.kernel_ms;
       pm.batches = st.batches;
     }
-    if (opt.progress) std::fprintf(stderr, "\rframe %u/%u  %.1f ms/frame (%s)   ", f + 1, opt.frames, runs.back().wall.back(),
-                                   skin::method_name(runs.back().m));
+    progress.update(f + 1, 0, 0);
   }
-  if (opt.progress) std::fprintf(stderr, "\n");
+  progress.finish(opt.frames, 0, 0);
   const PerMethod* lbs = nullptr;
   for (const PerMethod& pm : runs)
     if (pm.m == skin::Method::kLbs) lbs = &pm;

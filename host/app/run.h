@@ -2,6 +2,7 @@
 #pragma once
 
 #include "anim/crowd.h"
+#include "app/progress.h"
 #include "cl/probe.h"
 #include "engine/service.h"
 
@@ -19,7 +20,7 @@ struct RunOptions {
   std::vector<skin::Method> methods{skin::all_methods()};
   std::string device;  // a selector, or several separated by commas (the work is split between them)
   std::uint64_t seed{1};
-  bool progress{false};  // a progress line on stderr
+  ProgressMode progress{ProgressMode::kOff};  // on stderr (app/progress.h)
   std::size_t memory_cap{0};  // bytes for all device buffers of the run, shared equally by the methods' Services
                               // (0: ServiceOptions' default share of each device's global memory)
   skin::Layout layout{skin::Layout::kInstanceMajor};

@@ -72,50 +72,42 @@ void write_exr_rgb(const fs::path& path, std::uint32_t width, std::uint32_t heig
 namespace {
 struct PngError {
   std::string message;
-  int sys{0};  // errno when libpng failed (its "Write Error" is a failed fwrite)
 };
 void png_fail(png_structp png, png_const_charp msg) {
-  auto* e = static_cast<PngError*>(png_get_error_ptr(png));
-  e->message = msg;
-  e->sys = errno;
+  static_cast<PngError*>(png_get_error_ptr(png))->message = msg;
   png_longjmp(png, 1);
 }
 void png_quiet(png_structp, png_const_charp) {}
+// libpng's output: the ostream of io::write_file, which keeps the system's reason of a failed write.
+void png_to_stream(png_structp png, png_bytep data, png_size_t n) {
+  auto* out = static_cast<std::ostream*>(png_get_io_ptr(png));
+  if (!out->write(reinterpret_cast<const char*>(data), std::streamsize(n))) png_error(png, "write error");
+}
+void png_no_flush(png_structp) {}
 }  // namespace
 
 void write_png16_rgb(const fs::path& path, std::uint32_t width, std::uint32_t height, const std::uint16_t* rgb, int zlib_level) {
-  io::require_directory_of(path);
-  const fs::path tmp = path.string() + ".tmp";
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw io::WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
-  PngError err;
-  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &err, png_fail, png_quiet);
-  png_infop info = png ? png_create_info_struct(png) : nullptr;
-  volatile bool ok = png && info;
-  if (ok && setjmp(png_jmpbuf(png)) == 0) {
-    png_init_io(png, f);
-    png_set_IHDR(png, info, width, height, 16, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_set_compression_level(png, zlib_level);
-    png_set_filter(png, 0, PNG_FILTER_NONE);
-    png_write_info(png, info);
-    png_set_swap(png);  // PNG stores 16-bit samples big-endian
-    for (std::uint32_t y = 0; y < height; ++y)
-      png_write_row(png, reinterpret_cast<png_const_bytep>(rgb + std::size_t(y) * width * 3));
-    png_write_end(png, info);
-  } else {
-    ok = false;
-  }
-  if (png) png_destroy_write_struct(&png, &info);
-  const int e = errno;
-  ok = ok && std::fflush(f) == 0 && !std::ferror(f);
-  ok = (std::fclose(f) == 0) && ok;
-  if (!ok) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw io::WriteError(path.string() + ": could not be written: " +
-                         (err.message.empty() ? std::strerror(e) : err.message + (err.sys ? std::string(": ") + std::strerror(err.sys) : std::string())));
-  }
-  io::rename_into_place(tmp, path);
+  io::write_file(path, [&](std::ostream& out) {
+    PngError err;
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &err, png_fail, png_quiet);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    volatile bool ok = png && info;
+    if (ok && setjmp(png_jmpbuf(png)) == 0) {
+      png_set_write_fn(png, &out, png_to_stream, png_no_flush);
+      png_set_IHDR(png, info, width, height, 16, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+      png_set_compression_level(png, zlib_level);
+      png_set_filter(png, 0, PNG_FILTER_NONE);
+      png_write_info(png, info);
+      png_set_swap(png);  // PNG stores 16-bit samples big-endian
+      for (std::uint32_t y = 0; y < height; ++y)
+        png_write_row(png, reinterpret_cast<png_const_bytep>(rgb + std::size_t(y) * width * 3));
+      png_write_end(png, info);
+    } else {
+      ok = false;
+    }
+    if (png) png_destroy_write_struct(&png, &info);
+    if (!ok) throw std::runtime_error("libpng: " + (err.message.empty() ? std::string("cannot start") : err.message));
+  });
 }
 
 std::vector<float> read_exr_rgb(const fs::path& path, std::uint32_t* width, std::uint32_t* height) {

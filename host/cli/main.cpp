@@ -168,7 +168,7 @@ int cmd_run(const Common& o, const CLI::Option* batch_opt, std::uint32_t batch) 
   opt.layout = cs::skin::parse_layout(o.layout);
   opt.format = cs::skin::parse_format(o.vertex_format);
   if (batch_opt->count()) opt.max_batch = batch;
-  opt.progress = isatty(2) != 0;
+  opt.progress = cs::app::progress_mode_for_stderr(false);
   const auto r = cs::app::run_crowd(opt);
   std::fputs((o.json ? cs::app::run_json(r) : cs::app::run_table(r)).c_str(), stdout);
   return kExitOk;

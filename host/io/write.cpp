@@ -26,6 +26,24 @@ void rename_into_place(const fs::path& tmp, const fs::path& path) {
   }
 }
 
+namespace {
+
+// Flushes and closes `f` (the temporary `tmp`), then renames it to `path`; on any failure (`err`, an
+// error of the writes so far, or the flush's or close's: a full disk can show only then) removes tmp
+// and throws WriteError with the system's reason and how much was `written`.
+void finish_write(FILE* f, const fs::path& tmp, const fs::path& path, int err, const std::string& written) {
+  if (!err && std::fflush(f) != 0) err = errno ? errno : EIO;
+  if (std::fclose(f) != 0 && !err) err = errno ? errno : EIO;
+  if (err) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw WriteError(tmp.string() + ": write failed after " + written + ": " + std::strerror(err));
+  }
+  rename_into_place(tmp, path);
+}
+
+}  // namespace
+
 void write_file(const fs::path& path, const void* data, std::size_t bytes, const std::string& tmp_suffix) {
   write_file(path, std::vector<Piece>{{data, bytes}}, tmp_suffix);
 }
@@ -44,16 +62,7 @@ void write_file(const fs::path& path, const std::vector<Piece>& pieces, const st
     n += w;
     if (w != p.bytes) err = errno;
   }
-  bool ok = n == bytes && std::fflush(f) == 0;
-  ok = std::fclose(f) == 0 && ok;  // a full disk can show only at close (NFS, some file systems)
-  const int err2 = errno;
-  if (!ok) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw WriteError(tmp.string() + ": write failed after " + std::to_string(n) + " of " + std::to_string(bytes) +
-                     " bytes: " + std::strerror(n == bytes ? err2 : err));
-  }
-  rename_into_place(tmp, path);
+  finish_write(f, tmp, path, n == bytes ? 0 : err ? err : EIO, std::to_string(n) + " of " + std::to_string(bytes) + " bytes");
 }
 
 namespace {
@@ -100,17 +109,14 @@ void write_file(const fs::path& path, const std::function<void(std::ostream&)>& 
   } catch (const std::exception& e) {
     thrown = e.what();
   }
-  int err = buf.error();
-  bool ok = thrown.empty() && !err && out.good() && std::fflush(f) == 0;
-  if (ok || !err) err = errno;
-  ok = std::fclose(f) == 0 && ok;
-  if (!ok) {
+  if (!thrown.empty()) {
+    std::fclose(f);
     std::error_code ec;
     fs::remove(tmp, ec);
-    throw WriteError(tmp.string() + ": write failed after " + std::to_string(buf.written()) + " bytes: " +
-                     (thrown.empty() ? std::strerror(err ? err : EIO) : thrown));
+    throw WriteError(tmp.string() + ": write failed after " + std::to_string(buf.written()) + " bytes: " + thrown +
+                     (buf.error() ? std::string(": ") + std::strerror(buf.error()) : std::string()));
   }
-  rename_into_place(tmp, path);
+  finish_write(f, tmp, path, buf.error() ? buf.error() : out.good() ? 0 : EIO, std::to_string(buf.written()) + " bytes");
 }
 
 }  // namespace cs::io

@@ -515,6 +515,10 @@ TEST(BakeFormats, ProgressIsLinesInALogAndQuietIsSilent) {
   EXPECT_NE(r.out.find("ETA "), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("bake: 4/4 frames (100 %)"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find('\r'), std::string::npos) << "no bar redrawn in a log";
+  const auto runs = run("run " + walker() + " --instances 4 --frames 3 --method lbs");  // the same lines from `run`, no MB/s
+  ASSERT_EQ(runs.code, 0) << runs.out;
+  EXPECT_NE(runs.out.find("run: 3/3 frames (100 %), "), std::string::npos) << runs.out;
+  EXPECT_EQ(runs.out.find("MB/s"), std::string::npos) << runs.out;
   r = run("bake " + walker() + " --out " + dir + "/b --frames 0:4 --quiet");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(r.out.find("bake:"), std::string::npos) << r.out;
