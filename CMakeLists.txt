@@ -64,6 +64,7 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   ${CROWDSKIN_EMBEDDED}
   # io: output files and JSON
   host/io/write.cpp
+  host/io/bytes.cpp
   host/io/json.cpp
   # asset: characters, clips, glTF in and out, the generated characters
   host/asset/character.cpp
@@ -145,7 +146,12 @@ target_link_libraries(crowdskin_internal INTERFACE crowdskin_lib glm::glm OpenCL
 if(CROWDSKIN_BUILD_CLI OR CROWDSKIN_BUILD_TESTS OR CROWDSKIN_BUILD_BENCH)
   find_package(OpenEXR CONFIG REQUIRED)  # Debian's libopenexr-dev
   find_package(PNG REQUIRED)             # Debian's libpng-dev: 16-bit PNG, which stb cannot write
+  # Debian's libxxhash-dev: XXH3 checksums of every file a bake writes, re-verified on a resume
+  # (SHA-256 runs at a fraction of the disk's rate on machines without SHA instructions).
+  find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
+  find_library(XXHASH_LIBRARY xxhash REQUIRED)
   add_library(crowdskin_app STATIC
+    host/io/hash.cpp
     host/app/inspect.cpp
     host/app/options.cpp
     host/app/validate.cpp
@@ -157,7 +163,8 @@ if(CROWDSKIN_BUILD_CLI OR CROWDSKIN_BUILD_TESTS OR CROWDSKIN_BUILD_BENCH)
     host/app/render.cpp)
   target_compile_options(crowdskin_app PRIVATE ${CROWDSKIN_WARNINGS})
   target_compile_definitions(crowdskin_app PRIVATE CROWDSKIN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-  target_link_libraries(crowdskin_app PUBLIC crowdskin_internal PRIVATE OpenEXR::OpenEXR PNG::PNG OpenSSL::Crypto TinyGLTF::TinyGLTF)
+  target_include_directories(crowdskin_app PRIVATE ${XXHASH_INCLUDE_DIR})
+  target_link_libraries(crowdskin_app PUBLIC crowdskin_internal PRIVATE OpenEXR::OpenEXR PNG::PNG OpenSSL::Crypto TinyGLTF::TinyGLTF ${XXHASH_LIBRARY})
 endif()
 
 if(CROWDSKIN_BUILD_CLI)

@@ -9,7 +9,10 @@
 #include "asset/gltf_import.h"
 #include "asset/look.h"
 #include "engine/service.h"
+#include "io/bytes.h"
+#include "io/hash.h"
 #include "io/json.h"
+#include "io/write.h"
 
 #include <crowdskin/crowdskin.h>
 
@@ -26,6 +29,7 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <iomanip>
 #include <iterator>
 #include <map>
 #include <set>
@@ -106,26 +110,39 @@ json read_manifest(const fs::path& p) {
   }
 }
 
+// Streamed into the file: a large crowd's manifest is tens of MB of text, not built as a string first.
 void write_json(const fs::path& p, const json& j, const std::string& tmp_suffix = ".tmp") {
-  const std::string text = j.dump(1);
-  io::write_file(p, text.data(), text.size(), tmp_suffix);
+  io::write_file(p, [&](std::ostream& os) { os << std::setw(1) << j; }, tmp_suffix);
 }
 
-// Every file a manifest lists as done, with its size: frames (raw, glb, usd) or VAT pages' files.
-std::vector<std::pair<std::string, std::uint64_t>> listed_files(const json& m) {
-  std::vector<std::pair<std::string, std::uint64_t>> out;
+// A file a manifest lists as done: its name, size and XXH3 checksum ("" in manifests from before
+// checksums).
+struct Listed {
+  std::string file;
+  std::uint64_t bytes;
+  std::string xxh3;
+};
+Listed listed(const json& e) { return {e.at("file").get<std::string>(), e.at("bytes").get<std::uint64_t>(), e.value("xxh3", std::string())}; }
+
+// Every file a manifest lists as done: frames (raw, glb, usd) or VAT pages' files.
+std::vector<Listed> listed_files(const json& m) {
+  std::vector<Listed> out;
   for (const auto& p : m.value("pages", json::array()))
-    for (const auto& f : p.at("files")) out.emplace_back(f.at("file").get<std::string>(), f.at("bytes").get<std::uint64_t>());
+    for (const auto& f : p.at("files")) out.push_back(listed(f));
   if (!m.contains("pages"))
-    for (const auto& fr : m.value("frames", json::array())) out.emplace_back(fr.at("file").get<std::string>(), fr.at("bytes").get<std::uint64_t>());
+    for (const auto& fr : m.value("frames", json::array())) out.push_back(listed(fr));
   return out;
 }
 
-bool present(const fs::path& dir, const std::string& file, std::uint64_t bytes) {
+// Whether a listed file is there with its size (a merge's check).
+bool present(const fs::path& dir, const Listed& f) {
   std::error_code ec;
-  const fs::path p = dir / file;
-  return fs::is_regular_file(p, ec) && fs::file_size(p, ec) == bytes;
+  const fs::path p = dir / f.file;
+  return fs::is_regular_file(p, ec) && fs::file_size(p, ec) == f.bytes;
 }
+// Whether it is there with its size and its checksum (a resume's check: a frame that fails it, or
+// that has no checksum, is baked again).
+bool intact(const fs::path& dir, const Listed& f) { return present(dir, f) && !f.xxh3.empty() && io::hash_file(dir / f.file) == f.xxh3; }
 
 // Runs a program (no shell) and returns its exit status; -1 when it cannot be started.
 int run_program(const std::vector<std::string>& args) {
@@ -304,8 +321,9 @@ json write_vat_page(const fs::path& dir, const VatLayout& layout, VatPage& page,
       for (std::size_t a = 0; a < 3; ++a) q[x + a] = unorm16(data[x + a], lo[a], scale[a]);
     write_png16_rgb(dir / png, layout.width, page.rows, q.data(), opt.vat_png_level);
     std::error_code ec;
-    return json::array({{{"file", exr}, {"bytes", fs::file_size(dir / exr, ec)}, {"stream", stream}, {"encoding", opt.vat_half ? "exr-half" : "exr-float"}},
-                        {{"file", png}, {"bytes", fs::file_size(dir / png, ec)}, {"stream", stream}, {"encoding", "png16"}}});
+    return json::array({{{"file", exr}, {"bytes", fs::file_size(dir / exr, ec)}, {"xxh3", io::hash_file(dir / exr)}, {"stream", stream},
+                         {"encoding", opt.vat_half ? "exr-half" : "exr-float"}},
+                        {{"file", png}, {"bytes", fs::file_size(dir / png, ec)}, {"xxh3", io::hash_file(dir / png)}, {"stream", stream}, {"encoding", "png16"}}});
   };
   // The two streams on two threads: libpng's CRC and zlib's Adler-32 make a PNG slower to write
   // than the disk takes it.
@@ -344,17 +362,35 @@ BakeResult bake(const BakeOptions& opt) {
   const fs::path dir(opt.out_dir);
 
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
-  const auto specs = crowd_of(c, opt, clip);
+  auto specs = crowd_of(c, opt, clip);
   const auto n_inst = std::uint32_t(specs.size());
   crowdskin::ServiceOptions so;
   so.device = opt.device;
   so.devices = split_devices(opt.device);
   so.tangents = c.has_tangents() && opt.vertex_format == skin::Format::kF32;  // the packed formats carry none
   so.format = opt.vertex_format;
-  so.keep_previous = opt.format != BakeFormat::kVat;  // a frame is written while the next one is skinned
-  crowdskin::Service svc(so);
-  const int ch = crowdskin::add_character(svc, c);
-  add_instances(svc, ch, specs);
+  so.memory_cap = opt.memory_cap;
+  // Resident: a frame is written while the next one is skinned (keep_previous). A crowd whose outputs
+  // do not fit the memory limit is skinned in groups, each written before the next is skinned.
+  so.keep_previous = opt.format != BakeFormat::kVat;
+  auto svc = std::make_unique<crowdskin::Service>(so);
+  int ch = crowdskin::add_character(*svc, c);
+  svc->set_method(ch, opt.method);
+  std::uint32_t group = group_size(*svc, ch, n_inst, false);
+  if (group < n_inst && so.keep_previous) {  // streamed: one output set is enough
+    so.keep_previous = false;
+    svc = std::make_unique<crowdskin::Service>(so);
+    ch = crowdskin::add_character(*svc, c);
+    svc->set_method(ch, opt.method);
+    group = group_size(*svc, ch, n_inst);
+  }
+  const bool streamed = group < n_inst;
+  if (streamed && opt.format == BakeFormat::kGlb)
+    throw crowdskin::MemoryLimitError("bake --format glb: a glb frame holds the whole crowd, and " + std::to_string(n_inst) + " instances need " +
+                                          io::format_bytes(std::uint64_t(n_inst) * svc->instance_bytes(ch)) + " of buffers, more than the memory limit " +
+                                          io::format_bytes(svc->memory_limit()) + " allows (" + std::to_string(group) +
+                                          " at a time fit): raise --memory-cap, or bake raw, usd or vat, which write such crowds in groups",
+                                      std::size_t(n_inst) * svc->instance_bytes(ch), svc->memory_limit());
   json instances = json::array();
   for (const auto& s : specs) {
     json root = json::array();
@@ -362,6 +398,7 @@ BakeResult bake(const BakeOptions& opt) {
       for (int r = 0; r < 4; ++r) root.push_back(float(s.root[col][r]));
     instances.push_back({{"clip", s.clip}, {"time_offset", s.time_offset}, {"speed", s.speed}, {"loop", s.wrap == asset::Wrap::kLoop}, {"root", root}});
   }
+  GroupedCrowd crowd(*svc, ch, std::move(specs), group);
   json parts = json::array();
   for (const auto& p : c.parts)
     parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset},
@@ -373,7 +410,7 @@ BakeResult bake(const BakeOptions& opt) {
   json streams = json::array({{{"name", "position"}, {"type", half ? "float16" : "float32"}, {"components", 3}},
                               {{"name", "normal"}, {"type", oct ? "oct16" : half ? "float16" : "float32"}, {"components", oct ? 2 : 3}}});
   if (so.tangents) streams.push_back({{"name", "tangent"}, {"type", "float32"}, {"components", 4}});
-  const std::uint32_t V = svc.vertex_count(ch), S = svc.stream_floats();
+  const std::uint32_t V = svc->vertex_count(ch), S = svc->stream_floats();
   json header = {{"format", std::string("crowdskin-bake-") + bake_format_name(opt.format)},
                  {"schema_version", io::kJsonSchemaVersion},
                  {"generator", "crowdskin " + std::string(crowdskin::version())},
@@ -457,14 +494,14 @@ BakeResult bake(const BakeOptions& opt) {
         throw std::invalid_argument(opt.out_dir + " holds a VAT bake with another texture layout; use another --out directory or remove it");
       for (const auto& pg : old.value("pages", json::array())) {
         bool whole = pages.count(pg.at("index").get<std::int64_t>()) > 0;
-        for (const auto& f : pg.at("files")) whole = whole && present(dir, f.at("file").get<std::string>(), f.at("bytes").get<std::uint64_t>());
+        for (const auto& f : pg.at("files")) whole = whole && intact(dir, listed(f));
         if (whole) done_pages[pg.at("index").get<std::int64_t>()] = pg;
       }
       for (const auto& fr : old.value("frames", json::array()))
         if (done_pages.count(fr.at("page").get<std::int64_t>())) done[fr.at("index").get<std::int64_t>()] = fr;
     } else {
       for (const auto& fr : old.value("frames", json::array()))
-        if (present(dir, fr.at("file").get<std::string>(), fr.at("bytes").get<std::uint64_t>())) done[fr.at("index").get<std::int64_t>()] = fr;
+        if (intact(dir, listed(fr))) done[fr.at("index").get<std::int64_t>()] = fr;
     }
   }
 
@@ -482,17 +519,30 @@ BakeResult bake(const BakeOptions& opt) {
     if (!force && std::chrono::duration<double>(now - last_manifest).count() < kManifestEvery) return;
     last_manifest = now;
     unlisted = false;
-    json m = header;
-    m["device"] = svc.device().name;
-    json frames = json::array();
-    for (const auto& [idx, fr] : done) frames.push_back(fr);
-    m["frames"] = frames;
-    if (vat) {
-      json pg = json::array();
-      for (const auto& [idx, p] : done_pages) pg.push_back(p);
-      m["pages"] = pg;
+    // The header with the done frames (and pages) moved in for the write and back out after it: a
+    // large crowd's header and frames are too big to copy every time.
+    header["device"] = svc->device().name;
+    auto lend = [&](std::map<std::int64_t, json>& from, const char* key) {
+      json& list = header[key] = json::array();
+      for (auto& [idx, e] : from) list.push_back(std::move(e));
+    };
+    auto give_back = [&](std::map<std::int64_t, json>& to, const char* key) {
+      if (!header.contains(key)) return;
+      auto it = header[key].begin();
+      for (auto& [idx, e] : to) e = std::move(*it++);
+      header.erase(key);
+    };
+    lend(done, "frames");
+    if (vat) lend(done_pages, "pages");
+    try {
+      write_json(manifest_path, header);
+    } catch (...) {
+      give_back(done, "frames");
+      give_back(done_pages, "pages");
+      throw;
     }
-    write_json(manifest_path, m);
+    give_back(done, "frames");
+    give_back(done_pages, "pages");
   };
   if (vat) {
     // The rest mesh the textures play on: TEXCOORD_1 = (column centre, row within the instance).
@@ -531,14 +581,19 @@ BakeResult bake(const BakeOptions& opt) {
     write_manifest(false);
   };
   std::vector<float> frame_copies[2];  // several devices: the frames being written (see below)
-  std::future<std::size_t> frame_write;
+  struct Written {
+    std::size_t bytes;
+    std::string xxh3;
+  };
+  std::future<Written> frame_write;
   json frame_entry;
   // The frame being written is done: it goes into the manifest.
   auto finish_frame = [&] {
     if (!frame_write.valid()) return;
-    const std::size_t bytes = frame_write.get();
-    res.bytes_written += bytes;
-    frame_entry["bytes"] = bytes;
+    const Written w = frame_write.get();
+    res.bytes_written += w.bytes;
+    frame_entry["bytes"] = w.bytes;
+    frame_entry["xxh3"] = w.xxh3;
     const auto idx = frame_entry.at("index").get<std::int64_t>();
     done[idx] = std::move(frame_entry);
     write_manifest(false);
@@ -554,23 +609,33 @@ BakeResult bake(const BakeOptions& opt) {
       continue;
     }
     const double t = opt.time + double(f) / opt.fps;
-    svc.set_time(t);
-    svc.skin(opt.method);
-    svc.finish();
+    svc->set_time(t);
     json bounds = json::array();
-    std::vector<const float*> inst_ptr;
-    for (std::uint32_t i = 0; i < n_inst; ++i) {
-      inst_ptr.push_back(svc.vertices(int(i)));
-      if (vat) continue;  // the packing below scans them on its way
+    // Every instance's skinned frame in crowd order, group by group: visit(instance, vertices). A
+    // resident crowd is one group, skinned once.
+    auto each_instance = [&](const auto& visit) {
+      for (std::uint32_t g = 0; g < crowd.groups(); ++g) {
+        const std::uint32_t first = crowd.assign(g);
+        svc->skin(opt.method);
+        svc->finish();
+        for (std::uint32_t m = 0; m < crowd.count(g); ++m) visit(first + m, svc->vertices(crowd.id(m)), crowd.id(m));
+      }
+    };
+    // An instance's bounds into the frame's list; a frame that is not finite is refused.
+    auto scan = [&](std::uint32_t i, const float* v, int id) {
       if (opt.vertex_format == skin::Format::kF32) {
         float lo[3], hi[3];
-        if (!scan_f32(inst_ptr.back(), V, S, lo, hi)) refuse_non_finite(inst_ptr.back(), per, S, f, t, i);
+        if (!scan_f32(v, V, S, lo, hi)) refuse_non_finite(v, per, S, f, t, i);
         bounds.push_back({lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]});
-      } else {  // the packed formats (raw bakes only): decoded
-        const auto b = svc.bounds(int(i));
-        bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
+        return;
       }
-    }
+      const auto b = svc->bounds(id);  // the packed formats (raw bakes only): decoded
+      for (int a = 0; a < 3; ++a)
+        if (!std::isfinite(b.min[a]) || !std::isfinite(b.max[a]))
+          throw std::invalid_argument("frame " + std::to_string(f) + ", instance " + std::to_string(i) + ": the skinned positions do not fit --vertex-format " +
+                                      skin::format_name(opt.vertex_format) + " (half floats end at 65504); bake f32, or place the crowd nearer the origin");
+      bounds.push_back({b.min[0], b.min[1], b.min[2], b.max[0], b.max[1], b.max[2]});
+    };
     if (vat) {
       // Pack the frame's rows into the page; when its last frame is in, a thread writes it while the
       // next page's frames are skinned and packed into the other buffer.
@@ -591,8 +656,7 @@ BakeResult bake(const BakeOptions& opt) {
         }
       }
       const std::size_t row0 = page.entries.size() * layout.rows_per_frame, texels = std::size_t(layout.rows_per_instance) * layout.width;
-      for (std::uint32_t i = 0; i < n_inst; ++i) {
-        const float* src = inst_ptr[i];
+      each_instance([&](std::uint32_t i, const float* src, int) {
         float* dp = page.pos.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
         float* dn = page.nrm.data() + (row0 + std::size_t(i) * layout.rows_per_instance) * layout.width * 3;
         float lo[3] = {src[0], src[1], src[2]}, hi[3] = {src[0], src[1], src[2]};
@@ -613,7 +677,7 @@ BakeResult bake(const BakeOptions& opt) {
           page.lo[a] = std::min(page.lo[a], lo[a]);
           page.hi[a] = std::max(page.hi[a], hi[a]);
         }
-      }
+      });
       page.entries.push_back({{"index", f}, {"time", t}, {"page", first}, {"row", row0}, {"bounds", bounds}});
       if (page.entries.size() == frames.size()) {
         finish_page();
@@ -621,7 +685,27 @@ BakeResult bake(const BakeOptions& opt) {
         writing_page = cur;
         cur ^= 1;
       }
+    } else if (streamed) {
+      // Group by group into the frame's file (raw; usd's layers are made from it), each group written
+      // before the next one is skinned into the same buffers.
+      const std::string name = frame_file(f, "bin");
+      io::Hash h;
+      io::write_file(dir / name, [&](std::ostream& os) {
+        each_instance([&](std::uint32_t i, const float* v, int id) {
+          scan(i, v, id);
+          os.write(reinterpret_cast<const char*>(v), std::streamsize(per * sizeof(float)));
+          h.update(v, per * sizeof(float));
+        });
+      });
+      res.bytes_written += per * n_inst * sizeof(float);
+      done[f] = {{"index", f}, {"time", t}, {"file", name}, {"bounds", bounds}, {"bytes", per * n_inst * sizeof(float)}, {"xxh3", h.hex()}};
+      write_manifest(false);
     } else {
+      std::vector<const float*> inst_ptr;
+      each_instance([&](std::uint32_t i, const float* v, int id) {
+        scan(i, v, id);
+        inst_ptr.push_back(v);
+      });
       // A thread writes the frame while the next one is skinned: the Service keeps this frame's
       // outputs (keep_previous) until the skin() after next, and the write is waited for before it.
       // With several devices the Service rebalances them after the first frames, which replans the
@@ -641,12 +725,16 @@ BakeResult bake(const BakeOptions& opt) {
         if (glb) {
           asset::save_static_meshes(c, &look, inst_ptr, S, path.string());
           std::error_code e;
-          return std::size_t(fs::file_size(path, e));
+          return Written{std::size_t(fs::file_size(path, e)), io::hash_file(path)};
         }
         std::vector<io::Piece> pieces;
-        for (const float* p : inst_ptr) pieces.push_back({p, per * sizeof(float)});
+        io::Hash h;
+        for (const float* p : inst_ptr) {
+          pieces.push_back({p, per * sizeof(float)});
+          h.update(p, per * sizeof(float));
+        }
         io::write_file(path, pieces);
-        return per * inst_ptr.size() * sizeof(float);
+        return Written{per * inst_ptr.size() * sizeof(float), h.hex()};
       });
     }
     ++res.frames_written;
@@ -694,9 +782,9 @@ MergeResult merge_bake(const std::string& dir_name, const std::string& python) {
         throw std::invalid_argument(dir_name + ": " + mname + " is of another bake than shard 0 (its '" + std::string(k) + "' differs)");
     if (m.value("shard", json()) != json({i, count}))
       throw std::invalid_argument(dir_name + ": " + mname + " says it is shard " + m.value("shard", json()).dump());
-    for (const auto& [file, bytes] : listed_files(m))
-      if (!present(dir, file, bytes))
-        throw std::invalid_argument(dir_name + ": " + mname + " lists " + file + " (" + std::to_string(bytes) + " bytes), which is missing or of another size; rerun shard " +
+    for (const auto& f : listed_files(m))
+      if (!present(dir, f))
+        throw std::invalid_argument(dir_name + ": " + mname + " lists " + f.file + " (" + std::to_string(f.bytes) + " bytes), which is missing or of another size; rerun shard " +
                                     std::to_string(i) + "/" + std::to_string(count) + " to bake it again");
     const auto range = m.at("frame_range");
     const std::int64_t fb = range[0].get<std::int64_t>(), fe = range[1].get<std::int64_t>();

@@ -49,6 +49,10 @@ struct BakeOptions {
   std::uint64_t seed{1};
   std::uint32_t shard_index{0}, shard_count{1};
   std::string device;
+  // The most the Service's buffers may take (bytes; 0: its default share of the device's memory). A
+  // crowd whose outputs do not all fit is skinned in groups that do, each written as it is done
+  // (raw, usd, vat); a glb frame holds the whole crowd at once, so glb refuses such a crowd.
+  std::size_t memory_cap{0};
   ProgressMode progress{ProgressMode::kOff};
   double progress_interval{5};    // seconds between progress lines (ProgressMode::kLines)
   // VAT

@@ -2,6 +2,7 @@
 
 #include "app/options.h"
 #include "app/run.h"
+#include "cl/devices.h"
 #include "anim/crowd.h"
 #include "io/write.h"
 #include "skin/reference.h"
@@ -71,8 +72,9 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
   if (opt.methods.empty()) throw std::invalid_argument("--method needs at least one method");
   for (const auto& m : opt.methods)
     if (!known_method(m)) throw std::invalid_argument("unknown method '" + m + "' (use " + skin::method_names() + ", qlb or dib)");
-  if (opt.colour == RenderOptions::Colour::kError && opt.against != "kernel" && !known_method(opt.against))
+  if (opt.against != "kernel" && !known_method(opt.against))  // checked with any --color: a typo is not ignored
     throw std::invalid_argument("--against is a method or 'kernel', not '" + opt.against + "'");
+  if (!opt.device.empty()) cl::select_device(opt.device);  // a device that does not exist is an error even where none is used
   if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
   auto build = [&](const std::string& model) {
     const asset::Character c = asset::load_model(model);

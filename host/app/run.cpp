@@ -5,6 +5,7 @@
 #include "asset/synthetic.h"
 #include "cl/devices.h"
 #include "cl/runtime.h"
+#include "io/bytes.h"
 #include "io/json.h"
 #include "skin/variants.h"
 
@@ -16,21 +17,59 @@
 namespace cs::app {
 
 
+crowdskin::InstanceDesc desc_of(int ch, const anim::InstanceSpec& s) {
+  crowdskin::InstanceDesc d;
+  d.character = ch;
+  d.clip = s.clip;
+  d.time_offset = s.time_offset;
+  d.speed = s.speed;
+  d.loop = s.wrap == asset::Wrap::kLoop;
+  d.root = crowdskin::Mat4::from(s.root);
+  d.proportions = crowdskin::to_mat3s(s.proportion);
+  return d;
+}
+
 int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs) {
   int first = -1;
   for (const auto& s : specs) {
-    crowdskin::InstanceDesc d;
-    d.character = ch;
-    d.clip = s.clip;
-    d.time_offset = s.time_offset;
-    d.speed = s.speed;
-    d.loop = s.wrap == asset::Wrap::kLoop;
-    d.root = crowdskin::Mat4::from(s.root);
-    d.proportions = crowdskin::to_mat3s(s.proportion);
-    const int id = svc.add_instance(d);
+    const int id = svc.add_instance(desc_of(ch, s));
     if (first < 0) first = id;
   }
   return first;
+}
+
+std::uint32_t group_size(crowdskin::Service& svc, int ch, std::uint32_t instances, bool require) {
+  svc.skin();  // plans the buffers without instances: the rest meshes
+  svc.finish();
+  const std::uint64_t base = svc.memory_used(), limit = svc.memory_limit(), per = svc.instance_bytes(ch);
+  // Batches round their palettes up to whole tiles of 16 lanes: room is kept for that.
+  const std::uint64_t spare = std::min<std::uint64_t>(2 * CS_LANES * per, limit / 16);
+  if (base + std::uint64_t(instances) * per + spare <= limit) return instances;
+  const std::uint64_t fit = limit > base + spare ? (limit - base - spare) / per / CS_LANES * CS_LANES : 0;
+  if (fit < CS_LANES && !require) return 0;
+  if (fit < CS_LANES)
+    throw crowdskin::MemoryLimitError("the memory limit " + io::format_bytes(limit) + " does not hold " + std::to_string(CS_LANES) +
+                                          " instances of the character: they need " + io::format_bytes(base + spare + CS_LANES * per) +
+                                          " (its rest mesh " + io::format_bytes(base) + ", " + io::format_bytes(per) + " per instance)",
+                                      base + spare + CS_LANES * per, limit);
+  return std::uint32_t(std::min<std::uint64_t>(fit, instances));
+}
+
+GroupedCrowd::GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare)
+    : svc_(svc), ch_(ch), specs_(std::move(specs)), size_(std::max<std::uint32_t>(1, std::min<std::uint32_t>(size, std::uint32_t(specs_.size())))),
+      hide_spare_(hide_spare) {
+  first_ = add_instances(svc, ch, std::vector<anim::InstanceSpec>(specs_.begin(), specs_.begin() + size_));
+}
+
+std::uint32_t GroupedCrowd::assign(std::uint32_t g) {
+  const std::uint32_t begin = g * size_, n = count(g);
+  if (g != current_)
+    for (std::uint32_t k = 0; k < size_; ++k) {
+      if (k < n || !hide_spare_) svc_.set_instance(id(k), desc_of(ch_, specs_[begin + std::min(k, n - 1)]));
+      if (hide_spare_) svc_.set_visible(id(k), k < n);
+    }
+  current_ = g;
+  return begin;
 }
 
 std::vector<std::string> split_devices(const std::string& sel) {
@@ -87,6 +126,7 @@ RunResult run_crowd(const RunOptions& opt) {
   struct PerMethod {
     skin::Method m;
     std::unique_ptr<crowdskin::Service> svc;
+    std::unique_ptr<GroupedCrowd> crowd;
     std::vector<double> wall, kernel, pose, overlap;
     double sum_wall{0}, sum_kernel{0};
     std::uint32_t batches{0};
@@ -106,7 +146,10 @@ RunResult run_crowd(const RunOptions& opt) {
     pm.svc = std::make_unique<crowdskin::Service>(so);
     res.device = pm.svc->device().name;
     const int ch = crowdskin::add_character(*pm.svc, c);
-    add_instances(*pm.svc, ch, anim::varied_instances(c, opt.instances, opt.seed, true, m == skin::Method::kDlbScale));
+    pm.svc->set_method(ch, m);
+    pm.crowd = std::make_unique<GroupedCrowd>(*pm.svc, ch, anim::varied_instances(c, opt.instances, opt.seed, true, m == skin::Method::kDlbScale),
+                                              group_size(*pm.svc, ch, opt.instances),
+                                              opt.layout == skin::Layout::kInstanceMajor);
     pm.svc->skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
     pm.svc->finish();
     runs.push_back(std::move(pm));
@@ -115,8 +158,16 @@ RunResult run_crowd(const RunOptions& opt) {
   for (std::uint32_t f = 0; f < opt.frames; ++f) {
     for (PerMethod& pm : runs) {
       pm.svc->set_time(f / opt.fps);
-      pm.svc->skin(pm.m);
-      const auto st = pm.svc->finish();
+      crowdskin::FrameStats st;
+      for (std::uint32_t g = 0; g < pm.crowd->groups(); ++g) {  // one group unless the crowd does not fit
+        pm.crowd->assign(g);
+        pm.svc->skin(pm.m);
+        const auto gs = pm.svc->finish();
+        st.wall_ms += gs.wall_ms;
+        st.kernel_ms += gs.kernel_ms;
+        st.pose_ms += gs.pose_ms;
+        st.batches += gs.batches;
+      }
       pm.wall.push_back(st.wall_ms);
       pm.kernel.push_back(st.kernel_ms);
       pm.pose.push_back(st.pose_ms);
@@ -135,6 +186,7 @@ RunResult run_crowd(const RunOptions& opt) {
     RunReport r;
     r.method = pm.m;
     r.batches = pm.batches;
+    r.groups = pm.crowd->groups();
     const double verts = double(res.vertices) * opt.instances * opt.frames;
     r.kernel_vps = pm.sum_kernel > 0 ? verts / (pm.sum_kernel * 1e-3) : 0;
     r.end_to_end_vps = pm.sum_wall > 0 ? verts / (pm.sum_wall * 1e-3) : 0;
@@ -177,7 +229,7 @@ std::string run_json(const RunResult& r) {
       << ", \"end_to_end_vertices_per_s\": " << m.end_to_end_vps << ", \"ms_per_frame\": " << m.ms_per_frame
       << ", \"kernel_ms_per_frame\": " << m.kernel_ms_per_frame << ", \"pose_ms_per_frame\": " << m.pose_ms_per_frame
       << ", \"overlap_ms_per_frame\": " << m.overlap_ms_per_frame << ", \"time_ratio_to_lbs\": " << m.ratio_to_lbs
-      << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches
+      << ", \"roofline_vertices_per_s\": " << m.roofline_vps << ", \"fraction_of_roofline\": " << m.fraction_of_roofline << ", \"batches\": " << m.batches << ", \"groups\": " << m.groups
       << ", \"scale_path\": \"" << skin::scale_path_name(m.scale.path) << "\", \"scale_path_reason\": \"" << io::json_escape(m.scale.reason)
       << "\", \"singular_joint\": \"" << io::json_escape(m.scale.singular_joint) << "\", \"devices\": [";
     for (std::size_t d = 0; d < m.devices.size(); ++d)
@@ -218,6 +270,8 @@ std::string run_table(const RunResult& r) {
     if (m.method != skin::Method::kLbs && (m.scale.path != skin::ScalePath::kRigid || !m.scale.singular_joint.empty()))
       o << "    scale path " << skin::scale_path_name(m.scale.path) << ": " << m.scale.reason
         << (m.scale.singular_joint.empty() ? "" : "; singular (zero scale) joint '" + m.scale.singular_joint + "'") << "\n";
+    if (m.groups > 1)
+      o << "    the crowd does not fit the memory limit: skinned in " << m.groups << " groups per frame\n";
     if (m.devices.size() > 1)
       for (const auto& d : m.devices) {
         std::snprintf(line, sizeof line, "    %-40s %6zu instances  %8.1f Mv/s\n", d.name.c_str(), d.instances, d.vertices_per_s / 1e6);

@@ -21,8 +21,9 @@ struct RunOptions {
   std::string device;  // a selector, or several separated by commas (the work is split between them)
   std::uint64_t seed{1};
   ProgressMode progress{ProgressMode::kOff};  // on stderr (app/progress.h)
-  std::size_t memory_cap{0};  // bytes for all device buffers of the run, shared equally by the methods' Services
-                              // (0: ServiceOptions' default share of each device's global memory)
+  std::size_t memory_cap{0};  // bytes for all buffers of the run, shared equally by the methods' Services (0:
+                              // ServiceOptions' default share of each device's global memory); a crowd that does
+                              // not fit is skinned in groups that do (GroupedCrowd), every group every frame
   skin::Layout layout{skin::Layout::kInstanceMajor};
   skin::Format format{skin::Format::kF32};
   // Instances per batch (0: as large as memory allows). Unset: 256 where some device is not a CPU, so
@@ -42,6 +43,7 @@ struct RunReport {
   double ratio_to_lbs{0};    // median over frames of this method's kernel time / LBS's in the same frame (the
                              // methods take turns each frame); 0 when LBS was not run
   std::size_t batches{0};
+  std::uint32_t groups{1};  // > 1: the crowd did not fit the memory limit and was skinned in this many groups per frame
   double overlap_ms_per_frame{0};
   std::vector<crowdskin::Service::DeviceShare> devices;  // the split between devices after the run
   double roofline_vps{0};           // this method's roofline on the device (probes of the same run)
@@ -66,8 +68,39 @@ RunResult run_crowd(const RunOptions& opt);
 std::string run_json(const RunResult& r);
 std::string run_table(const RunResult& r);
 
+// The Service's description of an instance of character `ch` played as `s` describes.
+crowdskin::InstanceDesc desc_of(int ch, const anim::InstanceSpec& s);
 // Adds `specs` as instances of character `ch` to `svc`; returns the first instance id.
 int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs);
+
+// How many instances of `ch` the Service can hold within its memory limit (memory_limit(), less what
+// it holds without instances), at most `instances`; when not even 16 fit, throws
+// crowdskin::MemoryLimitError saying what they need (`require`) or returns 0. The Service must hold
+// no instances yet.
+std::uint32_t group_size(crowdskin::Service& svc, int ch, std::uint32_t instances, bool require = true);
+
+// A crowd larger than the Service can hold, skinned in groups: the Service holds the first group's
+// instances (ids first .. first + size - 1), and assign(g) sets group g's descriptions into them
+// (the last group's spare instances are made invisible). One group: the crowd as it is.
+class GroupedCrowd {
+ public:
+  // hide_spare: the last group's spare instances are made invisible (the instance-major layout), else
+  // they repeat the group's last instance.
+  GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare = true);
+  std::uint32_t groups() const { return std::uint32_t((specs_.size() + size_ - 1) / size_); }
+  std::uint32_t size() const { return size_; }
+  // Group g in the Service: returns its first crowd index; count() instances from there.
+  std::uint32_t assign(std::uint32_t g);
+  std::uint32_t count(std::uint32_t g) const { return std::min<std::uint32_t>(size_, std::uint32_t(specs_.size()) - g * size_); }
+  int id(std::uint32_t k) const { return first_ + int(k); }  // the Service's id of the group's k-th instance
+
+ private:
+  crowdskin::Service& svc_;
+  int ch_, first_{0};
+  std::vector<anim::InstanceSpec> specs_;
+  std::uint32_t size_, current_{0};
+  bool hide_spare_;
+};
 
 // "0,1" -> {"0", "1"}; a selector without commas -> {} (the single-device path).
 std::vector<std::string> split_devices(const std::string& sel);

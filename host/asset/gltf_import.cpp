@@ -147,10 +147,11 @@ class Reader {
     if (a.bufferView >= 0) {
       fill(a.bufferView, a.byteOffset, a.count, elem, csize, a, d, el);  // checks the bounds, then allocates
     } else {
-      // No bufferView: all zeros (or sparse on zeros). Nothing bounds the count, so cap it.
-      constexpr std::size_t kMaxZeroElements = std::size_t(1) << 24;
-      if (d.count > kMaxZeroElements)
-        r_.fail(el, "has no bufferView and " + std::to_string(d.count) + " elements (more than " + std::to_string(kMaxZeroElements) + ")");
+      // No bufferView: all zeros (or sparse on zeros). Nothing in the file bounds the count, so cap
+      // the values it would decode into (8 bytes each).
+      if (d.count > kMaxZeroValues / std::size_t(d.components))
+        r_.fail(el, "has no bufferView and " + std::to_string(d.count) + " elements of " + std::to_string(d.components) + " components, more than the limit of " +
+                        std::to_string(kMaxZeroValues) + " values");
       d.v.assign(d.count * std::size_t(d.components), 0.0);
     }
     if (a.sparse.isSparse) {
@@ -389,6 +390,8 @@ class Importer {
 
   void hierarchy() {
     const std::size_t n = m_.nodes.size();
+    if (n > kMaxNodes)
+      rep_.fail("nodes", "the document has " + std::to_string(n) + " nodes, more than the limit of " + std::to_string(kMaxNodes));
     std::vector<int> parent(n, -1);
     for (std::size_t i = 0; i < n; ++i)
       for (int c : m_.nodes[i].children) {
@@ -581,6 +584,11 @@ class Importer {
                  {TINYGLTF_COMPONENT_TYPE_SHORT, false}, {TINYGLTF_COMPONENT_TYPE_SHORT, true},
                  {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, false}, {TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, true}},
                 "MESH_PRIMITIVE_ATTRIBUTES_ACCESSOR_INVALID_FORMAT");
+    const std::size_t declared = m_.accessors[std::size_t(pos_acc)].count;  // (require checked the index)
+    if (declared > kMaxVertices - std::min(kMaxVertices, out_.mesh.positions.size()))
+      rep_.fail(el + " POSITION (accessor " + std::to_string(pos_acc) + ")",
+                "has " + std::to_string(declared) + " vertices, which brings the model to " + std::to_string(out_.mesh.positions.size() + declared) +
+                    ", more than the limit of " + std::to_string(kMaxVertices));
     const Decoded pos = rd_.read(pos_acc, el + " POSITION");
     const std::size_t vc = pos.count;
     auto same_count = [&](const Decoded& d, const std::string& name) {

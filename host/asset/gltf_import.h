@@ -39,6 +39,9 @@ struct LoadError : std::runtime_error {
 inline constexpr std::uint32_t kMaxHierarchyDepth = 1024;  // levels of the node hierarchy
 inline constexpr std::size_t kMaxPaletteJoints = 65535;    // palette entries (skins' joints and rigid attachments): 16-bit ids
 inline constexpr int kMaxJsonDepth = 64;                   // nesting of the JSON document (arrays and objects)
+inline constexpr std::size_t kMaxNodes = std::size_t(1) << 18;     // nodes in the document (262,144)
+inline constexpr std::size_t kMaxVertices = std::size_t(1) << 24;  // vertices of a character, all its parts (16,777,216)
+inline constexpr std::size_t kMaxZeroValues = std::size_t(1) << 24; // values of an accessor without a bufferView (zeros: nothing in the file bounds them)
 
 struct LoadOptions {
   double weight_sum_tolerance = 1e-3;  // |sum w - 1| above this is repaired with a warning

@@ -6,7 +6,11 @@
 #include <CL/opencl.hpp>
 
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <mutex>
 #include <sstream>
+#include <unistd.h>
 
 namespace cs::cl {
 namespace {
@@ -30,9 +34,33 @@ std::string mib(std::uint64_t b) {
   return buf;
 }
 
+// PoCL keeps its compiled kernels under $POCL_CACHE_DIR, else $XDG_CACHE_HOME/pocl, else
+// $HOME/.cache/pocl, and reports no device at all where it cannot create that directory (a service
+// account without a usable HOME). There a directory under the system's temporary one is given to
+// it instead, before the first OpenCL call. Other platforms ignore the variable.
+void give_pocl_a_cache() {
+  namespace fs = std::filesystem;
+  if (const char* e = std::getenv("POCL_CACHE_DIR"); e && *e) return;
+  fs::path base;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x)
+    base = x;
+  else if (const char* h = std::getenv("HOME"); h && *h)
+    base = fs::path(h) / ".cache";
+  std::error_code ec;
+  if (!base.empty()) {
+    fs::create_directories(base / "pocl", ec);
+    if (!ec && ::access((base / "pocl").c_str(), W_OK) == 0) return;
+  }
+  const fs::path tmp = fs::temp_directory_path(ec) / ("crowdskin-pocl-cache-" + std::to_string(::getuid()));
+  fs::create_directories(tmp, ec);
+  if (!ec) ::setenv("POCL_CACHE_DIR", tmp.c_str(), 0);
+}
+
 }  // namespace
 
 std::vector<DeviceInfo> list_devices() {
+  static std::once_flag cache_once;
+  std::call_once(cache_once, give_pocl_a_cache);
   std::vector<::cl::Platform> platforms;
   try {
     ::cl::Platform::get(&platforms);

@@ -16,6 +16,7 @@
 #include "cl/devices.h"
 #include "cl/runtime.h"
 #include "demo/candy_wrapper.h"
+#include "io/bytes.h"
 #include "io/write.h"
 #include "ref/skin.h"
 
@@ -47,6 +48,10 @@ int guarded(const std::function<int()>& body) {
   } catch (const cs::io::WriteError& e) {
     std::fprintf(stderr, "crowdskin: %s\n", e.what());
     return kExitWriteFailed;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "crowdskin: out of memory: this machine (or its memory limit, ulimit -v) could not give the command the memory it "
+                         "asked for; skin fewer instances, a smaller model, or give run and bake a --memory-cap\n");
+    return kExitBadInput;
   } catch (const std::exception& e) {  // LoadError, NoDevice, NoPlatform, invalid_argument, OpenCL errors
     std::fprintf(stderr, "crowdskin: %s\n", e.what());
     return kExitBadInput;
@@ -67,12 +72,27 @@ CLI::Validator parsed_by(const std::function<void(const std::string&)>& parse, c
       what);
 }
 
+// A whole number as people type it: digits only (CLI11 alone takes " 2", "+2" and "0x2").
+const CLI::Validator kWhole(
+    [](std::string& v) -> std::string {
+      if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos) return "'" + v + "' is not a whole number (digits only)";
+      return {};
+    },
+    "N");
+
+// An option given with an empty value ("--clip ''") is an error, not the option's default.
+void require_not_empty(const CLI::Option* opt, const std::string& value) {
+  if (opt->count() > 0 && value.empty())
+    throw std::invalid_argument(opt->get_name() + " '': give a value, or leave the option out for its default");
+}
+
 // The options several subcommands share, with one name and one set of values each.
 struct Common {
   std::string model, device, methods = "all", layout = "instance-major", vertex_format = "f32";
   std::uint32_t instances{0}, frames{0};
   std::uint64_t seed{1};
   bool json{false};
+  std::string memory_cap;  // --memory-cap SIZE
 };
 
 void add_model(CLI::App* c, Common& o, const char* what) { c->add_option("MODEL", o.model, what); }
@@ -94,10 +114,15 @@ void add_vertex_format(CLI::App* c, Common& o) {
       ->check(parsed_by([](const std::string& v) { cs::skin::parse_format(v); }, "FORMAT"))
       ->capture_default_str();
 }
-void add_seed(CLI::App* c, Common& o) { c->add_option("--seed", o.seed, "seed of the crowd's variety")->capture_default_str(); }
+void add_seed(CLI::App* c, Common& o) { c->add_option("--seed", o.seed, "seed of the crowd's variety")->check(kWhole)->capture_default_str(); }
+void add_memory_cap(CLI::App* c, Common& o, const char* what) {
+  c->add_option("--memory-cap", o.memory_cap, what)
+      ->check(parsed_by([](const std::string& v) { cs::io::parse_bytes("--memory-cap", v); }, "SIZE"));
+}
+std::size_t memory_cap_of(const Common& o) { return o.memory_cap.empty() ? 0 : std::size_t(cs::io::parse_bytes("--memory-cap", o.memory_cap)); }
 void add_json(CLI::App* c, Common& o) { c->add_flag("--json", o.json, "print the result as JSON (with schema_version)"); }
 void add_instances(CLI::App* c, Common& o, std::uint32_t most, const char* what) {
-  c->add_option("--instances", o.instances, what)->check(CLI::Range(1u, most));
+  c->add_option("--instances", o.instances, what)->check(kWhole)->check(CLI::Range(1u, most));
 }
 std::string model_or_default(const Common& o) { return o.model.empty() ? cs::asset::default_model_path() : o.model; }
 
@@ -168,6 +193,7 @@ int cmd_run(const Common& o, const CLI::Option* batch_opt, std::uint32_t batch) 
   opt.layout = cs::skin::parse_layout(o.layout);
   opt.format = cs::skin::parse_format(o.vertex_format);
   if (batch_opt->count()) opt.max_batch = batch;
+  opt.memory_cap = memory_cap_of(o);
   opt.progress = cs::app::progress_mode_for_stderr(false);
   const auto r = cs::app::run_crowd(opt);
   std::fputs((o.json ? cs::app::run_json(r) : cs::app::run_table(r)).c_str(), stdout);
@@ -227,7 +253,7 @@ int main(int argc, char** argv) {
   add_model(validate, o, "a glTF file or synthetic:V,J,K (default: the bundled crowd character)");
   add_methods(validate, o);
   add_instances(validate, o, 1u << 24, "instances (default 8)");
-  validate->add_option("--frames", o.frames, "frames (default 4)")->check(CLI::Range(1u, 1u << 20));
+  validate->add_option("--frames", o.frames, "frames (default 4)")->check(kWhole)->check(CLI::Range(1u, 1u << 20));
   add_layout(validate, o);
   add_vertex_format(validate, o);
   add_seed(validate, o);
@@ -244,16 +270,19 @@ int main(int argc, char** argv) {
       "run", "the main job: animate and skin a crowd (default: the bundled character, 1000 instances, 60 frames, all methods); per method skinned vertices per second of kernel time and end to end, ms per frame, the time ratio to LBS and the fraction of the roofline measured in the run");
   add_model(run, o, "a glTF file or synthetic:V,J,K (synthetic:5002,54,4 is the paper's size)");
   add_instances(run, o, 1u << 24, "instances (default 1000)");
-  run->add_option("--frames", o.frames, "frames (default 60)")->check(CLI::Range(1u, 1u << 20));
+  run->add_option("--frames", o.frames, "frames (default 60)")->check(kWhole)->check(CLI::Range(1u, 1u << 20));
   add_methods(run, o);
   add_device(run, o);
   CLI::Option* batch_opt = run->add_option("--batch", batch, "instances per batch at most (0: as memory allows; default 0 on CPU "
                                                              "devices, 256 elsewhere, so that poses overlap the kernels)")
+                               ->check(kWhole)
                                ->check(CLI::Range(0u, 1u << 24));
   add_layout(run, o);
   add_vertex_format(run, o);
   add_seed(run, o);
   add_json(run, o);
+  add_memory_cap(run, o, "the most the buffers may take, e.g. 512M or 2G (default: 75% of the device's memory); a crowd that does not fit is "
+                         "skinned in groups that do");
   run->callback([&] { action = [&] { return cmd_run(o, batch_opt, batch); }; });
 
   cs::app::BakeOptions b;
@@ -265,10 +294,10 @@ int main(int argc, char** argv) {
               "--instances 1 instance 0 is the model exactly as its file animates it");
   bake->add_option("MODEL", b.model, "a glTF file or synthetic:V,J,K");
   bake->add_option("--out", b.out_dir, "output directory");
-  auto* inst_opt = bake->add_option("--instances", b.instances, "instances on a grid (default 1)")->check(CLI::Range(1u, 1u << 20));
+  auto* inst_opt = bake->add_option("--instances", b.instances, "instances on a grid (default 1)")->check(kWhole)->check(CLI::Range(1u, 1u << 20));
   bake->add_option("--placement", b.placement, "per-instance placement, CSV or JSON (docs/BAKE.md): position, heading or transform, scale, clip, time offset, speed")
       ->check(CLI::ExistingFile);
-  bake->add_option("--clip", b.clip, "the clip, by name or index (default: clip 0)");
+  CLI::Option* bake_clip = bake->add_option("--clip", b.clip, "the clip, by name or index (default: clip 0)");
   bake->add_option("--frames", bake_frames, "frames A:B (A..B-1), or N (0..N-1); default: the whole clip")
       ->check(parsed_by([](const std::string& v) { cs::app::parse_frame_range(v); }, "A:B|N"));
   bake->add_option("--time", b.time, "time of frame 0, seconds")->capture_default_str();
@@ -287,11 +316,13 @@ int main(int argc, char** argv) {
   bake->add_option("--progress-every", b.progress_interval, "seconds between progress lines when stderr is not a terminal")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  bake->add_option("--vat-max-width", b.vat_max_width, "VAT: texels per row at most")->check(CLI::Range(1u, 65536u))->capture_default_str();
-  bake->add_option("--vat-max-rows", b.vat_max_rows, "VAT: rows per texture page at most")->check(CLI::Range(1u, 65536u))->capture_default_str();
+  bake->add_option("--vat-max-width", b.vat_max_width, "VAT: texels per row at most")->check(kWhole)->check(CLI::Range(1u, 65536u))->capture_default_str();
+  bake->add_option("--vat-max-rows", b.vat_max_rows, "VAT: rows per texture page at most")->check(kWhole)->check(CLI::Range(1u, 65536u))->capture_default_str();
   bake->add_flag("--vat-half", b.vat_half, "VAT: EXR pages in half floats (default float32)");
-  bake->add_option("--vat-png-level", b.vat_png_level, "VAT: zlib level of the 16-bit PNG pages, 0 (stored) to 9")->check(CLI::Range(0, 9))->capture_default_str();
+  bake->add_option("--vat-png-level", b.vat_png_level, "VAT: zlib level of the 16-bit PNG pages, 0 (stored) to 9")->check(kWhole)->check(CLI::Range(0, 9))->capture_default_str();
   add_device(bake, o);
+  add_memory_cap(bake, o, "the most the buffers may take, e.g. 256M or 2G (default: 75% of the device's memory); a crowd that does not fit is "
+                          "skinned and written in groups that do (raw, usd, vat)");
   bake->callback([&] {
     action = [&] {
       if (const char* py = std::getenv("CROWDSKIN_PYTHON"); py && *py) b.python = py;
@@ -302,6 +333,7 @@ int main(int argc, char** argv) {
         return kExitOk;
       }
       if (b.model.empty()) throw std::invalid_argument("bake needs MODEL (a glTF file), or --merge DIR");
+      require_not_empty(bake_clip, b.clip);
       if (b.out_dir.empty()) throw std::invalid_argument("bake needs --out DIR");
       b.instances_given = inst_opt->count() > 0;
       b.method = cs::skin::parse_method(bake_method);
@@ -309,6 +341,7 @@ int main(int argc, char** argv) {
       b.vertex_format = cs::skin::parse_format(o.vertex_format);
       b.seed = o.seed;
       b.device = o.device;
+      b.memory_cap = memory_cap_of(o);
       if (!bake_frames.empty()) std::tie(b.frame_begin, b.frame_end) = cs::app::parse_frame_range(bake_frames);
       const auto shard = cs::app::choose_shard(bake_shard, [](const char* n) { return std::getenv(n); });
       b.shard_index = shard.index;
@@ -333,9 +366,9 @@ int main(int argc, char** argv) {
       ->check(parsed_by([](const std::string& v) { cs::app::require_png_name(v); }, "FILE.png"));
   render->add_option("--method", render_methods, "methods, comma-separated: " + cs::skin::method_names() + ", qlb, dib")
       ->capture_default_str();
-  render->add_option("--clip", r.clip, "the clip, by name or index (default: clip 0)");
+  CLI::Option* render_clip = render->add_option("--clip", r.clip, "the clip, by name or index (default: clip 0)");
   render->add_option("--time", render_times, "times in seconds, comma-separated")->capture_default_str();
-  render->add_option("--instances", r.instances, "instances on a grid")->check(CLI::Range(1u, 4096u))->capture_default_str();
+  render->add_option("--instances", r.instances, "instances on a grid")->check(kWhole)->check(CLI::Range(1u, 4096u))->capture_default_str();
   render->add_option("--color,--colour", render_colour, "shaded, error, normal or checker")
       ->check(CLI::IsMember({"shaded", "error", "normal", "checker"}))
       ->capture_default_str();
@@ -348,6 +381,7 @@ int main(int argc, char** argv) {
   render->callback([&] {
     action = [&] {
       if (r.model.empty()) r.model = cs::asset::default_model_path();
+      require_not_empty(render_clip, r.clip);
       r.methods = cs::app::split_list(render_methods);
       r.times = cs::app::parse_numbers("--time", render_times, 0);
       r.colour = render_colour == "error"    ? cs::app::RenderOptions::Colour::kError

@@ -7,6 +7,7 @@
 #include "cl/errors.h"
 #include "cl/runtime.h"
 #include "engine/thread_pool.h"
+#include "io/bytes.h"
 #include "sched/plan.h"
 #include "skin/decode.h"
 #include "skin/skinner.h"
@@ -71,6 +72,11 @@ struct Service::Impl {
     std::vector<double> lod_distances;
     std::vector<int> instances;
     cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
+    // Per palette joint: the farthest distance from the origin of a vertex it moves (any LOD; -1: it
+    // moves none) and that vertex (LOD 0's, or the first LOD's that has one): skin() refuses poses
+    // that would carry it past skin::kMaxReach.
+    std::vector<double> radius;
+    std::vector<std::uint32_t> far_vertex;
     Method method{Method::kDlb};          // what skin() uses for it
     Method planned_method{Method::kDlb};  // what its batches were planned for
   };
@@ -121,6 +127,7 @@ struct Service::Impl {
   Clock::time_point started;
   int retries{0};
   int rebalances{0};
+  std::uint64_t used{0};  // bytes of the planned buffers (memory_used)
   std::size_t fail_alloc_above{0};
   std::vector<double> weight, measured;  // per device: share of the instances, vertices/s
   std::vector<std::size_t> share;        // per device: instances in the current plan
@@ -168,23 +175,101 @@ struct Service::Impl {
     return parts;
   }
 
+  // Memory (ServiceOptions::memory_cap): what the Service's buffers take, by kind.
+  struct Need {
+    std::uint64_t outputs{0}, palettes{0}, rest{0};  // outputs; palettes, their staging and row lists; rest meshes
+    std::uint64_t total() const { return outputs + palettes + rest; }
+    void add(const Need& o) {
+      outputs += o.outputs;
+      palettes += o.palettes;
+      rest += o.rest;
+    }
+  };
+  // A planned batch's buffers: two palettes and row lists, host staging where the palettes are not
+  // mapped, and its output sets (caller memory is the caller's: not counted).
+  Need batch_need(const cs::sched::Batch& p, std::size_t d, bool caller) const {
+    Need n;
+    n.palettes = 2 * (std::uint64_t(p.palette_bytes) + std::uint64_t(p.stride) * sizeof(std::uint32_t));
+    if (!rts[d]->info().host_unified_memory) n.palettes += 2 * std::uint64_t(p.palette_bytes);
+    if (!caller) n.outputs = std::uint64_t(opt.keep_previous ? 2 : 1) * p.output_bytes;
+    return n;
+  }
+  // What one instance of c takes at all its LODs on device d (batches round their palettes up to
+  // whole tiles of 16 lanes: a batch holds at most 15 lanes more).
+  Need instance_need(const Character& c, std::size_t d) const {
+    const std::uint64_t pal = std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) * sizeof(float);
+    Need n;
+    for (const auto& m : c.meshes) {
+      n.palettes += 2 * (pal + sizeof(std::uint32_t)) + (rts[d]->info().host_unified_memory ? 0 : 2 * pal);
+      if (!m.user_out) n.outputs += std::uint64_t(opt.keep_previous ? 2 : 1) * cs::skin::instance_stride(m.vertex_count(), stream_floats()) * sizeof(float);
+    }
+    return n;
+  }
+  // The most device d's buffers may take without memory_cap: memory_share of its global memory.
+  std::uint64_t share_of(std::size_t d) const { return std::uint64_t(double(rts[d]->info().global_mem_bytes) * opt.memory_share); }
+  std::uint64_t limit() const {
+    if (opt.memory_cap) return opt.memory_cap;
+    std::uint64_t l = 0;
+    for (std::size_t d = 0; d < rts.size(); ++d) l += share_of(d);
+    return l;
+  }
+  // Throws MemoryLimitError when the buffers `need` (per device) pass the limit: memory_cap for all
+  // devices together, else each device's memory_share.
+  void check_limit(const std::vector<Need>& need) const {
+    Need all;
+    for (const auto& n : need) all.add(n);
+    std::size_t over = rts.size();
+    if (opt.memory_cap) {
+      if (all.total() <= opt.memory_cap) return;
+    } else {
+      for (std::size_t d = 0; d < rts.size() && over == rts.size(); ++d)
+        if (need[d].total() > share_of(d)) over = d;
+      if (over == rts.size()) return;
+    }
+    std::size_t instances = 0;
+    for (const auto& c : chars) instances += c.instances.size();
+    const Need& n = opt.memory_cap ? all : need[over];
+    const std::uint64_t allowed = opt.memory_cap ? opt.memory_cap : share_of(over);
+    const std::string allows =
+        opt.memory_cap ? "ServiceOptions::memory_cap allows " + cs::io::format_bytes(allowed)
+                       : std::to_string(int(std::lround(opt.memory_share * 100))) + "% of " + rts[over]->info().name + "'s " +
+                             cs::io::format_bytes(rts[over]->info().global_mem_bytes) + " of global memory allows " + cs::io::format_bytes(allowed) +
+                             " (ServiceOptions::memory_share, or memory_cap)";
+    throw MemoryLimitError(
+        "skin: " + std::to_string(instances) + " instances of " + std::to_string(chars.size()) + (chars.size() == 1 ? " character" : " characters") +
+            " need " + cs::io::format_bytes(n.total()) + " of buffers (outputs " + cs::io::format_bytes(n.outputs) + ", palettes " +
+            cs::io::format_bytes(n.palettes) + ", rest meshes " + cs::io::format_bytes(n.rest) + "), more than " + allows +
+            ": raise the limit, skin fewer instances per Service, or skin them in groups (crowdskin bake streams such crowds by itself)",
+        n.total(), allowed);
+  }
+
   // Plans every character's batches for its method (the palette sizes depend on it), at every LOD: a
   // row for each instance in each LOD's buffers, so that an instance keeps its rows while it is
-  // invisible or at another LOD.
+  // invisible or at another LOD. All of them must fit the memory limit (check_limit).
   void plan() {
     unmap_all();
     for (auto& r : rts) r->queue().finish();
-    // Each mesh's share of the memory budget, by what its buffers need.
-    std::vector<std::vector<std::uint64_t>> need(chars.size());
-    std::uint64_t need_total = 0;
+    std::vector<Need> need(rts.size());  // per device, estimated from the instances before planning
+    for (std::size_t d = 0; d < rts.size(); ++d)
+      for (const auto& c : chars) {
+        const std::uint32_t n = split(std::uint32_t(c.instances.size()))[d];
+        Need per = instance_need(c, d);
+        need[d].outputs += n * per.outputs;
+        need[d].palettes += n * per.palettes;
+        for (const auto& m : c.meshes) need[d].rest += m.skinners[d]->device_bytes();
+      }
+    check_limit(need);
+    // Each mesh's share of a device's budget for one batch, by what its buffers need.
+    std::vector<std::vector<std::uint64_t>> weight_of(chars.size());
+    std::uint64_t weight_total = 0;
     for (std::size_t k = 0; k < chars.size(); ++k) {
       const auto& c = chars[k];
       for (const auto& m : c.meshes) {
-        need[k].push_back(std::uint64_t(c.instances.size()) *
-                          (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) +
-                           std::uint64_t(m.vertex_count()) * stream_floats()) *
-                          4);
-        need_total += need[k].back();
+        weight_of[k].push_back(std::uint64_t(c.instances.size()) *
+                               (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) +
+                                std::uint64_t(m.vertex_count()) * stream_floats()) *
+                               4);
+        weight_total += weight_of[k].back();
       }
     }
     // The current buffers, taken again by a batch of the same range and sizes on the same device (a
@@ -203,60 +288,78 @@ struct Service::Impl {
         }
       return std::nullopt;
     };
+    // The batches of every device, character and LOD, for batches of at most `limit` instances.
+    struct Planned {
+      std::size_t d, k, l;
+      cs::sched::Batch p;
+    };
+    auto batches_for = [&](std::uint32_t limit) {
+      std::vector<Planned> out;
+      std::fill(share.begin(), share.end(), 0);
+      for (std::size_t d = 0; d < rts.size(); ++d) {
+        const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : share_of(d);
+        for (std::size_t k = 0; k < chars.size(); ++k) {
+          auto& c = chars[k];
+          const auto parts = split(std::uint32_t(c.instances.size()));
+          const std::uint32_t begin = std::accumulate(parts.begin(), parts.begin() + std::ptrdiff_t(d), 0u);
+          if (parts[d] == 0) continue;
+          for (std::size_t l = 0; l < c.meshes.size(); ++l) {
+            cs::sched::PlanInput in;
+            in.instances = parts[d];
+            in.vertex_count = c.meshes[l].skinners[d]->vertex_count();
+            in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
+            in.stream_floats = stream_floats();
+            in.vertex_major = opt.layout == Layout::kVertexMajor;
+            in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
+            in.budget_bytes = weight_total ? std::uint64_t(double(cap) * double(weight_of[k][l]) / double(weight_total)) : cap;
+            in.buffers = 2;
+            in.max_batch = limit;
+            in.split_rest = !opt.tangents;  // the rest for the small-batch kernel (it has no tangents)
+            for (auto p : cs::sched::plan_batches(in)) {
+              p.first += begin;
+              out.push_back({d, k, l, p});
+            }
+          }
+          share[d] += parts[d];
+        }
+      }
+      return out;
+    };
     std::uint32_t limit = opt.max_batch;
     for (;;) {
       try {
-        std::fill(share.begin(), share.end(), 0);
         for (auto& c : chars)
           for (auto& m : c.meshes) m.batches.clear();
-        for (std::size_t d = 0; d < rts.size(); ++d) {
-          const std::uint64_t global = rts[d]->info().global_mem_bytes;
-          const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : std::uint64_t(double(global) * opt.memory_share);
-          for (std::size_t k = 0; k < chars.size(); ++k) {
-            auto& c = chars[k];
-            const auto parts = split(std::uint32_t(c.instances.size()));
-            const std::uint32_t begin = std::accumulate(parts.begin(), parts.begin() + std::ptrdiff_t(d), 0u);
-            if (parts[d] == 0) continue;
-            for (std::size_t l = 0; l < c.meshes.size(); ++l) {
-              auto& m = c.meshes[l];
-              cs::sched::PlanInput in;
-              in.instances = parts[d];
-              in.vertex_count = m.skinners[d]->vertex_count();
-              in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
-              in.stream_floats = stream_floats();
-              in.vertex_major = opt.layout == Layout::kVertexMajor;
-              in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
-              in.budget_bytes = need_total ? std::uint64_t(double(cap) * double(need[k][l]) / double(need_total)) : cap;
-              in.buffers = 2;
-              in.max_batch = limit;
-              in.split_rest = !opt.tangents;  // the rest for the small-batch kernel (it has no tangents)
-              for (auto p : cs::sched::plan_batches(in)) {
-                p.first += begin;
-                if (auto kept = reuse(k, l, p, int(d), m.user_out != nullptr)) {
-                  m.batches.push_back(std::move(*kept));
-                  continue;
-                }
-                BatchBuffers b;
-                b.plan = p;
-                b.dev = int(d);
-                b.mapped_palette = rts[d]->info().host_unified_memory;
-                for (int s = 0; s < 2; ++s) {
-                  b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
-                  if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
-                  b.rows[s] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_ONLY, std::size_t(p.stride) * sizeof(std::uint32_t));
-                }
-                b.caller_memory = m.user_out != nullptr;
-                if (m.user_out) {
-                  float* at = m.user_out + std::size_t(p.first) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
-                  b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
-                } else {
-                  for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
-                }
-                m.batches.push_back(std::move(b));
-              }
-            }
-            share[d] += parts[d];
+        const auto planned_batches = batches_for(limit);
+        std::vector<Need> exact(rts.size());
+        for (std::size_t d = 0; d < rts.size(); ++d) exact[d].rest = need[d].rest;
+        for (const auto& pb : planned_batches) exact[pb.d].add(batch_need(pb.p, pb.d, chars[pb.k].meshes[pb.l].user_out != nullptr));
+        check_limit(exact);
+        used = 0;
+        for (const auto& n : exact) used += n.total();
+        for (const auto& [d, k, l, p] : planned_batches) {
+          auto& m = chars[k].meshes[l];
+          if (auto kept = reuse(k, l, p, int(d), m.user_out != nullptr)) {
+            m.batches.push_back(std::move(*kept));
+            continue;
           }
+          BatchBuffers b;
+          b.plan = p;
+          b.dev = int(d);
+          b.mapped_palette = rts[d]->info().host_unified_memory;
+          for (int s = 0; s < 2; ++s) {
+            b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
+            if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
+            b.rows[s] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_ONLY, std::size_t(p.stride) * sizeof(std::uint32_t));
+          }
+          b.caller_memory = m.user_out != nullptr;
+          if (m.user_out) {
+            float* at = m.user_out + std::size_t(p.first) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
+            b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
+          } else {
+            for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
+          }
+          m.batches.push_back(std::move(b));
         }
         break;
       } catch (const ::cl::Error& e) {
@@ -266,9 +369,13 @@ struct Service::Impl {
         for (auto& c : chars)
           for (auto& m : c.meshes) m.batches.clear();
         const std::uint32_t current = limit ? limit : std::max<std::uint32_t>(largest, CS_LANES * 2);
-        if (current <= CS_LANES)
+        if (current <= CS_LANES) {
+          used = 0;
           throw std::runtime_error("allocating batch buffers failed even for " + std::to_string(CS_LANES) + " instances: " +
-                                   cs::cl::error_name(e.err()));
+                                   cs::cl::error_name(e.err()) + "; the crowd's buffers total " + cs::io::format_bytes(std::accumulate(need.begin(), need.end(), std::uint64_t(0), [](std::uint64_t a, const Need& n) { return a + n.total(); })) +
+                                   " and the limit is " + cs::io::format_bytes(this->limit()) +
+                                   ", more than the device could allocate: lower ServiceOptions::memory_cap (--memory-cap) to what the device has");
+        }
         limit = std::max<std::uint32_t>(CS_LANES, current / 2 / CS_LANES * CS_LANES);
         ++retries;
       }
@@ -277,6 +384,28 @@ struct Service::Impl {
     for (auto& c : chars) c.planned_method = c.method;
     for (auto& i : inst) i.written[0] = i.written[1] = -1;  // new buffers: every row is empty
     frame = -1;
+  }
+
+  // The first joint whose pose in `p` would carry a vertex past skin::kMaxReach (or scale past
+  // kMaxScale, or is not finite), -1 if none: a check of O(joints) per instance, beside the pose.
+  static int beyond_reach(const Character& c, const cs::skin::InstancePalette& p) {
+    for (std::size_t j = 0; j < c.radius.size(); ++j) {
+      if (c.radius[j] < 0) continue;
+      const auto r = cs::skin::joint_reach(p, j, c.radius[j]);
+      if (!(r.distance <= cs::skin::kMaxReach) || !(r.scale <= cs::skin::kMaxScale)) return int(j);
+    }
+    return -1;
+  }
+  static std::string reach_message(const Character& c, const cs::skin::InstancePalette& p, int j, int id, double t) {
+    const auto r = cs::skin::joint_reach(p, std::size_t(j), c.radius[std::size_t(j)]);
+    char buf[400];
+    std::snprintf(buf, sizeof buf,
+                  "skin: instance %d at time %.6g s: joint '%s' (palette joint %d) would carry vertex %u %.3g from the origin (scale %.3g), "
+                  "beyond %.0e (or a scale beyond %.0e), where the kernels' float arithmetic overflows into Inf or NaN; the frame is refused: "
+                  "the model's, the clip's or the instance's transforms are out of float's range",
+                  id, t, cs::asset::joint_name(c.data, std::size_t(j)).c_str(), j, c.far_vertex[std::size_t(j)], r.distance, r.scale,
+                  cs::skin::kMaxReach, cs::skin::kMaxScale);
+    return buf;
   }
 
   // Character `id`, or std::invalid_argument naming the call and the characters there are.
@@ -515,6 +644,21 @@ int ServiceAccess::add_character(Service& s, std::vector<cs::asset::Character> l
     ch.meshes.push_back(std::move(m));
   }
   ch.bind = cs::anim::two_phase_bind(lods[0]);
+  ch.radius.assign(lods[0].joints.size(), -1.0);
+  ch.far_vertex.assign(lods[0].joints.size(), 0);
+  for (const auto& c : lods) {
+    const auto& mesh = c.mesh;
+    for (std::size_t v = 0; v < mesh.vertex_count(); ++v) {
+      const double r = glm::length(glm::dvec3(mesh.positions[v]));
+      for (std::size_t k = 0; k < mesh.influence_count[v]; ++k) {
+        const std::size_t j = mesh.joints[v][k];
+        if (mesh.weights[v][k] > 0 && j < ch.radius.size() && (r > ch.radius[j] || !std::isfinite(r))) {
+          if (&c == &lods[0] || ch.radius[j] < 0) ch.far_vertex[j] = std::uint32_t(v);
+          ch.radius[j] = r;
+        }
+      }
+    }
+  }
   ch.data = std::move(lods[0]);
   ch.lod_distances.assign(ch.meshes.size() - 1, std::numeric_limits<double>::infinity());
   impl_->chars.push_back(std::move(ch));
@@ -717,6 +861,12 @@ void Service::set_time(double t) { impl_->t = t; }
 void Service::advance(double dt) { impl_->t += dt; }
 double Service::time() const { return impl_->t; }
 int Service::allocation_retries() const { return impl_->retries; }
+std::size_t Service::memory_used() const { return impl_->used; }
+std::size_t Service::memory_limit() const { return impl_->limit(); }
+std::size_t Service::instance_bytes(int character) const {
+  const auto n = impl_->instance_need(impl_->character(character, "instance_bytes"), 0);
+  return n.outputs + n.palettes;
+}
 const std::vector<BatchOutput>& Service::outputs() const { return impl_->outputs; }
 
 DeviceInfo Service::device() const {
@@ -787,7 +937,12 @@ FrameStats Service::skin() {
   for (const auto& c : I.chars) replan |= c.method != c.planned_method;
   if (replan) {
     I.fail_alloc_above = 0;
-    if (const char* e = std::getenv("CROWDSKIN_FAIL_ALLOC_ABOVE"); e && *e) I.fail_alloc_above = std::strtoull(e, nullptr, 10);
+    if (const char* e = std::getenv("CROWDSKIN_FAIL_ALLOC_ABOVE"); e && *e) {  // a test hook: fail allocations above this many bytes
+      const std::string v = e;
+      if (v.find_first_not_of("0123456789") != std::string::npos || v.size() > 19)
+        throw std::invalid_argument("CROWDSKIN_FAIL_ALLOC_ABOVE='" + v + "': a byte count (digits only), or unset");
+      I.fail_alloc_above = std::strtoull(e, nullptr, 10);
+    }
     I.plan();
   }
   I.repacked = false;
@@ -884,6 +1039,8 @@ FrameStats Service::skin() {
               std::atomic<bool> singular{false};
               std::mutex decided_lock;
               cs::skin::InstancePalette decided;
+              std::atomic<bool> too_far{false};
+              std::string too_far_message;
               I.pool.parallel_for(n, [&](std::size_t lo, std::size_t hi) {
                 // One tile's lanes at a time, so that each palette row is written once per tile: reused by
                 // the range's tiles.
@@ -894,6 +1051,10 @@ FrameStats Service::skin() {
                   for (std::size_t m = k; m < end; ++m) {
                     const auto& inst = I.inst[std::size_t(c.instances[active[m]])];
                     cs::anim::instance_palette(c.data, inst.spec, when[m], method, &c.bind, p[m - k]);
+                    if (const int j = I.beyond_reach(c, p[m - k]); j >= 0 && !too_far.exchange(true)) {
+                      std::lock_guard<std::mutex> g(decided_lock);
+                      too_far_message = I.reach_message(c, p[m - k], j, c.instances[active[m]], when[m]);
+                    }
                     const ScalePath q = cs::skin::kernel_path(method, p[m - k].path);
                     if (q > tile) tile = q;
                     const bool first_singular = p[m - k].singular_joint >= 0 && !singular.load();
@@ -915,6 +1076,7 @@ FrameStats Service::skin() {
                   k = end;
                 }
               });
+              if (too_far) throw std::range_error(too_far_message);
               b.path = ScalePath(seen.load());
               b.decided = std::move(decided);
               if (b.path <= path) break;

@@ -103,18 +103,16 @@ void write_file(const fs::path& path, const std::function<void(std::ostream&)>& 
   if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
   FileBuf buf(f);
   std::ostream out(&buf);
-  std::string thrown;
   try {
     write(out);
-  } catch (const std::exception& e) {
-    thrown = e.what();
-  }
-  if (!thrown.empty()) {
+  } catch (...) {
+    // The writer gave up: nothing stays under either name. A failed write is a WriteError; anything
+    // else (the writer's own error) goes on as it is.
     std::fclose(f);
     std::error_code ec;
     fs::remove(tmp, ec);
-    throw WriteError(tmp.string() + ": write failed after " + std::to_string(buf.written()) + " bytes: " + thrown +
-                     (buf.error() ? std::string(": ") + std::strerror(buf.error()) : std::string()));
+    if (buf.error()) throw WriteError(tmp.string() + ": write failed after " + std::to_string(buf.written()) + " bytes: " + std::strerror(buf.error()));
+    throw;
   }
   finish_write(f, tmp, path, buf.error() ? buf.error() : out.good() ? 0 : EIO, std::to_string(buf.written()) + " bytes");
 }

@@ -27,7 +27,8 @@ struct Piece {
 };
 void write_file(const std::filesystem::path& path, const std::vector<Piece>& pieces, const std::string& tmp_suffix = ".tmp");
 // The same for output a serialiser streams: `write` gets an ostream over path + tmp_suffix whose
-// every failed write is kept and reported (with the system's reason) once it returns.
+// every failed write is kept and reported (with the system's reason) once it returns. When `write`
+// throws, the temporary is removed and the exception goes on (a WriteError if a write had failed).
 void write_file(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write, const std::string& tmp_suffix = ".tmp");
 // Renames a finished `tmp` into place as `path`; throws WriteError (and removes tmp) when it fails.
 void rename_into_place(const std::filesystem::path& tmp, const std::filesystem::path& path);

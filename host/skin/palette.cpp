@@ -3,6 +3,7 @@
 #include "skin/variants.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +21,22 @@ glm::dmat4 InstancePalette::scale_matrix(std::size_t j) const {
     case ScalePath::kUniform: return uniform_matrix(uniform.at(j));
     default: return matrices.at(j);
   }
+}
+
+Reach joint_reach(const InstancePalette& p, std::size_t j, double r) {
+  const bool dq = !p.dqs.empty();
+  const glm::dmat4 s = dq ? p.scale_matrix(j) : p.matrices.at(j);
+  double f = 0;
+  for (int c = 0; c < 3; ++c)
+    for (int k = 0; k < 3; ++k) f += s[c][k] * s[c][k];
+  f = std::sqrt(f);
+  double distance = f * r + glm::length(glm::dvec3(s[3]));
+  if (dq) {
+    const auto& q = p.dqs.at(j);
+    const glm::dvec4 real(q.real.x, q.real.y, q.real.z, q.real.w), dual(q.dual.x, q.dual.y, q.dual.z, q.dual.w);
+    distance += 2 * glm::length(dual) / glm::length(real);  // |t| of a unit dual quaternion
+  }
+  return {distance, f};
 }
 
 ScalePath batch_path(Method method, std::span<const InstancePalette> instances) {

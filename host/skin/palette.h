@@ -30,6 +30,18 @@ struct InstancePalette {
   glm::dmat4 scale_matrix(std::size_t j) const;
 };
 
+// How far joint j's transforms in `p` can carry a vertex at distance r from the origin (an upper
+// bound on |skinned position|: the scale phase's norm times r, its offset and the rigid translation),
+// and the norm of its linear part (the normals' transforms reach its square). Non-finite parts give
+// Inf or NaN. The Service refuses a pose past kMaxReach or kMaxScale: the kernels' float arithmetic
+// would overflow into Inf or NaN beyond them.
+struct Reach {
+  double distance{0}, scale{0};
+};
+Reach joint_reach(const InstancePalette& p, std::size_t j, double r);
+constexpr double kMaxReach = 1e30;  // float ends at 3.4e38; the blends and normalisations keep a margin
+constexpr double kMaxScale = 1e15;  // squared by the normals' cofactors: 1e30
+
 // The path a batch of palettes takes: the most general of its instances' (kernel_path of it).
 ScalePath batch_path(Method method, std::span<const InstancePalette> instances);
 // Packs per-instance palettes into the kernel layout for `method` and `path` (at least

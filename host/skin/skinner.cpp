@@ -24,6 +24,7 @@ Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest) {
         const std::size_t per = v.size() / rest.vertex_count;
         for (std::size_t k = rest.vertex_count; k < padded; ++k) p.insert(p.end(), v.end() - std::ptrdiff_t(per), v.end());
       }
+      device_bytes_ += std::max<std::size_t>(1, p.size()) * sizeof(T);
       return ::cl::Buffer(rt_.context(), CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, std::max<std::size_t>(1, p.size()) * sizeof(T),
                           p.empty() ? nullptr : p.data());
     };

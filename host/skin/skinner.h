@@ -25,6 +25,8 @@ class Skinner {
   Skinner(Runtime& rt, const RestData& rest);
 
   std::uint32_t vertex_count() const { return rest_.vertex_count; }
+  // Bytes of the rest data on the device (uploaded once; counted against a Service's memory cap).
+  std::size_t device_bytes() const { return device_bytes_; }
   bool has_tangents() const { return rest_.has_tangents; }
   std::uint32_t stream_floats(bool tangents, Format f = Format::kF32) const { return skin::stream_floats(f, tangents); }
   // Floats of output for a batch.
@@ -71,6 +73,7 @@ class Skinner {
   std::uint32_t identity_count_{0};
   const ::cl::Buffer& identity_rows(std::uint32_t n);
   std::uint32_t lanes_{0};
+  std::size_t device_bytes_{0};
   cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
   // The buffers, arguments 0-5; `weights` is weights_ or relative_weights_ (KernelEntry::weights).
   void set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl::Buffer& palette, const ::cl::Buffer& out);

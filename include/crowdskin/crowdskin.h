@@ -33,7 +33,10 @@
 // Errors: calls with bad arguments throw std::invalid_argument (an unknown character or clip, a
 // span too short) or std::out_of_range (an unknown or removed instance id), with a message naming
 // the call, the id and what is wrong; OpenCL failures throw std::runtime_error naming the OpenCL
-// error. Nothing is clamped silently.
+// error. skin() throws MemoryLimitError when the crowd's buffers would pass ServiceOptions::memory_cap,
+// and std::range_error naming the instance, time, joint and vertex when a pose would carry vertices
+// past 1e30 from the origin (or scale a joint past 1e15), where the kernels' float arithmetic would
+// give Inf or NaN: finite input gives finite output or an error. Nothing is clamped silently.
 //
 // Thread-safety: a Service is not thread-safe; call it from one thread (pose evaluation inside
 // skin() uses the Service's own worker threads). Pointers from vertices() / previous_vertices() and
@@ -144,7 +147,12 @@ struct ServiceOptions {
   // Several devices: the instances of each character are split between them in proportion to their
   // measured throughput (rebalanced after the first frames). Overrides `device` when not empty.
   std::vector<std::string> devices;
-  std::size_t memory_cap{0};      // bytes for all device buffers; 0: memory_share of the device's global memory
+  // The most the Service's buffers may take, in bytes, all devices together: the batches' palettes,
+  // row lists and outputs (on devices that share host memory these are the mapped host memory
+  // vertices() returns), host staging copies of the palettes, and the rest meshes. skin() throws
+  // MemoryLimitError, saying how much the crowd needs, when they would take more. 0: memory_share of
+  // each device's global memory.
+  std::size_t memory_cap{0};
   double memory_share{0.75};      // per device, when memory_cap is 0 (Services side by side split it)
   unsigned threads{0};            // pose evaluation threads; 0: std::thread::hardware_concurrency()
   bool tangents{false};           // also skin tangents (characters must have them)
@@ -180,6 +188,14 @@ struct InstanceDesc {
   // scales are weighted means, rotations the normalised weighted sum with each quaternion on the
   // shortest path; a joint whose weights are all 0 keeps its rest transform.
   std::vector<ClipLayer> layers;
+};
+
+// skin() could not plan the crowd's buffers within ServiceOptions::memory_cap (or memory_share): the
+// message says how much the crowd needs, of what, and how much is allowed.
+struct MemoryLimitError : std::runtime_error {
+  MemoryLimitError(const std::string& what, std::size_t needed_bytes, std::size_t allowed_bytes)
+      : std::runtime_error(what), needed(needed_bytes), allowed(allowed_bytes) {}
+  std::size_t needed, allowed;
 };
 
 struct FrameStats {
@@ -334,6 +350,13 @@ class Service {
   // how many times an allocation failure made the Service halve its batches.
   std::vector<std::vector<std::uint32_t>> batch_sizes() const;
   int allocation_retries() const;
+  // Memory: the bytes of buffers the Service holds (as planned by the last skin()), the most it may
+  // hold (ServiceOptions::memory_cap, or memory_share of its devices' global memory), and what one
+  // more instance of `character` takes with its method now (every LOD: palettes, rows, outputs): a
+  // caller that must stay under the limit skins limit / instance_bytes instances at a time.
+  std::size_t memory_used() const;
+  std::size_t memory_limit() const;
+  std::size_t instance_bytes(int character) const;
   // How the dual quaternion methods treated each character's scale in the last frame: the most
   // general path of its batches and why (the joint that decided it), and the first joint whose
   // matrix was singular (a zero scale; "" if none). LBS: kRigid, "lbs".

@@ -630,13 +630,30 @@ TEST(BakeFormats, OverflowingTransformsAreRefusedNotWrittenAsInfOrNaN) {
     clip.channels = keep;
   }
   cs::asset::save_gltf(c, dir + "/huge.glb");
-  auto r = run("bake " + dir + "/huge.glb --out " + dir + "/dlb --frames 0:2 -q");
+  // The Service refuses the pose before the kernels run: the translation carries every vertex past
+  // skin::kMaxReach (1e30), where DLB's float arithmetic gives Inf and NaN. LBS would stay finite at
+  // 3e38 but has no margin left either: refused alike. run refuses it the same way.
+  for (const char* m : {"dlb", "lbs"}) {
+    auto r = run("bake " + dir + "/huge.glb --out " + dir + "/" + m + " --frames 0:2 -q --method " + m);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_NE(r.out.find("skin: instance 0 at time 0 s: joint '"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("would carry vertex "), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("the frame is refused"), std::string::npos) << r.out;
+    EXPECT_TRUE(cs::test::frame_files(dir + "/" + m).empty());
+  }
+  auto r = run("run " + dir + "/huge.glb --instances 3 --frames 1 --method dlb");
   EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_NE(r.out.find("frame 0 (0 s), instance 0, vertex "), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("the skinned position is"), std::string::npos) << r.out;
-  EXPECT_TRUE(cs::test::frame_files(dir + "/dlb").empty());
-  r = run("bake " + dir + "/huge.glb --out " + dir + "/lbs --frames 0:2 -q --method lbs");  // LBS stays finite: written
+  EXPECT_NE(r.out.find("would carry vertex "), std::string::npos) << r.out;
+  // At the limit's side: 1e29 is skinned, finite, and written.
+  for (auto& n : c.nodes)
+    if (n.parent < 0) n.rest.translation = {1e29, 0, 0};
+  cs::asset::save_gltf(c, dir + "/big.glb");
+  r = run("bake " + dir + "/big.glb --out " + dir + "/big --frames 0:1 -q");
   EXPECT_EQ(r.code, 0) << r.out;
+  const auto frame = cs::test::read_floats(dir + "/big/frame_000000.bin");
+  ASSERT_FALSE(frame.empty());
+  for (float x : frame) ASSERT_TRUE(std::isfinite(x));
+  EXPECT_GT(frame[0], 9e28f);
   // One vertex at 3e38: the grid's spacing would overflow.
   auto v = cs::asset::load_gltf(walker());
   v.mesh.positions[0] = {3e38f, 0, 0};

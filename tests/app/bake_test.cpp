@@ -231,6 +231,42 @@ TEST(Bake, AManifestFromBeforeSchemaVersionsResumes) {
   cs::test::check_manifests_and_remove(dir);
 }
 
+// A resume re-verifies every file its manifest lists, by size and XXH3 checksum: a frame (or VAT page)
+// changed in place, at the same size, or listed without a checksum (a manifest from before them) is
+// baked again, byte-identical to the first time; the intact ones are kept.
+TEST(Bake, AResumeBakesAgainWhatNoLongerMatchesItsChecksum) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string model = cs::asset::default_model_path();
+  for (const std::string format : {"raw", "glb", "vat"}) {
+    const auto dir = cs::test::temp_dir("bake-checksum-" + format);
+    const std::string cmd = "bake " + model + " --out " + dir + " --instances 3 --frames 0:4 -q --format " + format;
+    ASSERT_EQ(run(cmd).code, 0) << format;
+    const std::string victim = format == "raw" ? "frame_000001.bin" : format == "glb" ? "frame_000001.glb" : "vat_position_000000.exr";
+    const std::string original = read(dir + "/" + victim);
+    ASSERT_GT(original.size(), 100u);
+    std::string changed = original;
+    changed[changed.size() / 2] ^= 0x40;
+    std::ofstream(dir + "/" + victim, std::ios::binary) << changed;
+    auto r = run(cmd);
+    ASSERT_EQ(r.code, 0) << r.out;
+    if (format == "vat")  // one page holds the four frames: all of them are baked again
+      EXPECT_NE(r.out.find("baked 4 frames (0 already complete)"), std::string::npos) << r.out;
+    else
+      EXPECT_NE(r.out.find("baked 1 frames (3 already complete)"), std::string::npos) << format << ": " << r.out;
+    EXPECT_EQ(read(dir + "/" + victim), original) << format;
+    if (format == "raw") {  // a frame listed without a checksum cannot be verified: baked again
+      auto m = nlohmann::json::parse(read(dir + "/manifest.json"));
+      for (auto& fr : m["frames"])
+        if (fr["index"] == 2) fr.erase("xxh3");
+      std::ofstream(dir + "/manifest.json") << m.dump();
+      r = run(cmd);
+      EXPECT_NE(r.out.find("baked 1 frames (3 already complete)"), std::string::npos) << r.out;
+      EXPECT_TRUE(nlohmann::json::parse(read(dir + "/manifest.json"))["frames"][2].contains("xxh3"));
+    }
+    cs::test::check_manifests_and_remove(dir);
+  }
+}
+
 TEST(Bake, ADirectoryHoldingAnotherBakeIsNotMixedUp) {
   CROWDSKIN_REQUIRE_OPENCL();
   const auto dir = cs::test::temp_dir("bake-mixed");

@@ -66,12 +66,17 @@ TEST(Limits, HierarchyDepthAtTheLimitLoadsAndOnePastIsAnError) {
 }
 
 TEST(Limits, LongChainsOutsideTheSceneAndCyclesAreFoundInOnePass) {
-  // 300,000 nodes in chains of 1000 that no scene references (the report: 139 s, then a crash),
-  // and a node of the scene holding the mesh.
-  std::string nodes = R"({"mesh": 0})";
-  for (std::size_t i = 1; i <= 300000; ++i) nodes += i % 1000 ? R"(,{"children": [)" + std::to_string(i + 1) + "]}" : ",{}";
-  nodes += ",{}";
-  EXPECT_EQ(load_error(document(nodes, "0"), "unreferenced"), "(loaded)");
+  // kMaxNodes (262,144) nodes, in chains of 1000 that no scene references (the report: 300,000 ran
+  // 139 s, then crashed), and a node of the scene holding the mesh: loads. One node more is the
+  // node limit's error.
+  auto chains = [](std::size_t total) {
+    std::string nodes = R"({"mesh": 0})";
+    for (std::size_t i = 1; i + 1 < total; ++i) nodes += i % 1000 ? R"(,{"children": [)" + std::to_string(i + 1) + "]}" : ",{}";
+    return nodes + ",{}";
+  };
+  EXPECT_EQ(load_error(document(chains(cs::asset::kMaxNodes), "0"), "unreferenced"), "(loaded)");
+  const std::string past = load_error(document(chains(cs::asset::kMaxNodes + 1), "0"), "too-many-nodes");
+  EXPECT_NE(past.find("nodes: the document has 262145 nodes, more than the limit of 262144"), std::string::npos) << past;
   // A cycle of 100,000 nodes.
   std::string cycle;
   for (std::size_t i = 0; i < 100000; ++i) cycle += (i ? "," : "") + std::string(R"({"children": [)") + std::to_string((i + 1) % 100000 + 1) + "]}";
@@ -118,3 +123,39 @@ TEST(Limits, MoreThan65535PaletteJointsIsAnErrorNotAWrap) {
   // At the limit (65,535 in all) it loads.
   EXPECT_EQ(load_error(skinned(32767, 32768), "joints-at"), "(loaded)");
 }
+
+// A character's vertices, all parts together, at most kMaxVertices (2^24): checked on the count an
+// accessor declares, before its data is read. At the limit the file fails for another reason (its
+// buffer holds 3 vertices); one past it is the vertex limit's error.
+TEST(Limits, VerticesAtTheLimitAndOnePastIsAnError) {
+  auto declaring = [](std::size_t count) {
+    std::string d = document(R"({"mesh": 0})", "0");
+    const std::string from = R"("count": 3, "type": "VEC3")";
+    d.replace(d.find(from), from.size(), R"("count": )" + std::to_string(count) + R"(, "type": "VEC3")");
+    return d;
+  };
+  const std::string at = load_error(declaring(cs::asset::kMaxVertices), "vertices-at");
+  EXPECT_EQ(at.find("more than the limit"), std::string::npos) << at;
+  EXPECT_NE(at.find("mesh 0 primitive 0 POSITION"), std::string::npos) << at;
+  const std::string past = load_error(declaring(cs::asset::kMaxVertices + 1), "vertices-past");
+  EXPECT_NE(past.find("mesh 0 primitive 0 POSITION (accessor 0): has 16777217 vertices, which brings the model to 16777217, more than the limit of 16777216"),
+            std::string::npos)
+      << past;
+}
+
+// An accessor without a bufferView is zeros that nothing in the file bounds: its values (elements x
+// components) are capped at kMaxZeroValues, so a file of a few hundred bytes cannot ask for gigabytes.
+TEST(Limits, AnAccessorWithoutDataAtTheLimitAndOnePastIsAnError) {
+  auto zeros = [](std::size_t count) {
+    std::string d = document(R"({"mesh": 0})", "0");
+    const std::string from = R"({"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3")";
+    d.replace(d.find(from), from.size(), R"({"componentType": 5126, "count": )" + std::to_string(count) + R"(, "type": "VEC3")");
+    return d;
+  };
+  const std::size_t most = cs::asset::kMaxZeroValues / 3;
+  const std::string at = load_error(zeros(most), "zeros-at");
+  EXPECT_EQ(at.find("has no bufferView"), std::string::npos) << at;
+  const std::string past = load_error(zeros(most + 1), "zeros-past");
+  EXPECT_NE(past.find("has no bufferView and 5592406 elements of 3 components, more than the limit of 16777216 values"), std::string::npos) << past;
+}
+

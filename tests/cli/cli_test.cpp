@@ -213,7 +213,29 @@ TEST(Cli, BadArgumentsPerCommand) {
       {"render " + m + " --out /tmp/x.png --instances 0", 2, "--instances: Value 0 not in range 1 to 4096"},
       {"render /nonexistent.glb --out /tmp/x.png", 2, "no such file"},
       {"gen-assets --bogus", 2, "The following argument was not expected: --bogus"},
+      // The smaller items of issue 22: none is silently taken for something else.
+      {"inspect " + m + " " + m, 2, "The following argument was not expected"},
+      {"run --instances ' 2'", 2, "--instances: ' 2' is not a whole number (digits only)"},
+      {"run --instances +2", 2, "'+2' is not a whole number"},
+      {"run --frames 0x2", 2, "'0x2' is not a whole number"},
+      {"bake " + m + " --out /tmp/x --instances ' 2'", 2, "is not a whole number"},
+      {"bake " + m + " --out /tmp/x --clip ''", 2, "--clip '': give a value, or leave the option out for its default"},
+      {"render " + m + " --out /tmp/x.png --clip ''", 2, "--clip '': give a value"},
+      {"render " + m + " --out /tmp/x.png --device 99", 2, "99"},
+      {"render " + m + " --out /tmp/x.png --against bogus", 2, "--against is a method or 'kernel', not 'bogus'"},
+      {"run --memory-cap 0", 2, "--memory-cap '0': a size in bytes"},
   });
+  const auto r = cs::test::run("run --instances 2 --frames 1 --method lbs", "CROWDSKIN_FAIL_ALLOC_ABOVE=abc");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("CROWDSKIN_FAIL_ALLOC_ABOVE='abc': a byte count (digits only), or unset"), std::string::npos) << r.out;
+}
+
+// A user without a usable HOME (a service account): PoCL cannot make its cache there and would find no
+// device; crowdskin gives it one under the temporary directory instead.
+TEST(Cli, NoUsableHomeStillFindsTheDevice) {
+  const auto r = cs::test::run("run --instances 2 --frames 1 --method lbs", "env -u XDG_CACHE_HOME -u POCL_CACHE_DIR HOME=/proc/crowdskin-no-home");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(r.out.find("no OpenCL device"), std::string::npos) << r.out;
 }
 
 // Every output that cannot be written exits 3, whichever command writes it, naming the file.

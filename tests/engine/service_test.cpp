@@ -121,23 +121,94 @@ TEST(Service, EveryMethodMatchesTheReference) {
   }
 }
 
-// A tiny memory cap forces many batches and still gives identical output.
-TEST(Service, TinyMemoryCapGivesManyBatchesAndTheSameOutput) {
+// memory_cap bounds every buffer of the Service together (not a batch): a cap just above what the
+// crowd needs is obeyed (memory_used), splits it into several batches (each batch's two palettes and
+// its output must fit the share of the cap), and gives the same output.
+TEST(Service, MemoryCapBoundsTheTotalAndStillGivesTheSameOutput) {
   CROWDSKIN_REQUIRE_OPENCL();
-  crowdskin::ServiceOptions big, small;
-  small.memory_cap = 4 << 20;  // 4 MiB for everything
-  crowdskin::Service a(big), b(small);
+  crowdskin::ServiceOptions big;
+  crowdskin::Service a(big);
   add_crowd(a, crowdskin::add_character(a, walker()), 70);
-  add_crowd(b, crowdskin::add_character(b, walker()), 70);
-  for (auto* s : {&a, &b}) {
-    s->set_time(1.1);
-    s->skin(crowdskin::Method::kLbs);
-    s->finish();
-  }
-  // Everything fits: one batch of whole tiles and the last 6 apart (the small-batch kernel's).
-  EXPECT_EQ(a.batch_sizes()[0], (std::vector<std::uint32_t>{64, 6}));
-  EXPECT_GE(b.batch_sizes()[0].size(), 4u);
+  a.set_time(1.1);
+  a.skin(crowdskin::Method::kLbs);
+  a.finish();
+  EXPECT_EQ(a.batch_sizes()[0], (std::vector<std::uint32_t>{64, 6}));  // one batch of whole tiles and the last 6 apart
+  EXPECT_LE(a.memory_used(), a.memory_limit());
+  crowdskin::ServiceOptions small;
+  small.memory_cap = a.memory_used() + a.memory_used() / 4;
+  crowdskin::Service b(small);
+  const int ch = crowdskin::add_character(b, walker());
+  add_crowd(b, ch, 70);
+  b.set_time(1.1);
+  b.skin(crowdskin::Method::kLbs);
+  b.finish();
+  EXPECT_EQ(b.memory_limit(), small.memory_cap);
+  EXPECT_LE(b.memory_used(), small.memory_cap);
+  EXPECT_GE(b.batch_sizes()[0].size(), 3u);
   EXPECT_EQ(frame(a, 70), frame(b, 70));
+  // instance_bytes says what each instance adds: 70 of them and the rest mesh are what is used.
+  EXPECT_NEAR(double(b.memory_used()), double(70 * b.instance_bytes(ch)), 0.15 * double(b.memory_used()));
+}
+
+// A crowd whose buffers cannot fit is refused at skin() with what it needs and what is allowed (the
+// 2.6 GB a 10 MB cap once let 20,000 walkers take); the Service stays usable with fewer instances.
+TEST(Service, ACrowdPastTheMemoryCapIsRefusedWithWhatItNeeds) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::ServiceOptions o;
+  o.memory_cap = 10 << 20;
+  crowdskin::Service svc(o);
+  const int ch = crowdskin::add_character(svc, walker());
+  add_crowd(svc, ch, 2000);
+  try {
+    svc.skin(crowdskin::Method::kDlb);
+    FAIL() << "a crowd of 2000 walkers fitted 10 MiB";
+  } catch (const crowdskin::MemoryLimitError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("2000 instances of 1 character need "), std::string::npos) << m;
+    EXPECT_NE(m.find("ServiceOptions::memory_cap allows 10.0 MiB"), std::string::npos) << m;
+    EXPECT_EQ(e.allowed, o.memory_cap);
+    EXPECT_GT(e.needed, 2000 * svc.instance_bytes(ch));
+  }
+  for (int id = 40; id < 2000; ++id) svc.remove_instance(id);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  EXPECT_LE(svc.memory_used(), o.memory_cap);
+  EXPECT_TRUE(std::isfinite(svc.vertices(39)[0]));
+}
+
+// A pose that would carry vertices past skin::kMaxReach (float overflows in the kernels: DLB gives
+// Inf and NaN) is refused at skin(), naming the instance, the time, the joint and its vertex; the same
+// instance 1e29 away (just inside the limit) is skinned finite; an engine-fed scale past kMaxScale
+// is refused too.
+TEST(Service, PosesBeyondFloatRangeAreRefusedNotSkinnedIntoInfOrNaN) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::Service svc;
+  const int ch = crowdskin::add_character(svc, walker());
+  add_crowd(svc, ch, 20);
+  svc.set_root(13, crowdskin::Mat4::translation(3e37, 0, 0));
+  for (crowdskin::Method m : {crowdskin::Method::kDlb, crowdskin::Method::kLbs}) {
+    try {
+      svc.skin(m);
+      FAIL() << crowdskin::to_string(m) << ": skinned at 3e37";
+    } catch (const std::range_error& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("skin: instance 13 at time 0 s: joint '"), std::string::npos) << msg;
+      EXPECT_NE(msg.find("would carry vertex "), std::string::npos) << msg;
+    }
+  }
+  svc.set_root(13, crowdskin::Mat4::translation(1e29, 0, 0));
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
+  const float* v = svc.vertices(13);
+  for (std::size_t k = 0; k < std::size_t(svc.vertex_count(ch)) * svc.stream_floats(); ++k) ASSERT_TRUE(std::isfinite(v[k])) << k;
+  EXPECT_GT(v[0], 9e28f);
+  std::vector<float> pose(16 * svc.joint_count(ch), 0.f);
+  for (std::size_t j = 0; j < svc.joint_count(ch); ++j) pose[16 * j] = pose[16 * j + 5] = pose[16 * j + 10] = 1e16f, pose[16 * j + 15] = 1.f;
+  svc.set_pose_matrices(2, pose.data(), svc.joint_count(ch));
+  EXPECT_THROW(svc.skin(crowdskin::Method::kDlb), std::range_error);
+  svc.clear_pose(2);
+  svc.skin(crowdskin::Method::kDlb);
+  svc.finish();
 }
 
 // An allocation failure (injected above 2 MiB) halves the batch and retries.

@@ -3,10 +3,13 @@
 
 #include <array>
 #include <cstdio>
+#include <sstream>
 #include <string>
 #include <cstdlib>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <vector>
 
 namespace cs::test {
 
@@ -39,6 +42,35 @@ inline Run run(const std::string& args, const std::string& env = "", const std::
     std::remove(err_path);
   }
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out + err, out};
+}
+
+// Runs the crowdskin command (arguments split at spaces, no shell; its output goes to /dev/null) and
+// returns its exit code and its peak resident memory (bytes), from wait4's rusage of that process.
+struct Measured {
+  int code;
+  std::size_t peak_rss;
+};
+inline Measured run_measured(const std::string& args) {
+  std::vector<std::string> words{CROWDSKIN_BINARY};
+  std::istringstream in(args);
+  for (std::string w; in >> w;) words.push_back(w);
+  std::fflush(nullptr);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (auto& w : words) argv.push_back(w.data());
+    argv.push_back(nullptr);
+    if (FILE* null = std::fopen("/dev/null", "w")) {
+      dup2(fileno(null), 1);
+      dup2(fileno(null), 2);
+    }
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  rusage ru{};
+  if (pid < 0 || wait4(pid, &status, 0, &ru) != pid) return {-1, 0};
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, std::size_t(ru.ru_maxrss) * 1024};
 }
 
 }  // namespace cs::test

@@ -16,6 +16,14 @@ inline std::string read_file(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(f), {});
 }
 
+// A file of float32 values (empty when it cannot be read).
+inline std::vector<float> read_floats(const std::string& path) {
+  const std::string bytes = read_file(path);
+  std::vector<float> v(bytes.size() / sizeof(float));
+  std::copy(bytes.data(), bytes.data() + v.size() * sizeof(float), reinterpret_cast<char*>(v.data()));
+  return v;
+}
+
 // The frame_* files of a bake directory, sorted.
 inline std::vector<std::string> frame_files(const std::string& dir) {
   std::vector<std::string> v;
