@@ -390,9 +390,7 @@ struct Service::Impl {
   // kMaxScale, or is not finite), -1 if none: a check of O(joints) per instance, beside the pose.
   static int beyond_reach(const Character& c, const cs::skin::InstancePalette& p) {
     for (std::size_t j = 0; j < c.radius.size(); ++j) {
-      if (c.radius[j] < 0) continue;
-      const auto r = cs::skin::joint_reach(p, j, c.radius[j]);
-      if (!(r.distance <= cs::skin::kMaxReach) || !(r.scale <= cs::skin::kMaxScale)) return int(j);
+      if (c.radius[j] >= 0 && !cs::skin::within_reach(p, j, c.radius[j])) return int(j);
     }
     return -1;
   }

@@ -39,6 +39,38 @@ Reach joint_reach(const InstancePalette& p, std::size_t j, double r) {
   return {distance, f};
 }
 
+bool within_reach(const InstancePalette& p, std::size_t j, double r) {
+  // Sufficient: the linear part carries r at most half the reach, the scale phase's offset and the
+  // rigid translation a quarter each (Frobenius norms, squared).
+  constexpr double half = kMaxReach / 2, quarter = kMaxReach / 4;
+  const double lin = std::min(kMaxScale, half / std::max(r, 1.0));
+  double f2 = 3, o2 = 0, t2 = 0;
+  auto matrix = [&](const glm::dmat4& m) {
+    f2 = 0;
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 3; ++k) f2 += m[c][k] * m[c][k];
+    o2 = m[3][0] * m[3][0] + m[3][1] * m[3][1] + m[3][2] * m[3][2];
+  };
+  if (p.dqs.empty()) {
+    matrix(p.matrices.at(j));
+  } else {
+    const auto& q = p.dqs.at(j);
+    const double rr = q.real.x * q.real.x + q.real.y * q.real.y + q.real.z * q.real.z + q.real.w * q.real.w;
+    const double dd = q.dual.x * q.dual.x + q.dual.y * q.dual.y + q.dual.z * q.dual.z + q.dual.w * q.dual.w;
+    t2 = 4 * dd / rr;  // |t|^2 of a unit dual quaternion
+    if (p.path == ScalePath::kShared) f2 = 3 * p.shared * p.shared;
+    if (p.path == ScalePath::kUniform) {
+      const glm::dvec4& u = p.uniform.at(j);
+      f2 = 3 * u.x * u.x;
+      o2 = u.y * u.y + u.z * u.z + u.w * u.w;
+    }
+    if (p.path == ScalePath::kGeneral) matrix(p.matrices.at(j));
+  }
+  if (f2 <= lin * lin && o2 <= quarter * quarter && t2 <= quarter * quarter) return true;
+  const Reach e = joint_reach(p, j, r);  // near the limits (or not finite): the bound itself
+  return e.distance <= kMaxReach && e.scale <= kMaxScale;
+}
+
 ScalePath batch_path(Method method, std::span<const InstancePalette> instances) {
   ScalePath p = ScalePath::kRigid;
   for (const auto& x : instances) p = std::max(p, x.path);

@@ -41,6 +41,9 @@ struct Reach {
 Reach joint_reach(const InstancePalette& p, std::size_t j, double r);
 constexpr double kMaxReach = 1e30;  // float ends at 3.4e38; the blends and normalisations keep a margin
 constexpr double kMaxScale = 1e15;  // squared by the normals' cofactors: 1e30
+// joint_reach(p, j, r) within kMaxReach and kMaxScale (false for NaN): a test of squares without a
+// square root that settles every ordinary pose, joint_reach itself only near the limits.
+bool within_reach(const InstancePalette& p, std::size_t j, double r);
 
 // The path a batch of palettes takes: the most general of its instances' (kernel_path of it).
 ScalePath batch_path(Method method, std::span<const InstancePalette> instances);
