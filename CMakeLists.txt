@@ -207,7 +207,10 @@ if(CROWDSKIN_BUILD_TESTS)
   enable_testing()
   file(GLOB_RECURSE CROWDSKIN_TEST_SOURCES CONFIGURE_DEPENDS tests/*_test.cpp)
   add_executable(crowdskin_tests ${CROWDSKIN_TEST_SOURCES})
-  target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS})
+  # -O1 for the tests themselves (the code they test keeps its build type's flags): gcc takes
+  # superlinear time on their long test bodies at -O2/-O3, worst under ASan (bake_formats_test.cpp:
+  # 184 s at -O2 -g with ASan, 66 s at -O1; 32 s at -O3, 18 s at -O1 without).
+  target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS} -O1)
   target_compile_definitions(crowdskin_tests PRIVATE
     CROWDSKIN_BINARY="$<TARGET_FILE:crowdskin>"
     CROWDSKIN_KERNEL_AB_BINARY="$<TARGET_FILE:crowdskin_kernel_ab>"
@@ -217,9 +220,12 @@ if(CROWDSKIN_BUILD_TESTS)
   add_dependencies(crowdskin_tests crowdskin crowdskin_kernel_ab)
   include(GoogleTest)
   gtest_discover_tests(crowdskin_tests DISCOVERY_TIMEOUT 60)
-  # The kernels' code paths for the machines the suite does not run on (AVX-512, AVX2, x86-64, PTX).
-  add_test(NAME KernelTargets.CompileForAvx512Avx2X86AndPtx COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/kernel_targets.sh)
-  set_tests_properties(KernelTargets.CompileForAvx512Avx2X86AndPtx PROPERTIES SKIP_RETURN_CODE 77)
+  # The kernels' code paths for the machines the suite does not run on (AVX-512, AVX2, x86-64, PTX):
+  # OpenCL C compiled by clang, no host code, so not again under the sanitizers.
+  if(NOT CROWDSKIN_SANITIZE)
+    add_test(NAME KernelTargets.CompileForAvx512Avx2X86AndPtx COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/kernel_targets.sh)
+    set_tests_properties(KernelTargets.CompileForAvx512Avx2X86AndPtx PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
   # The public header compiles alone, with the compiler's own settings and include/ only.
   add_test(NAME PublicHeaders.CompileAloneAsCxx17
     COMMAND ${CMAKE_CXX_COMPILER} -std=c++17 -Wall -Wextra -Wpedantic -Werror -fsyntax-only -I${CMAKE_CURRENT_SOURCE_DIR}/include

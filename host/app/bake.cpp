@@ -376,7 +376,7 @@ BakeResult bake(const BakeOptions& opt) {
   auto svc = std::make_unique<crowdskin::Service>(so);
   int ch = crowdskin::add_character(*svc, c);
   svc->set_method(ch, opt.method);
-  std::uint32_t group = group_size(*svc, ch, n_inst, false);
+  std::uint32_t group = group_size(*svc, ch, n_inst, !so.keep_previous);  // with keep_previous, 0 when 16 do not fit (retried without)
   if (group < n_inst && so.keep_previous) {  // streamed: one output set is enough
     so.keep_previous = false;
     svc = std::make_unique<crowdskin::Service>(so);

@@ -93,6 +93,11 @@ TEST(MemoryCap, BakesInGroupsEqualResidentBakes) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("a glb frame holds the whole crowd, and 70 instances need "), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("bake raw, usd or vat, which write such crowds in groups"), std::string::npos) << r.out;
+  for (const char* format : {"raw", "vat"}) {  // a cap that does not hold 16 instances: refused, not one at a time
+    r = run(std::string("bake --memory-cap 1M --format ") + format + " --instances 70 --frames 0:1 -q " + model + " --out " + dir + "/tiny-" + format);
+    EXPECT_EQ(r.code, 2) << format << ": " << r.out;
+    EXPECT_NE(r.out.find("the memory limit 1.00 MiB does not hold 16 instances of the character"), std::string::npos) << r.out;
+  }
   fs::remove_all(dir);
 }
 
