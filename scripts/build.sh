@@ -8,7 +8,9 @@ dir=build
 args=(-DCMAKE_BUILD_TYPE=Release)
 if [ "${1:-}" = "--sanitize" ]; then
   dir=build-asan
-  args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DCROWDSKIN_SANITIZE=ON -DCROWDSKIN_BUILD_BENCH=OFF)
+  # -O1 -g1 (line tables): gcc takes about half the time of -O2 -g on this code under ASan, and the
+  # reports keep their file:line stacks.
+  args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" -DCROWDSKIN_SANITIZE=ON -DCROWDSKIN_BUILD_BENCH=OFF)
 fi
 cmake -S . -B "$dir" "${args[@]}" >/dev/null
 cmake --build "$dir" -j"$(nproc)"

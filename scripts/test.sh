@@ -13,4 +13,10 @@ if [ "${1:-}" = "--sanitize" ]; then
   export LSAN_OPTIONS=suppressions=$PWD/scripts/lsan.supp:print_suppressions=0
 fi
 cd "$dir"
-ctest --output-on-failure -j"$(nproc)"
+exclude=()
+if [ "${1:-}" = "--sanitize" ]; then
+  # The longest checks of the OpenCL kernels' results (minutes of PoCL-compiled kernel code, whose
+  # host side the other tests run as well): in the plain pass only, so that CI stays under 30 minutes.
+  exclude=(-E '^(Validate\.EveryVertexFormatOnTheBundledCharacters|Validate\.BundledCharacters|Kernels\.EveryMethodMatchesTheReference|Kernels\.EightLanesPerWorkItemMatchSixteen|ValidateCommand\.TheTruthCheckFailsAWrongTreatmentOfScale)$')
+fi
+ctest --output-on-failure -j"$(nproc)" "${exclude[@]}"
