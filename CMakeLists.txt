@@ -208,8 +208,7 @@ if(CROWDSKIN_BUILD_TESTS)
   file(GLOB_RECURSE CROWDSKIN_TEST_SOURCES CONFIGURE_DEPENDS tests/*_test.cpp)
   add_executable(crowdskin_tests ${CROWDSKIN_TEST_SOURCES})
   # -O1 for the tests themselves (the code they test keeps its build type's flags): gcc takes
-  # superlinear time on their long test bodies at -O2/-O3, worst under ASan (bake_formats_test.cpp:
-  # 184 s at -O2 -g with ASan, 66 s at -O1; 32 s at -O3, 18 s at -O1 without).
+  # superlinear time on their long test bodies at -O2/-O3, worst under ASan (docs/PERFORMANCE.md).
   target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS} -O1)
   target_compile_definitions(crowdskin_tests PRIVATE
     CROWDSKIN_BINARY="$<TARGET_FILE:crowdskin>"

@@ -88,7 +88,6 @@ class GroupedCrowd {
   // they repeat the group's last instance.
   GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare = true);
   std::uint32_t groups() const { return std::uint32_t((specs_.size() + size_ - 1) / size_); }
-  std::uint32_t size() const { return size_; }
   // Group g in the Service: returns its first crowd index; count() instances from there.
   std::uint32_t assign(std::uint32_t g);
   std::uint32_t count(std::uint32_t g) const { return std::min<std::uint32_t>(size_, std::uint32_t(specs_.size()) - g * size_); }

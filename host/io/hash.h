@@ -1,5 +1,5 @@
 // Checksums of output files: XXH3-64 (xxHash), fast enough to hash every frame a bake writes and to
-// re-verify every frame a resume keeps (tens of GB/s from memory; reading the file is the cost).
+// re-verify every frame a resume keeps (rates in docs/PERFORMANCE.md).
 #pragma once
 
 #include <cstddef>
