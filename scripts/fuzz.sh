@@ -30,10 +30,7 @@ cp assets/*.glb "$corpus"/
 cd build-fuzz
 echo "fuzzing the glTF loader for ${seconds} s (corpus $(ls corpus | wc -l) files)"
 set +e
-# -malloc_limit_mb above the RSS limit: one open finding (a 437-byte glb whose buffer claims ~3 GB of
-# byteLength makes the loader's tinygltf allocate it, before our checks; see the issue 22 note) would
-# otherwise stop every run; the limits still stop anything larger.
-ASAN_OPTIONS=detect_leaks=1 ./crowdskin_fuzz_gltf -max_total_time="$seconds" -max_len=65536 -rss_limit_mb=8192 -malloc_limit_mb=8192 -timeout=20 \
+ASAN_OPTIONS=detect_leaks=1 ./crowdskin_fuzz_gltf -max_total_time="$seconds" -max_len=65536 -rss_limit_mb=2048 -timeout=20 \
   -print_final_stats=1 "$@" corpus > fuzz.log 2>&1
 rc=$?
 set -e

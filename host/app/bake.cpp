@@ -182,7 +182,7 @@ void export_usd(const std::string& python, const fs::path& manifest, bool root, 
 // Written by every shard, each through its own temporary name; the same bytes every time.
 json write_shared(const asset::Character& c, const asset::Look& look, const fs::path& dir, const std::string& tmp_suffix) {
   std::vector<unsigned char> bin(c.indices.size() * 4 + c.mesh.uvs.size() * 8);
-  std::memcpy(bin.data(), c.indices.data(), c.indices.size() * 4);
+  if (!c.indices.empty()) std::memcpy(bin.data(), c.indices.data(), c.indices.size() * 4);  // a synthetic model has none: memcpy of null is UB
   for (std::size_t v = 0; v < c.mesh.uvs.size(); ++v) std::memcpy(bin.data() + c.indices.size() * 4 + v * 8, &c.mesh.uvs[v], 8);
   io::write_file(dir / "topology.bin", bin.data(), bin.size(), tmp_suffix);
   json topo = {{"file", "topology.bin"},

@@ -890,14 +890,19 @@ void check_json_depth(const std::string& path, const char* p, std::size_t n) {
   }
 }
 
-// The JSON text of a .gltf file, or of a .glb's first chunk ("" when the header is malformed: tinygltf says why).
-std::string json_text(std::ifstream& f, bool glb) {
+// The JSON text of a .gltf file, or of a .glb's first chunk ("" when the header is malformed: tinygltf
+// says why). A chunk length past the end of the file is an error here, before anything is allocated
+// for it (a 437-byte file may claim a 3 GB chunk).
+std::string json_text(const std::string& path, std::ifstream& f, bool glb, std::uintmax_t file_size) {
   f.seekg(0);
   if (!glb) return std::string(std::istreambuf_iterator<char>(f), {});
   unsigned char h[20] = {};
   f.read(reinterpret_cast<char*>(h), 20);
   if (f.gcount() != 20 || std::memcmp(h + 16, "JSON", 4) != 0) return "";
   const std::uint32_t len = std::uint32_t(h[12]) | std::uint32_t(h[13]) << 8 | std::uint32_t(h[14]) << 16 | std::uint32_t(h[15]) << 24;
+  if (std::uintmax_t(len) > file_size - 20)
+    throw LoadError(path + ": not a valid glTF 2.0 file (.glb): its JSON chunk claims " + std::to_string(len) + " bytes, but the file has " +
+                    std::to_string(file_size - 20) + " after the chunk header");
   std::string text(len, '\0');
   f.read(text.data(), std::streamsize(len));
   text.resize(std::size_t(f.gcount()));
@@ -919,7 +924,8 @@ std::string read_gltf_document(const std::string& path, tinygltf::Model& model, 
   probe.read(magic, 4);
   const bool glb = probe.gcount() == 4 && std::memcmp(magic, "glTF", 4) == 0;
   probe.clear();
-  const std::string text = json_text(probe, glb);
+  const std::uintmax_t file_size = std::filesystem::file_size(path, ec);  // uintmax_t(-1) on error: no bound
+  const std::string text = json_text(path, probe, glb, file_size);
   check_json_depth(path, text.data(), text.size());
   probe.close();
   tg::TinyGLTF loader;

@@ -51,21 +51,19 @@ TEST(MemoryCap, SizesParseAsPeopleWriteThem) {
 // memory stays under twice the cap above what the same bake of 16 instances takes (the OpenCL
 // runtime, its compiler and the model).
 TEST(MemoryCap, AHundredThousandInstancesBakeUnder256MiB) {
-  // Under ASan the measured child exited 1 before baking (CI of 4e76fa8; its stderr is not kept) and
-  // RSS means nothing there; grouped bakes run under ASan in BakesInGroupsEqualResidentBakes.
-  if (kSanitized) GTEST_SKIP() << "peak RSS is meaningless under ASan (shadow memory, quarantine)";
   CROWDSKIN_REQUIRE_OPENCL();
   const auto dir = cs::test::temp_dir("cap-100k");
   const std::string common = " --frames 0:1 --memory-cap 256M -q synthetic:200,20,4 --out ";
   const auto base = cs::test::run_measured("bake --instances 16" + common + dir + "/small");
-  ASSERT_EQ(base.code, 0);
+  ASSERT_EQ(base.code, 0) << base.err;
   const auto big = cs::test::run_measured("bake --instances 100000" + common + dir + "/big");
-  ASSERT_EQ(big.code, 0);
+  ASSERT_EQ(big.code, 0) << big.err;
   EXPECT_EQ(fs::file_size(dir + "/big/frame_000000.bin"), 100000ull * 200 * 6 * 4);  // 458 MiB: more than the cap
   const auto m = manifest(dir + "/big");
   EXPECT_EQ(m.at("frames").at(0).at("bounds").size(), 100000u);
   std::printf("peak RSS: 16 instances %.0f MiB, 100000 instances %.0f MiB (cap 256 MiB)\n", base.peak_rss / 1048576.0, big.peak_rss / 1048576.0);
-  EXPECT_LT(big.peak_rss, base.peak_rss + 2 * (std::size_t(256) << 20));
+  // Under ASan (shadow memory, quarantine) the bake runs, and must run clean, but its RSS says nothing.
+  if (!kSanitized) EXPECT_LT(big.peak_rss, base.peak_rss + 2 * (std::size_t(256) << 20));
   fs::remove_all(dir);
 }
 

@@ -117,6 +117,12 @@ def main():
     far = struct.pack("<9f", 3e38, 0, 0, 1, 0, 0, 0, 1, 0)
     write("vertex_3e38.gltf", skinned(positions=far), bake={"code": 2, "message": "would carry vertex "})
 
+    # The fuzzer's finding: a small glb whose JSON chunk header claims ~3 GB (the loader allocated it
+    # before checking it against the file).
+    small = glb(document([{"mesh": 0}], [0]))
+    write("json_chunk_3GB.glb", None, load="its JSON chunk claims 3036676968 bytes, but the file has",
+          raw=small[:12] + struct.pack("<I", 0xB5000368) + small[16:])
+
     with open(os.path.join(out, "expected.json"), "w") as f:
         json.dump(expected, f, indent=1)
 

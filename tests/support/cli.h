@@ -44,16 +44,20 @@ inline Run run(const std::string& args, const std::string& env = "", const std::
   return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out + err, out};
 }
 
-// Runs the crowdskin command (arguments split at spaces, no shell; its output goes to /dev/null) and
-// returns its exit code and its peak resident memory (bytes), from wait4's rusage of that process.
+// Runs the crowdskin command (arguments split at spaces, no shell; its stdout goes to /dev/null, its
+// stderr to `err`) and returns its exit code and its peak resident memory (bytes), from wait4's rusage
+// of that process.
 struct Measured {
   int code;
   std::size_t peak_rss;
+  std::string err;  // what it said on stderr: why it failed, or a sanitizer's report
 };
 inline Measured run_measured(const std::string& args) {
   std::vector<std::string> words{CROWDSKIN_BINARY};
   std::istringstream in(args);
   for (std::string w; in >> w;) words.push_back(w);
+  char err_path[] = "/tmp/crowdskin-test-stderr-XXXXXX";
+  const int err_fd = mkstemp(err_path);
   std::fflush(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
@@ -62,15 +66,24 @@ inline Measured run_measured(const std::string& args) {
     argv.push_back(nullptr);
     if (FILE* null = std::fopen("/dev/null", "w")) {
       dup2(fileno(null), 1);
-      dup2(fileno(null), 2);
+      dup2(err_fd >= 0 ? err_fd : fileno(null), 2);
     }
     execv(argv[0], argv.data());
     _exit(127);
   }
   int status = 0;
   rusage ru{};
-  if (pid < 0 || wait4(pid, &status, 0, &ru) != pid) return {-1, 0};
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, std::size_t(ru.ru_maxrss) * 1024};
+  const bool waited = pid >= 0 && wait4(pid, &status, 0, &ru) == pid;
+  std::string err;
+  if (err_fd >= 0) {
+    std::array<char, 4096> buf{};
+    lseek(err_fd, 0, SEEK_SET);
+    for (ssize_t n; (n = read(err_fd, buf.data(), buf.size())) > 0;) err.append(buf.data(), std::size_t(n));
+    close(err_fd);
+    std::remove(err_path);
+  }
+  if (!waited) return {-1, 0, err};
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, std::size_t(ru.ru_maxrss) * 1024, err};
 }
 
 }  // namespace cs::test
