@@ -207,9 +207,13 @@ if(CROWDSKIN_BUILD_TESTS)
   enable_testing()
   file(GLOB_RECURSE CROWDSKIN_TEST_SOURCES CONFIGURE_DEPENDS tests/*_test.cpp)
   add_executable(crowdskin_tests ${CROWDSKIN_TEST_SOURCES})
-  # -O1 for the tests themselves (the code they test keeps its build type's flags): gcc takes
-  # superlinear time on their long test bodies at -O2/-O3, worst under ASan (docs/PERFORMANCE.md).
-  target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS} -O1)
+  # -O0 for the tests themselves (the code they test keeps its build type's flags): gcc takes
+  # superlinear time on their long test bodies when it optimises, worst under ASan, and the tests'
+  # own code does little work (docs/PERFORMANCE.md, "CI time").
+  target_compile_options(crowdskin_tests PRIVATE ${CROWDSKIN_WARNINGS} -O0)
+  # The headers most test files include, parsed once (docs/PERFORMANCE.md, "CI time").
+  target_precompile_headers(crowdskin_tests PRIVATE <gtest/gtest.h> <nlohmann/json.hpp> <glm/glm.hpp> <glm/gtc/matrix_transform.hpp>
+                            <filesystem> <fstream> <string> <vector> "${CMAKE_CURRENT_SOURCE_DIR}/tests/support/opencl.h")
   target_compile_definitions(crowdskin_tests PRIVATE
     CROWDSKIN_BINARY="$<TARGET_FILE:crowdskin>"
     CROWDSKIN_KERNEL_AB_BINARY="$<TARGET_FILE:crowdskin_kernel_ab>"

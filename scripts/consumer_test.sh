@@ -15,6 +15,9 @@ work="$build/consumer-$mode"
 rm -rf "$work"
 mkdir -p "$work"
 jobs=$(nproc)
+# The two modes that compile crowdskin again do it unoptimised (a Debug build without -g): they test how
+# an engine takes the library in, not its speed, and at -O3 they were two of CI's longest tests.
+quick=(-DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-O0)
 case "$mode" in
   install)
     prefix="$work/prefix"
@@ -41,7 +44,7 @@ case "$mode" in
     "$prefix/bin/crowdskin" inspect | head -3
     ;;
   subdirectory)
-    cmake -S "$src/tests/consumer" -B "$work/cmake" -DCROWDSKIN_SOURCE="$src" -DCMAKE_BUILD_TYPE=Release >"$work/configure.log"
+    cmake -S "$src/tests/consumer" -B "$work/cmake" -DCROWDSKIN_SOURCE="$src" "${quick[@]}" >"$work/configure.log"
     # crowdskin is not the top-level project: no tests, benchmarks or examples among its targets.
     if cmake --build "$work/cmake" --target help | grep -E "crowdskin_tests|crowdskin_bench|crowd_example"; then
       echo "FAIL: add_subdirectory brought in crowdskin's tests, benchmarks or examples"; exit 1
@@ -52,7 +55,7 @@ case "$mode" in
     ;;
   static)
     prefix="$work/prefix"
-    cmake -S "$src" -B "$work/lib" -DCMAKE_BUILD_TYPE=Release -DCROWDSKIN_SHARED=OFF -DCROWDSKIN_BUILD_TESTS=OFF -DCROWDSKIN_BUILD_BENCH=OFF \
+    cmake -S "$src" -B "$work/lib" "${quick[@]}" -DCROWDSKIN_SHARED=OFF -DCROWDSKIN_BUILD_TESTS=OFF -DCROWDSKIN_BUILD_BENCH=OFF \
       -DCROWDSKIN_BUILD_EXAMPLES=OFF -DCROWDSKIN_BUILD_CLI=OFF -DCMAKE_INSTALL_PREFIX="$prefix" >"$work/configure-lib.log"
     cmake --build "$work/lib" -j"$jobs" >"$work/build-lib.log"
     cmake --install "$work/lib" >"$work/install.log"

@@ -63,7 +63,9 @@ TEST(MemoryCap, AHundredThousandInstancesBakeUnder256MiB) {
   EXPECT_EQ(m.at("frames").at(0).at("bounds").size(), 100000u);
   std::printf("peak RSS: 16 instances %.0f MiB, 100000 instances %.0f MiB (cap 256 MiB)\n", base.peak_rss / 1048576.0, big.peak_rss / 1048576.0);
   // Under ASan (shadow memory, quarantine) the bake runs, and must run clean, but its RSS says nothing.
-  if (!kSanitized) EXPECT_LT(big.peak_rss, base.peak_rss + 2 * (std::size_t(256) << 20));
+  if (!kSanitized) {
+    EXPECT_LT(big.peak_rss, base.peak_rss + 2 * (std::size_t(256) << 20));
+  }
   fs::remove_all(dir);
 }
 

@@ -5,6 +5,7 @@
 #include "asset/gltf_export.h"
 #include "asset/gltf_import.h"
 
+#include "support/files.h"
 #include "support/shared_assets.h"
 
 #include <gtest/gtest.h>
@@ -21,10 +22,7 @@ using nlohmann::json;
 
 namespace {
 
-std::string read(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
+std::string read(const std::string& p) { return test::read_file(p); }
 void write(const std::string& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
 
 class Corrupt : public ::testing::Test {

@@ -7,6 +7,7 @@
 #include "ref/character_mesh.h"
 #include "ref/skin.h"
 
+#include "support/files.h"
 #include "support/shared_assets.h"
 #include "asset/bounds.h"
 
@@ -170,11 +171,7 @@ TEST(GeneratedAssets, CommittedFilesMatchTheGeneratorAndValidate) {
     SCOPED_TRACE(g.file);
     const std::string fresh = dir + "/" + g.file;
     asset::save_gltf(g.make(), fresh);
-    auto bytes = [](const std::string& p) {
-      std::ifstream f(p, std::ios::binary);
-      return std::string(std::istreambuf_iterator<char>(f), {});
-    };
-    EXPECT_EQ(bytes(fresh), bytes(asset::assets_dir() + "/" + g.file)) << "run `crowdskin gen-assets` and commit assets/";
+    EXPECT_EQ(test::read_file(fresh), test::read_file(asset::assets_dir() + "/" + g.file)) << "run `crowdskin gen-assets` and commit assets/";
     const auto c = asset::load_gltf(fresh);
     EXPECT_TRUE(c.warnings.empty()) << c.warnings.front();
     skin_everything(c, g.file);

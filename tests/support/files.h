@@ -2,6 +2,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -10,17 +11,23 @@
 
 namespace cs::test {
 
-// A whole file's bytes ("" when it cannot be read).
+// A whole file's bytes ("" when it cannot be read), in one read: the tests are built unoptimised,
+// where a character-at-a-time copy of a bake's frames takes seconds under ASan.
 inline std::string read_file(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
+  if (!f) return "";
+  std::string bytes(std::size_t(f.tellg()), '\0');
+  f.seekg(0);
+  f.read(bytes.data(), std::streamsize(bytes.size()));
+  bytes.resize(std::size_t(f.gcount()));
+  return bytes;
 }
 
 // A file of float32 values (empty when it cannot be read).
 inline std::vector<float> read_floats(const std::string& path) {
   const std::string bytes = read_file(path);
   std::vector<float> v(bytes.size() / sizeof(float));
-  std::copy(bytes.data(), bytes.data() + v.size() * sizeof(float), reinterpret_cast<char*>(v.data()));
+  if (!v.empty()) std::memcpy(v.data(), bytes.data(), v.size() * sizeof(float));
   return v;
 }
 

@@ -2,6 +2,7 @@
 // checks must catch.
 #pragma once
 
+#include "support/files.h"
 #include "support/shared_assets.h"
 
 #include <gtest/gtest.h>
@@ -19,8 +20,7 @@ inline std::string mutated_kernels(const std::string& name, const std::string& f
   const std::string dir = temp_dir("kernels-" + name);
   bool found = false;
   for (const auto& e : std::filesystem::directory_iterator(std::string(CROWDSKIN_SOURCE_DIR) + "/kernels")) {
-    std::ifstream in(e.path());
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string text = read_file(e.path().string());
     if (e.path().filename() == file) {
       const auto at = text.find(from);
       if (at != std::string::npos) {
