@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <fstream>
 #include <string>
 
@@ -159,3 +160,31 @@ TEST(Limits, AnAccessorWithoutDataAtTheLimitAndOnePastIsAnError) {
   EXPECT_NE(past.find("has no bufferView and 5592406 elements of 3 components, more than the limit of 16777216 values"), std::string::npos) << past;
 }
 
+
+// A .glb's JSON chunk: one that ends where the file ends loads; one byte longer than the file is an
+// error before anything is allocated for it (a fuzzed 437-byte file claimed 3 GB).
+TEST(Limits, AGlbJsonChunkThatEndsAtTheFileLoadsAndOnePastIsAnError) {
+  std::string json = document(R"({"mesh": 0})", "0");
+  json.append((4 - json.size() % 4) % 4, ' ');
+  auto glb = [&](std::uint32_t chunk_length) {
+    const std::uint32_t header[5] = {0x46546C67u /* glTF */, 2u, std::uint32_t(20 + json.size()), chunk_length, 0x4E4F534Au /* JSON */};
+    std::string bytes(reinterpret_cast<const char*>(header), sizeof header);
+    return bytes + json;
+  };
+  auto load = [](const std::string& bytes, const std::string& name) {
+    const std::string path = cs::test::temp_dir("limits") + "/" + name + ".glb";
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+      cs::asset::load_gltf(path);
+    } catch (const cs::asset::LoadError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(loaded)");
+  };
+  EXPECT_EQ(load(glb(std::uint32_t(json.size())), "chunk-at"), "(loaded)");
+  const std::string past = load(glb(std::uint32_t(json.size() + 1)), "chunk-past");
+  EXPECT_NE(past.find("chunk-past.glb: not a valid glTF 2.0 file (.glb): its JSON chunk claims " + std::to_string(json.size() + 1) +
+                      " bytes, but the file has " + std::to_string(json.size()) + " after the chunk header"),
+            std::string::npos)
+      << past;
+}
