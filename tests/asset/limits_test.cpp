@@ -43,9 +43,10 @@ std::string chain(std::size_t n) {
   return nodes;
 }
 
-std::string load_error(const std::string& text, const std::string& name) {
-  const std::string path = cs::test::temp_dir("limits") + "/" + name + ".gltf";
-  std::ofstream(path) << text;
+// Loads `bytes` as a file named `name` + `ext`: the loader's error, or "(loaded)".
+std::string load_error(const std::string& bytes, const std::string& name, const std::string& ext = ".gltf") {
+  const std::string path = cs::test::temp_dir("limits") + "/" + name + ext;
+  std::ofstream(path, std::ios::binary) << bytes;
   try {
     cs::asset::load_gltf(path);
   } catch (const cs::asset::LoadError& e) {
@@ -160,7 +161,6 @@ TEST(Limits, AnAccessorWithoutDataAtTheLimitAndOnePastIsAnError) {
   EXPECT_NE(past.find("has no bufferView and 5592406 elements of 3 components, more than the limit of 16777216 values"), std::string::npos) << past;
 }
 
-
 // A .glb's JSON chunk: one that ends where the file ends loads; one byte longer than the file is an
 // error before anything is allocated for it (a fuzzed 437-byte file claimed 3 GB).
 TEST(Limits, AGlbJsonChunkThatEndsAtTheFileLoadsAndOnePastIsAnError) {
@@ -171,18 +171,8 @@ TEST(Limits, AGlbJsonChunkThatEndsAtTheFileLoadsAndOnePastIsAnError) {
     std::string bytes(reinterpret_cast<const char*>(header), sizeof header);
     return bytes + json;
   };
-  auto load = [](const std::string& bytes, const std::string& name) {
-    const std::string path = cs::test::temp_dir("limits") + "/" + name + ".glb";
-    std::ofstream(path, std::ios::binary) << bytes;
-    try {
-      cs::asset::load_gltf(path);
-    } catch (const cs::asset::LoadError& e) {
-      return std::string(e.what());
-    }
-    return std::string("(loaded)");
-  };
-  EXPECT_EQ(load(glb(std::uint32_t(json.size())), "chunk-at"), "(loaded)");
-  const std::string past = load(glb(std::uint32_t(json.size() + 1)), "chunk-past");
+  EXPECT_EQ(load_error(glb(std::uint32_t(json.size())), "chunk-at", ".glb"), "(loaded)");
+  const std::string past = load_error(glb(std::uint32_t(json.size() + 1)), "chunk-past", ".glb");
   EXPECT_NE(past.find("chunk-past.glb: not a valid glTF 2.0 file (.glb): its JSON chunk claims " + std::to_string(json.size() + 1) +
                       " bytes, but the file has " + std::to_string(json.size()) + " after the chunk header"),
             std::string::npos)
