@@ -64,12 +64,14 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   ${CROWDSKIN_EMBEDDED}
   # io: output files and JSON
   host/io/write.cpp
+  host/io/claim.cpp
   host/io/bytes.cpp
   host/io/json.cpp
   # asset: characters, clips, glTF in and out, the generated characters
   host/asset/character.cpp
   host/asset/clip.cpp
   host/asset/gltf_import.cpp
+  host/asset/file_access.cpp
   host/asset/gltf_export.cpp
   host/asset/generate.cpp
   host/asset/scaled_rigs.cpp

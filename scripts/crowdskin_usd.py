@@ -40,6 +40,27 @@ class Bad(Exception):
     pass
 
 
+def member(d, rel, what):
+    """The path of a file that the manifest or a layer listing names: a plain relative name that stays
+    inside the bake's directory d after every symlink is followed (SECURITY.md), else Bad."""
+    root = os.path.realpath(d)
+    if not isinstance(rel, str) or not rel or os.path.isabs(rel) or "\\" in rel or ".." in rel.split("/"):
+        raise Bad(f"{what} {rel!r} is not a file name inside the bake's directory")
+    path = os.path.realpath(os.path.join(root, rel))
+    if os.path.commonpath([path, root]) != root:
+        raise Bad(f"{what} {rel!r} resolves to {path}, outside the bake's directory {root}")
+    return path
+
+
+def disk_full(d):
+    """Whether the file system of d has no room left (USD's own errors do not carry errno)."""
+    try:
+        st = os.statvfs(d)
+        return st.f_bavail * st.f_frsize < (1 << 20)
+    except OSError:
+        return False
+
+
 def instance_path(i):
     return f"{CROWD}/instance_{i:05d}"
 
@@ -58,7 +79,7 @@ def frame_array(d, m, fr):
     if m["vertex_format"] != "f32":
         raise Bad(f"{fr['file']}: vertex format {m['vertex_format']}; USD export needs f32")
     n_inst, nv, s = len(m["instances"]), m["vertex_count"], m["vertex_bytes"] // 4
-    a = np.fromfile(os.path.join(d, fr["file"]), dtype="<f4")
+    a = np.fromfile(member(d, fr["file"], f"frame {fr.get('index')}"), dtype="<f4")
     if a.size != n_inst * nv * s:
         raise Bad(f"{fr['file']}: {a.size * 4} bytes, the manifest says {n_inst * nv * s * 4}")
     return a.reshape(n_inst, nv, s)
@@ -126,7 +147,7 @@ def ensure_layers(d, m, manifest_path, progress_mode):
         if name.endswith(".layers.json"):
             with open(os.path.join(usd_dir, name)) as f:
                 for entry in json.load(f):
-                    if os.path.isfile(os.path.join(d, entry["file"])):
+                    if os.path.isfile(member(d, entry["file"], f"usd/{name}: layer")):
                         for fi in entry["frames"]:
                             covered[fi] = entry["file"]
     frames = sorted(m["frames"], key=lambda fr: fr["index"])
@@ -135,7 +156,7 @@ def ensure_layers(d, m, manifest_path, progress_mode):
     listing = []
     if os.path.isfile(listing_path):
         with open(listing_path) as f:
-            listing = [e for e in json.load(f) if os.path.isfile(os.path.join(d, e["file"]))]
+            listing = [e for e in json.load(f) if os.path.isfile(member(d, e["file"], f"{listing_path}: layer"))]
     frame_bytes = len(m["instances"]) * m["vertex_count"] * 28  # points, normals as Vec3f + extents
     per_layer = max(1, LAYER_BYTES // max(frame_bytes, 1))
     progress = Progress(progress_mode, len(todo))
@@ -177,6 +198,7 @@ def define_materials(stage, d, m):
             reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
             tex = UsdShade.Shader.Define(stage, path + "/BaseColor")
             tex.CreateIdAttr("UsdUVTexture")
+            member(d, mat["base_color_texture"], f"material {k}'s base_color_texture")
             tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + mat["base_color_texture"]))
             tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
             tex.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(*bc))
@@ -224,7 +246,7 @@ def write_root(d, m, covered):
     clips.SetClipManifestAssetPath(Sdf.AssetPath("./" + manifest_rel))
 
     topo = m["topology"]
-    raw = np.fromfile(os.path.join(d, topo["file"]), dtype=np.uint8)
+    raw = np.fromfile(member(d, topo["file"], "topology"), dtype=np.uint8)
     idx = raw[topo["indices"]["offset"] : topo["indices"]["offset"] + 4 * topo["indices"]["count"]].view("<u4")
     uv = None
     if topo.get("uvs"):
@@ -279,7 +301,8 @@ def main():
         return 3
     except Exception as e:  # USD's own errors (Tf.ErrorException) and anything unforeseen: named, not a traceback
         print(f"crowdskin_usd: {a.manifest}: {type(e).__name__}: {e}", file=sys.stderr)
-        return 1
+        full = "No space left" in str(e) or disk_full(os.path.dirname(os.path.abspath(a.manifest)))
+        return 3 if full else 1  # a full disk is the bake's exit code 3, however USD reports it
     return 0
 
 

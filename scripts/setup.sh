@@ -6,7 +6,7 @@ packages=(build-essential cmake pkg-config
   pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
   libglm-dev libtinygltf-dev nlohmann-json3-dev libstb-dev libssl-dev libcli11-dev
   libgtest-dev libbenchmark-dev
-  libopenexr-dev libpng-dev libxxhash-dev openmpi-bin)
+  libopenexr-dev libpng-dev libxxhash-dev openmpi-bin strace)
 sudo=""
 [ "$(id -u)" -eq 0 ] || sudo="sudo"
 missing=()

@@ -2,6 +2,7 @@
 
 #include "app/placement.h"
 #include "app/run.h"
+#include "app/options.h"
 #include "app/vat.h"
 #include "anim/crowd.h"
 #include "asset/bounds.h"
@@ -10,6 +11,7 @@
 #include "asset/look.h"
 #include "engine/service.h"
 #include "io/bytes.h"
+#include "io/claim.h"
 #include "io/hash.h"
 #include "io/json.h"
 #include "io/write.h"
@@ -88,7 +90,7 @@ std::string usd_exporter_path() {
 namespace {
 
 // The keys two manifests of the same bake agree on (a resume and a merge check them).
-const char* const kIdentity[] = {"format", "schema_version", "model_sha256", "method", "fps", "time", "clip", "instances",
+const char* const kIdentity[] = {"format", "schema_version", "model_sha256", "model_files", "method", "fps", "time", "clip", "instances",
                                  "vertex_count", "frame_range", "vertex_format"};
 
 std::string manifest_name(std::uint32_t i, std::uint32_t n) {
@@ -101,13 +103,78 @@ std::string frame_file(std::int64_t f, const char* ext) {
   return name;
 }
 
+std::string vat_page_file(const char* stream, std::int64_t first, const char* ext) {
+  char name[80];
+  std::snprintf(name, sizeof name, "vat_%s_%06lld.%s", stream, static_cast<long long>(first), ext);
+  return name;
+}
+
+// Every file name and value a manifest gives that a resume, a merge or the USD exporter uses: the
+// names are exactly those a bake makes (frame_<index>, the page files of its index, topology.bin,
+// textures/image_<k>.<ext>, vat_mesh.glb), so a manifest can point at nothing outside its directory
+// nor at another frame's file; the numbers and strings have their types. Throws a json exception
+// (read_manifest names the manifest).
+void check_manifest(const json& m) {
+  auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+  auto whole = [&](const json& v, const std::string& what) {
+    if (!v.is_number_integer()) fail(what + " is not a whole number");
+    return v.get<std::int64_t>();
+  };
+  auto file = [&](const json& e, const std::string& expect, const std::string& what) {
+    if (!e.is_object() || !e.at("file").is_string() || e.at("file").get<std::string>() != expect)
+      fail(what + " names " + (e.is_object() && e.contains("file") ? e["file"].dump() : std::string("no file")) + ", not " + expect);
+    if (!e.at("bytes").is_number_unsigned()) fail(what + ": 'bytes' is not a whole number");
+    if (e.contains("xxh3") && !e["xxh3"].is_string()) fail(what + ": 'xxh3' is not a string");
+  };
+  const std::string format = m.at("format").get<std::string>();
+  const bool vat = format == "crowdskin-bake-vat";
+  const char* ext = format == "crowdskin-bake-glb" ? "glb" : "bin";
+  const auto& range = m.at("frame_range");
+  if (!range.is_array() || range.size() != 2) fail("'frame_range' is not [A, B]");
+  whole(range[0], "frame_range[0]");
+  whole(range[1], "frame_range[1]");
+  if (m.contains("topology")) file(m["topology"], "topology.bin", "'topology'");
+  for (const auto& mat : m.value("materials", json::array()))
+    for (const char* k : {"base_color_texture", "normal_texture"}) {
+      const json& t = mat.value(k, json());
+      if (t.is_null()) continue;
+      const std::string s = t.is_string() ? t.get<std::string>() : "";
+      std::size_t i = 0;
+      char tail[8] = {};
+      if (std::sscanf(s.c_str(), "textures/image_%zu.%7s", &i, tail) != 2 || s != "textures/image_" + std::to_string(i) + "." + tail ||
+          !std::set<std::string>{"png", "jpg", "webp", "ktx2", "bin"}.count(tail))
+        fail(std::string("a material's '") + k + "' is " + t.dump() + ", not textures/image_<k>.<png|jpg|webp|ktx2|bin>");
+    }
+  for (const auto& fr : m.at("frames")) {
+    const std::int64_t f = whole(fr.at("index"), "a frame's 'index'");
+    if (vat) whole(fr.at("page"), "frame " + std::to_string(f) + "'s 'page'");
+    else file(fr, frame_file(f, ext), "frame " + std::to_string(f));
+  }
+  if (vat && m.at("vat").at("mesh") != "vat_mesh.glb") fail("'vat.mesh' is " + m["vat"]["mesh"].dump() + ", not vat_mesh.glb");
+  for (const auto& pg : m.value("pages", json::array())) {
+    const std::int64_t first = whole(pg.at("index"), "a page's 'index'");
+    const auto& files = pg.at("files");
+    if (!files.is_array() || files.size() != 4) fail("page " + std::to_string(first) + " does not list its four files");
+    const std::string expect[4] = {vat_page_file("position", first, "exr"), vat_page_file("position", first, "png"), vat_page_file("normal", first, "exr"),
+                                   vat_page_file("normal", first, "png")};
+    for (std::size_t k = 0; k < 4; ++k) file(files[k], expect[k], "page " + std::to_string(first) + " file " + std::to_string(k));
+  }
+}
+
 json read_manifest(const fs::path& p) {
+  json m;
   try {
     std::ifstream f(p);
-    return json::parse(f);
+    m = json::parse(f);
   } catch (const std::exception& e) {
     throw std::invalid_argument(p.string() + ": unreadable manifest (" + e.what() + "); remove it to start over");
   }
+  try {
+    check_manifest(m);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(p.string() + ": not a manifest crowdskin wrote: " + e.what() + "; remove it to start over");
+  }
+  return m;
 }
 
 // Streamed into the file: a large crowd's manifest is tens of MB of text, not built as a string first.
@@ -138,7 +205,7 @@ std::vector<Listed> listed_files(const json& m) {
 bool present(const fs::path& dir, const Listed& f) {
   std::error_code ec;
   const fs::path p = dir / f.file;
-  return fs::is_regular_file(p, ec) && fs::file_size(p, ec) == f.bytes;
+  return fs::is_regular_file(fs::symlink_status(p, ec)) && fs::file_size(p, ec) == f.bytes;  // a symlink is not a frame the bake wrote
 }
 // Whether it is there with its size and its checksum (a resume's check: a frame that fails it, or
 // that has no checksum, is baked again).
@@ -222,7 +289,6 @@ std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOp
     if (opt.instances_given && rows.size() != opt.instances)
       throw std::invalid_argument("--instances " + std::to_string(opt.instances) + " but " + opt.placement + " places " +
                                   std::to_string(rows.size()) + " instances: give one or the other");
-    if (rows.size() > (1u << 20)) throw std::invalid_argument(opt.placement + ": " + std::to_string(rows.size()) + " instances, more than 1048576");
     std::vector<anim::InstanceSpec> specs(rows.size());
     for (std::size_t i = 0; i < rows.size(); ++i) {
       auto& s = specs[i];
@@ -306,10 +372,8 @@ json write_vat_page(const fs::path& dir, const VatLayout& layout, VatPage& page,
   const std::size_t n = std::size_t(page.rows) * layout.width * 3;
   auto stream_files = [&](bool is_pos) {
     const char* stream = is_pos ? "position" : "normal";
-    char stem[64];
-    std::snprintf(stem, sizeof stem, "vat_%s_%06lld", stream, static_cast<long long>(page.first));
     const float* data = is_pos ? page.pos.data() : page.nrm.data();
-    const std::string exr = std::string(stem) + ".exr", png = std::string(stem) + ".png";
+    const std::string exr = vat_page_file(stream, page.first, "exr"), png = vat_page_file(stream, page.first, "png");
     write_exr_rgb(dir / exr, layout.width, page.rows, data, opt.vat_half);
     float lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
     if (is_pos)
@@ -333,6 +397,70 @@ json write_vat_page(const fs::path& dir, const VatLayout& layout, VatPage& page,
   return files;
 }
 
+// The bake's frames [A, B): --frames as given, else the clip from --time to its end at --fps;
+// check_frame_span's limit either way, checked in double before any count is made an integer.
+std::pair<std::int64_t, std::int64_t> frame_span(const BakeOptions& opt, const asset::Character& c, int clip) {
+  if (opt.frame_end >= 0) {
+    check_frame_span(opt.frame_begin, opt.frame_end, "--frames " + std::to_string(opt.frame_begin) + ":" + std::to_string(opt.frame_end));
+    return {opt.frame_begin, opt.frame_end};
+  }
+  const double end = clip >= 0 ? c.clips[std::size_t(clip)].end : 0.0;
+  const double n = std::floor(std::max(0.0, end - opt.time) * opt.fps + 1e-9) + 1;
+  char what[160];
+  std::snprintf(what, sizeof what, "the clip (%.6g s) from --time %.6g at --fps %.6g", end, opt.time, opt.fps);
+  if (!(n <= double(kMaxBakeFrames)))
+    throw std::invalid_argument(std::string(what) + " is " + (std::isfinite(n) ? std::to_string(n).substr(0, std::to_string(n).find('.')) : "infinitely many") +
+                                " frames, more than the " + std::to_string(kMaxBakeFrames) + " one bake takes; give --frames A:B");
+  check_frame_span(opt.frame_begin, std::int64_t(n), what);
+  return {opt.frame_begin, std::int64_t(n)};
+}
+
+// The model's other files (buffers, images) by their uris and SHA-256: part of the bake's identity,
+// so that a resume or merge after one of them changed is refused like a changed .gltf.
+json model_files(const asset::Character& c) {
+  json files = json::array();
+  for (const auto& r : c.references) files.push_back({{"uri", r.uri}, {"sha256", sha256_file(r.path)}});
+  return files;
+}
+
+// One word for the bake's identity (its manifest's identity keys and the number of shards): the
+// directory claim's, which the shards of one bake share.
+std::string identity_digest(const json& header, std::uint32_t shards) {
+  json id = json::object();
+  for (const char* k : kIdentity) id[k] = header.value(k, json());
+  id["shards"] = shards;
+  const std::string text = id.dump();
+  io::Hash h;
+  h.update(text.data(), text.size());
+  return h.hex();
+}
+
+// An interrupted run of this shard can leave partly written temporaries: removes those, and only
+// names this shard makes (another shard may be writing into the same directory now): its frames' and
+// pages' "<name>.tmp", its manifest's, and the shared files' "<name><tmp_suffix>". `frame_ext`: the
+// frames' extension ("" for VAT pages).
+void remove_own_temporaries(const fs::path& dir, const std::string& tmp_suffix, const std::string& manifest, const std::string& frame_ext,
+                            const std::set<std::int64_t>& mine, std::size_t images) {
+  std::set<std::string> names = {manifest + ".tmp", "topology.bin" + tmp_suffix, "vat_mesh.glb" + tmp_suffix};
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    long long f = -1;
+    char stream[16] = {};
+    if (!frame_ext.empty() && std::sscanf(n.c_str(), "frame_%lld.", &f) == 1 && mine.count(f) && n == frame_file(f, frame_ext.c_str()) + ".tmp")
+      names.insert(n);
+    if (frame_ext.empty() && std::sscanf(n.c_str(), "vat_%15[a-z]_%lld.", stream, &f) == 2 && mine.count(f))
+      for (const char* ext : {"exr", "png"})
+        if (n == vat_page_file(stream, f, ext) + ".tmp") names.insert(n);
+  }
+  for (std::size_t i = 0; i < images; ++i)
+    for (const char* ext : {"png", "jpg", "webp", "ktx2", "bin"}) names.insert("textures/image_" + std::to_string(i) + "." + ext + tmp_suffix);
+  for (const auto& n : names) {
+    const fs::path p = dir / n;
+    if (fs::is_regular_file(fs::symlink_status(p, ec)) || fs::is_symlink(fs::symlink_status(p, ec))) fs::remove(p, ec);
+  }
+}
+
 }  // namespace
 
 BakeResult bake(const BakeOptions& opt) {
@@ -345,20 +473,16 @@ BakeResult bake(const BakeOptions& opt) {
     throw std::invalid_argument(std::string("--vertex-format ") + skin::format_name(opt.vertex_format) + " needs --format raw: " +
                                 bake_format_name(opt.format) + " takes float32 positions and normals");
   const auto started = std::chrono::steady_clock::now();
-  const asset::Character c = asset::load_model(opt.model);
-  const asset::Look look = asset::load_look(opt.model);
+  asset::LoadOptions lo;
+  lo.access = opt.access;
+  const asset::Character c = asset::load_model(opt.model, lo);
+  const asset::Look look = asset::load_look(opt.model, opt.access);
   const int clip = asset::find_clip(c, opt.clip);
-  const double clip_end = clip >= 0 ? c.clips[std::size_t(clip)].end : 0.0;
-  std::int64_t fb = opt.frame_begin, fe = opt.frame_end;
-  if (fe < 0) fe = std::int64_t(std::floor(std::max(0.0, clip_end - opt.time) * opt.fps + 1e-9)) + 1;
-  if (fb < 0 || fe <= fb) throw std::invalid_argument("--frames " + std::to_string(fb) + ":" + std::to_string(fe) + " is an empty or negative range");
+  const auto [fb, fe] = frame_span(opt, c, clip);
   const bool synthetic = opt.model.rfind("synthetic:", 0) == 0;
   const std::string sha = synthetic ? "" : sha256_file(opt.model);
   std::error_code ec;
   const std::string model_abs = synthetic ? opt.model : fs::absolute(opt.model, ec).lexically_normal().string();
-
-  fs::create_directories(opt.out_dir, ec);
-  if (!fs::is_directory(opt.out_dir, ec)) throw io::WriteError(opt.out_dir + ": cannot be created" + (ec ? ": " + ec.message() : ""));
   const fs::path dir(opt.out_dir);
 
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
@@ -417,6 +541,7 @@ BakeResult bake(const BakeOptions& opt) {
                  {"model", opt.model},
                  {"model_absolute", model_abs},
                  {"model_sha256", sha},
+                 {"model_files", model_files(c)},
                  {"method", skin::method_name(opt.method)},
                  {"fps", opt.fps},
                  {"time", opt.time},
@@ -429,10 +554,6 @@ BakeResult bake(const BakeOptions& opt) {
                  {"instances", instances},
                  {"parts", parts},
                  {"streams", streams}};
-  const std::string tmp_suffix = ".tmp" + std::to_string(opt.shard_index) + "-of-" + std::to_string(opt.shard_count);
-  const json shared = write_shared(c, look, dir, tmp_suffix);
-  for (const auto& [k, v] : shared.items()) header[k] = v;
-
   // This shard's frames, and for VAT its pages (consecutive runs of them).
   std::vector<std::int64_t> todo;
   for (std::int64_t f = fb + opt.shard_index; f < fe; f += opt.shard_count) todo.push_back(f);
@@ -464,23 +585,18 @@ BakeResult bake(const BakeOptions& opt) {
   const fs::path manifest_path = dir / manifest_name(opt.shard_index, opt.shard_count);
   const std::set<std::int64_t> mine(todo.begin(), todo.end());
 
-  // An interrupted run of this shard can leave partly written temporary files: remove those (only
-  // this shard's: another shard may be writing into the same directory now).
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    const std::string n = e.path().filename().string();
-    const auto tmp = n.find(".tmp");
-    if (tmp == std::string::npos) continue;
-    const bool own_suffix = n.size() >= tmp_suffix.size() && n.compare(n.size() - tmp_suffix.size(), tmp_suffix.size(), tmp_suffix) == 0;
-    long long f = -1;
-    const bool framed = std::sscanf(n.c_str(), "frame_%lld.", &f) == 1 || std::sscanf(n.c_str(), "vat_position_%lld.", &f) == 1 ||
-                        std::sscanf(n.c_str(), "vat_normal_%lld.", &f) == 1;
-    if ((framed && mine.count(f)) || own_suffix || n == manifest_path.filename().string() + ".tmp") fs::remove(e.path(), ec);
-  }
+  // Nothing in --out is written or deleted before the bake has claimed it (io/claim.h) and found
+  // that a manifest there is of this bake.
+  fs::create_directories(opt.out_dir, ec);
+  if (!fs::is_directory(opt.out_dir, ec)) throw io::WriteError(opt.out_dir + ": cannot be created" + (ec ? ": " + ec.message() : ""));
+  const std::string shard_name = "shard-" + std::to_string(opt.shard_index) + "-of-" + std::to_string(opt.shard_count);
+  const io::DirectoryClaim claim(dir, identity_digest(header, opt.shard_count), shard_name);
   // Resume: keep the frames (VAT: the pages) an earlier run of the same bake completed.
   std::map<std::int64_t, json> done, done_pages;
   if (fs::is_regular_file(manifest_path, ec)) {
     json old = read_manifest(manifest_path);
     if (!old.contains("vertex_format")) old["vertex_format"] = "f32";  // manifests written before the option
+    if (!old.contains("model_files") && c.references.empty()) old["model_files"] = json::array();  // before it: a model of one file
     if (!old.contains("schema_version") && old.value("version", 0) == 1) {  // the same manifest, before JSON versions
       old["schema_version"] = io::kJsonSchemaVersion;
       old.erase("version");
@@ -504,6 +620,12 @@ BakeResult bake(const BakeOptions& opt) {
         if (intact(dir, listed(fr))) done[fr.at("index").get<std::int64_t>()] = fr;
     }
   }
+  const std::string tmp_suffix = ".tmp" + std::to_string(opt.shard_index) + "-of-" + std::to_string(opt.shard_count);
+  remove_own_temporaries(dir, tmp_suffix, manifest_path.filename().string(), vat ? "" : opt.format == BakeFormat::kGlb ? "glb" : "bin", mine,
+                         look.images.size());
+  const json shared = write_shared(c, look, dir, tmp_suffix);
+  for (const auto& [k, v] : shared.items()) header[k] = v;
+
 
   BakeResult res;
   res.manifest = manifest_path.string();
@@ -764,6 +886,7 @@ MergeResult merge_bake(const std::string& dir_name, const std::string& python) {
       throw std::invalid_argument(dir_name + ": shard manifests of different splits (of " + std::to_string(count) + " and of " + std::to_string(n) +
                                   "); remove the stale ones");
     count = n;
+    if (fs::is_symlink(e.symlink_status(ec))) throw std::invalid_argument(e.path().string() + ": a symlink, not a manifest a shard wrote");
     shards[i] = read_manifest(e.path());
   }
   if (shards.empty()) throw std::invalid_argument(dir_name + ": no shard manifests (manifest.shard-I-of-N.json) to merge");
@@ -783,8 +906,9 @@ MergeResult merge_bake(const std::string& dir_name, const std::string& python) {
     if (m.value("shard", json()) != json({i, count}))
       throw std::invalid_argument(dir_name + ": " + mname + " says it is shard " + m.value("shard", json()).dump());
     for (const auto& f : listed_files(m))
-      if (!present(dir, f))
-        throw std::invalid_argument(dir_name + ": " + mname + " lists " + f.file + " (" + std::to_string(f.bytes) + " bytes), which is missing or of another size; rerun shard " +
+      if (!intact(dir, f))
+        throw std::invalid_argument(dir_name + ": " + mname + " lists " + f.file + " (" + std::to_string(f.bytes) + " bytes, xxh3 " +
+                                    (f.xxh3.empty() ? "none" : f.xxh3) + "), which is missing, of another size or another checksum; rerun shard " +
                                     std::to_string(i) + "/" + std::to_string(count) + " to bake it again");
     const auto range = m.at("frame_range");
     const std::int64_t fb = range[0].get<std::int64_t>(), fe = range[1].get<std::int64_t>();

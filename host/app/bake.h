@@ -19,6 +19,7 @@
 #pragma once
 
 #include "app/progress.h"
+#include "asset/file_access.h"
 #include "io/write.h"
 #include "skin/skinner.h"
 
@@ -34,6 +35,7 @@ BakeFormat parse_bake_format(const std::string& s);  // throws std::invalid_argu
 
 struct BakeOptions {
   std::string model;
+  asset::FileAccess access;       // which files the model may reference (--allow-outside)
   std::string out_dir;
   std::uint32_t instances{1};
   bool instances_given{false};    // --instances was given (with --placement it must agree)

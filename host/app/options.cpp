@@ -66,12 +66,25 @@ std::vector<double> parse_numbers(const std::string& option, const std::string& 
   return out;
 }
 
+void check_frame_span(std::int64_t a, std::int64_t b, const std::string& what) {
+  if (a < 0 || b <= a) throw std::invalid_argument(what + " is an empty or negative range of frames");
+  if (b > kMaxFrameIndex) throw std::invalid_argument(what + " reaches frame " + std::to_string(b - 1) + ", beyond the last frame index " + std::to_string(kMaxFrameIndex - 1));
+  if (b - a > kMaxBakeFrames)
+    throw std::invalid_argument(what + " is " + std::to_string(b - a) + " frames, more than the " + std::to_string(kMaxBakeFrames) +
+                                " one bake takes; bake it in parts with --frames A:B");
+}
+
 std::pair<std::int64_t, std::int64_t> parse_frame_range(const std::string& s) {
   const auto colon = s.find(':');
-  if (colon == std::string::npos) return {0, std::int64_t(whole("--frames N", s, 1, 1u << 30))};
-  const auto a = std::int64_t(whole("--frames A", s.substr(0, colon), 0, 1u << 30));
-  const auto b = std::int64_t(whole("--frames B", s.substr(colon + 1), 0, 1u << 30));
-  if (b <= a) throw std::invalid_argument("--frames " + s + ": B must be greater than A");
+  std::int64_t a = 0, b = 0;
+  if (colon == std::string::npos) {
+    b = std::int64_t(whole("--frames N", s, 1, std::uint64_t(kMaxFrameIndex)));
+  } else {
+    a = std::int64_t(whole("--frames A", s.substr(0, colon), 0, std::uint64_t(kMaxFrameIndex)));
+    b = std::int64_t(whole("--frames B", s.substr(colon + 1), 0, std::uint64_t(kMaxFrameIndex)));
+    if (b <= a) throw std::invalid_argument("--frames " + s + ": B must be greater than A");
+  }
+  check_frame_span(a, b, "--frames " + s);
   return {a, b};
 }
 

@@ -20,7 +20,13 @@ std::vector<skin::Method> parse_methods(const std::string& s);
 double parse_fraction(const std::string& option, const std::string& s);
 // Comma-separated finite numbers, exactly `count` of them (0: at least one).
 std::vector<double> parse_numbers(const std::string& option, const std::string& s, std::size_t count);
-// --frames A:B (frames A..B-1, B > A) or N (0..N-1).
+// The most frames one bake takes (9.7 hours at 30 fps), however they are given (--frames, or a clip
+// at --fps), and the largest frame index; checked before any list of frames is built.
+inline constexpr std::int64_t kMaxBakeFrames = std::int64_t(1) << 20;
+inline constexpr std::int64_t kMaxFrameIndex = std::int64_t(1) << 30;
+// Throws std::invalid_argument when frames A..B-1 (`what` says where they came from) break that rule.
+void check_frame_span(std::int64_t a, std::int64_t b, const std::string& what);
+// --frames A:B (frames A..B-1, B > A) or N (0..N-1), checked with check_frame_span.
 std::pair<std::int64_t, std::int64_t> parse_frame_range(const std::string& s);
 // --shard I/N, I < N.
 std::pair<std::uint32_t, std::uint32_t> parse_shard(const std::string& s);

@@ -6,7 +6,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
-#include <map>
+#include <filesystem>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -78,28 +79,52 @@ double parse_double(const std::string& where, const std::string& field, const st
   return x;
 }
 
-std::vector<Placement> parse_csv(const std::string& text, const std::string& name) {
-  std::istringstream in(text);
+// The element of a matrix column m0..m15, or -1 (m16, m01, m2147483648 are not one).
+int matrix_column(const std::string& c) {
+  for (int k = 0; k < 16; ++k)
+    if (c == "m" + std::to_string(k)) return k;
+  return -1;
+}
+
+// One line of at most kMaxPlacementLine bytes into `line`; false at the end of the stream.
+bool read_line(std::istream& in, std::string& line, const std::string& where_next) {
+  line.clear();
+  std::streambuf* sb = in.rdbuf();
+  for (;;) {
+    const int ch = sb->sbumpc();
+    if (ch == std::char_traits<char>::eof()) return !line.empty();
+    if (ch == '\n') return true;
+    if (line.size() == kMaxPlacementLine) fail(where_next, "a line longer than " + std::to_string(kMaxPlacementLine) + " bytes");
+    line.push_back(char(ch));
+  }
+}
+
+void check_header(const std::string& where, const std::vector<std::string>& cols) {
+  static const std::set<std::string> known = {"x", "y", "z", "heading", "scale", "sx", "sy", "sz", "clip", "time_offset", "speed"};
+  std::set<std::string> seen;
+  for (const auto& c : cols) {
+    if (!known.count(c) && matrix_column(c) < 0)
+      fail(where, "unknown column '" + c + "' (known: x y z heading scale sx sy sz m0..m15 clip time_offset speed)");
+    if (!seen.insert(c).second) fail(where, "column '" + c + "' appears twice");
+  }
+}
+
+std::vector<Placement> parse_csv(std::istream& in, const std::string& name) {
   std::string line;
   std::vector<std::string> cols;
   std::vector<Placement> out;
-  int lineno = 0;
-  static const std::map<std::string, int> known = {{"x", 0}, {"y", 0}, {"z", 0}, {"heading", 0}, {"scale", 0}, {"sx", 0}, {"sy", 0},
-                                                   {"sz", 0}, {"clip", 0}, {"time_offset", 0}, {"speed", 0}};
-  while (std::getline(in, line)) {
+  std::size_t lineno = 0;
+  while (read_line(in, line, name + ": row " + std::to_string(lineno + 1))) {
     ++lineno;
     if (line.find_first_not_of(" \t\r") == std::string::npos || line[line.find_first_not_of(" \t\r")] == '#') continue;
     const std::string where = name + ": row " + std::to_string(lineno);
     auto cells = split_csv_line(line);
     if (cols.empty()) {
       cols = cells;
-      for (const auto& c : cols) {
-        const bool matrix = c.size() >= 2 && c[0] == 'm' && c.find_first_not_of("0123456789", 1) == std::string::npos && std::atoi(c.c_str() + 1) < 16;
-        if (!known.count(c) && !matrix)
-          fail(where, "unknown column '" + c + "' (known: x y z heading scale sx sy sz m0..m15 clip time_offset speed)");
-      }
+      check_header(where, cols);
       continue;
     }
+    if (out.size() == kMaxPlacementRows) fail(where, "more than " + std::to_string(kMaxPlacementRows) + " instances, the most a bake takes");
     if (cells.size() != cols.size())
       fail(where, std::to_string(cells.size()) + " fields, the header has " + std::to_string(cols.size()));
     Fields f;
@@ -131,7 +156,7 @@ std::vector<Placement> parse_csv(const std::string& text, const std::string& nam
       } else if (c == "speed") {
         p.speed = finite(where, c, x, 1e6);
       } else {
-        f.transform[std::atoi(c.c_str() + 1)] = finite(where, c, x);
+        f.transform[matrix_column(c)] = finite(where, c, x);
         f.has_transform = true;
         ++matrix_fields;
       }
@@ -152,6 +177,8 @@ std::vector<Placement> parse_json(const std::string& text, const std::string& na
   }
   const nlohmann::json& list = doc.is_object() && doc.contains("instances") ? doc["instances"] : doc;
   if (!list.is_array()) fail(name, "needs an array of instances, or an object with \"instances\": [...]");
+  if (list.size() > kMaxPlacementRows)
+    fail(name, std::to_string(list.size()) + " instances, more than " + std::to_string(kMaxPlacementRows) + ", the most a bake takes");
   std::vector<Placement> out;
   for (std::size_t i = 0; i < list.size(); ++i) {
     const std::string where = name + ": row " + std::to_string(i) + " (instance " + std::to_string(i) + ")";
@@ -209,19 +236,41 @@ std::vector<Placement> parse_json(const std::string& text, const std::string& na
 
 }  // namespace
 
+std::vector<Placement> parse_placement_csv(std::istream& in, const std::string& name) {
+  auto out = parse_csv(in, name);
+  if (out.empty()) fail(name, "holds no instances");
+  return out;
+}
+
 std::vector<Placement> parse_placement(const std::string& text, const std::string& name, bool json) {
-  auto out = json ? parse_json(text, name) : parse_csv(text, name);
+  if (!json) {
+    std::istringstream in(text);
+    return parse_placement_csv(in, name);
+  }
+  if (text.size() > kMaxPlacementJsonBytes) fail(name, std::to_string(text.size()) + " bytes of JSON, more than " + std::to_string(kMaxPlacementJsonBytes));
+  auto out = parse_json(text, name);
   if (out.empty()) fail(name, "holds no instances");
   return out;
 }
 
 std::vector<Placement> load_placement(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw std::invalid_argument(path + ": the placement file is not a regular file");
   std::ifstream f(path, std::ios::binary);
   if (!f) throw std::invalid_argument(path + ": the placement file cannot be read");
-  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  const auto first = text.find_first_not_of(" \t\r\n");
-  const bool json = path.size() >= 5 && path.substr(path.size() - 5) == ".json" ? true : first != std::string::npos && (text[first] == '[' || text[first] == '{');
-  return parse_placement(text, path, json);
+  int first = f.rdbuf()->sgetc();
+  while (first == ' ' || first == '\t' || first == '\r' || first == '\n') {
+    f.rdbuf()->sbumpc();
+    first = f.rdbuf()->sgetc();
+  }
+  const bool json = (path.size() >= 5 && path.substr(path.size() - 5) == ".json") || first == '[' || first == '{';
+  f.seekg(0);
+  if (!json) return parse_placement_csv(f, path);
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!ec && size > kMaxPlacementJsonBytes)
+    fail(path, std::to_string(size) + " bytes of JSON, more than " + std::to_string(kMaxPlacementJsonBytes) + "; give a large crowd as CSV, which is streamed");
+  const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return parse_placement(text, path, true);
 }
 
 }  // namespace cs::app

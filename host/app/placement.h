@@ -12,15 +12,23 @@
 // "scale" (a number or [sx,sy,sz]) or "transform" (16 numbers, column-major), "clip" (a name or an
 // index), "time_offset", "speed".
 // Errors throw std::invalid_argument naming the file, the row (CSV: its line number; JSON: the
-// instance's index) and what is wrong.
+// instance's index) and what is wrong. Limits, checked while reading (README "Limits"): at most
+// kMaxPlacementRows instances, CSV lines of at most kMaxPlacementLine bytes (a CSV file is streamed),
+// a JSON file of at most kMaxPlacementJsonBytes (checked with a stat before it is read).
 #pragma once
 
 #include <glm/mat4x4.hpp>
 
+#include <cstddef>
+#include <istream>
 #include <string>
 #include <vector>
 
 namespace cs::app {
+
+inline constexpr std::size_t kMaxPlacementRows = std::size_t(1) << 20;       // instances (the bake's limit)
+inline constexpr std::size_t kMaxPlacementLine = std::size_t(1) << 16;       // bytes of one CSV line (64 KiB)
+inline constexpr std::size_t kMaxPlacementJsonBytes = std::size_t(1) << 28;  // a JSON placement file (256 MiB)
 
 struct Placement {
   glm::dmat4 root{1.0};
@@ -32,5 +40,7 @@ struct Placement {
 std::vector<Placement> load_placement(const std::string& path);
 // The same from text (`name` for messages; `json`: JSON, else CSV).
 std::vector<Placement> parse_placement(const std::string& text, const std::string& name, bool json);
+// CSV from a stream, line by line.
+std::vector<Placement> parse_placement_csv(std::istream& in, const std::string& name);
 
 }  // namespace cs::app

@@ -77,7 +77,9 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
   if (!opt.device.empty()) cl::select_device(opt.device);  // a device that does not exist is an error even where none is used
   if (opt.times.empty()) throw std::invalid_argument("--time needs at least one time");
   auto build = [&](const std::string& model) {
-    const asset::Character c = asset::load_model(model);
+    asset::LoadOptions lo;
+    lo.access = opt.access;
+    const asset::Character c = asset::load_model(model, lo);
     const int clip = asset::find_clip(c, opt.clip);
     // --offset moves the model's own origin: rest positions shifted by o and every palette conjugated
     // by T(o) (C' = T C T^-1), which changes nothing for LBS, DLB and DIB (bi-invariant) but moves the

@@ -3,6 +3,8 @@
 // OpenCL kernel against the double reference) or by the normal.
 #pragma once
 
+#include "asset/file_access.h"
+
 #include <glm/glm.hpp>
 
 #include <string>
@@ -12,6 +14,7 @@ namespace cs::app {
 
 struct RenderOptions {
   std::string model;
+  asset::FileAccess access;  // which files the models may reference (--allow-outside)
   std::string out;                            // .png
   std::vector<std::string> methods{"lbs", "dlb"};  // lbs, dlb, dlb-precomputed, dlb-scale, qlb, dib
   std::string clip;                           // name or index; "" = clip 0

@@ -96,7 +96,9 @@ double median(std::vector<double> v) {
 }  // namespace
 
 RunResult run_crowd(const RunOptions& opt) {
-  const asset::Character c = asset::load_model(opt.model);
+  asset::LoadOptions lo;
+  lo.access = opt.access;
+  const asset::Character c = asset::load_model(opt.model, lo);
   RunResult res;
   res.model = opt.model;
   res.vertices = std::uint32_t(c.mesh.vertex_count());

@@ -3,6 +3,7 @@
 
 #include "anim/crowd.h"
 #include "app/progress.h"
+#include "asset/file_access.h"
 #include "cl/probe.h"
 #include "engine/service.h"
 
@@ -14,6 +15,7 @@ namespace cs::app {
 
 struct RunOptions {
   std::string model;  // a glTF path or synthetic:V,J,K
+  asset::FileAccess access;  // which files the model may reference (--allow-outside)
   std::uint32_t instances{1000};
   std::uint32_t frames{60};
   double fps{30};

@@ -6,6 +6,7 @@
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
+#include <ImfIO.h>
 #include <ImfOutputFile.h>
 #include <png.h>
 
@@ -38,9 +39,29 @@ VatLayout VatLayout::make(std::uint32_t vertices, std::uint32_t instances, std::
   return l;
 }
 
+namespace {
+// OpenEXR's output over the FILE* of io::create_temporary (OpenEXR's own file stream would open the
+// name and follow a planted symlink). A failed write throws, with the system's reason.
+class ExrFile : public Imf::OStream {
+ public:
+  ExrFile(FILE* f, const std::string& name) : Imf::OStream(name.c_str()), f_(f) {}
+  void write(const char c[], int n) override {
+    if (std::fwrite(c, 1, std::size_t(n), f_) != std::size_t(n)) throw std::runtime_error(std::strerror(errno ? errno : EIO));
+  }
+  uint64_t tellp() override { return uint64_t(std::ftell(f_)); }
+  void seekp(uint64_t pos) override {
+    if (std::fseek(f_, long(pos), SEEK_SET) != 0) throw std::runtime_error(std::strerror(errno));
+  }
+
+ private:
+  FILE* f_;
+};
+}  // namespace
+
 void write_exr_rgb(const fs::path& path, std::uint32_t width, std::uint32_t height, const float* rgb, bool half) {
   io::require_directory_of(path);
   const fs::path tmp = path.string() + ".tmp";
+  FILE* f = io::create_temporary(tmp);
   try {
     Imf::Header header{int(width), int(height)};
     header.compression() = Imf::NO_COMPRESSION;
@@ -58,10 +79,18 @@ void write_exr_rgb(const fs::path& path, std::uint32_t width, std::uint32_t heig
     fb.insert("R", Imf::Slice(type, const_cast<char*>(base), xs, xs * width));
     fb.insert("G", Imf::Slice(type, const_cast<char*>(base + cs), xs, xs * width));
     fb.insert("B", Imf::Slice(type, const_cast<char*>(base + 2 * cs), xs, xs * width));
-    Imf::OutputFile file(tmp.c_str(), header);
-    file.setFrameBuffer(fb);
-    file.writePixels(int(height));
+    {
+      ExrFile out(f, tmp.string());
+      Imf::OutputFile file(out, header);
+      file.setFrameBuffer(fb);
+      file.writePixels(int(height));
+    }
+    if (std::fflush(f) != 0) throw std::runtime_error(std::strerror(errno));
+    FILE* closing = f;
+    f = nullptr;
+    if (std::fclose(closing) != 0) throw std::runtime_error(std::strerror(errno));
   } catch (const std::exception& e) {
+    if (f) std::fclose(f);
     std::error_code ec;
     fs::remove(tmp, ec);
     throw io::WriteError(path.string() + ": OpenEXR could not write it: " + e.what());

@@ -63,8 +63,15 @@ struct RestMesh {
   std::size_t vertex_count() const { return positions.size(); }
 };
 
+// A file a model was read from besides its own: a buffer's or an image's.
+struct FileRef {
+  std::string uri;   // as the model names it
+  std::string path;  // where it resolved (absolute, symlinks followed)
+};
+
 struct Character {
   std::string source;  // file it came from ("" when generated)
+  std::vector<FileRef> references;  // the other files it read, in the document's order (buffers, then images)
   std::vector<Node> nodes;
   std::vector<Skin> skins;
   std::vector<Joint> joints;  // the palette

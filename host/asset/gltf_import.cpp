@@ -2,6 +2,7 @@
 
 #include "asset/synthetic.h"
 
+#include <nlohmann/json.hpp>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -576,6 +577,10 @@ class Importer {
     };
     if (!p.targets.empty())
       rep_.warn(el, std::to_string(p.targets.size()) + " morph targets are not supported; skinned without them");
+    for (const char* ext : {"KHR_draco_mesh_compression", "EXT_meshopt_compression"})
+      if (p.extensions.count(ext))
+        rep_.fail(el, std::string("is compressed with ") + ext + ", which crowdskin does not decode: its geometry would be lost; export it uncompressed",
+                  "UNSUPPORTED_EXTENSION");
     const int pos_acc = attr("POSITION");
     if (pos_acc < 0) rep_.fail(el, "has no POSITION attribute");
     rd_.require(pos_acc, el + " POSITION", {3},
@@ -590,6 +595,9 @@ class Importer {
                 "has " + std::to_string(declared) + " vertices, which brings the model to " + std::to_string(out_.mesh.positions.size() + declared) +
                     ", more than the limit of " + std::to_string(kMaxVertices));
     const Decoded pos = rd_.read(pos_acc, el + " POSITION");
+    if (m_.accessors[std::size_t(pos_acc)].bufferView < 0 && !m_.accessors[std::size_t(pos_acc)].sparse.isSparse)
+      rep_.fail(el + " POSITION (accessor " + std::to_string(pos_acc) + ")",
+                "has no data (no bufferView and no sparse values): every vertex would be at the origin");
     const std::size_t vc = pos.count;
     auto same_count = [&](const Decoded& d, const std::string& name) {
       if (d.count != vc)
@@ -911,7 +919,7 @@ std::string json_text(const std::string& path, std::ifstream& f, bool glb, std::
 
 }  // namespace
 
-std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images) {
+std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images, const FileAccess& access, std::vector<Reference>* refs) {
   std::error_code ec;
   const auto st = std::filesystem::status(path, ec);
   if (st.type() == std::filesystem::file_type::directory) throw LoadError(path + ": is a directory, not a glTF file");
@@ -925,10 +933,20 @@ std::string read_gltf_document(const std::string& path, tinygltf::Model& model, 
   const bool glb = probe.gcount() == 4 && std::memcmp(magic, "glTF", 4) == 0;
   probe.clear();
   const std::uintmax_t file_size = std::filesystem::file_size(path, ec);  // uintmax_t(-1) on error: no bound
+  if (!ec && file_size > kMaxModelFileBytes)
+    throw LoadError(path + ": " + std::to_string(file_size) + " bytes, more than a glTF file may have (" + std::to_string(kMaxModelFileBytes) + ")");
   const std::string text = json_text(path, probe, glb, file_size);
   check_json_depth(path, text.data(), text.size());
   probe.close();
+  // Every file the document names is checked against the access policy before tinygltf reads any,
+  // and tinygltf reads only those (asset/file_access.h).
+  ReadList reads{path, {}, ""};
+  const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
+  if (!doc.is_discarded()) reads.refs = check_references(path, doc, access);
+  const auto slash = path.find_last_of("/\\");
+  reads.base_dir = slash == std::string::npos ? "" : path.substr(0, slash);
   tg::TinyGLTF loader;
+  serve_reads_from(loader, reads);
   loader.SetImageLoader(keep_images ? keep_encoded : no_image_loader, nullptr);
   std::string err, warn;
   const bool ok = glb ? loader.LoadBinaryFromFile(&model, &err, &warn, path) : loader.LoadASCIIFromFile(&model, &err, &warn, path);
@@ -936,22 +954,25 @@ std::string read_gltf_document(const std::string& path, tinygltf::Model& model, 
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
     throw LoadError(path + ": not a valid glTF 2.0 file" + (glb ? " (.glb)" : "") + ": " + (err.empty() ? "unknown parse error" : err));
   }
+  if (refs) *refs = std::move(reads.refs);
   return warn;
 }
 
 Character load_gltf(const std::string& path, const LoadOptions& options) {
   tg::Model model;
-  read_gltf_document(path, model, false);
+  std::vector<Reference> refs;
+  read_gltf_document(path, model, false, options.access, &refs);
   Character c;
   c.source = path;
+  for (const auto& r : refs) c.references.push_back({r.uri, r.path});
   Importer(model, path, options, c).run();
   return c;
 }
 
-Character load_model(const std::string& spec) {
+Character load_model(const std::string& spec, const LoadOptions& options) {
   std::uint32_t v = 0, j = 0, k = 0;
   if (parse_synthetic(spec, &v, &j, &k)) return make_synthetic(v, j, k);
-  return load_gltf(spec);
+  return load_gltf(spec, options);
 }
 
 }  // namespace cs::asset

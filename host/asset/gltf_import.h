@@ -18,6 +18,7 @@
 #pragma once
 
 #include "asset/character.h"
+#include "asset/file_access.h"
 
 #include <cstdint>
 #include <stdexcept>
@@ -46,14 +47,17 @@ inline constexpr std::size_t kMaxZeroValues = std::size_t(1) << 24; // values of
 struct LoadOptions {
   double weight_sum_tolerance = 1e-3;  // |sum w - 1| above this is repaired with a warning
   double unit_quat_tolerance = 1e-3;   // | |q| - 1 | above this is repaired with a warning
+  FileAccess access;                   // which files the model may reference (asset/file_access.h)
 };
 
-// The glTF document of a .glb or .gltf file as tinygltf reads it, images kept encoded or skipped;
+// The glTF document of a .glb or .gltf file as tinygltf reads it, images kept encoded or skipped,
+// reading only the files `access` allows (asset/file_access.h; `refs`, when given, gets them);
 // returns tinygltf's warnings. Throws LoadError naming the file.
-std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images);
+std::string read_gltf_document(const std::string& path, tinygltf::Model& model, bool keep_images, const FileAccess& access = {},
+                               std::vector<Reference>* refs = nullptr);
 // Throws LoadError.
 Character load_gltf(const std::string& path, const LoadOptions& options = {});
 // A model as the commands name it: synthetic:V,J,K (asset/synthetic.h) or a glTF file.
-Character load_model(const std::string& spec);
+Character load_model(const std::string& spec, const LoadOptions& options = {});
 
 }  // namespace cs::asset

@@ -32,12 +32,12 @@ std::string Image::extension() const {
   return "bin";
 }
 
-Look load_look(const std::string& path) {
+Look load_look(const std::string& path, const FileAccess& access) {
   Look look;
   std::uint32_t v = 0, j = 0, k = 0;
   if (path.empty() || parse_synthetic(path, &v, &j, &k)) return look;
   auto model = std::make_shared<tg::Model>();
-  const std::string warn = read_gltf_document(path, *model, true);
+  const std::string warn = read_gltf_document(path, *model, true, access);
   for (std::size_t i = 0; i < model->images.size(); ++i) {
     const tg::Image& im = model->images[i];
     if (im.image.empty())
@@ -55,10 +55,17 @@ Look load_look(const std::string& path) {
       throw LoadError(path + ": " + what + " uses texture " + std::to_string(texture) + ", out of range (file has " +
                       std::to_string(model->textures.size()) + ")");
     const int src = model->textures[std::size_t(texture)].source;
-    if (src >= int(model->images.size()))
+    if (src < -1 || src >= int(model->images.size()))
       throw LoadError(path + ": texture " + std::to_string(texture) + " uses image " + std::to_string(src) + ", out of range");
     return src;
   };
+  for (std::size_t t = 0; t < model->textures.size(); ++t) {
+    const int smp = model->textures[t].sampler;
+    if (smp < -1 || smp >= int(model->samplers.size()))
+      throw LoadError(path + ": texture " + std::to_string(t) + " uses sampler " + std::to_string(smp) + ", out of range (file has " +
+                      std::to_string(model->samplers.size()) + ")");
+    image_of(int(t), "texture " + std::to_string(t));
+  }
   for (std::size_t i = 0; i < model->materials.size(); ++i) {
     const tg::Material& m = model->materials[i];
     const std::string what = "material " + std::to_string(i);
@@ -73,6 +80,11 @@ Look load_look(const std::string& path) {
     out.alpha_cutoff = m.alphaCutoff;
     out.base_color_image = image_of(m.pbrMetallicRoughness.baseColorTexture.index, what + " baseColorTexture");
     out.normal_image = image_of(m.normalTexture.index, what + " normalTexture");
+    // Not used here, but copied into glb output with the source's materials: a dangling one would
+    // make that output invalid.
+    image_of(m.pbrMetallicRoughness.metallicRoughnessTexture.index, what + " metallicRoughnessTexture");
+    image_of(m.occlusionTexture.index, what + " occlusionTexture");
+    image_of(m.emissiveTexture.index, what + " emissiveTexture");
     look.materials.push_back(std::move(out));
   }
   look.source = std::move(model);

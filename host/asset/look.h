@@ -3,6 +3,8 @@
 // and each part's material index live in the Character (RestMesh::uvs, Part::material).
 #pragma once
 
+#include "asset/file_access.h"
+
 #include <array>
 #include <memory>
 #include <string>
@@ -44,6 +46,7 @@ struct Look {
 
 // The look of a glTF file (path as the commands name models: "synthetic:..." or "" give an empty
 // Look). Throws LoadError naming the file and the image or material that cannot be read.
-Look load_look(const std::string& path);
+// Reads only the files `access` allows (asset/file_access.h).
+Look load_look(const std::string& path, const FileAccess& access = {});
 
 }  // namespace cs::asset

@@ -93,9 +93,17 @@ struct Common {
   std::uint64_t seed{1};
   bool json{false};
   std::string memory_cap;  // --memory-cap SIZE
+  cs::asset::FileAccess access;  // --allow-outside DIR
 };
 
-void add_model(CLI::App* c, Common& o, const char* what) { c->add_option("MODEL", o.model, what); }
+void add_allow_outside(CLI::App* c, cs::asset::FileAccess& a) {
+  c->add_option("--allow-outside", a.allow_outside,
+                "a folder outside the model's own whose files the model may reference (repeatable; default: only the model's folder, SECURITY.md)");
+}
+void add_model(CLI::App* c, Common& o, const char* what) {
+  c->add_option("MODEL", o.model, what);
+  add_allow_outside(c, o.access);
+}
 void add_device(CLI::App* c, Common& o) {
   c->add_option("--device", o.device, "OpenCL device: an index, or part of a platform or device name (see 'crowdskin devices')");
 }
@@ -156,16 +164,22 @@ int cmd_demo() {
   return kExitOk;
 }
 
+cs::asset::LoadOptions model_options(const Common& o) {
+  cs::asset::LoadOptions lo;
+  lo.access = o.access;
+  return lo;
+}
+
 int cmd_inspect(const Common& o) {
   const std::string model = model_or_default(o);
-  const auto c = cs::asset::load_model(model);
+  const auto c = cs::asset::load_model(model, model_options(o));
   std::fputs((o.json ? cs::app::inspect_json(model, c) : cs::app::inspect_text(model, c)).c_str(), stdout);
   return kExitOk;
 }
 
 int cmd_validate(const Common& o, double blend_limit) {
   const std::string model = model_or_default(o);
-  const auto c = cs::asset::load_model(model);
+  const auto c = cs::asset::load_model(model, model_options(o));
   cs::cl::Runtime rt(o.device);
   cs::app::ValidateOptions opt;
   opt.methods = cs::app::parse_methods(o.methods);
@@ -194,6 +208,7 @@ int cmd_run(const Common& o, const CLI::Option* batch_opt, std::uint32_t batch) 
   opt.format = cs::skin::parse_format(o.vertex_format);
   if (batch_opt->count()) opt.max_batch = batch;
   opt.memory_cap = memory_cap_of(o);
+  opt.access = o.access;
   opt.progress = cs::app::progress_mode_for_stderr(false);
   const auto r = cs::app::run_crowd(opt);
   std::fputs((o.json ? cs::app::run_json(r) : cs::app::run_table(r)).c_str(), stdout);
@@ -293,6 +308,7 @@ int main(int argc, char** argv) {
               "(docs/BAKE.md); resumable, shardable over a farm (--shard, Slurm arrays, MPI ranks) and merged with --merge DIR; with "
               "--instances 1 instance 0 is the model exactly as its file animates it");
   bake->add_option("MODEL", b.model, "a glTF file or synthetic:V,J,K");
+  add_allow_outside(bake, b.access);
   bake->add_option("--out", b.out_dir, "output directory");
   auto* inst_opt = bake->add_option("--instances", b.instances, "instances on a grid (default 1)")->check(kWhole)->check(CLI::Range(1u, 1u << 20));
   bake->add_option("--placement", b.placement, "per-instance placement, CSV or JSON (docs/BAKE.md): position, heading or transform, scale, clip, time offset, speed")
@@ -361,6 +377,7 @@ int main(int argc, char** argv) {
   CLI::App* render = app.add_subcommand(
       "render", "a picture: one panel per method and time, the same camera (several models: a row each, framed on its own meshes); --color error colours each vertex by its distance to --against");
   render->add_option("MODEL", r.model, "glTF files, comma-separated (default: the bundled crowd character)");
+  add_allow_outside(render, r.access);
   render->add_option("--out", r.out, "the picture, a .png file")
       ->required()
       ->check(parsed_by([](const std::string& v) { cs::app::require_png_name(v); }, "FILE.png"));

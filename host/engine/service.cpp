@@ -101,8 +101,18 @@ struct Service::Impl {
     std::shared_ptr<const cs::anim::FedPose> fed;
   };
 
+  // The options' limits, checked before anything is made from them.
+  static const ServiceOptions& checked(const ServiceOptions& o) {
+    if (o.threads > kMaxThreads)
+      throw std::invalid_argument("ServiceOptions: threads " + std::to_string(o.threads) + " is more than " + std::to_string(kMaxThreads) + " (0: one per core)");
+    if (o.memory_cap > kMaxMemoryCap)
+      throw std::invalid_argument("ServiceOptions: memory_cap " + std::to_string(o.memory_cap) + " bytes is more than " + cs::io::format_bytes(kMaxMemoryCap) +
+                                  ", more than any device has (0: memory_share of the device's memory)");
+    return o;
+  }
+
   Impl(const ServiceOptions& o, std::vector<std::unique_ptr<cs::cl::Runtime>> r)
-      : opt(o), rts(std::move(r)), pool(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency())) {
+      : opt(checked(o)), rts(std::move(r)), pool(o.threads ? o.threads : std::max(1u, std::thread::hardware_concurrency())) {
     if (!(opt.memory_share > 0 && opt.memory_share <= 1))
       throw std::invalid_argument("ServiceOptions: memory_share must be in (0, 1], not " + std::to_string(opt.memory_share));
     if (opt.tangents && opt.format != Format::kF32)
@@ -855,8 +865,15 @@ std::vector<std::string> Service::clip_names(int character) const {
   return names;
 }
 std::uint32_t Service::stream_floats() const { return impl_->stream_floats(); }
-void Service::set_time(double t) { impl_->t = t; }
-void Service::advance(double dt) { impl_->t += dt; }
+void Service::set_time(double t) {
+  if (!std::isfinite(t)) throw std::invalid_argument("set_time: " + std::to_string(t) + " is not a finite time; the clock stays at " + std::to_string(impl_->t) + " s");
+  impl_->t = t;
+}
+void Service::advance(double dt) {
+  if (!std::isfinite(dt) || !std::isfinite(impl_->t + dt))
+    throw std::invalid_argument("advance: " + std::to_string(dt) + " s does not leave a finite clock; it stays at " + std::to_string(impl_->t) + " s");
+  impl_->t += dt;
+}
 double Service::time() const { return impl_->t; }
 int Service::allocation_retries() const { return impl_->retries; }
 std::size_t Service::memory_used() const { return impl_->used; }

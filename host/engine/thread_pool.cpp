@@ -1,18 +1,33 @@
 #include "engine/thread_pool.h"
 
+#include <stdexcept>
+#include <string>
+#include <system_error>
+
 namespace cs::engine {
 
 ThreadPool::ThreadPool(unsigned threads) {
-  for (unsigned i = 1; i < std::max(1u, threads); ++i) workers_.emplace_back([this, i] { loop(i); });
+  try {
+    for (unsigned i = 1; i < std::max(1u, threads); ++i) workers_.emplace_back([this, i] { loop(i); });
+  } catch (const std::system_error& e) {
+    // The system would not start another thread: the ones started end, and the caller is told.
+    const std::size_t started = workers_.size() + 1;
+    stop_all();
+    throw std::runtime_error("could not start " + std::to_string(threads) + " threads (" + std::to_string(started) + " started): " + e.what() +
+                             "; ask for fewer (ServiceOptions::threads)");
+  }
 }
 
-ThreadPool::~ThreadPool() {
+ThreadPool::~ThreadPool() { stop_all(); }
+
+void ThreadPool::stop_all() {
   {
     std::lock_guard<std::mutex> l(m_);
     stop_ = true;
   }
   start_.notify_all();
   for (auto& t : workers_) t.join();
+  workers_.clear();
 }
 
 void ThreadPool::parallel_for(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn) {

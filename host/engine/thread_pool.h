@@ -23,6 +23,7 @@ class ThreadPool {
 
  private:
   void loop(unsigned id);
+  void stop_all();  // ends and joins every worker
   std::vector<std::thread> workers_;
   std::mutex m_;
   std::condition_variable start_, done_;

@@ -1,5 +1,8 @@
 #include "io/write.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -24,6 +27,24 @@ void rename_into_place(const fs::path& tmp, const fs::path& path) {
     fs::remove(tmp, ignored);
     throw WriteError(path.string() + ": cannot be renamed into place: " + ec.message());
   }
+}
+
+FILE* create_temporary(const fs::path& tmp) {
+  // O_EXCL | O_NOFOLLOW: never through a name planted beforehand (a symlink to a victim is refused,
+  // not written through). The name is the writer's own: one left by an interrupted run (or planted)
+  // is unlinked, which removes the link itself, and created afresh.
+  const int flags = O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC;
+  int fd = ::open(tmp.c_str(), flags, 0644);
+  if (fd < 0 && errno == EEXIST && ::unlink(tmp.c_str()) == 0) fd = ::open(tmp.c_str(), flags, 0644);
+  if (fd < 0) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
+  FILE* f = ::fdopen(fd, "wb");
+  if (!f) {
+    const int err = errno;
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw WriteError(tmp.string() + ": cannot be opened: " + std::strerror(err));
+  }
+  return f;
 }
 
 namespace {
@@ -51,8 +72,7 @@ void write_file(const fs::path& path, const void* data, std::size_t bytes, const
 void write_file(const fs::path& path, const std::vector<Piece>& pieces, const std::string& tmp_suffix) {
   require_directory_of(path);
   const fs::path tmp = path.string() + tmp_suffix;
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
+  FILE* f = create_temporary(tmp);
   std::size_t n = 0, bytes = 0;
   int err = 0;
   for (const Piece& p : pieces) {
@@ -99,8 +119,7 @@ class FileBuf : public std::streambuf {
 void write_file(const fs::path& path, const std::function<void(std::ostream&)>& write, const std::string& tmp_suffix) {
   require_directory_of(path);
   const fs::path tmp = path.string() + tmp_suffix;
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw WriteError(tmp.string() + ": cannot be created: " + std::strerror(errno));
+  FILE* f = create_temporary(tmp);
   FileBuf buf(f);
   std::ostream out(&buf);
   try {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <ostream>
@@ -30,6 +31,9 @@ void write_file(const std::filesystem::path& path, const std::vector<Piece>& pie
 // every failed write is kept and reported (with the system's reason) once it returns. When `write`
 // throws, the temporary is removed and the exception goes on (a WriteError if a write had failed).
 void write_file(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write, const std::string& tmp_suffix = ".tmp");
+// Creates the temporary `tmp` for writing with O_CREAT | O_EXCL | O_NOFOLLOW (a name that is already
+// there, a planted symlink included, is unlinked first and never written through); throws WriteError.
+FILE* create_temporary(const std::filesystem::path& tmp);
 // Renames a finished `tmp` into place as `path`; throws WriteError (and removes tmp) when it fails.
 void rename_into_place(const std::filesystem::path& tmp, const std::filesystem::path& path);
 // Throws WriteError when `path`'s directory does not exist.

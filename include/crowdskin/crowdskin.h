@@ -142,6 +142,9 @@ struct DeviceInfo {
   bool host_unified_memory{false};  // shares host memory (CPU devices): outputs are mapped in place
 };
 
+inline constexpr unsigned kMaxThreads = 1024;                          // ServiceOptions::threads
+inline constexpr std::size_t kMaxMemoryCap = std::size_t(1) << 56;    // ServiceOptions::memory_cap (64 PiB)
+
 struct ServiceOptions {
   std::string device;             // selector (see `crowdskin devices`); ignored for interop
   // Several devices: the instances of each character are split between them in proportion to their
@@ -152,9 +155,9 @@ struct ServiceOptions {
   // vertices() returns), host staging copies of the palettes, and the rest meshes. skin() throws
   // MemoryLimitError, saying how much the crowd needs, when they would take more. 0: memory_share of
   // each device's global memory.
-  std::size_t memory_cap{0};
+  std::size_t memory_cap{0};       // at most kMaxMemoryCap (std::invalid_argument beyond)
   double memory_share{0.75};      // per device, when memory_cap is 0 (Services side by side split it)
-  unsigned threads{0};            // pose evaluation threads; 0: std::thread::hardware_concurrency()
+  unsigned threads{0};            // pose evaluation threads, at most kMaxThreads; 0: std::thread::hardware_concurrency()
   bool tangents{false};           // also skin tangents (characters must have them)
   bool keep_previous{false};      // keep the previous frame's output (motion vectors)
   Layout layout{Layout::kInstanceMajor};
@@ -308,7 +311,9 @@ class Service {
   std::vector<std::string> clip_names(int character) const;  // its clips, by index
   std::uint32_t stream_floats() const;                 // floats per output vertex
 
-  // The service clock (seconds) that clips are played against: set it, or advance it per frame.
+  // The service clock (seconds) that clips are played against: set it, or advance it per frame. A
+  // time (or a step) that would leave the clock NaN or infinite throws std::invalid_argument and
+  // leaves the clock as it was.
   void set_time(double t);
   void advance(double dt);
   double time() const;

@@ -467,7 +467,7 @@ TEST(BakeFormats, ConcurrentShardsMergeIntoTheUnshardedBake) {
   r = run("bake --merge " + dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("manifest.shard-0-of-2.json lists frame_000004.bin"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("missing or of another size; rerun shard 0/2"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("missing, of another size or another checksum; rerun shard 0/2"), std::string::npos) << r.out;
   write_text(frame, saved);
   auto m1 = manifest(dir, "manifest.shard-1-of-2.json");
   m1["frames"].erase(m1["frames"].begin());

@@ -155,8 +155,10 @@ TEST(Limits, AnAccessorWithoutDataAtTheLimitAndOnePastIsAnError) {
     return d;
   };
   const std::size_t most = cs::asset::kMaxZeroValues / 3;
+  // At the limit the accessor is read; POSITION without data is then refused for what it is.
   const std::string at = load_error(zeros(most), "zeros-at");
-  EXPECT_EQ(at.find("has no bufferView"), std::string::npos) << at;
+  EXPECT_EQ(at.find("more than the limit"), std::string::npos) << at;
+  EXPECT_NE(at.find("POSITION (accessor 0): has no data (no bufferView and no sparse values)"), std::string::npos) << at;
   const std::string past = load_error(zeros(most + 1), "zeros-past");
   EXPECT_NE(past.find("has no bufferView and 5592406 elements of 3 components, more than the limit of 16777216 values"), std::string::npos) << past;
 }

@@ -15,6 +15,7 @@ set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 add_executable(crowdskin_fuzz_gltf
   fuzz_gltf.cpp
   ${SRC}/host/asset/gltf_import.cpp
+  ${SRC}/host/asset/file_access.cpp
   ${SRC}/host/asset/character.cpp
   ${SRC}/host/asset/clip.cpp
   ${SRC}/host/asset/synthetic.cpp)
