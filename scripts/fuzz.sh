@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fuzzes the glTF loader with libFuzzer (clang-15 from Debian: clang-15 and libclang-common-15-dev).
+# Fuzzes the glTF loader, the bake's image path (load_look) and the placement parser with libFuzzer (clang-15 from Debian: clang-15 and libclang-common-15-dev).
 #   scripts/fuzz.sh [SECONDS] [libFuzzer options...]
 # Builds tests/fuzz/ into build-fuzz/ (ASan + UBSan + libFuzzer), seeds a working corpus from
 # tests/fuzz/make_corpus.py's hostile files and the project's generated assets (assets/*.glb), and
@@ -25,10 +25,10 @@ corpus=build-fuzz/corpus
 mkdir -p "$corpus"
 python3 tests/fuzz/make_corpus.py build-fuzz/seeds >/dev/null
 # The seeds that load (and the small hostile ones); the multi-megabyte hostile files stay in the regression test.
-find build-fuzz/seeds -name '*.gl*' -size -64k -exec cp {} "$corpus"/ \;
+find build-fuzz/seeds \( -name '*.gl*' -o -name 'placement*' \) -size -64k -exec cp {} "$corpus"/ \;
 cp assets/*.glb "$corpus"/
 cd build-fuzz
-echo "fuzzing the glTF loader for ${seconds} s (corpus $(ls corpus | wc -l) files)"
+echo "fuzzing the glTF loader, the image path and the placement parser for ${seconds} s (corpus $(ls corpus | wc -l) files)"
 set +e
 ASAN_OPTIONS=detect_leaks=1 ./crowdskin_fuzz_gltf -max_total_time="$seconds" -max_len=65536 -rss_limit_mb=2048 -timeout=20 \
   -print_final_stats=1 "$@" corpus > fuzz.log 2>&1

@@ -9,6 +9,7 @@ if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
 endif()
 find_package(glm REQUIRED)
 find_package(TinyGLTF REQUIRED)
+find_package(nlohmann_json REQUIRED)
 set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 # The loader and what it uses, instrumented; libtinygltf is Debian's (not instrumented: its crashes
 # still stop the fuzzer, and the JSON nesting limit is checked before it is called).
@@ -16,6 +17,8 @@ add_executable(crowdskin_fuzz_gltf
   fuzz_gltf.cpp
   ${SRC}/host/asset/gltf_import.cpp
   ${SRC}/host/asset/file_access.cpp
+  ${SRC}/host/asset/look.cpp
+  ${SRC}/host/app/placement.cpp
   ${SRC}/host/asset/character.cpp
   ${SRC}/host/asset/clip.cpp
   ${SRC}/host/asset/synthetic.cpp)
@@ -24,4 +27,4 @@ target_compile_definitions(crowdskin_fuzz_gltf PRIVATE GLM_ENABLE_EXPERIMENTAL G
 set(FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1)
 target_compile_options(crowdskin_fuzz_gltf PRIVATE ${FUZZ_FLAGS})
 target_link_options(crowdskin_fuzz_gltf PRIVATE ${FUZZ_FLAGS})
-target_link_libraries(crowdskin_fuzz_gltf PRIVATE glm::glm TinyGLTF::TinyGLTF)
+target_link_libraries(crowdskin_fuzz_gltf PRIVATE glm::glm TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)

@@ -123,6 +123,35 @@ def main():
     write("json_chunk_3GB.glb", None, load="its JSON chunk claims 3036676968 bytes, but the file has",
           raw=small[:12] + struct.pack("<I", 0xB5000368) + small[16:])
 
+    # The bake's image path (issue 13): a textured triangle whose PNG lives in a buffer view, the seed
+    # the fuzzer mutates towards load_look; and views that run past their buffer (the bake copied heap
+    # bytes into its textures, or crashed), now refused before a byte is handed on.
+    png = b"\x89PNG\r\n\x1a\n" + bytes(range(64))
+    textured = document([{"mesh": 0}], [0])
+    textured["buffers"].append({"byteLength": len(png), "uri": uri(png)})
+    textured["bufferViews"].append({"buffer": 2, "byteLength": len(png)})
+    textured["images"] = [{"bufferView": 3, "mimeType": "image/png"}]
+    textured["textures"] = [{"source": 0}]
+    textured["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "emissiveTexture": {"index": 0}}]
+    textured["meshes"][0]["primitives"][0]["material"] = 0
+    write("textured.gltf", textured)
+    write("textured.glb", textured)
+    past = json.loads(json.dumps(textured))
+    past["bufferViews"][3]["byteLength"] = 60000
+    write("image_view_past_buffer.gltf", past, load="(offset 0, length 60000) runs past the end of buffer 2 (72 bytes) [BUFFER_VIEW_TOO_LONG]")
+    far = json.loads(json.dumps(textured))
+    far["bufferViews"][3]["byteOffset"] = 1 << 34
+    write("image_view_offset_2e34.glb", far, load="(offset 17179869184, length 72) runs past the end of buffer 2")
+
+    # Placement seeds for the placement parser (not models: expected.json does not list them).
+    with open(os.path.join(out, "placement.csv"), "w") as f:
+        f.write("x,y,z,heading,scale,clip,time_offset,speed\n0,0,0,90,1,0,0.5,1\n1,0,2,,1.5,,,2\n")
+    with open(os.path.join(out, "placement_matrix.csv"), "w") as f:
+        f.write(",".join(f"m{k}" for k in range(16)) + "\n" + ",".join(str(v) for v in IDENTITY) + "\n")
+    with open(os.path.join(out, "placement.json"), "w") as f:
+        json.dump({"instances": [{"position": [1, 0, 2], "heading": 45, "scale": [1, 2, 1], "clip": 0, "time_offset": 0.1, "speed": 1},
+                                 {"transform": IDENTITY}]}, f)
+
     with open(os.path.join(out, "expected.json"), "w") as f:
         json.dump(expected, f, indent=1)
 
