@@ -205,6 +205,23 @@ TEST(OutDir, ForgedManifestsAreRefusedByMergeAndResume) {
   fs::remove_all(dir);
 }
 
+// A bake refused because --out holds another bake writes nothing there (it used to rewrite
+// topology.bin and textures/ first); only the lock file's identity changes hands.
+TEST(OutDir, ABakeRefusedForAnotherBakesManifestLeavesTheDirectoryAsItWas) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto dir = cs::test::temp_dir("outdir-other");
+  ASSERT_EQ(cs::test::run(kBake + dir).code, 0);
+  auto before = tree(dir);
+  const auto r = cs::test::run(kBake + dir + " --fps 24");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_HAS(r.out, dir + " holds a different bake");
+  auto after = tree(dir);
+  before.erase(".crowdskin.lock");
+  after.erase(".crowdskin.lock");
+  EXPECT_EQ(after, before);
+  fs::remove_all(dir);
+}
+
 // The model's identity covers every file it reads: a resume after its .bin changed is another bake.
 TEST(OutDir, AResumeAfterTheModelsBinChangedIsRefused) {
   CROWDSKIN_REQUIRE_OPENCL();
@@ -259,6 +276,15 @@ TEST(OutDir, PlacementHeadersAndSizesAreCheckedInFull) {
   EXPECT_HAS(bake_with("m01\n1\n").out, "unknown column 'm01'");
   EXPECT_HAS(bake_with("x,x,z\n1,2,3\n").out, "row 1: column 'x' appears twice");
   EXPECT_HAS(bake_with("x,z\n1," + std::string(70000, '1') + "\n").out, "row 2: a line longer than 65536 bytes");
+  {  // a 300 MB JSON placement (sparse): refused from its size, not read
+    const int fd = ::open((dir + "/big.json").c_str(), O_CREAT | O_WRONLY, 0600);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::ftruncate(fd, off_t(300) << 20), 0);
+    ::close(fd);
+    const auto big = cs::test::run(kBake + dir + "/out --placement " + dir + "/big.json");
+    EXPECT_EQ(big.code, 2);
+    EXPECT_HAS(big.out, dir + "/big.json: 314572800 bytes of JSON, more than 268435456; give a large crowd as CSV, which is streamed");
+  }
   std::string many = "x\n";
   for (int i = 0; i <= (1 << 20); ++i) many += "0\n";
   r = bake_with(many);

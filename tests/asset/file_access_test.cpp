@@ -98,7 +98,7 @@ TEST_F(FileAccess, ABufferOutsideTheFolderIsRefusedAndAllowOutsideAdmitsIt) {
 
 TEST_F(FileAccess, AnImageUriOutsideTheFolderIsRefusedAtAnyDepthAndEveryEncoding) {
   const std::string up = "../../../../../../../../../../../../";
-  for (const std::string uri : {up + "etc/passwd", std::string("..%2F..%2F..%2F..%2F..%2F..%2F..%2F..%2F..%2F..%2Fetc%2Fpasswd"), std::string("../outside/victim.bin"),
+  for (const std::string& uri : {up + "etc/passwd", std::string("..%2F..%2F..%2F..%2F..%2F..%2F..%2F..%2F..%2F..%2Fetc%2Fpasswd"), std::string("../outside/victim.bin"),
                                 std::string("..%2foutside%2fvictim.bin")}) {
     const std::string e = errors(with_image(uri));
     EXPECT_HAS(e, "[load_gltf] ");
@@ -212,16 +212,18 @@ TEST_F(FileAccess, ABakeOfAModelThatReadsOutsideWritesNothingAndOpensNothingOuts
     std::printf("[  SKIPPED ] the open-file check: strace is not installed (scripts/setup.sh installs it)\n");
     return;
   }
-  for (const std::string cmd : {"inspect " + p, "bake " + p + " --format glb --frames 0:2 -q --out " + out, "run " + p + " --instances 1 --frames 1"}) {
+  // LeakSanitizer cannot run under ptrace: off for the traced runs (the sanitizer pass runs them too).
+  const std::string trace_env = "ASAN_OPTIONS=${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0 strace -f -qq ";
+  for (const std::string& cmd : {"inspect " + p, "bake " + p + " --format glb --frames 0:2 -q --out " + out, "run " + p + " --instances 1 --frames 1"}) {
     const std::string log = root_ + "/strace.log";
-    test::run(cmd, "strace -f -qq -e trace=open,openat,stat,newfstatat -o " + log);
+    test::run(cmd, trace_env + "-e trace=open,openat,stat,newfstatat -o " + log);
     const std::string trace = test::read_file(log);
     ASSERT_FALSE(trace.empty());
     EXPECT_EQ(trace.find("victim.bin\", O_RDONLY"), std::string::npos) << cmd << " opened the file outside the model's folder:\n" << trace.substr(0, 4000);
   }
   // The check sees such an open: with the folder allowed, the same model reads the file.
   const std::string log = root_ + "/strace-allowed.log";
-  const auto allowed = test::run("inspect " + p + " --allow-outside " + out_, "strace -f -qq -e trace=open,openat -o " + log);
+  const auto allowed = test::run("inspect " + p + " --allow-outside " + out_, trace_env + "-e trace=open,openat -o " + log);
   EXPECT_EQ(allowed.code, 0) << allowed.out;
   EXPECT_NE(test::read_file(log).find("victim.bin\", O_RDONLY"), std::string::npos);
 }
