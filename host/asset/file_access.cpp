@@ -212,7 +212,7 @@ const ReadList* list_of(void* user) { return static_cast<const ReadList*>(user);
 // The reference tinygltf asks for by name (its base directory joined with the decoded uri).
 const Reference* find(const ReadList& l, const std::string& name) {
   for (const auto& r : l.refs)
-    if (join(l.base_dir, url_decode(r.uri)) == name) return &r;
+    if (join(base_dir_of(l.model_path), url_decode(r.uri)) == name) return &r;
   return nullptr;
 }
 

@@ -50,7 +50,6 @@ std::vector<Reference> check_references(const std::string& model_path, const nlo
 struct ReadList {
   std::string model_path;
   std::vector<Reference> refs;
-  std::string base_dir;  // tinygltf's base directory of model_path
 };
 void serve_reads_from(tinygltf::TinyGLTF& loader, const ReadList& list);
 

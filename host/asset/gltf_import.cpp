@@ -940,11 +940,9 @@ std::string read_gltf_document(const std::string& path, tinygltf::Model& model, 
   probe.close();
   // Every file the document names is checked against the access policy before tinygltf reads any,
   // and tinygltf reads only those (asset/file_access.h).
-  ReadList reads{path, {}, ""};
+  ReadList reads{path, {}};
   const nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
   if (!doc.is_discarded()) reads.refs = check_references(path, doc, access);
-  const auto slash = path.find_last_of("/\\");
-  reads.base_dir = slash == std::string::npos ? "" : path.substr(0, slash);
   tg::TinyGLTF loader;
   serve_reads_from(loader, reads);
   loader.SetImageLoader(keep_images ? keep_encoded : no_image_loader, nullptr);
