@@ -143,6 +143,13 @@ std::string describe_split(const JointSplit& j) {
         std::snprintf(buf, sizeof buf, "singular scale (singular values %.3g, %.3g, %.3g)", j.singular.x, j.singular.y, j.singular.z);
       else if (j.mirrored)
         std::snprintf(buf, sizeof buf, "mirror (det < 0; singular values %.4g, %.4g, %.4g)", j.singular.x, j.singular.y, j.singular.z);
+      else if (const double mean = (j.singular.x + j.singular.y + j.singular.z) / 3,
+               spread = std::max(j.singular.x - mean, mean - j.singular.z) / mean;
+               spread < 1e-3)
+        // Nearly uniform (an exporter's rounding of a x100 joint): enough digits to show why it is not.
+        std::snprintf(buf, sizeof buf,
+                      "non-uniform scale or shear (singular values %.8g, %.8g, %.8g: %.2g from their mean, beyond the %g of a uniform scale)",
+                      j.singular.x, j.singular.y, j.singular.z, spread, kRigidScaleTolerance);
       else
         std::snprintf(buf, sizeof buf, "non-uniform scale or shear (singular values %.4g, %.4g, %.4g)", j.singular.x, j.singular.y,
                       j.singular.z);
@@ -151,41 +158,47 @@ std::string describe_split(const JointSplit& j) {
   return "?";
 }
 
+namespace {
+
+// The scale phase's linear part the path's kernels apply for a joint: K_j (general), s_j I (uniform),
+// the shared s I (shared), I (rigid).
+glm::dmat3 path_scale(ScalePath path, const JointSplit& j, double shared) {
+  switch (path) {
+    case ScalePath::kRigid: return glm::dmat3(1.0);
+    case ScalePath::kShared: return glm::dmat3(shared);
+    case ScalePath::kUniform: return glm::dmat3(j.uniform);
+    case ScalePath::kGeneral: return j.scale;
+  }
+  return j.scale;
+}
+
+}  // namespace
+
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
                    std::span<const int> parents) {
   const std::size_t n = m.size();
   std::vector<JointSplit>& js = out.joints;  // the caller's memory, reused instance to instance
   thread_local std::vector<char> done;
+  thread_local std::vector<std::size_t> order;  // parents before children
   js.resize(n);
   done.assign(n, 0);
+  order.clear();
   out.path = ScalePath::kRigid;
   out.deciding_joint = -1;
   out.singular_joint = -1;
-  // Parents before children: a joint's centre and a mirror's pull come from its parent's split.
-  out.centre_of.resize(n);
+  out.parent.assign(n, -1);
+  // R_j and K_j do not depend on the phase's offset; a mirror's pull comes from the parent's split.
   auto split = [&](auto&& self, std::size_t j) -> void {
     if (done[j]) return;
-    done[j] = 2;  // in progress: a cycle in `parents` ends there (own centre, no pull)
+    done[j] = 2;  // in progress: a cycle in `parents` ends there (a root, no pull)
     const int p = parents.empty() ? -1 : parents[j];
     const bool parent = p >= 0 && std::size_t(p) < n;
     if (parent && !done[std::size_t(p)]) self(self, std::size_t(p));
     const bool ready = parent && done[std::size_t(p)] == 1;
     const glm::dquat toward = ready && glm::determinant(glm::dmat3(m[j])) < 0 ? js[std::size_t(p)].rigid.r : glm::dquat(1, 0, 0, 0);
-    JointSplit sj = split_joint(m[j], bind_position[j], toward);
-    // The parent's centre where the scale phase is the parent's (R and K do not depend on the
-    // centre; only X's translation moves with it): the scale began above this joint. A root's is the
-    // model origin (-1): a scale shared from the root factors out about any centre, and at the origin
-    // the phases' terms have the output's size, so float does not cancel them.
-    int centre = -1;
-    if (ready) {
-      const glm::dmat3& kp = js[std::size_t(p)].scale;
-      const double size = std::max({glm::length(kp[0]), glm::length(kp[1]), glm::length(kp[2]), 1e-300});
-      centre = max_abs_diff(sj.scale, kp) <= kRigidScaleTolerance * size ? out.centre_of[std::size_t(p)] : int(j);
-    }
-    const glm::dvec3 e = centre < 0 ? glm::dvec3(0.0) : bind_position[std::size_t(centre)];
-    sj.rigid.t = glm::dvec3(m[j] * glm::dvec4(e, 1.0)) - glm::mat3_cast(sj.rigid.r) * e;
-    out.centre_of[j] = centre;
-    js[j] = sj;
+    js[j] = split_joint(m[j], glm::dvec3(0.0), toward);
+    out.parent[j] = ready ? p : -1;
+    order.push_back(j);
     done[j] = 1;
   };
   for (std::size_t j = 0; j < n; ++j) split(split, j);
@@ -197,37 +210,49 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
     }
     if (js[j].degenerate && out.singular_joint < 0) out.singular_joint = int(j);
   }
-  // One scale for every joint, about the origin (every centre the root group's): shared.
+  // One scale for every joint: shared (about the origin, where it factors out exactly).
   out.shared = 1.0;
   if (out.path == ScalePath::kUniform) {
     bool shared = true;
     const double s0 = js[0].uniform;
     for (std::size_t j = 0; j < n && shared; ++j)
-      shared = js[j].path != ScalePath::kGeneral && out.centre_of[j] < 0 && std::abs(js[j].uniform - s0) <= kRigidScaleTolerance * s0;
+      shared = js[j].path != ScalePath::kGeneral && std::abs(js[j].uniform - s0) <= kRigidScaleTolerance * s0;
     if (shared) {
       out.path = ScalePath::kShared;
       out.shared = s0;
     }
   }
   out.path = std::max(out.path, at_least);
-  auto centre_position = [&](std::size_t j) { return out.centre_of[j] < 0 ? glm::dvec3(0.0) : bind_position[std::size_t(out.centre_of[j])]; };
+  // The phases, continuous at every joint: P_j(p) = K_j p + c_j with P_j(e_j) = P_parent(e_j), so
+  // c_j = c_parent + (K_parent - K_j) e_j (a root's c = 0, about the model origin), K the path's.
+  // X_j = [R_j | m_j - R_j c_j] then makes X_j P_j = M_j (up to the path's rounding of K_j).
+  out.offset.resize(n);
+  for (std::size_t j : order) {
+    const int p = out.parent[j];
+    const glm::dmat3 k = path_scale(out.path, js[j], out.shared);
+    out.offset[j] = p < 0 ? glm::dvec3(0.0)
+                          : out.offset[std::size_t(p)] + (path_scale(out.path, js[std::size_t(p)], out.shared) - k) * bind_position[j];
+    js[j].rigid.t = glm::dvec3(m[j][3]) - glm::mat3_cast(js[j].rigid.r) * out.offset[j];
+  }
   out.rigid.resize(n);
   for (std::size_t j = 0; j < n; ++j) out.rigid[j] = dq::to_dualquat(js[j].rigid);
   out.uniform.clear();
   out.scale.clear();
   if (out.path == ScalePath::kUniform) {
     out.uniform.resize(n);
-    for (std::size_t j = 0; j < n; ++j)
-      out.uniform[j] = glm::dvec4(js[j].uniform, (1.0 - js[j].uniform) * centre_position(j));
+    for (std::size_t j = 0; j < n; ++j) out.uniform[j] = glm::dvec4(js[j].uniform, out.offset[j]);
   } else if (out.path == ScalePath::kGeneral) {
     out.scale.resize(n);
     for (std::size_t j = 0; j < n; ++j) {
-      const glm::dvec3 e = centre_position(j);
       glm::dmat4 p(js[j].scale);
-      p[3] = glm::dvec4(e - js[j].scale * e, 1.0);
+      p[3] = glm::dvec4(out.offset[j], 1.0);
       out.scale[j] = p;
     }
   }
+}
+
+glm::dvec3 SplitPalette::phase(std::size_t j, const glm::dvec3& x) const {
+  return path_scale(path, joints[j], shared) * x + offset[j];
 }
 
 }  // namespace cs::skin

@@ -6,27 +6,34 @@
 // only a rigid motion, so each M_j is split here into two maps, the paper's two phases (Section 4.2),
 // generalised to matrices that already carry glTF's propagated scale:
 //
-//   M_j = X_j P_j,   P_j(p) = e_j + K_j (p - e_j)   (scale/shear about the centre e_j)
-//                    X_j(x) = R_j x + (M_j e_j - R_j e_j)   (rigid)
+//   M_j = X_j P_j,   P_j(p) = K_j p + c_j           (scale/shear: the scale phase)
+//                    X_j(x) = R_j x + (m_j - R_j c_j)   (rigid; m_j the translation of M_j)
 //
 // R_j is the proper rotation nearest to M_j's linear part L_j (Horn's quaternion: the eigenvector of
-// the largest eigenvalue of a symmetric 4x4 built from L_j) and K_j = R_j^T L_j. The centre e_j is
-// the bind position (translation of IBM^-1) of the joint where joint j's scale begins: its own, or,
-// where K_j equals its parent joint's (within kRigidScaleTolerance), the parent's centre; a root
-// joint's is the model origin (where the terms of both phases have the result's size). Both maps
-// are exact for any centre: a vertex with one influence, or whose influences all have the
+// the largest eigenvalue of a symmetric 4x4 built from L_j) and K_j = R_j^T L_j. The offsets make
+// the phases continuous at every joint (issue 14): a root joint's phase is about the model origin
+// (c = 0), and each other joint's agrees with its parent's at the joint's bind position e_j (the
+// translation of IBM_j^-1):
+//
+//   P_j(e_j) = P_parent(e_j),   so   c_j = c_parent + (K_parent - K_j) e_j.
+//
+// Both maps are exact for any offset: a vertex with one influence, or whose influences all have the
 // same matrix, gets M_j p under every method, and its normal the cofactor of M_j.
 //
-// Why that centre. About a joint's own bind position (not the model origin), R_j and the translation
-// describe how the joint itself moves, as for an unscaled rig: a scaled forearm blended with its
-// unscaled upper arm scales the vertices around the elbow. Scaling about the origin (a plain polar
-// split) leaves the scale's translation in the rigid part, and blending that between a bent scaled
-// forearm and its upper arm drifts the elbow in proportion to the limb's distance from the origin
-// (tests/skin/scale_split_test.cpp). Joints that share one scale (a whole rig under a 0.01 armature,
-// the hand under that forearm) share one centre too: with a centre each, phase one blends the centres
-// and the rigid parts rotate the offsets (1 - s)(centre - own centre), about a bone length,
-// differently. With the shared centre a common scale factors out exactly: DLB of the split is the
-// unscaled DLB scaled about that centre (README, "Scale", has the figures).
+// Why that rule. The rigid blend afterwards can only rotate the phases' results: where two joints'
+// phases disagree at the joint between them, rotations that differ throw the difference across the
+// mesh. Under an unscaled parent (K_parent = I, c_parent = 0) the rule scales about the joint's own
+// bind position, so a scaled forearm blended with its unscaled upper arm scales the vertices around
+// the elbow and the elbow stays where it is (a plain polar split about the origin drifts it in
+// proportion to the limb's distance from the origin: tests/skin/scale_split_test.cpp). Where a
+// joint's scale is its parent's (a whole rig under a 0.01 armature, the hand under a scaled forearm)
+// c_j = c_parent: one phase for the group, so a common scale factors out exactly and DLB of the
+// split is the unscaled DLB scaled (README, "Scale"). The earlier rule (each joint's scale about its
+// own bind position once K_j differs from the parent's) broke both only where a non-uniform scale
+// sits under a scaled parent, the stretchy chain under a 0.01 armature: there the parent's phase
+// takes e_j to 0.01 e_j and the joint's left it at e_j, 0.99 e_j apart in rest units, and blends
+// tore by up to half the model's diagonal (tests/asset/stretchy_rigs_test.cpp). The offsets use
+// the path's K (s_j I on the uniform path), so the phases the kernels apply are continuous too.
 //
 // Mirrors: R_j is still a rotation and the reflection stays in K_j, which then has one negative
 // eigenvalue. A mirror with equal singular values (scale -1, 1, 1) has no nearest rotation: every
@@ -89,17 +96,20 @@ struct SplitPalette {
   std::vector<dq::dualquatd> rigid;   // X_j (scalar part >= 0)
   double shared{1.0};                 // kShared: the scale every joint has (about the origin)
   std::vector<glm::dvec4> uniform;    // kUniform: (s_j, (1 - s_j) e_j)
-  std::vector<glm::dmat4> scale;      // kGeneral: P_j = [K_j | e_j - K_j e_j]
-  std::vector<int> centre_of;         // the joint whose bind position is e_j (-1: the origin)
+  std::vector<glm::dmat4> scale;      // kGeneral: P_j = [K_j | c_j]
+  std::vector<glm::dvec3> offset;     // c_j (every path; 0 where rigid)
+  std::vector<int> parent;            // the parent whose phase c_j continues (-1: a root)
   int deciding_joint{-1};             // the joint that set the path (-1: all rigid)
   JointSplit deciding;                // its split
   int singular_joint{-1};             // the first singular joint, -1 if none
-  std::vector<JointSplit> joints;     // every joint's split (its centre's translation)
+  std::vector<JointSplit> joints;     // every joint's split (rigid.t = m_j - R_j c_j)
+  // The scale phase the path's kernels apply to x for joint j: K x + c_j, K as the path takes it.
+  glm::dvec3 phase(std::size_t j, const glm::dvec3& x) const;
 };
-// Splits every M_j about its centre (above: bind_position of the joint where its scale begins).
+// Splits every M_j with phases continuous at the joints' bind positions `bind_position` (above).
 // `at_least` raises the path (a batch whose other instances need more; dlb-scale always kGeneral).
-// `parents` (palette parent of each joint, -1 for roots; empty: all roots, every joint its own
-// centre) give the shared centres and mirrored joints their pull.
+// `parents` (palette parent of each joint, -1 for roots; empty: all roots, every phase about the
+// origin) give the continuity and mirrored joints their pull.
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
                    std::span<const int> parents = {});
 

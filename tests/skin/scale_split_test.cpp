@@ -154,3 +154,124 @@ TEST(ScaleSplit, AboutTheBindPositionKeepsABentScaledElbowInPlace) {
     std::printf("bent scaled elbow at %g from the origin: about the bind position 0, about the origin %.4g off\n", far, drift);
   }
 }
+
+namespace {
+// A random chain-and-branch skeleton of n joints (parents first) with skinning matrices that take
+// `path`: rigid motions times nothing (rigid), one scale s (shared), a scale per joint (uniform) or
+// any affine, mirrors included (general); bind positions up to 3 from the origin.
+struct RandomRig {
+  std::vector<glm::dmat4> m;
+  std::vector<glm::dvec3> bind;
+  std::vector<int> parents;
+};
+RandomRig random_rig(test::Rng& rng, std::size_t n, skin::ScalePath path) {
+  RandomRig r;
+  const double shared = std::exp(rng.uniform(std::log(1e-2), std::log(1e2)));
+  for (std::size_t j = 0; j < n; ++j) {
+    r.parents.push_back(j == 0 ? -1 : int(rng.uniform(0.0, double(j) - 1e-9)));
+    r.bind.push_back(rng.vec3(3.0));
+    glm::dmat4 m(glm::mat3_cast(rng.rotation()));
+    m[3] = glm::dvec4(rng.vec3(5.0), 1.0);
+    if (path == skin::ScalePath::kShared) m = m * glm::scale(glm::dmat4(1.0), glm::dvec3(shared));
+    if (path == skin::ScalePath::kUniform) m = m * glm::scale(glm::dmat4(1.0), glm::dvec3(std::exp(rng.uniform(-3.0, 3.0))));
+    if (path == skin::ScalePath::kGeneral) m = rng.affine();
+    r.m.push_back(m);
+  }
+  return r;
+}
+}  // namespace
+
+// Issue 14's rule, for every path the kernels take (and each raised to the more general ones): at
+// every joint's bind position the joint's scale phase and its parent's agree (to rounding), a root's
+// phase leaves the origin in place, and X_j P_j = M_j at any point (rule 1) with the path's K.
+TEST(ScaleSplit, ScalePhasesAreContinuousAtEveryJoint) {
+  test::Rng rng(14);
+  const skin::ScalePath paths[] = {skin::ScalePath::kRigid, skin::ScalePath::kShared, skin::ScalePath::kUniform, skin::ScalePath::kGeneral};
+  for (skin::ScalePath made : paths)
+    for (skin::ScalePath at_least : paths) {
+      if (at_least < made) continue;
+      for (int trial = 0; trial < 40; ++trial) {
+        const RandomRig r = random_rig(rng, 12, made);
+        skin::SplitPalette sp;
+        skin::split_palette(r.m, r.bind, at_least, sp, r.parents);
+        ASSERT_GE(sp.path, at_least);
+        ASSERT_EQ(sp.offset.size(), r.m.size());
+        SCOPED_TRACE(std::string("made ") + skin::scale_path_name(made) + ", path " + skin::scale_path_name(sp.path));
+        for (std::size_t j = 0; j < r.m.size(); ++j) {
+          const glm::dvec3 e = r.bind[j];
+          const double size = 1.0 + glm::length(glm::dvec3(r.m[j] * glm::dvec4(e, 1.0))) + glm::length(sp.phase(j, e));
+          if (r.parents[j] < 0) {
+            EXPECT_EQ(sp.phase(j, glm::dvec3(0.0)), glm::dvec3(0.0)) << "root " << j;
+          } else {
+            EXPECT_LT(glm::length(sp.phase(j, e) - sp.phase(std::size_t(r.parents[j]), e)), 1e-12 * size) << "joint " << j;
+          }
+          // Rule 1 with the path's phase: X_j(P_j(p)) = M_j p (exact on the general path; within the
+          // path's tolerance of K_j elsewhere: the matrices here are built exactly on their path).
+          const dq::dualquatd x = sp.rigid[j];
+          for (int k = 0; k < 3; ++k) {
+            const glm::dvec3 p = rng.vec3(4.0);
+            const glm::dvec3 want(r.m[j] * glm::dvec4(p, 1.0));
+            EXPECT_LT(glm::length(dq::transform_point(x, sp.phase(j, p)) - want), 1e-9 * (1.0 + glm::length(want))) << "joint " << j;
+          }
+          // What the kernels read carries the same phase.
+          if (sp.path == skin::ScalePath::kGeneral) {
+            EXPECT_LT(glm::length(glm::dvec3(sp.scale[j] * glm::dvec4(e, 1.0)) - sp.phase(j, e)), 1e-12 * size);
+          }
+          if (sp.path == skin::ScalePath::kUniform) {
+            EXPECT_LT(glm::length(glm::dvec3(skin::uniform_matrix(sp.uniform[j]) * glm::dvec4(e, 1.0)) - sp.phase(j, e)), 1e-12 * size);
+          }
+        }
+      }
+    }
+}
+
+// Issue 14's torn case in two joints: a root scaled 0.01 (the armature) and a child stretched
+// (0.013, 0.0088, 0.0088) and bent 60 degrees about its bind position, far from the origin. The
+// vertex at the child's bind position, weighted half and half, is where both joints take it (LBS:
+// M_parent e = M_child e): DLB of the split keeps it there (to rounding) with continuous phases;
+// with the child's phase about its own bind position, as before issue 14, it lands 0.99 e away in
+// rest units before the blend rotates it, orders of magnitude off.
+TEST(ScaleSplit, AStretchedChildUnderAScaledArmatureBlendsInPlace) {
+  const glm::dvec3 e(0.1, 0.55, 0.0);
+  const glm::dmat4 root = glm::scale(glm::dmat4(1.0), glm::dvec3(0.01));
+  const glm::dmat4 child = root * glm::translate(glm::dmat4(1.0), e) * glm::rotate(glm::dmat4(1.0), glm::radians(60.0), glm::dvec3(1, 0, 0)) *
+                           glm::scale(glm::dmat4(1.0), glm::dvec3(0.88, 1.3, 0.88)) * glm::translate(glm::dmat4(1.0), -e);
+  const std::vector<glm::dmat4> m = {root, child};
+  const std::vector<glm::dvec3> bind = {glm::dvec3(0.0, 1.0, 0.0), e};
+  const std::vector<int> parents = {-1, 0};
+  skin::SplitPalette sp;
+  skin::split_palette(m, bind, skin::ScalePath::kRigid, sp, parents);
+  ASSERT_EQ(sp.path, skin::ScalePath::kGeneral);
+  const glm::dvec3 want(root * glm::dvec4(e, 1.0));
+  ASSERT_LT(glm::length(glm::dvec3(child * glm::dvec4(e, 1.0)) - want), 1e-15);
+  const double w[2] = {0.5, 0.5};
+  auto blend = [&](const glm::dmat4& p0, const glm::dmat4& p1) {
+    const auto b = dq::dlb<double>(std::span<const double>(w, 2), std::span<const dq::dualquatd>(sp.rigid.data(), 2));
+    return dq::transform_point(b.q, glm::dvec3((p0 * 0.5 + p1 * 0.5) * glm::dvec4(e, 1.0)));
+  };
+  const double continuous = glm::length(blend(sp.scale[0], sp.scale[1]) - want);
+  EXPECT_LT(continuous, 1e-15);
+  // The old phase of the child (about e) with the rigid part that makes it exact for one influence.
+  const skin::JointSplit own = skin::split_joint(child, e);
+  glm::dmat4 p_own(own.scale);
+  p_own[3] = glm::dvec4(e - own.scale * e, 1.0);
+  std::vector<dq::dualquatd> old = {sp.rigid[0], dq::to_dualquat(own.rigid)};
+  const auto b = dq::dlb<double>(std::span<const double>(w, 2), std::span<const dq::dualquatd>(old.data(), 2));
+  const double torn = glm::length(dq::transform_point(b.q, glm::dvec3((sp.scale[0] * 0.5 + p_own * 0.5) * glm::dvec4(e, 1.0))) - want);
+  EXPECT_GT(torn, 10 * glm::length(want));  // the blend lands farther from the joint than the joint is from the origin
+  std::printf("stretched child under 0.01: continuous phases %.2e off, own-centre phase %.3g off (the joint is %.3g from the origin)\n",
+              continuous, torn, glm::length(want));
+}
+
+// A x100 joint with an exporter's rounding past the uniform tolerance (RobotExpressive's joint had
+// singular values 100.00126 and 99.99998) takes the general path, and the reason prints enough digits
+// to show why. One within it (1e-5 of the mean) stays uniform.
+TEST(ScaleSplit, ANearlyUniformScaleSaysHowFarFromUniform) {
+  const glm::dmat4 m = glm::scale(glm::rotate(glm::dmat4(1.0), 0.7, glm::dvec3(0, 1, 0)), glm::dvec3(100.0024, 100.0, 99.9988));
+  const auto s = skin::split_joint(m, glm::dvec3(0.0));
+  EXPECT_EQ(s.path, skin::ScalePath::kGeneral);
+  const std::string why = skin::describe_split(s);
+  EXPECT_NE(why.find("singular values 100.0024, 100, 99.9988: 2e-05 from their mean, beyond the 1e-05 of a uniform scale"), std::string::npos) << why;
+  const glm::dmat4 near = glm::scale(glm::dmat4(1.0), glm::dvec3(100.00126, 100.00126, 99.99998));
+  EXPECT_EQ(skin::split_joint(near, glm::dvec3(0.0)).path, skin::ScalePath::kUniform);
+}
