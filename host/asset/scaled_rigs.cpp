@@ -54,6 +54,40 @@ void add_scale_channel(asset::Clip& cl, int node, double a) {
   asset::prepare_segments(cl);
 }
 
+// A stretch-to channel on `node` over the clip's length, as Blender's Stretch To and stretchy-limb
+// rigs animate it: the bone's own axis `axis` scaled by q = 1 + a sin(2 pi t / length + phase) and
+// the two others by 1 / sqrt(q) (volume kept); `axis` -1 scales every axis by q (a uniform pulse).
+void add_stretch_channel(asset::Clip& cl, int node, int axis, double a, double phase) {
+  asset::Channel ch;
+  ch.node = node;
+  ch.path = asset::Path::kScale;
+  ch.interpolation = asset::Interpolation::kLinear;
+  const int keys = 24;
+  for (int k = 0; k <= keys; ++k) {
+    const double t = cl.start + (cl.end - cl.start) * k / keys;
+    const double q = 1.0 + a * std::sin(2 * 3.14159265358979323846 * k / keys + phase);
+    glm::dvec3 s(1.0 / std::sqrt(q));
+    if (axis < 0) s = glm::dvec3(q);
+    else s[axis] = q;
+    ch.times.push_back(float(t));
+    ch.values.insert(ch.values.end(), {float(s.x), float(s.y), float(s.z)});
+  }
+  cl.channels.push_back(ch);
+  asset::prepare_segments(cl);
+}
+
+// The walker with stretch-to chains on its spine (y), left arm (x) and left leg (y), each joint's
+// stretch out of phase with its parent's by 0.9 rad.
+Character stretchy_walker() {
+  Character c = make_crowd_walker();
+  const std::vector<std::pair<std::vector<std::string>, int>> chains = {
+      {{"spine1", "spine2", "spine3"}, 1}, {{"shoulder_L", "elbow_L", "wrist_L"}, 0}, {{"thigh_L", "knee_L"}, 1}};
+  for (auto& cl : c.clips)
+    for (const auto& [names, axis] : chains)
+      for (std::size_t k = 0; k < names.size(); ++k) add_stretch_channel(cl, find_node(c, names[k]), axis, 0.3, 0.9 * double(k));
+  return c;
+}
+
 // Boxes of half size h at the origin of palette entry `joint`'s node (rigid attachments: identity
 // inverse bind, one influence), as a part of their own.
 void attach_box(Character& c, int node, double h) {
@@ -108,6 +142,8 @@ std::vector<ScaledRig> scaled_rigs() {
 
   out.push_back({"walker_armature_0.01", "armature scaled 0.01, inverse binds unchanged: every M_j rigid x 0.01 (shared path)",
                  under_armature(walker, 0.01)});
+  out.push_back({"walker_armature_100", "armature scaled x100 over a rest mesh in its own units (three.js's RobotExpressive): the skinned result is 100x the rest",
+                 under_armature(walker, 100.0)});
 
   {
     Character c = under_armature(walker, 100.0);
@@ -236,6 +272,36 @@ std::vector<ScaledRig> scaled_rigs() {
     Character c = walker;
     c.nodes[std::size_t(find_node(c, "shoulder_L"))].rest.scale = glm::dvec3(-1.0, 1.0, 1.0);
     out.push_back({"walker_mirrored", "the left shoulder mirrored (scale -1, 1, 1), propagated to the arm", c});
+  }
+  // Stretchy rigs (issue 14): non-uniform scale animated on parented chains, propagated to the
+  // children as glTF does, at armature scale 1 and under a 0.01 armature.
+  out.push_back({"walker_stretchy", "stretch-to chains (volume kept, out of phase) on the spine, left arm and left leg", stretchy_walker()});
+  out.push_back({"walker_stretchy_armature_0.01", "the stretch-to chains under an armature scaled 0.01 (the rig that tore before issue 14)",
+                 under_armature(stretchy_walker(), 0.01)});
+  {
+    Character c = walker;
+    for (auto& cl : c.clips) add_stretch_channel(cl, find_node(c, "hips"), 1, 0.25, 0.0);
+    out.push_back({"walker_squash_stretch", "squash and stretch of the whole body: the hips' (1 / sqrt q, q, 1 / sqrt q) inherited by every joint",
+                   c});
+  }
+  {
+    Character c = walker;
+    for (auto& cl : c.clips) {
+      asset::Channel ch;
+      ch.node = find_node(c, "spine3");
+      ch.path = asset::Path::kScale;
+      ch.interpolation = asset::Interpolation::kLinear;
+      for (int k = 0; k <= 24; ++k) {
+        const double s = std::pow(std::sin(3.14159265358979323846 * k / 24), 2.0);
+        ch.times.push_back(float(cl.start + (cl.end - cl.start) * k / 24));
+        ch.values.insert(ch.values.end(), {float(1.0 + 0.5 * s), float(1.0 - 0.2 * s), float(1.0 + 0.2 * s)});
+      }
+      cl.channels.push_back(ch);
+      asset::prepare_segments(cl);
+    }
+    out.push_back({"walker_inherited_shear_armature_0.01",
+                   "the chest scaled (1 + 0.5 s, 1 - 0.2 s, 1 + 0.2 s) with the clavicles, arms and neck rotating under it, under a 0.01 armature",
+                   under_armature(c, 0.01)});
   }
   for (auto& r : out) r.character.source = "generated:" + r.name;
   return out;

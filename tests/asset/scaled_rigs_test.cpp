@@ -35,9 +35,12 @@ const cs::asset::ScaledRig& rig(const std::string& name) {
 TEST(ScaledRigs, EveryMethodMatchesGltfOnEveryRig) {
   CROWDSKIN_REQUIRE_OPENCL();
   const std::map<std::string, cs::skin::ScalePath> want = {
-      {"walker_armature_0.01", cs::skin::ScalePath::kShared}, {"walker_x100_compensated", cs::skin::ScalePath::kRigid},
+      {"walker_armature_0.01", cs::skin::ScalePath::kShared}, {"walker_armature_100", cs::skin::ScalePath::kShared},
+      {"walker_x100_compensated", cs::skin::ScalePath::kRigid},
       {"attachments_x100", cs::skin::ScalePath::kUniform},     {"walker_animated_scale", cs::skin::ScalePath::kGeneral},
-      {"walker_shear", cs::skin::ScalePath::kGeneral},         {"walker_mirrored", cs::skin::ScalePath::kGeneral}};
+      {"walker_shear", cs::skin::ScalePath::kGeneral},         {"walker_mirrored", cs::skin::ScalePath::kGeneral},
+      {"walker_stretchy", cs::skin::ScalePath::kGeneral},      {"walker_stretchy_armature_0.01", cs::skin::ScalePath::kGeneral},
+      {"walker_squash_stretch", cs::skin::ScalePath::kGeneral}, {"walker_inherited_shear_armature_0.01", cs::skin::ScalePath::kGeneral}};
   ASSERT_EQ(rigs().size(), want.size());
   for (const auto& r : rigs()) {
     SCOPED_TRACE(r.name);
