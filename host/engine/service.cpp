@@ -133,6 +133,7 @@ struct Service::Impl {
   bool planned{false};
   int frame{-1};  // frames skinned since the last plan - 1; buffer set = frame & 1
   std::vector<BatchOutput> outputs;
+  std::vector<ServiceAccess::BatchKernel> kernels;  // the last frame's kernel per batch (ServiceAccess)
   FrameStats stats;
   Clock::time_point started;
   int retries{0};
@@ -637,6 +638,7 @@ int Service::add_character(const std::vector<std::string>& lods) {
 }
 
 const cs::cl::DeviceInfo& ServiceAccess::device(const Service& s) { return s.impl_->rts[0]->info(); }
+const std::vector<ServiceAccess::BatchKernel>& ServiceAccess::batch_kernels(const Service& s) { return s.impl_->kernels; }
 
 int ServiceAccess::add_character(Service& s, cs::asset::Character c) { return add_character(s, cs::asset::split_lods(c)); }
 
@@ -972,6 +974,7 @@ FrameStats Service::skin() {
     }
   });
   I.outputs.clear();
+  I.kernels.clear();
   I.stats = FrameStats{};
   double pose_ms = 0;
   // This frame's descriptions of fading instances, and each instance's LOD.
@@ -1024,6 +1027,13 @@ FrameStats Service::skin() {
           o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
           o.buffer = b.out[os]();
           const std::uint32_t n = std::uint32_t(active.size());
+          // Vertex-major lanes hold the active instances in order (no row list): with instances at
+          // another LOD they are not the range's rows, so the batch names them as the lanes hold them
+          // (validate found the rows misnamed there).
+          if (I.opt.layout == Layout::kVertexMajor) {
+            o.instances.clear();
+            for (std::uint32_t k : active) o.instances.push_back(c.instances[k]);
+          }
           if (n == 0) {
             I.outputs.push_back(std::move(o));
             continue;
@@ -1130,6 +1140,8 @@ FrameStats Service::skin() {
             i.last_lod = int(lod);
             i.last_time = when[m];
           }
+          I.kernels.push_back({o.character, o.lod, o.skinned,
+                               small ? cs::skin::small_kernel_entry(method, path)->name : cs::skin::kernel_name(method, path), path, small});
           o.done = b.done[os]();
           b.ran_frame = I.frame;
           b.ran_count = n;

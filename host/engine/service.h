@@ -5,6 +5,7 @@
 
 #include "asset/character.h"
 #include "cl/devices.h"
+#include "skin/contract.h"
 #include "crowdskin/crowdskin.h"
 
 #include <glm/glm.hpp>
@@ -18,6 +19,16 @@ struct ServiceAccess {
   // Its LODs given (LOD 0 first; asset::with_mesh_of makes the others from files).
   static int add_character(Service& s, std::vector<cs::asset::Character> lods);
   static const cs::cl::DeviceInfo& device(const Service& s);
+  // The kernel each batch of the last skin() ran (validate reports them): the batch's character,
+  // LOD and skinned instances, the entry point, its scale path and whether it is the small-batch one.
+  struct BatchKernel {
+    int character{0}, lod{0};
+    std::vector<int> instances;
+    std::string kernel;
+    cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};
+    bool small{false};
+  };
+  static const std::vector<BatchKernel>& batch_kernels(const Service& s);
 };
 
 inline int add_character(Service& s, cs::asset::Character c) { return ServiceAccess::add_character(s, std::move(c)); }

@@ -214,7 +214,7 @@ struct FrameStats {
 struct BatchOutput {
   int character{0};
   int lod{0};
-  std::vector<int> instances;  // instance ids, one per row, in row order
+  std::vector<int> instances;  // instance ids, one per row, in row order (vertex-major: per lane, this LOD's only)
   std::vector<int> skinned;    // the ids whose rows this frame wrote
   cl_mem buffer{nullptr};      // the batch's output (owned by the Service)
   cl_event done{nullptr};      // completes when the kernel has written it (nullptr: no kernel this frame)

@@ -130,3 +130,82 @@ TEST(ValidateCommand, TheTruthCheckFailsAWrongTreatmentOfScale) {
   EXPECT_EQ(run("validate " + rigs + "/big_shoulder.glb --method dlb --instances 2 --frames 2").code, 0);
   EXPECT_EQ(run("validate " + rigs + "/walker_armature_0.01.glb --method dlb --instances 2 --frames 1").code, 0);
 }
+
+// validate runs the engine's own path: per method the kernel variants the Service ran, the
+// small-batch kernels at batches of 1..8, the 16-lane ones beyond, each scale path (the scale-path
+// groups), a hidden instance and one at LOD 1; --json lists them.
+TEST(ValidateCommand, ListsTheKernelsTheServiceRan) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto r = run("validate --instances 17 --frames 2 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* key :
+       {"{\"kernel\": \"skin_lbs_small\", \"scale_path\": \"rigid\", \"small_batch\": true, \"batch_sizes\": [1, 2, 3, 4, 5, 6, 7, 8",
+        "{\"kernel\": \"skin_lbs\", \"scale_path\": \"rigid\", \"small_batch\": false", "{\"kernel\": \"skin_dlb_small\"",
+        "{\"kernel\": \"skin_dlb\", \"scale_path\": \"rigid\"", "{\"kernel\": \"skin_dlb_shared\", \"scale_path\": \"shared\"",
+        "{\"kernel\": \"skin_dlb_uniform\", \"scale_path\": \"uniform\"", "{\"kernel\": \"skin_dlb_scale\", \"scale_path\": \"general\"",
+        "{\"kernel\": \"skin_dlb_precomputed_small\"", "{\"kernel\": \"skin_dlb_scale_precomputed\"", "\"lods\": [0, 1]",
+        "\"hidden_checked\": 1,"})
+    EXPECT_NE(r.std_out.find(key), std::string::npos) << key << "\n" << r.std_out;
+}
+
+// Tolerances relative to the skinned result: a correct kernel passes on a x100 armature (the skinned
+// walker 100 times its rest mesh, three.js's RobotExpressive's case, which failed at 1.2e-5 of the
+// rest diagonal) and under a 0.01 one.
+TEST(ValidateCommand, PassesScaledArmaturesWithCorrectKernels) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const std::string rigs = cs::test::temp_dir("validate-armatures");
+  ASSERT_EQ(run("gen-assets --scaled-rigs " + rigs).code, 0);
+  for (const char* name : {"walker_armature_100", "walker_armature_0.01"}) {
+    const auto r = run("validate " + rigs + "/" + name + ".glb --instances 9 --frames 2");
+    EXPECT_EQ(r.code, 0) << name << "\n" << r.out;
+  }
+}
+
+namespace {
+// A kernel family broken on purpose must fail validate, naming the kernel the failure came from.
+void expect_mutation_fails(const std::string& name, const std::string& file, const std::string& from, const std::string& to,
+                           const std::string& method, const std::string& kernel) {
+  const std::string dir = cs::test::mutated_kernels(name, file, from, to);
+  // As in TheTruthCheckFailsAWrongTreatmentOfScale: the children skip LeakSanitizer's exit check only.
+  const auto r = run("validate --method " + method + " --instances 17 --frames 2", "ASAN_OPTIONS=\"${ASAN_OPTIONS:-}:detect_leaks=0\" CROWDSKIN_KERNEL_DIR=" + dir);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find(method + " FAILED: "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("worst kernel: " + kernel + " ("), std::string::npos) << kernel << "\n" << r.out;
+  std::filesystem::remove_all(dir);
+}
+}  // namespace
+
+// The small-batch kernels (issue 14's example: x + 0.25 in skin_small.cl passed `validate --instances 1`).
+TEST(ValidateMutations, SmallBatchPosition) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  expect_mutation_fails("small-x", "skin_small.cl", "s[0] = p.x;", "s[0] = p.x + 0.25f;", "dlb", "skin_dlb_small");
+}
+// Their row list ignored: the instance at LOD 1 (row 2 of its batch) lands in row 0.
+TEST(ValidateMutations, SmallBatchRows) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  expect_mutation_fails("small-rows", "skin_small.cl", "out + (size_t)rows[i] * prm.instance_stride", "out + (size_t)i * prm.instance_stride",
+                        "lbs", "skin_lbs_small");
+}
+TEST(ValidateMutations, RigidDualQuaternion) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  expect_mutation_fails("dlb-rotate", "skin.cl", "i0, dq_point(b, k, rest_position(geom, v)), dq_rotate", "i0, dq_rotate(b, k, rest_position(geom, v)), dq_rotate",
+                        "dlb-precomputed", "skin_dlb_precomputed");
+}
+// The shared path's scale dropped: caught on any rig (the scale-path group's root scale 2).
+TEST(ValidateMutations, SharedScale) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  expect_mutation_fails("shared", "skin.cl", "scale3(dq_point(b, k, rest_position(geom, v)), s)", "dq_point(b, k, rest_position(geom, v))", "dlb",
+                        "skin_dlb_shared");
+}
+// The uniform path's phase offsets dropped (the engine-fed group scales one joint by 1.25).
+TEST(ValidateMutations, UniformOffsets) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  expect_mutation_fails("uniform", "skin.cl", "return mk3(w0 * fma(s, p.x, ox), w0 * fma(s, p.y, oy), w0 * fma(s, p.z, oz));",
+                        "return mk3(w0 * s * p.x, w0 * s * p.y, w0 * s * p.z);", "dlb", "skin_dlb_uniform");
+}
+// The two-phase kernel's phase one dropped (the engine-fed group with a joint scaled (1.25, 1, 0.8)).
+TEST(ValidateMutations, GeneralScalePhase) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  expect_mutation_fails("general", "skin.cl", "const v3 p1 = rows_point(m, rest_position(geom, v));", "const v3 p1 = rest_position(geom, v);", "dlb",
+                        "skin_dlb_scale");
+}
