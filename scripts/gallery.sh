@@ -28,6 +28,14 @@ for r in walker_armature_0.01 walker_x100_compensated attachments_x100 walker_an
   list="$list${list:+,}$rigs/$r.glb"
 done
 $cs render "$list" --method lbs,dlb --time 0.3 --view 30,10 --size 900x1800 --out $out/scaled_rigs.png
+# Issue 14: the stretchy rigs (non-uniform scale animated on parented chains, at armature scale 1
+# and under 0.01), LBS, DLB and DLB-scale at two times, coloured by the distance to LBS (of each row's
+# diagonal): the 0.01 row is the 1.0 row scaled, blends included.
+list=""
+for r in walker_stretchy walker_stretchy_armature_0.01 walker_squash_stretch walker_inherited_shear_armature_0.01; do
+  list="$list${list:+,}$rigs/$r.glb"
+done
+$cs render "$list" --method lbs,dlb,dlb-scale --time 0.25,0.6 --color error --against lbs --view 30,10 --size 2100x1700 --out $out/stretchy_rigs.png
 rm -rf "$rigs"
 # A crowd frame.
 $cs render --method dlb --instances 36 --time 0.3 --view 35,25 --size 1200x800 --out $out/crowd.png

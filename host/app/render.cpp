@@ -56,6 +56,7 @@ struct Panel {
 // One model's panels (a row of the picture, framed on its own meshes), its rest data for the
 // checker colouring and its triangles.
 struct ModelPanels {
+  std::string name;  // the file's stem, upper case (a row's title)
   std::vector<Panel> panels;
   std::vector<glm::dvec3> rest;
   glm::dvec3 lo0{1e300}, hi0{-1e300};   // rest bounds
@@ -118,7 +119,6 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
         char lab[96];
         std::snprintf(lab, sizeof lab, opt.times.size() > 1 ? "%s  T=%.3f" : "%s", upper(m).c_str(), t);
         p.label = lab;
-        if (opt.model.find(',') != std::string::npos) p.label = upper(std::filesystem::path(model).stem().string()) + "  " + p.label;
         std::vector<skin::InstancePalette> pals;
         for (std::uint32_t i = 0; i < opt.instances; ++i) {
           const auto pal = moved(anim::instance_palette(c, specs[i], t, palette_method(m)));
@@ -152,6 +152,7 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
         out.lo = glm::min(out.lo, q);  // out's bounds span every model's panels
         out.hi = glm::max(out.hi, q);
       }
+    out.name = upper(std::filesystem::path(model).stem().string());
     out.rest = mesh.positions;
     out.lo0 = lo0;
     out.hi0 = rest_bounds.hi;
@@ -162,17 +163,22 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
   // Several models (a comma-separated list): a row each, each row framed on its own meshes.
   std::vector<ModelPanels> models;
   for (const auto& m : split_models(opt.model)) models.push_back(build(m));
-  // One camera for every panel of a model, fitted to the union of their bounds.
+  // One camera for every panel of a model, fitted to the union of their bounds. Several models: a
+  // title per row, and errors of each row's diagonal (a rig under a 0.01 armature is a hundredth of
+  // the others' size; in model units its errors would not show).
+  const bool several = models.size() > 1, error = opt.colour == RenderOptions::Colour::kError;
   double emax = 0;
-  for (const auto& mp : models)
-    for (const auto& p : mp.panels)
-      for (double e : p.err) emax = std::max(emax, e);
-  const bool error = opt.colour == RenderOptions::Colour::kError;
+  for (auto& mp : models)
+    for (auto& p : mp.panels)
+      for (double& e : p.err) {
+        if (several) e /= std::max(glm::length(mp.hi - mp.lo), 1e-30);
+        emax = std::max(emax, e);
+      }
   const int per_model = int(models[0].panels.size());
   const int cols = models.size() > 1 ? per_model : std::min(per_model, 4);
   const int rows_per_model = (per_model + cols - 1) / cols, rows = rows_per_model * int(models.size());
   const int legend = error ? 70 : 0;
-  const int pw = opt.width / cols, ph = (opt.height - legend) / rows;
+  const int pw = opt.width / cols, ph = (opt.height - legend) / rows, top = several ? 46 : 30;
   render::Image img(opt.width, opt.height, glm::vec3(0.97f, 0.97f, 0.96f));
   std::vector<PanelReport> reports;
   for (std::size_t mi = 0; mi < models.size(); ++mi) {
@@ -181,7 +187,7 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
     for (int k = 0; k < per_model; ++k) {
       const Panel& p = mp.panels[std::size_t(k)];
       const int x0 = (k % cols) * pw, y0 = (int(mi) * rows_per_model + k / cols) * ph;
-      const auto cam = render::fit_camera(mp.lo, mp.hi, opt.azimuth, opt.elevation, x0, y0 + 30, pw, ph - 30);
+      const auto cam = render::fit_camera(mp.lo, mp.hi, opt.azimuth, opt.elevation, x0, y0 + top, pw, ph - top);
       std::vector<glm::vec3> col(p.pos.size(), glm::vec3(0.85f, 0.78f, 0.68f));
       double pmax = 0;
       for (std::size_t v = 0; v < p.pos.size(); ++v) {
@@ -202,13 +208,14 @@ std::vector<PanelReport> render(const RenderOptions& opt) {
         std::snprintf(e, sizeof e, "  MAX %.3g", pmax);
         label += e;
       }
-      render::draw_text(img, x0 + 10, y0 + 8, label, glm::vec3(0.1f));
-      reports.push_back({p.label, pmax});
+      if (several && k % cols == 0) render::draw_text(img, x0 + 10, y0 + 6, mp.name, glm::vec3(0.1f));
+      render::draw_text(img, x0 + 10, y0 + (several ? 24 : 8), label, glm::vec3(0.1f));
+      reports.push_back({several ? mp.name + "  " + p.label : p.label, pmax});
     }
   }
   if (error)
     render::draw_colour_bar(img, opt.width / 4, opt.height - legend + 26, opt.width / 2, 14, 0.0, emax,
-                            "DISTANCE TO " + upper(opt.against) + " (MODEL UNITS)");
+                            "DISTANCE TO " + upper(opt.against) + (several ? " (OF EACH ROW'S DIAGONAL)" : " (MODEL UNITS)"));
   const auto png = render::encode_png(img);
   io::write_file(opt.out, png.data(), png.size());
   return reports;

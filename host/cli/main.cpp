@@ -419,7 +419,9 @@ int main(int argc, char** argv) {
       const auto reports = cs::app::render(r);
       std::printf("wrote %s (%zu panels)\n", r.out.c_str(), reports.size());
       if (r.colour == cs::app::RenderOptions::Colour::kError)
-        for (const auto& p : reports) std::printf("  %s: max distance to %s %.6g model units\n", p.label.c_str(), r.against.c_str(), p.max_error);
+        for (const auto& p : reports)
+          std::printf("  %s: max distance to %s %.6g %s\n", p.label.c_str(), r.against.c_str(), p.max_error,
+                      r.model.find(',') != std::string::npos ? "of the row's diagonal" : "model units");
       return kExitOk;
     };
   });
