@@ -1,5 +1,6 @@
 #include "app/validate.h"
 
+#include "app/run.h"
 #include "anim/pose.h"
 #include "asset/lod.h"
 #include "cl/devices.h"
@@ -157,15 +158,7 @@ Group add_group(crowdskin::Service& svc, const Setup& s, skin::Method m, std::ui
   }
   for (auto& spec : g.specs) {
     if (kind == GroupKind::kSharedRoot) spec.root = glm::dmat4(glm::dmat3(2.0));
-    crowdskin::InstanceDesc d;
-    d.character = g.character;
-    d.clip = spec.clip;
-    d.time_offset = spec.time_offset;
-    d.speed = spec.speed;
-    d.loop = spec.wrap == asset::Wrap::kLoop;
-    d.root = crowdskin::Mat4::from(spec.root);
-    d.proportions = crowdskin::to_mat3s(spec.proportion);
-    g.ids.push_back(svc.add_instance(d));
+    g.ids.push_back(svc.add_instance(desc_of(g.character, spec)));
   }
   return g;
 }

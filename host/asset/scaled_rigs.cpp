@@ -37,43 +37,42 @@ Character under_armature(Character c, double s) {
   return c;
 }
 
-// A scale channel on `node` over the clip's length: (1, 1 + a s, 1 + a s), s = sin^2(pi t / length).
-void add_scale_channel(asset::Clip& cl, int node, double a) {
+// A linear scale channel on `node` over the clip's length: keys + 1 keys, scale f(u) at u = k / keys.
+template <class F> void add_scale_keys(asset::Clip& cl, int node, int keys, F f) {
   asset::Channel ch;
   ch.node = node;
   ch.path = asset::Path::kScale;
   ch.interpolation = asset::Interpolation::kLinear;
-  const int keys = 16;
   for (int k = 0; k <= keys; ++k) {
-    const double t = cl.start + (cl.end - cl.start) * k / keys;
-    const double s = std::pow(std::sin(3.14159265358979323846 * k / keys), 2.0);
-    ch.times.push_back(float(t));
-    ch.values.insert(ch.values.end(), {1.f, float(1.0 + a * s), float(1.0 + a * s)});
+    const double u = double(k) / keys;
+    const glm::dvec3 s = f(u);
+    ch.times.push_back(float(cl.start + (cl.end - cl.start) * u));
+    ch.values.insert(ch.values.end(), {float(s.x), float(s.y), float(s.z)});
   }
   cl.channels.push_back(ch);
   asset::prepare_segments(cl);
 }
 
+constexpr double kPi = 3.14159265358979323846;
+
+// A scale channel on `node` over the clip's length: (1, 1 + a s, 1 + a s), s = sin^2(pi t / length).
+void add_scale_channel(asset::Clip& cl, int node, double a) {
+  add_scale_keys(cl, node, 16, [a](double u) {
+    const double s = std::pow(std::sin(kPi * u), 2.0);
+    return glm::dvec3(1.0, 1.0 + a * s, 1.0 + a * s);
+  });
+}
+
 // A stretch-to channel on `node` over the clip's length, as Blender's Stretch To and stretchy-limb
 // rigs animate it: the bone's own axis `axis` scaled by q = 1 + a sin(2 pi t / length + phase) and
-// the two others by 1 / sqrt(q) (volume kept); `axis` -1 scales every axis by q (a uniform pulse).
+// the two others by 1 / sqrt(q) (volume kept).
 void add_stretch_channel(asset::Clip& cl, int node, int axis, double a, double phase) {
-  asset::Channel ch;
-  ch.node = node;
-  ch.path = asset::Path::kScale;
-  ch.interpolation = asset::Interpolation::kLinear;
-  const int keys = 24;
-  for (int k = 0; k <= keys; ++k) {
-    const double t = cl.start + (cl.end - cl.start) * k / keys;
-    const double q = 1.0 + a * std::sin(2 * 3.14159265358979323846 * k / keys + phase);
+  add_scale_keys(cl, node, 24, [=](double u) {
+    const double q = 1.0 + a * std::sin(2 * kPi * u + phase);
     glm::dvec3 s(1.0 / std::sqrt(q));
-    if (axis < 0) s = glm::dvec3(q);
-    else s[axis] = q;
-    ch.times.push_back(float(t));
-    ch.values.insert(ch.values.end(), {float(s.x), float(s.y), float(s.z)});
-  }
-  cl.channels.push_back(ch);
-  asset::prepare_segments(cl);
+    s[axis] = q;
+    return s;
+  });
 }
 
 // The walker with stretch-to chains on its spine (y), left arm (x) and left leg (y), each joint's
@@ -132,6 +131,31 @@ void attach_box(Character& c, int node, double h) {
   p.vertex_count = std::uint32_t(c.mesh.positions.size()) - p.vertex_offset;
   p.index_count = std::uint32_t(c.indices.size()) - p.index_offset;
   c.parts.push_back(p);
+}
+
+// Stretchy rigs (issue 14): non-uniform scale animated on parented chains, propagated to the
+// children as glTF does, at armature scale 1 and under a 0.01 armature.
+void add_stretchy_rigs(std::vector<ScaledRig>& out, const Character& walker) {
+  out.push_back({"walker_stretchy", "stretch-to chains (volume kept, out of phase) on the spine, left arm and left leg", stretchy_walker()});
+  out.push_back({"walker_stretchy_armature_0.01", "the stretch-to chains under an armature scaled 0.01 (the rig that tore before issue 14)",
+                 under_armature(stretchy_walker(), 0.01)});
+  {
+    Character c = walker;
+    for (auto& cl : c.clips) add_stretch_channel(cl, find_node(c, "hips"), 1, 0.25, 0.0);
+    out.push_back({"walker_squash_stretch", "squash and stretch of the whole body: the hips' (1 / sqrt q, q, 1 / sqrt q) inherited by every joint",
+                   c});
+  }
+  {
+    Character c = walker;
+    for (auto& cl : c.clips)
+      add_scale_keys(cl, find_node(c, "spine3"), 24, [](double u) {
+        const double s = std::pow(std::sin(kPi * u), 2.0);
+        return glm::dvec3(1.0 + 0.5 * s, 1.0 - 0.2 * s, 1.0 + 0.2 * s);
+      });
+    out.push_back({"walker_inherited_shear_armature_0.01",
+                   "the chest scaled (1 + 0.5 s, 1 - 0.2 s, 1 + 0.2 s) with the clavicles, arms and neck rotating under it, under a 0.01 armature",
+                   under_armature(c, 0.01)});
+  }
 }
 
 }  // namespace
@@ -201,7 +225,7 @@ std::vector<ScaledRig> scaled_rigs() {
       const double w1 = std::clamp((u - 0.25) / 0.2, 0.0, 1.0), w2 = std::clamp((u - 0.75) / 0.15, 0.0, 1.0);
       const double wj[3] = {1 - w1, w1 * (1 - w2), w2};
       for (int k = 0; k < seg; ++k) {
-        const double ang = 2 * 3.14159265358979323846 * k / seg;
+        const double ang = 2 * kPi * k / seg;
         const glm::dvec3 radial(std::cos(ang), 0, std::sin(ang));
         c.mesh.positions.push_back(glm::vec3(a + (b - a) * u + radial * 0.12));
         c.mesh.normals.push_back(glm::vec3(radial));
@@ -244,7 +268,7 @@ std::vector<ScaledRig> scaled_rigs() {
       ch.interpolation = asset::Interpolation::kLinear;
       for (int k = 0; k <= 8; ++k) {
         const double t = k / 8.0;
-        const glm::dquat q = glm::angleAxis(0.5 * std::sin(3.14159265358979323846 * t), glm::dvec3(0, 0, 1));
+        const glm::dquat q = glm::angleAxis(0.5 * std::sin(kPi * t), glm::dvec3(0, 0, 1));
         ch.times.push_back(float(t));
         ch.values.insert(ch.values.end(), {float(q.x), float(q.y), float(q.z), float(q.w)});
       }
@@ -273,36 +297,7 @@ std::vector<ScaledRig> scaled_rigs() {
     c.nodes[std::size_t(find_node(c, "shoulder_L"))].rest.scale = glm::dvec3(-1.0, 1.0, 1.0);
     out.push_back({"walker_mirrored", "the left shoulder mirrored (scale -1, 1, 1), propagated to the arm", c});
   }
-  // Stretchy rigs (issue 14): non-uniform scale animated on parented chains, propagated to the
-  // children as glTF does, at armature scale 1 and under a 0.01 armature.
-  out.push_back({"walker_stretchy", "stretch-to chains (volume kept, out of phase) on the spine, left arm and left leg", stretchy_walker()});
-  out.push_back({"walker_stretchy_armature_0.01", "the stretch-to chains under an armature scaled 0.01 (the rig that tore before issue 14)",
-                 under_armature(stretchy_walker(), 0.01)});
-  {
-    Character c = walker;
-    for (auto& cl : c.clips) add_stretch_channel(cl, find_node(c, "hips"), 1, 0.25, 0.0);
-    out.push_back({"walker_squash_stretch", "squash and stretch of the whole body: the hips' (1 / sqrt q, q, 1 / sqrt q) inherited by every joint",
-                   c});
-  }
-  {
-    Character c = walker;
-    for (auto& cl : c.clips) {
-      asset::Channel ch;
-      ch.node = find_node(c, "spine3");
-      ch.path = asset::Path::kScale;
-      ch.interpolation = asset::Interpolation::kLinear;
-      for (int k = 0; k <= 24; ++k) {
-        const double s = std::pow(std::sin(3.14159265358979323846 * k / 24), 2.0);
-        ch.times.push_back(float(cl.start + (cl.end - cl.start) * k / 24));
-        ch.values.insert(ch.values.end(), {float(1.0 + 0.5 * s), float(1.0 - 0.2 * s), float(1.0 + 0.2 * s)});
-      }
-      cl.channels.push_back(ch);
-      asset::prepare_segments(cl);
-    }
-    out.push_back({"walker_inherited_shear_armature_0.01",
-                   "the chest scaled (1 + 0.5 s, 1 - 0.2 s, 1 + 0.2 s) with the clavicles, arms and neck rotating under it, under a 0.01 armature",
-                   under_armature(c, 0.01)});
-  }
+  add_stretchy_rigs(out, walker);
   for (auto& r : out) r.character.source = "generated:" + r.name;
   return out;
 }

@@ -172,6 +172,52 @@ glm::dmat3 path_scale(ScalePath path, const JointSplit& j, double shared) {
   return j.scale;
 }
 
+// One scale for every joint (a uniform palette whose s_j agree): shared, about the origin, where it
+// factors out exactly.
+void shared_or_uniform(SplitPalette& out) {
+  const std::vector<JointSplit>& js = out.joints;
+  out.shared = 1.0;
+  if (out.path != ScalePath::kUniform) return;
+  const double s0 = js[0].uniform;
+  for (const auto& j : js)
+    if (j.path == ScalePath::kGeneral || std::abs(j.uniform - s0) > kRigidScaleTolerance * s0) return;
+  out.path = ScalePath::kShared;
+  out.shared = s0;
+}
+
+// The phases, continuous at every joint: P_j(p) = K_j p + c_j with P_j(e_j) = P_parent(e_j), so
+// c_j = c_parent + (K_parent - K_j) e_j (a root's c = 0, about the model origin), K the path's.
+// X_j = [R_j | m_j - R_j c_j] then makes X_j P_j = M_j (up to the path's rounding of K_j). Fills
+// the offsets, the rigid parts and the path's scale entries; `order` has parents first.
+void continuous_phases(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, std::span<const std::size_t> order,
+                       SplitPalette& out) {
+  const std::size_t n = m.size();
+  std::vector<JointSplit>& js = out.joints;
+  out.offset.resize(n);
+  for (std::size_t j : order) {
+    const int p = out.parent[j];
+    const glm::dmat3 k = path_scale(out.path, js[j], out.shared);
+    out.offset[j] = p < 0 ? glm::dvec3(0.0)
+                          : out.offset[std::size_t(p)] + (path_scale(out.path, js[std::size_t(p)], out.shared) - k) * bind_position[j];
+    js[j].rigid.t = glm::dvec3(m[j][3]) - glm::mat3_cast(js[j].rigid.r) * out.offset[j];
+  }
+  out.rigid.resize(n);
+  for (std::size_t j = 0; j < n; ++j) out.rigid[j] = dq::to_dualquat(js[j].rigid);
+  out.uniform.clear();
+  out.scale.clear();
+  if (out.path == ScalePath::kUniform) {
+    out.uniform.resize(n);
+    for (std::size_t j = 0; j < n; ++j) out.uniform[j] = glm::dvec4(js[j].uniform, out.offset[j]);
+  } else if (out.path == ScalePath::kGeneral) {
+    out.scale.resize(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      glm::dmat4 p(js[j].scale);
+      p[3] = glm::dvec4(out.offset[j], 1.0);
+      out.scale[j] = p;
+    }
+  }
+}
+
 }  // namespace
 
 void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bind_position, ScalePath at_least, SplitPalette& out,
@@ -210,45 +256,9 @@ void split_palette(std::span<const glm::dmat4> m, std::span<const glm::dvec3> bi
     }
     if (js[j].degenerate && out.singular_joint < 0) out.singular_joint = int(j);
   }
-  // One scale for every joint: shared (about the origin, where it factors out exactly).
-  out.shared = 1.0;
-  if (out.path == ScalePath::kUniform) {
-    bool shared = true;
-    const double s0 = js[0].uniform;
-    for (std::size_t j = 0; j < n && shared; ++j)
-      shared = js[j].path != ScalePath::kGeneral && std::abs(js[j].uniform - s0) <= kRigidScaleTolerance * s0;
-    if (shared) {
-      out.path = ScalePath::kShared;
-      out.shared = s0;
-    }
-  }
+  shared_or_uniform(out);
   out.path = std::max(out.path, at_least);
-  // The phases, continuous at every joint: P_j(p) = K_j p + c_j with P_j(e_j) = P_parent(e_j), so
-  // c_j = c_parent + (K_parent - K_j) e_j (a root's c = 0, about the model origin), K the path's.
-  // X_j = [R_j | m_j - R_j c_j] then makes X_j P_j = M_j (up to the path's rounding of K_j).
-  out.offset.resize(n);
-  for (std::size_t j : order) {
-    const int p = out.parent[j];
-    const glm::dmat3 k = path_scale(out.path, js[j], out.shared);
-    out.offset[j] = p < 0 ? glm::dvec3(0.0)
-                          : out.offset[std::size_t(p)] + (path_scale(out.path, js[std::size_t(p)], out.shared) - k) * bind_position[j];
-    js[j].rigid.t = glm::dvec3(m[j][3]) - glm::mat3_cast(js[j].rigid.r) * out.offset[j];
-  }
-  out.rigid.resize(n);
-  for (std::size_t j = 0; j < n; ++j) out.rigid[j] = dq::to_dualquat(js[j].rigid);
-  out.uniform.clear();
-  out.scale.clear();
-  if (out.path == ScalePath::kUniform) {
-    out.uniform.resize(n);
-    for (std::size_t j = 0; j < n; ++j) out.uniform[j] = glm::dvec4(js[j].uniform, out.offset[j]);
-  } else if (out.path == ScalePath::kGeneral) {
-    out.scale.resize(n);
-    for (std::size_t j = 0; j < n; ++j) {
-      glm::dmat4 p(js[j].scale);
-      p[3] = glm::dvec4(out.offset[j], 1.0);
-      out.scale[j] = p;
-    }
-  }
+  continuous_phases(m, bind_position, order, out);
 }
 
 glm::dvec3 SplitPalette::phase(std::size_t j, const glm::dvec3& x) const {
