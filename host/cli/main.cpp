@@ -264,10 +264,10 @@ int main(int argc, char** argv) {
   double blend_limit = cs::app::Tolerance::kBlendVsLbs;
   CLI::App* validate = app.add_subcommand(
       "validate",
-      "skin MODEL on the device and with the double-precision reference: per method the position and normal errors and non-finite outputs; against glTF's LBS, vertices with one matrix within the tolerance and blends with a scaled joint within the blend limit; the scale path and why. Exit 0 when every method passes, 1 when one does not");
+      "skin MODEL through the engine (a Service on the device: batches of 1..8 and --instances, a hidden instance, LOD 1, each scale path) and with the double-precision reference: per method and kernel variant the position and normal errors and non-finite outputs; against glTF's LBS, vertices with one matrix within the tolerance and blends with a scaled joint within the blend limit; the scale path and why. Exit 0 when every method passes, 1 when one does not");
   add_model(validate, o, "a glTF file or synthetic:V,J,K (default: the bundled crowd character)");
   add_methods(validate, o);
-  add_instances(validate, o, 1u << 24, "instances (default 8)");
+  add_instances(validate, o, 1u << 24, "the largest batch (default 17); batches of 1..8 and the scale-path groups run too");
   validate->add_option("--frames", o.frames, "frames (default 4)")->check(kWhole)->check(CLI::Range(1u, 1u << 20));
   add_layout(validate, o);
   add_vertex_format(validate, o);
