@@ -386,6 +386,24 @@ void take_path(const crowdskin::Service& svc, std::span<const Group> groups, Met
   }
 }
 
+// The method's variants (every path, and the small-batch kernel where the layout takes it) that
+// none of the batches ran: a rig and --instances that do not reach them leave them unchecked.
+std::vector<std::string> variants_not_run(skin::Method m, const ValidateOptions& opt, const std::vector<KernelReport>& ran) {
+  std::vector<std::string> out;
+  auto check = [&](const char* name, skin::ScalePath path, bool small) {
+    for (const auto& k : ran)
+      if (k.kernel == name && k.small == small) return;
+    const std::string label = std::string(name) + " (" + skin::scale_path_name(path) + (small ? ", small-batch" : "") + ")";
+    if (std::find(out.begin(), out.end(), label) == out.end()) out.push_back(label);
+  };
+  for (skin::ScalePath p : {skin::ScalePath::kRigid, skin::ScalePath::kShared, skin::ScalePath::kUniform, skin::ScalePath::kGeneral}) {
+    const skin::ScalePath kp = skin::kernel_path(m, p);
+    check(skin::kernel_name(m, kp), kp, false);
+    if (const auto* e = skin::small_kernel_entry(m, kp); e && opt.layout == skin::Layout::kInstanceMajor) check(e->name, kp, true);
+  }
+  return out;
+}
+
 MethodReport validate_method(cl::Runtime& rt, const Setup& s, skin::Method m, const ValidateOptions& opt) {
   MethodReport r;
   r.method = m;
@@ -420,6 +438,7 @@ MethodReport validate_method(cl::Runtime& rt, const Setup& s, skin::Method m, co
     if (m != skin::Method::kLbs) take_path(svc, std::span(groups).first(clip_groups), r);  // the rig's own path
   }
   r.mean_abs = r.vertices_checked ? sum / double(r.vertices_checked) : 0.0;
+  r.not_run = variants_not_run(m, opt, r.kernels);
   if (m == skin::Method::kLbs) r.path_reason = "lbs";
   return r;
 }
@@ -434,6 +453,12 @@ std::vector<MethodReport> validate(cl::Runtime& rt, const asset::Character& c, c
 }
 
 namespace {
+
+std::string strings_json(const std::vector<std::string>& v) {
+  std::string o = "[";
+  for (std::size_t i = 0; i < v.size(); ++i) o += (i ? ", \"" : "\"") + io::json_escape(v[i]) + "\"";
+  return o + "]";
+}
 
 std::string kernels_json(const std::vector<KernelReport>& ks) {
   std::ostringstream o;
@@ -473,7 +498,7 @@ std::string validate_json(const cl::Runtime& rt, const std::string& model, const
       << ", \"scaled_blend_vs_lbs\": " << r.scaled_blend_vs_lbs << ", \"rigid_vertices\": " << r.rigid_vertices << ", \"blend_vertices\": "
       << r.blend_vertices << ", \"scaled_blend_vertices\": " << r.scaled_blend_vertices << ", \"worst_blend\": \""
       << io::json_escape(r.worst_blend) << "\", \"scale_path\": \"" << skin::scale_path_name(r.path) << "\", \"scale_path_reason\": \""
-      << io::json_escape(r.path_reason) << "\", \"singular_joint\": \"" << io::json_escape(r.singular_joint) << "\", \"kernels\": " << kernels_json(r.kernels)
+      << io::json_escape(r.path_reason) << "\", \"singular_joint\": \"" << io::json_escape(r.singular_joint) << "\", \"kernels\": " << kernels_json(r.kernels) << ", \"kernels_not_run\": " << strings_json(r.not_run)
       << ", \"hidden_checked\": " << r.hidden_checked << ", \"hidden_max_rel_position_error\": " << r.hidden_max_rel
       << ", \"tolerance\": {\"max_rel_position_error\": " << r.tolerance.position_rel << ", \"max_normal_angle_deg\": " << r.tolerance.normal_deg
       << ", \"rigid_vs_lbs\": " << r.tolerance.position_rel << ", \"scaled_blend_vs_lbs\": " << r.tolerance.blend_rel << "}, \"pass\": "
@@ -512,6 +537,8 @@ std::string validate_table(const cl::Runtime& rt, const std::string& model, cons
                     k.instances_checked, k.max_rel);
       o << line;
     }
+    for (const auto& k : r.not_run)
+      o << skin::method_name(r.method) << " did not run " << k << ": not checked (no batch took it: a rig on a more general path takes no cheaper one, and the 16-lane kernels of the rig's own path need --instances 11 or more)\n";
     if (r.hidden_checked) {
       std::snprintf(line, sizeof line, "%s kept the output of %zu hidden instance-frames: max/extent %.3e against the frame last skinned\n",
                     skin::method_name(r.method), r.hidden_checked, r.hidden_max_rel);

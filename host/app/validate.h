@@ -72,6 +72,7 @@ struct MethodReport {
   skin::ScalePath path{skin::ScalePath::kRigid};
   std::string path_reason, singular_joint;
   std::vector<KernelReport> kernels;      // the variants the Service ran, in the order first seen
+  std::vector<std::string> not_run;       // the method's variants it did not run ("skin_dlb (rigid)"): not checked
   std::size_t hidden_checked{0};          // instance-frames of hidden instances (their output kept)
   double hidden_max_rel{0};               // and their worst error against the frame they were last skinned at
   bool pass_reference() const {

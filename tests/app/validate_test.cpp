@@ -144,8 +144,12 @@ TEST(ValidateCommand, ListsTheKernelsTheServiceRan) {
         "{\"kernel\": \"skin_dlb\", \"scale_path\": \"rigid\"", "{\"kernel\": \"skin_dlb_shared\", \"scale_path\": \"shared\"",
         "{\"kernel\": \"skin_dlb_uniform\", \"scale_path\": \"uniform\"", "{\"kernel\": \"skin_dlb_scale\", \"scale_path\": \"general\"",
         "{\"kernel\": \"skin_dlb_precomputed_small\"", "{\"kernel\": \"skin_dlb_scale_precomputed\"", "\"lods\": [0, 1]",
-        "\"hidden_checked\": 1,"})
+        "\"hidden_checked\": 1,", "\"kernels_not_run\": []"})
     EXPECT_NE(r.std_out.find(key), std::string::npos) << key << "\n" << r.std_out;
+  // With fewer instances the rig's own 16-lane rigid kernels do not run, and validate says so.
+  const auto few = run("validate --method dlb --instances 9 --frames 1");
+  EXPECT_EQ(few.code, 0) << few.out;
+  EXPECT_NE(few.out.find("dlb did not run skin_dlb (rigid): not checked"), std::string::npos) << few.out;
 }
 
 // Tolerances relative to the skinned result: a correct kernel passes on a x100 armature (the skinned

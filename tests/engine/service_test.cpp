@@ -559,3 +559,48 @@ TEST(Service, SetInstanceChangesItFromTheNextFrame) {
   EXPECT_THROW(svc.set_instance(99, d), std::out_of_range);
   EXPECT_THROW(svc.instance(-1), std::out_of_range);
 }
+
+// Vertex-major output with an instance at another LOD: each batch's `instances` names its lanes as
+// they are (the active instances in order), and every lane holds the instance it names. Before issue
+// 14 the batch named the range's rows, so with instance 2 at LOD 1 every later lane was misnamed
+// (validate found it: 0.32 of the walker's extent off).
+TEST(Service, VertexMajorBatchesNameTheirLanes) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  crowdskin::ServiceOptions o;
+  o.layout = crowdskin::Layout::kVertexMajor;
+  crowdskin::Service svc(o);
+  const int ch = crowdskin::add_character(svc, std::vector<cs::asset::Character>{walker(), walker()});
+  add_crowd(svc, ch, 5);
+  svc.set_lod(2, 1);
+  svc.set_time(0.3);
+  svc.skin(crowdskin::Method::kLbs);
+  svc.finish();
+  const auto mesh = cs::ref::to_ref_mesh(walker());
+  const std::uint32_t V = svc.vertex_count(ch), S = svc.stream_floats();
+  std::vector<int> seen;
+  for (const auto& b : svc.outputs()) {
+    ASSERT_EQ(b.instances, b.skinned) << "LOD " << b.lod;
+    ::cl::Buffer buffer(b.buffer, true);
+    std::vector<float> host(buffer.getInfo<CL_MEM_SIZE>() / sizeof(float));
+    ::cl::CommandQueue q(buffer.getInfo<CL_MEM_CONTEXT>());  // the Service keeps its queue; any queue of the context reads the buffer
+    q.enqueueReadBuffer(buffer, CL_TRUE, 0, host.size() * sizeof(float), host.data());
+    for (std::size_t lane = 0; lane < b.instances.size(); ++lane) {
+      const int id = b.instances[lane];
+      seen.push_back(id);
+      cs::anim::InstanceSpec s;
+      s.clip = id % 2;
+      s.time_offset = 0.13 * id;
+      s.speed = 0.9 + 0.01 * id;
+      s.root = glm::translate(glm::dmat4(1.0), glm::dvec3(id % 10, 0, id / 10));
+      const auto want = cs::ref::skin_lbs(mesh, cs::anim::instance_palette(walker(), s, 0.3, cs::skin::Method::kLbs).matrices);
+      double e = 0;
+      for (std::uint32_t v = 0; v < V; ++v) {
+        const auto at = [&](std::uint32_t k) { return double(host[cs::skin::output_index(cs::skin::Layout::kVertexMajor, std::uint32_t(lane), v, k, V, S)]); };
+        e = std::max(e, glm::length(glm::dvec3(at(0), at(1), at(2)) - want.positions[v]));
+      }
+      EXPECT_LT(e, 1e-4) << "instance " << id << " in lane " << lane << " of LOD " << b.lod;
+    }
+  }
+  std::sort(seen.begin(), seen.end());
+  EXPECT_EQ(seen, (std::vector<int>{0, 1, 2, 3, 4}));
+}
