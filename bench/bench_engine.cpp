@@ -49,32 +49,48 @@ void frames(benchmark::State& st, crowdskin::Service& svc, double vertices, cons
   st.counters["pose_ms"] = benchmark::Counter(pose_ms, benchmark::Counter::kAvgIterations);
 }
 
-// 20 characters of 1000..4800 vertices x 50 instances + 1 hero of 20000 vertices (2.92 M vertices a
-// frame; batches of 50 and a batch of 1, the small-batch kernel's), against one character of 2920
-// vertices x 1000 instances (the same vertices in full batches). DLB.
+// A mixed crowd against the same vertices in one character, DLB (issue 15's baseline):
+//   0: 20 characters of 1000..4800 vertices x 50 instances + 1 hero of 20000 vertices (2.92 M
+//      vertices a frame; batches of 50 and a batch of 1, the small-batch kernel's);
+//   1: one character of 2920 vertices x 1000 instances (the same vertices in full batches);
+//   2: 50 characters of 1000..5900 vertices x 20 instances (3.45 M vertices a frame);
+//   3: one character of 3450 vertices x 1000 instances (the same vertices);
+//   4: a hero of 20000 vertices and a crowd character of 2900 vertices x 1000 (2.92 M vertices);
+//   5: one character of 2920 vertices x 1000 instances (the same vertices as 4, as 1).
 void BM_EngineMixedCrowd(benchmark::State& st) {
   crowdskin::Service svc;
   double vertices = 0;
-  if (st.range(0) == 0) {
-    for (int k = 0; k < 20; ++k) {
-      const auto& c = synthetic(std::uint32_t(1000 + 200 * k));
-      const int ch = crowdskin::add_character(svc, c);
-      for (int i = 0; i < 50; ++i) svc.add_instance(spread(ch, i));
-      vertices += 50.0 * double(c.mesh.vertex_count());
-    }
-    const int hero = crowdskin::add_character(svc, synthetic(20000));
-    svc.add_instance(spread(hero, 0));
-    vertices += 20000;
-    st.SetLabel("20 characters x 50 + 1 hero, 2.92 M vertices, DLB");
-  } else {
-    const int ch = crowdskin::add_character(svc, synthetic(2920));
-    for (int i = 0; i < 1000; ++i) svc.add_instance(spread(ch, i));
-    vertices = 2920.0 * 1000;
-    st.SetLabel("1 character x 1000, 2.92 M vertices, DLB");
+  auto add = [&](std::uint32_t v, int n) {
+    const int ch = crowdskin::add_character(svc, synthetic(v));
+    for (int i = 0; i < n; ++i) svc.add_instance(spread(ch, i));
+    vertices += double(n) * v;
+  };
+  switch (st.range(0)) {
+    case 0:
+      for (int k = 0; k < 20; ++k) add(std::uint32_t(1000 + 200 * k), 50);
+      add(20000, 1);
+      st.SetLabel("20 characters x 50 + 1 hero, 2.92 M vertices, DLB");
+      break;
+    case 2:
+      for (int k = 0; k < 50; ++k) add(std::uint32_t(1000 + 100 * k), 20);
+      st.SetLabel("50 characters x 20, 3.45 M vertices, DLB");
+      break;
+    case 3:
+      add(3450, 1000);
+      st.SetLabel("1 character x 1000, 3.45 M vertices, DLB");
+      break;
+    case 4:
+      add(20000, 1);
+      add(2900, 1000);
+      st.SetLabel("1 hero + 1 character x 1000, 2.92 M vertices, DLB");
+      break;
+    default:
+      add(2920, 1000);
+      st.SetLabel("1 character x 1000, 2.92 M vertices, DLB");
   }
   frames(st, svc, vertices);
 }
-BENCHMARK(BM_EngineMixedCrowd)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
+BENCHMARK(BM_EngineMixedCrowd)->DenseRange(0, 5)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(0.5);
 
 // One hero alone: DLB and LBS at 1 instance of synthetic:5002,54,4 end to end (the small-batch kernel).
 void BM_EngineHero(benchmark::State& st) {
