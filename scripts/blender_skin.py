@@ -49,12 +49,12 @@ def main(argv):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     try:
         bpy.ops.import_scene.gltf(filepath=model)
-    except RuntimeError as e:
-        sys.stderr.write(f"{model}: Blender's glTF importer failed: {e}\n")
+        names = animation_names(model)
+    except (RuntimeError, OSError, ValueError, struct.error) as e:
+        sys.stderr.write(f"{model}: not a glTF file Blender can import: {e}\n")
         return 2
     scene = bpy.context.scene
     fps = scene.render.fps / scene.render.fps_base
-    names = animation_names(model)
     clip = names[clip_index] if clip_index < len(names) and names[clip_index] else f"Anim_{clip_index}"
     action = bpy.data.actions.get(clip)
     if action is None:

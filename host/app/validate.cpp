@@ -207,8 +207,7 @@ std::map<int, std::vector<float>> read_outputs(cl::Runtime& rt, crowdskin::Servi
     ::cl::Buffer buffer(b.buffer, true);
     host.resize(buffer.getInfo<CL_MEM_SIZE>() / sizeof(float));
     rt.queue().enqueueReadBuffer(buffer, CL_TRUE, 0, host.size() * sizeof(float), host.data());
-    for (std::size_t row = 0; row < b.instances.size(); ++row) {
-      if (svc.lod(b.instances[row]) != b.lod) continue;
+    for (std::size_t row = 0; row < b.instances.size(); ++row) {  // vertex-major: the lanes, this LOD's instances only
       auto& w = out[b.instances[row]];
       w.resize(std::size_t(V) * S);
       for (std::uint32_t v = 0; v < V; ++v)
@@ -345,8 +344,9 @@ void add_sorted(std::vector<std::uint32_t>& v, std::uint32_t x) {
 void check_frame(cl::Runtime& rt, crowdskin::Service& svc, const Setup& s, MethodReport& r, skin::Method m, const ValidateOptions& opt,
                  const std::vector<Group>& groups, std::map<int, std::pair<double, anim::InstanceSpec>>& last, double t, double& sum) {
   const auto words = read_outputs(rt, svc, opt, skin::stream_floats(opt.format, false));
+  const auto kernels = crowdskin::ServiceAccess::batch_kernels(svc);
   std::map<int, const crowdskin::ServiceAccess::BatchKernel*> ran;
-  for (const auto& b : crowdskin::ServiceAccess::batch_kernels(svc))
+  for (const auto& b : kernels)
     for (int id : b.instances) ran[id] = &b;
   for (const Group& g : groups)
     for (std::size_t k = 0; k < g.ids.size(); ++k) {

@@ -133,7 +133,15 @@ struct Service::Impl {
   bool planned{false};
   int frame{-1};  // frames skinned since the last plan - 1; buffer set = frame & 1
   std::vector<BatchOutput> outputs;
-  std::vector<ServiceAccess::BatchKernel> kernels;  // the last frame's kernel per batch (ServiceAccess)
+  // The last frame's kernel per batch that ran one (ServiceAccess::batch_kernels): its index in
+  // `outputs` and the entry point (the variant table's static name; nothing allocated per frame).
+  struct Ran {
+    std::size_t output;
+    const char* kernel;
+    cs::skin::ScalePath path;
+    bool small;
+  };
+  std::vector<Ran> ran;
   FrameStats stats;
   Clock::time_point started;
   int retries{0};
@@ -638,7 +646,14 @@ int Service::add_character(const std::vector<std::string>& lods) {
 }
 
 const cs::cl::DeviceInfo& ServiceAccess::device(const Service& s) { return s.impl_->rts[0]->info(); }
-const std::vector<ServiceAccess::BatchKernel>& ServiceAccess::batch_kernels(const Service& s) { return s.impl_->kernels; }
+std::vector<ServiceAccess::BatchKernel> ServiceAccess::batch_kernels(const Service& s) {
+  std::vector<BatchKernel> out;
+  for (const auto& r : s.impl_->ran) {
+    const BatchOutput& o = s.impl_->outputs.at(r.output);
+    out.push_back({o.character, o.lod, o.skinned, r.kernel, r.path, r.small});
+  }
+  return out;
+}
 
 int ServiceAccess::add_character(Service& s, cs::asset::Character c) { return add_character(s, cs::asset::split_lods(c)); }
 
@@ -974,7 +989,7 @@ FrameStats Service::skin() {
     }
   });
   I.outputs.clear();
-  I.kernels.clear();
+  I.ran.clear();
   I.stats = FrameStats{};
   double pose_ms = 0;
   // This frame's descriptions of fading instances, and each instance's LOD.
@@ -1028,8 +1043,7 @@ FrameStats Service::skin() {
           o.buffer = b.out[os]();
           const std::uint32_t n = std::uint32_t(active.size());
           // Vertex-major lanes hold the active instances in order (no row list): with instances at
-          // another LOD they are not the range's rows, so the batch names them as the lanes hold them
-          // (validate found the rows misnamed there).
+          // another LOD they are not the range's rows, so the batch names them as the lanes hold them.
           if (I.opt.layout == Layout::kVertexMajor) {
             o.instances.clear();
             for (std::uint32_t k : active) o.instances.push_back(c.instances[k]);
@@ -1140,8 +1154,7 @@ FrameStats Service::skin() {
             i.last_lod = int(lod);
             i.last_time = when[m];
           }
-          I.kernels.push_back({o.character, o.lod, o.skinned,
-                               small ? cs::skin::small_kernel_entry(method, path)->name : cs::skin::kernel_name(method, path), path, small});
+          I.ran.push_back({I.outputs.size(), small ? cs::skin::small_kernel_entry(method, path)->name : cs::skin::kernel_name(method, path), path, small});
           o.done = b.done[os]();
           b.ran_frame = I.frame;
           b.ran_count = n;

@@ -28,7 +28,7 @@ struct ServiceAccess {
     cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};
     bool small{false};
   };
-  static const std::vector<BatchKernel>& batch_kernels(const Service& s);
+  static std::vector<BatchKernel> batch_kernels(const Service& s);
 };
 
 inline int add_character(Service& s, cs::asset::Character c) { return ServiceAccess::add_character(s, std::move(c)); }

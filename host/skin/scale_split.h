@@ -31,8 +31,8 @@
 // split is the unscaled DLB scaled (README, "Scale"). The earlier rule (each joint's scale about its
 // own bind position once K_j differs from the parent's) broke both only where a non-uniform scale
 // sits under a scaled parent, the stretchy chain under a 0.01 armature: there the parent's phase
-// takes e_j to 0.01 e_j and the joint's left it at e_j, 0.99 e_j apart in rest units, and blends
-// tore by up to half the model's diagonal (tests/asset/stretchy_rigs_test.cpp). The offsets use
+// takes e_j to 0.01 e_j and the joint's left it at e_j, 0.99 e_j apart in rest units, and the rigid
+// blend threw that across the mesh (docs/ACCURACY.md has the figures). The offsets use
 // the path's K (s_j I on the uniform path), so the phases the kernels apply are continuous too.
 //
 // Mirrors: R_j is still a rotation and the reflection stays in K_j, which then has one negative

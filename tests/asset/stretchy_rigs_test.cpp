@@ -46,8 +46,8 @@ TEST(StretchyRigs, EveryMethodMatchesGltfWithinTwoPercent) {
   }
 }
 
-// The rig issue 14 found torn (stretch-to chains under a 0.01 armature: blends 0.27-0.63 of the
-// diagonal from glTF's LBS, 2.07 on this walker before the fix): with continuous phases the 0.01
+// The rig issue 14 found torn (stretch-to chains under a 0.01 armature; the figures before and after
+// are in docs/ACCURACY.md): with continuous phases the 0.01
 // armature factors out of every method exactly, so the rig skins as 0.01 times the unscaled one,
 // blends included, and the worst blended vertex (the left thigh against the hips) stays put.
 TEST(StretchyRigs, TheTornRigIsTheUnscaledOneScaled) {

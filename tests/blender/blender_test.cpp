@@ -23,6 +23,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <fstream>
 #include <map>
 #include <tuple>
 
@@ -222,5 +223,28 @@ TEST(Blender, LbsAndDqsAgainstCrowdskinBake) {
                 f.dlb_lbs, f.dqs_lbs, f.unmatched, c.mesh.vertex_count(), importer_changes.count(file) ? ": " : "",
                 importer_changes.count(file) ? importer_changes.at(file).c_str() : "");
   }
+  std::filesystem::remove_all(work);
+}
+
+// The script's bad inputs: an animation the file does not have, and a file that is not glTF, each
+// exit 2 with the file named and what is wrong.
+TEST(Blender, TheScriptRefusesBadInputWithAMessage) {
+  const std::string py = bpy_python();
+  if (py.empty()) GTEST_SKIP() << "Blender's Python module (bpy) is not importable: `scripts/setup.sh --blender`; the script's checks did not run";
+  const std::string work = cs::test::temp_dir("blender-bad");
+  auto script = [&](const std::string& model, int clip) {
+    const std::string cmd = py + " " + CROWDSKIN_SOURCE_DIR + "/scripts/blender_skin.py '" + model + "' " + work + "/out.bin " + std::to_string(clip) +
+                            " 0.25 >" + work + "/log 2>&1";
+    const int st = std::system(cmd.c_str());
+    return std::make_pair(WIFEXITED(st) ? WEXITSTATUS(st) : -1, cs::test::read_file(work + "/log"));
+  };
+  const std::string walker = cs::asset::assets_dir() + "/crowd_walker.glb";
+  auto [code, log] = script(walker, 7);
+  EXPECT_EQ(code, 2) << log;
+  EXPECT_NE(log.find(walker + ": no animation 'Anim_7' (Blender has"), std::string::npos) << log;
+  std::ofstream(work + "/broken.glb") << "glTF this is not a model";
+  std::tie(code, log) = script(work + "/broken.glb", 0);
+  EXPECT_EQ(code, 2) << log;
+  EXPECT_NE(log.find(work + "/broken.glb: "), std::string::npos) << log;
   std::filesystem::remove_all(work);
 }
