@@ -100,6 +100,8 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/skin/variants.cpp
   host/skin/reference.cpp
   host/skin/skinner.cpp
+  host/skin/rest_pool.cpp
+  host/skin/dispatch.cpp
   # anim: poses and crowd palettes
   host/anim/two_phase_palette.cpp
   host/anim/pose.cpp
@@ -108,6 +110,10 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/sched/plan.cpp
   host/engine/thread_pool.cpp
   host/engine/service.cpp
+  host/engine/arena.cpp
+  host/engine/dispatch_job.cpp
+  host/engine/memory.cpp
+  host/engine/palette_job.cpp
   # render, demo: pictures, the paper's demo
   host/render/raster.cpp
   host/demo/candy_wrapper.cpp

@@ -66,12 +66,14 @@
 
 #ifdef __OPENCL_VERSION__
 typedef uint cs_u32;
+typedef ulong cs_u64;
 typedef size_t cs_size;
 #define CS_ABI_FN inline __attribute__((always_inline))
 #else
 #include <cstddef>
 #include <cstdint>
 typedef std::uint32_t cs_u32;
+typedef std::uint64_t cs_u64;
 typedef std::size_t cs_size;
 #define CS_ABI_FN inline
 #endif
@@ -83,6 +85,24 @@ typedef struct cs_skin_params {
   cs_u32 joint_count;     /* palette entries per instance */
   cs_u32 instance_stride; /* cs_instance_stride(vertex_count, S) */
 } cs_skin_params;
+
+/* One chunk of a launch's work list: a batch of one character's mesh (its rest data, its lanes'
+ * palettes and output rows) cut into work-items. A launch walks the chunks [first_chunk, first_chunk +
+ * chunk_count) of its chunk table; work-item g belongs to the last chunk whose item_begin <= g, and
+ * within it the vertex chunks vary fastest (g - item_begin = block * vertex_chunks + vertex chunk), so
+ * consecutive work-items share one lane block's palette in cache. Offsets are in elements of the
+ * buffer they index: rest_base vertices into the rest streams (geometry CS_GEOM_FLOATS, influences
+ * CS_MAXINF, tangents 4 per vertex), palette_base floats into the palettes, rows_base entries into
+ * the row list, out_base floats into the output. */
+typedef struct cs_chunk {
+  cs_skin_params prm;   /* the batch's sizes, as one batch's launch would take them */
+  cs_u32 item_begin;    /* the chunk's first work-item in the launch */
+  cs_u32 vertex_chunks; /* work-items along the vertices per lane block (or per instance, small) */
+  cs_u32 rest_base;     /* the mesh's first vertex in the rest streams */
+  cs_u32 rows_base;     /* the batch's first lane in the row list */
+  cs_u64 palette_base;  /* the batch's first palette float */
+  cs_u64 out_base;      /* the batch's first output float */
+} cs_chunk;
 
 /* The lanes of a batch of n instances: n rounded up to CS_LANES (at least one block). */
 CS_ABI_FN cs_u32 cs_palette_stride(cs_u32 n) { return n <= CS_LANES ? CS_LANES : (n + CS_LANES - 1) / CS_LANES * CS_LANES; }

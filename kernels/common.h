@@ -178,4 +178,41 @@ CS_INLINE global const float* palette_at(global const float* pal, uint comps, ui
   return pal + cs_palette_index(j, offset, i0, comps, joints);
 }
 
+/* Every skinning entry point's arguments (skin.cl and skin_small.cl): the rest streams of the
+ * meshes the launch covers, the palettes, the output, the chunk table with the launch's range of it,
+ * and the row list (instance-major: the output row of each lane, so that a batch's lanes may skin any
+ * subset of its instances and leave the others' rows untouched). pal, chunks and rows may be one
+ * buffer (the Service's frame buffer). */
+#define CS_KERNEL_ARGS                                                                                        \
+  global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
+      global const float *pal, global float *out, global const cs_chunk *chunks, const uint first_chunk,      \
+      const uint chunk_count, global const uint *rows
+
+/* The chunk of work-item `item`: the last of the launch's chunks whose item_begin <= item. */
+CS_INLINE cs_chunk find_chunk(global const cs_chunk* chunks, uint first, uint count, uint item) {
+  uint lo = first, hi = first + count;
+  while (hi - lo > 1) {
+    const uint mid = lo + (hi - lo) / 2;
+    if (chunks[mid].item_begin <= item) lo = mid;
+    else hi = mid;
+  }
+  return chunks[lo];
+}
+
+/* An entry point's prologue: its chunk's sizes (prm), the buffers moved to the chunk's mesh, palettes,
+ * rows and output, and the work-item's lane block and vertex chunk within it. */
+#define CS_BIND_CHUNK                                                                         \
+  const uint item_ = get_global_id(0);                                                        \
+  const cs_chunk chunk_ = find_chunk(chunks, first_chunk, chunk_count, item_);                \
+  const cs_skin_params prm = chunk_.prm;                                                      \
+  geom += (size_t)chunk_.rest_base * CS_GEOM_FLOATS;                                          \
+  joints += (size_t)chunk_.rest_base * CS_MAXINF;                                             \
+  weights += (size_t)chunk_.rest_base * CS_MAXINF;                                            \
+  tang += (size_t)chunk_.rest_base * 4;                                                       \
+  pal += chunk_.palette_base;                                                                 \
+  out += chunk_.out_base;                                                                     \
+  rows += chunk_.rows_base;                                                                   \
+  const uint block_ = (item_ - chunk_.item_begin) / chunk_.vertex_chunks;                     \
+  const uint vchunk_ = (item_ - chunk_.item_begin) % chunk_.vertex_chunks;
+
 #endif

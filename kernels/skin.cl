@@ -4,10 +4,11 @@
  *
  * One work-item skins CS_WORK_GROUP_VERTICES consecutive vertices for CS_VEC instances at once with
  * explicit float16 (or float8) arithmetic: rest data and joint indices are uniform across the lanes
- * and each palette component is one contiguous vector load (abi.h). NDRange (vertex chunks, lane
- * blocks), local size (1, 1); vertex chunks vary fastest, so consecutive work-groups share one lane
- * block's palette in cache. PoCL's work-item loops around explicit vector code are slower than
- * work-groups of one work-item.
+ * and each palette component is one contiguous vector load (abi.h). A launch walks a work list of
+ * chunks (abi.h's cs_chunk: one batch of any character each, so one launch skins a whole crowd):
+ * a 1-D NDRange of (lane block, vertex chunk) work-items, local size 1; vertex chunks vary fastest, so
+ * consecutive work-groups share one lane block's palette in cache. PoCL's work-item loops around
+ * explicit vector code are slower than work-groups of one work-item.
  *
  * Build options: CS_VEC 16|8 (lanes per work-item), CS_MAXINF 4|8 (influence slots), CS_LAYOUT,
  * CS_FORMAT (abi.h), CS_TANGENTS 0|1. Every kernel follows the double-precision reference in host/ref
@@ -17,13 +18,10 @@
 #include "matrix_math.h"
 #include "store.h"
 
-/* rows (instance-major): the output row of each lane, so that a batch's lanes may skin any subset of
- * its instances and leave the others' rows untouched (the host's visibility). */
-#define CS_KERNEL_ARGS                                                                                        \
-  global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
-      global const float *pal, global float *out, const cs_skin_params prm, global const uint *rows
 /* A vertex helper's: the kernel's, and each lane's output row offset (floats; instance-major). */
-#define CS_VERTEX_ARGS CS_KERNEL_ARGS, const size_t *row
+#define CS_VERTEX_ARGS                                                                                     \
+  global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
+      global const float *pal, global float *out, const cs_skin_params prm, global const uint *rows, const size_t *row
 
 /* A work-item's loop over its CS_WORK_GROUP_VERTICES vertices, BODY skinning vertex v (staging it at
  * tile position v - v_begin when tiled). Tiled, each group of 16 staged vectors is transposed and
@@ -45,10 +43,11 @@
 #define CS_ROWS(i0) const size_t row[1] = {0};
 #endif
 #define CS_RANGE                                                                      \
-  const uint i0 = get_global_id(1) * CS_VEC;                                          \
+  CS_BIND_CHUNK                                                                       \
+  const uint i0 = block_ * CS_VEC;                                                    \
   CS_NO_LANES(i0)                                                                     \
   CS_ROWS(i0)                                                                         \
-  const uint wg_begin = get_global_id(0) * CS_WORK_GROUP_VERTICES;                    \
+  const uint wg_begin = vchunk_ * CS_WORK_GROUP_VERTICES;                             \
   const uint wg_end = min(wg_begin + (uint)CS_WORK_GROUP_VERTICES, prm.vertex_count);
 #if CS_TILED
 #define CS_CHUNK(BODY)                                                                            \

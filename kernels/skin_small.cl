@@ -7,7 +7,8 @@
  * components contiguous), so each lane's joint is one 32-byte load, and 8 such rows are transposed
  * into the 8 components across the lanes; the rest data (8 floats per vertex, abi.h) likewise. The
  * arithmetic is skin.cl's (dq_math.h, matrix_math.h, the same fallbacks); the results are transposed
- * back into each vertex's S words. NDRange (vertex chunks, instances), local size (1, 1).
+ * back into each vertex's S words. The work list as skin.cl's (a chunk's lane blocks are its
+ * instances here), local size 1.
  *
  * Entry points: skin_dlb_small and skin_dlb_precomputed_small (the rigid path), skin_lbs_small.
  * Build options as skin.cl (CS_MAXINF, CS_FORMAT; CS_VEC is 8 here; no tangents, instance-major
@@ -204,18 +205,16 @@ CS_INLINE void small_lbs(global const float* geom, global const ushort* joints, 
   small_words(rows_point(m, p), nn, s);
 }
 
-#define CS_SMALL_ARGS                                                                                        \
-  global const float *geom, global const ushort *joints, global const float *weights, global const float *tang, \
-      global const float *pal, global float *out, const cs_skin_params prm, global const uint *rows
 /* An entry point: the work-item's instance i (its palette, from COMPS floats per joint, and its
  * output row) and its vertices [begin, end), 8 at a time, GROUP skinning those from v0 into s. */
 #define CS_SMALL_KERNEL(NAME, COMPS, GROUP)                                                                \
-  kernel __attribute__((reqd_work_group_size(1, 1, 1))) void NAME(CS_SMALL_ARGS) {                          \
-    const uint i = get_global_id(1);                                                                       \
+  kernel __attribute__((reqd_work_group_size(1, 1, 1))) void NAME(CS_KERNEL_ARGS) {                         \
+    CS_BIND_CHUNK                                                                                          \
+    const uint i = block_;                                                                                 \
     if (i >= prm.instance_count) return;                                                                   \
     global const float* p_i = pal + cs_small_palette_index(0, 0, i, COMPS, prm.joint_count);              \
     global float* o = out + (size_t)rows[i] * prm.instance_stride;                                         \
-    const uint begin = get_global_id(0) * CS_SMALL_VERTICES;                                               \
+    const uint begin = vchunk_ * CS_SMALL_VERTICES;                                                        \
     const uint end = min(begin + (uint)CS_SMALL_VERTICES, prm.vertex_count);                               \
     for (uint v0 = begin; v0 < end; v0 += 8) {                                                             \
       lf s[8];                                                                                             \

@@ -5,6 +5,7 @@
 
 #include <CL/opencl.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -105,6 +106,7 @@ std::vector<DeviceInfo> list_devices() {
       i.native_float_width = dev.getInfo<CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT>();
       i.max_work_group_size = dev.getInfo<CL_DEVICE_MAX_WORK_GROUP_SIZE>();
       i.host_unified_memory = dev.getInfo<CL_DEVICE_HOST_UNIFIED_MEMORY>() == CL_TRUE;
+      i.base_align_bytes = std::max<cl_uint>(8, dev.getInfo<CL_DEVICE_MEM_BASE_ADDR_ALIGN>()) / 8;
       out.push_back(std::move(i));
     }
   }

@@ -20,6 +20,7 @@ struct DeviceInfo {
   std::uint32_t max_clock_mhz{0};
   std::uint32_t native_float_width{0};  // CL_DEVICE_NATIVE_VECTOR_WIDTH_FLOAT: 16 with AVX-512, 8 with AVX2 (PoCL)
   std::size_t max_work_group_size{0};
+  std::uint32_t base_align_bytes{128};  // CL_DEVICE_MEM_BASE_ADDR_ALIGN in bytes: where a sub-buffer may start
   bool host_unified_memory{false};  // CL_DEVICE_HOST_UNIFIED_MEMORY: device and host share memory (CPU devices)
 };
 

@@ -10,7 +10,12 @@
 #include "io/bytes.h"
 #include "sched/plan.h"
 #include "skin/decode.h"
-#include "skin/skinner.h"
+#include "engine/arena.h"
+#include "engine/dispatch_job.h"
+#include "engine/memory.h"
+#include "engine/palette_job.h"
+#include "skin/dispatch.h"
+#include "skin/rest_pool.h"
 
 #include <algorithm>
 #include <array>
@@ -36,35 +41,31 @@ bool is_allocation_failure(int err) {
 }  // namespace
 
 struct Service::Impl {
-  struct BatchBuffers {
-    cs::sched::Batch plan;  // a range of the character's instances (rows first .. first + count)
+  using Arena = cs::engine::Arena;
+  // A range of a character's instances at one LOD (rows first .. first + count) and where its pieces
+  // lie in its arena: the arena's output (a sub-buffer each, for outputs()), and its rows and
+  // palettes in the arena's frame buffer.
+  struct Batch {
+    cs::sched::Batch plan;
     int dev{0};
-    ::cl::Buffer palette[2];
-    // Devices that share host memory: palette[s] is mapped and written in place, no copy. Others: the
-    // palettes are written into host staging copies, then sent non-blocking.
-    bool mapped_palette{false};
-    bool caller_memory{false};  // out[0] wraps the caller's memory (set_output_memory)
-    std::vector<float> staging[2];
-    ::cl::Event written[2];
-    // The output row of each palette lane (the batch's instances skinned this frame), per set; sent
-    // only when it changes.
-    ::cl::Buffer rows[2];
-    std::vector<std::uint32_t> rows_sent[2];
-    ::cl::Event rows_written[2];
+    std::size_t arena{0};
+    cs::engine::ArenaPlace at;
     ::cl::Buffer out[2];
     ::cl::Event done[2];
     int ran_frame{-1};          // the frame whose kernel last ran on this batch
     std::uint32_t ran_count{0}; // and the instances it skinned
-    float* mapped[2]{nullptr, nullptr};
-    cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};  // the last frame's (tried first)
+    cs::skin::ScalePath path{cs::skin::ScalePath::kRigid};  // the last frame's need (tried first)
     cs::skin::InstancePalette decided;                        // the palette that set it (its report)
   };
-  // One LOD of a character: its mesh on each device and its batches.
+  // One LOD of a character: its mesh in each device's rest pool and its batches.
   struct Mesh {
-    std::vector<std::unique_ptr<cs::skin::Skinner>> skinners;  // one per device
-    std::vector<BatchBuffers> batches;
+    std::vector<int> rest;  // its RestPool mesh, per device
+    std::uint32_t vertices{0};
+    std::uint32_t slots{4};
+    std::size_t rest_bytes{0};  // on each device
+    std::vector<Batch> batches;
     float* user_out{nullptr};  // caller memory for the output (set_output_memory)
-    std::uint32_t vertex_count() const { return skinners[0]->vertex_count(); }
+    std::uint32_t vertex_count() const { return vertices; }
   };
   struct Character {
     cs::asset::Character data;  // LOD 0's: the skeleton, the clips and LOD 0's mesh
@@ -72,13 +73,17 @@ struct Service::Impl {
     std::vector<double> lod_distances;
     std::vector<int> instances;
     cs::anim::TwoPhaseBind bind;  // two-phase's pose-independent part, computed once
-    // Per palette joint: the farthest distance from the origin of a vertex it moves (any LOD; -1: it
-    // moves none) and that vertex (LOD 0's, or the first LOD's that has one): skin() refuses poses
-    // that would carry it past skin::kMaxReach.
-    std::vector<double> radius;
-    std::vector<std::uint32_t> far_vertex;
+    // Per palette joint (any LOD): skin() refuses poses that would carry a vertex past skin::kMaxReach.
+    cs::engine::ReachLimits reach;
     Method method{Method::kDlb};          // what skin() uses for it
     Method planned_method{Method::kDlb};  // what its batches were planned for
+  };
+  // One device's meshes (every character's, every LOD) and compiled kernels.
+  struct Device {
+    explicit Device(cs::cl::Runtime& rt) : rest(rt), kernels(rt) {}
+    cs::skin::RestPool rest;
+    cs::skin::KernelCache kernels;
+    std::uint32_t lanes{0};  // kernel_lanes(), read at the first frame
   };
   struct Fade {
     bool active{false};
@@ -117,6 +122,7 @@ struct Service::Impl {
       throw std::invalid_argument("ServiceOptions: memory_share must be in (0, 1], not " + std::to_string(opt.memory_share));
     if (opt.tangents && opt.format != Format::kF32)
       throw std::invalid_argument(std::string("ServiceOptions: the ") + cs::skin::format_name(opt.format) + " vertex format has no tangents");
+    for (auto& rt : rts) devs.push_back(std::make_unique<Device>(*rt));
     weight.assign(rts.size(), 1.0 / double(rts.size()));
     measured.assign(rts.size(), 0.0);
     share.assign(rts.size(), 0);
@@ -124,9 +130,11 @@ struct Service::Impl {
 
   ServiceOptions opt;
   std::vector<std::unique_ptr<cs::cl::Runtime>> rts;
+  std::vector<std::unique_ptr<Device>> devs;  // per runtime
   cs::engine::ThreadPool pool;
   std::vector<Character> chars;
   std::vector<Instance> inst;
+  std::vector<Arena> arenas;  // every device's
   bool repacked{false};  // an instance was removed since the last skin()
   double t{0};
   glm::dvec3 camera{0.0};
@@ -142,6 +150,8 @@ struct Service::Impl {
     bool small;
   };
   std::vector<Ran> ran;
+  std::vector<cs::engine::Launch> launches;  // the last frame's, each with its arena's device
+  std::vector<int> launch_dev;
   FrameStats stats;
   Clock::time_point started;
   int retries{0};
@@ -155,9 +165,10 @@ struct Service::Impl {
   int set() const { return frame & 1; }
   int out_set(int f) const { return opt.keep_previous ? (f & 1) : 0; }
   ::cl::CommandQueue& queue(int dev) { return rts[std::size_t(dev)]->queue(); }
+  cs::cl::Runtime& rt(int dev) { return *rts[std::size_t(dev)]; }
 
-  // Palettes in driver-allocated host-visible memory; outputs through Runtime::output_buffer (huge
-  // pages where the device shares host memory).
+  // Frame buffers in driver-allocated host-visible memory; outputs through Runtime::output_buffer
+  // (huge pages where the device shares host memory).
   ::cl::Buffer buffer(int dev, std::size_t bytes, cl_mem_flags flags, bool output = false) {
     if (fail_alloc_above && bytes > fail_alloc_above) throw ::cl::Error(CL_MEM_OBJECT_ALLOCATION_FAILURE, "clCreateBuffer (injected)");
     if (output) return rts[std::size_t(dev)]->output_buffer(bytes, flags);
@@ -171,13 +182,7 @@ struct Service::Impl {
   }
 
   void unmap_all() {
-    each_batch([&](Character&, Mesh&, BatchBuffers& b) {
-      for (int s = 0; s < 2; ++s)
-        if (b.mapped[s]) {
-          queue(b.dev).enqueueUnmapMemObject(b.out[s], b.mapped[s]);
-          b.mapped[s] = nullptr;
-        }
-    });
+    for (auto& a : arenas) a.unmap_all(rt(a.dev));
   }
 
   // Splits n instances between the devices by weight: contiguous ranges, multiples of 16 but the last.
@@ -194,22 +199,25 @@ struct Service::Impl {
     return parts;
   }
 
-  // Memory (ServiceOptions::memory_cap): what the Service's buffers take, by kind.
-  struct Need {
-    std::uint64_t outputs{0}, palettes{0}, rest{0};  // outputs; palettes, their staging and row lists; rest meshes
-    std::uint64_t total() const { return outputs + palettes + rest; }
-    void add(const Need& o) {
-      outputs += o.outputs;
-      palettes += o.palettes;
-      rest += o.rest;
-    }
-  };
-  // A planned batch's buffers: two palettes and row lists, host staging where the palettes are not
-  // mapped, and its output sets (caller memory is the caller's: not counted).
+  using Need = cs::engine::Need;
+  cs::engine::MemoryLimit memory_limit() const {
+    cs::engine::MemoryLimit l{opt.memory_cap, opt.memory_share, {}};
+    for (const auto& r : rts) l.devices.push_back(&r->info());
+    return l;
+  }
+  std::uint64_t limit() const { return memory_limit().total(); }
+  void check_limit(const std::vector<Need>& need) const {
+    std::size_t instances = 0;
+    for (const auto& c : chars) instances += c.instances.size();
+    memory_limit().check(need, instances, chars.size());
+  }
+  // A planned batch's buffers: its share of two frame buffers (palettes, rows and a chunk-table
+  // entry), host staging where they are not mapped, and its output sets (caller memory is the
+  // caller's: not counted).
   Need batch_need(const cs::sched::Batch& p, std::size_t d, bool caller) const {
     Need n;
-    n.palettes = 2 * (std::uint64_t(p.palette_bytes) + std::uint64_t(p.stride) * sizeof(std::uint32_t));
-    if (!rts[d]->info().host_unified_memory) n.palettes += 2 * std::uint64_t(p.palette_bytes);
+    n.palettes = 2 * (std::uint64_t(p.palette_bytes) + std::uint64_t(p.stride) * sizeof(std::uint32_t) + sizeof(cs_chunk));
+    if (!rts[d]->info().host_unified_memory) n.palettes *= 2;
     if (!caller) n.outputs = std::uint64_t(opt.keep_previous ? 2 : 1) * p.output_bytes;
     return n;
   }
@@ -219,52 +227,140 @@ struct Service::Impl {
     const std::uint64_t pal = std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) * sizeof(float);
     Need n;
     for (const auto& m : c.meshes) {
-      n.palettes += 2 * (pal + sizeof(std::uint32_t)) + (rts[d]->info().host_unified_memory ? 0 : 2 * pal);
+      n.palettes += 2 * (pal + sizeof(std::uint32_t)) * (rts[d]->info().host_unified_memory ? 1 : 2);
       if (!m.user_out) n.outputs += std::uint64_t(opt.keep_previous ? 2 : 1) * cs::skin::instance_stride(m.vertex_count(), stream_floats()) * sizeof(float);
     }
     return n;
   }
-  // The most device d's buffers may take without memory_cap: memory_share of its global memory.
-  std::uint64_t share_of(std::size_t d) const { return std::uint64_t(double(rts[d]->info().global_mem_bytes) * opt.memory_share); }
-  std::uint64_t limit() const {
-    if (opt.memory_cap) return opt.memory_cap;
-    std::uint64_t l = 0;
-    for (std::size_t d = 0; d < rts.size(); ++d) l += share_of(d);
-    return l;
-  }
-  // Throws MemoryLimitError when the buffers `need` (per device) pass the limit: memory_cap for all
-  // devices together, else each device's memory_share.
-  void check_limit(const std::vector<Need>& need) const {
-    Need all;
-    for (const auto& n : need) all.add(n);
-    std::size_t over = rts.size();
-    if (opt.memory_cap) {
-      if (all.total() <= opt.memory_cap) return;
-    } else {
-      for (std::size_t d = 0; d < rts.size() && over == rts.size(); ++d)
-        if (need[d].total() > share_of(d)) over = d;
-      if (over == rts.size()) return;
+
+  // One planned batch: device, character, LOD and its range.
+  struct Planned {
+    std::size_t d, k, l;
+    cs::sched::Batch p;
+  };
+  // The batches of every device, character and LOD, for batches of at most `max_batch` instances;
+  // each mesh gets a share of a device's budget by what its buffers need.
+  std::vector<Planned> batches_for(std::uint32_t max_batch) {
+    std::vector<std::vector<std::uint64_t>> weight_of(chars.size());
+    std::uint64_t weight_total = 0;
+    for (std::size_t k = 0; k < chars.size(); ++k)
+      for (const auto& m : chars[k].meshes) {
+        const auto& c = chars[k];
+        weight_of[k].push_back(std::uint64_t(c.instances.size()) *
+                               (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) +
+                                std::uint64_t(m.vertex_count()) * stream_floats()) * 4);
+        weight_total += weight_of[k].back();
+      }
+    const auto mem = memory_limit();
+    std::vector<Planned> out;
+    std::fill(share.begin(), share.end(), 0);
+    for (std::size_t d = 0; d < rts.size(); ++d) {
+      const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : mem.share_of(d);
+      for (std::size_t k = 0; k < chars.size(); ++k) {
+        auto& c = chars[k];
+        const auto parts = split(std::uint32_t(c.instances.size()));
+        const std::uint32_t begin = std::accumulate(parts.begin(), parts.begin() + std::ptrdiff_t(d), 0u);
+        if (parts[d] == 0) continue;
+        for (std::size_t l = 0; l < c.meshes.size(); ++l) {
+          cs::sched::PlanInput in;
+          in.instances = parts[d];
+          in.vertex_count = c.meshes[l].vertex_count();
+          in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
+          in.stream_floats = stream_floats();
+          in.vertex_major = opt.layout == Layout::kVertexMajor;
+          in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
+          in.budget_bytes = weight_total ? std::uint64_t(double(cap) * double(weight_of[k][l]) / double(weight_total)) : cap;
+          in.buffers = 2;
+          in.max_batch = max_batch;
+          in.split_rest = !opt.tangents;  // the rest for the small-batch kernel (it has no tangents)
+          for (auto p : cs::sched::plan_batches(in)) {
+            p.first += begin;
+            out.push_back({d, k, l, p});
+          }
+        }
+        share[d] += parts[d];
+      }
     }
-    std::size_t instances = 0;
-    for (const auto& c : chars) instances += c.instances.size();
-    const Need& n = opt.memory_cap ? all : need[over];
-    const std::uint64_t allowed = opt.memory_cap ? opt.memory_cap : share_of(over);
-    const std::string allows =
-        opt.memory_cap ? "ServiceOptions::memory_cap allows " + cs::io::format_bytes(allowed)
-                       : std::to_string(int(std::lround(opt.memory_share * 100))) + "% of " + rts[over]->info().name + "'s " +
-                             cs::io::format_bytes(rts[over]->info().global_mem_bytes) + " of global memory allows " + cs::io::format_bytes(allowed) +
-                             " (ServiceOptions::memory_share, or memory_cap)";
-    throw MemoryLimitError(
-        "skin: " + std::to_string(instances) + " instances of " + std::to_string(chars.size()) + (chars.size() == 1 ? " character" : " characters") +
-            " need " + cs::io::format_bytes(n.total()) + " of buffers (outputs " + cs::io::format_bytes(n.outputs) + ", palettes " +
-            cs::io::format_bytes(n.palettes) + ", rest meshes " + cs::io::format_bytes(n.rest) + "), more than " + allows +
-            ": raise the limit, skin fewer instances per Service, or skin them in groups (crowdskin bake streams such crowds by itself)",
-        n.total(), allowed);
+    return out;
+  }
+
+  // Gives each planned batch its arena and place there: a device's batches share one arena while it
+  // stays within the device's largest allocation (`separate`: one arena each, after an allocation
+  // failure); caller memory is an arena of its own per batch.
+  void place_batches(const std::vector<Planned>& planned, bool separate) {
+    std::vector<std::ptrdiff_t> open(rts.size(), -1);
+    std::vector<std::uint64_t> body;  // per arena: words of rows and palettes
+    for (const auto& [d, k, l, p] : planned) {
+      auto& m = chars[k].meshes[l];
+      const auto& info = rts[d]->info();
+      const std::uint64_t align = std::max<std::uint64_t>(64, info.base_align_bytes);
+      const std::uint64_t words = p.stride + (p.palette_bytes / sizeof(float) + 15) / 16 * 16;
+      std::ptrdiff_t a = open[d];
+      const bool fits = a >= 0 && (arenas[std::size_t(a)].out_bytes + align + p.output_bytes <= info.max_alloc_bytes) &&
+                        (body[std::size_t(a)] + words + 16 * (arenas[std::size_t(a)].chunk_capacity + 1)) * sizeof(float) <= info.max_alloc_bytes;
+      if (m.user_out || separate || !fits) {
+        arenas.emplace_back();
+        body.push_back(0);
+        a = std::ptrdiff_t(arenas.size()) - 1;
+        arenas.back().dev = int(d);
+        arenas.back().caller_memory = m.user_out != nullptr;
+        if (!m.user_out) open[d] = a;
+      }
+      Arena& ar = arenas[std::size_t(a)];
+      Batch b;
+      b.plan = p;
+      b.dev = int(d);
+      b.arena = std::size_t(a);
+      b.at.out_bytes = (ar.out_bytes + align - 1) / align * align;
+      ar.out_bytes = b.at.out_bytes + p.output_bytes;
+      b.at.rows = std::uint32_t(body[b.arena]);  // the chunk table's size is added below
+      b.at.palette = body[b.arena] + p.stride;
+      body[b.arena] += words;
+      ++ar.chunk_capacity;
+      m.batches.push_back(std::move(b));
+    }
+    for (auto& ar : arenas) ar.frame_words = (std::uint64_t(ar.chunk_capacity) * cs::engine::kChunkWords + 15) / 16 * 16;
+    each_batch([&](Character&, Mesh&, Batch& b) {
+      b.at.rows += std::uint32_t(arenas[b.arena].frame_words);
+      b.at.palette += arenas[b.arena].frame_words;
+    });
+    for (std::size_t a = 0; a < arenas.size(); ++a) arenas[a].frame_words += body[a];
+  }
+
+  // Allocates the arenas' buffers and each batch's view of its output.
+  void allocate() {
+    for (auto& ar : arenas) {
+      const int d = ar.dev;
+      ar.mapped_frame = rt(d).info().host_unified_memory;
+      for (int s = 0; s < 2; ++s) {
+        ar.frame[s] = buffer(d, ar.frame_words * sizeof(float), CL_MEM_READ_ONLY);
+        if (!ar.mapped_frame) ar.staging[s].assign(ar.frame_words, 0.f);
+      }
+      if (!ar.caller_memory)
+        for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) ar.out[s] = buffer(d, ar.out_bytes, CL_MEM_READ_WRITE, true);
+    }
+    each_batch([&](Character&, Mesh& m, Batch& b) {
+      Arena& ar = arenas[b.arena];
+      if (ar.caller_memory) {
+        float* at = m.user_out + std::size_t(b.plan.first) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
+        ar.out[0] = ::cl::Buffer(rt(b.dev).context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, b.plan.output_bytes, at);
+      }
+      for (int s = 0; s < 2; ++s) {
+        if (!ar.out[s]()) continue;
+        if (b.at.out_bytes == 0 && b.plan.output_bytes == ar.out_bytes) {
+          b.out[s] = ar.out[s];
+          continue;
+        }
+        const cl_buffer_region region{std::size_t(b.at.out_bytes), std::size_t(b.plan.output_bytes)};
+        b.out[s] = ar.out[s].createSubBuffer(CL_MEM_READ_WRITE, CL_BUFFER_CREATE_TYPE_REGION, &region);
+      }
+    });
   }
 
   // Plans every character's batches for its method (the palette sizes depend on it), at every LOD: a
   // row for each instance in each LOD's buffers, so that an instance keeps its rows while it is
-  // invisible or at another LOD. All of them must fit the memory limit (check_limit).
+  // invisible or at another LOD. All of them must fit the memory limit (check_limit). An allocation
+  // the device refuses halves the batches (one arena each) until 16 instances.
   void plan() {
     unmap_all();
     for (auto& r : rts) r->queue().finish();
@@ -275,127 +371,41 @@ struct Service::Impl {
         Need per = instance_need(c, d);
         need[d].outputs += n * per.outputs;
         need[d].palettes += n * per.palettes;
-        for (const auto& m : c.meshes) need[d].rest += m.skinners[d]->device_bytes();
+        for (const auto& m : c.meshes) need[d].rest += m.rest_bytes;
       }
     check_limit(need);
-    // Each mesh's share of a device's budget for one batch, by what its buffers need.
-    std::vector<std::vector<std::uint64_t>> weight_of(chars.size());
-    std::uint64_t weight_total = 0;
-    for (std::size_t k = 0; k < chars.size(); ++k) {
-      const auto& c = chars[k];
-      for (const auto& m : c.meshes) {
-        weight_of[k].push_back(std::uint64_t(c.instances.size()) *
-                               (std::uint64_t(cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()))) +
-                                std::uint64_t(m.vertex_count()) * stream_floats()) *
-                               4);
-        weight_total += weight_of[k].back();
-      }
-    }
-    // The current buffers, taken again by a batch of the same range and sizes on the same device (a
-    // removal and an addition leave most of them so): a repack then allocates only what changed.
-    std::vector<std::vector<std::vector<BatchBuffers>>> old(chars.size());
-    for (std::size_t k = 0; k < chars.size(); ++k)
-      for (auto& m : chars[k].meshes) old[k].push_back(std::move(m.batches));
-    auto reuse = [&](std::size_t k, std::size_t l, const cs::sched::Batch& p, int dev, bool user) -> std::optional<BatchBuffers> {
-      if (user || k >= old.size() || l >= old[k].size()) return std::nullopt;
-      for (auto& b : old[k][l])
-        if (b.palette[0]() && !b.caller_memory && b.dev == dev && b.plan.first == p.first && b.plan.count == p.count && b.plan.stride == p.stride &&
-            b.plan.palette_bytes == p.palette_bytes && b.plan.output_bytes == p.output_bytes) {
-          BatchBuffers r = std::move(b);
-          b.palette[0] = ::cl::Buffer();  // taken
-          return r;
-        }
-      return std::nullopt;
-    };
-    // The batches of every device, character and LOD, for batches of at most `limit` instances.
-    struct Planned {
-      std::size_t d, k, l;
-      cs::sched::Batch p;
-    };
-    auto batches_for = [&](std::uint32_t limit) {
-      std::vector<Planned> out;
-      std::fill(share.begin(), share.end(), 0);
-      for (std::size_t d = 0; d < rts.size(); ++d) {
-        const std::uint64_t cap = opt.memory_cap ? opt.memory_cap : share_of(d);
-        for (std::size_t k = 0; k < chars.size(); ++k) {
-          auto& c = chars[k];
-          const auto parts = split(std::uint32_t(c.instances.size()));
-          const std::uint32_t begin = std::accumulate(parts.begin(), parts.begin() + std::ptrdiff_t(d), 0u);
-          if (parts[d] == 0) continue;
-          for (std::size_t l = 0; l < c.meshes.size(); ++l) {
-            cs::sched::PlanInput in;
-            in.instances = parts[d];
-            in.vertex_count = c.meshes[l].skinners[d]->vertex_count();
-            in.palette_floats_per_lane = cs::skin::max_palette_floats(c.method, std::uint32_t(c.data.joints.size()));
-            in.stream_floats = stream_floats();
-            in.vertex_major = opt.layout == Layout::kVertexMajor;
-            in.max_alloc_bytes = rts[d]->info().max_alloc_bytes;
-            in.budget_bytes = weight_total ? std::uint64_t(double(cap) * double(weight_of[k][l]) / double(weight_total)) : cap;
-            in.buffers = 2;
-            in.max_batch = limit;
-            in.split_rest = !opt.tangents;  // the rest for the small-batch kernel (it has no tangents)
-            for (auto p : cs::sched::plan_batches(in)) {
-              p.first += begin;
-              out.push_back({d, k, l, p});
-            }
-          }
-          share[d] += parts[d];
-        }
-      }
-      return out;
-    };
-    std::uint32_t limit = opt.max_batch;
+    std::uint32_t max_batch = opt.max_batch;
+    bool separate = false;
     for (;;) {
       try {
+        arenas.clear();
         for (auto& c : chars)
           for (auto& m : c.meshes) m.batches.clear();
-        const auto planned_batches = batches_for(limit);
+        const auto planned_batches = batches_for(max_batch);
         std::vector<Need> exact(rts.size());
         for (std::size_t d = 0; d < rts.size(); ++d) exact[d].rest = need[d].rest;
         for (const auto& pb : planned_batches) exact[pb.d].add(batch_need(pb.p, pb.d, chars[pb.k].meshes[pb.l].user_out != nullptr));
         check_limit(exact);
         used = 0;
         for (const auto& n : exact) used += n.total();
-        for (const auto& [d, k, l, p] : planned_batches) {
-          auto& m = chars[k].meshes[l];
-          if (auto kept = reuse(k, l, p, int(d), m.user_out != nullptr)) {
-            m.batches.push_back(std::move(*kept));
-            continue;
-          }
-          BatchBuffers b;
-          b.plan = p;
-          b.dev = int(d);
-          b.mapped_palette = rts[d]->info().host_unified_memory;
-          for (int s = 0; s < 2; ++s) {
-            b.palette[s] = buffer(int(d), p.palette_bytes, CL_MEM_READ_ONLY);
-            if (!b.mapped_palette) b.staging[s].assign(p.palette_bytes / sizeof(float), 0.f);
-            b.rows[s] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_ONLY, std::size_t(p.stride) * sizeof(std::uint32_t));
-          }
-          b.caller_memory = m.user_out != nullptr;
-          if (m.user_out) {
-            float* at = m.user_out + std::size_t(p.first) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
-            b.out[0] = ::cl::Buffer(rts[d]->context(), CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, p.output_bytes, at);
-          } else {
-            for (int s = 0; s < (opt.keep_previous ? 2 : 1); ++s) b.out[s] = buffer(int(d), p.output_bytes, CL_MEM_READ_WRITE, true);
-          }
-          m.batches.push_back(std::move(b));
-        }
+        place_batches(planned_batches, separate);
+        allocate();
         break;
       } catch (const ::cl::Error& e) {
         if (!is_allocation_failure(e.err())) rts[0]->fail(e, "allocating batch buffers");
         std::uint32_t largest = 0;
-        each_batch([&](Character&, Mesh&, BatchBuffers& b) { largest = std::max(largest, b.plan.count); });
-        for (auto& c : chars)
-          for (auto& m : c.meshes) m.batches.clear();
-        const std::uint32_t current = limit ? limit : std::max<std::uint32_t>(largest, CS_LANES * 2);
-        if (current <= CS_LANES) {
+        each_batch([&](Character&, Mesh&, Batch& b) { largest = std::max(largest, b.plan.count); });
+        const std::uint32_t current = max_batch ? max_batch : std::max<std::uint32_t>(largest, CS_LANES * 2);
+        if (separate && current <= CS_LANES) {
           used = 0;
+          arenas.clear();
           throw std::runtime_error("allocating batch buffers failed even for " + std::to_string(CS_LANES) + " instances: " +
                                    cs::cl::error_name(e.err()) + "; the crowd's buffers total " + cs::io::format_bytes(std::accumulate(need.begin(), need.end(), std::uint64_t(0), [](std::uint64_t a, const Need& n) { return a + n.total(); })) +
                                    " and the limit is " + cs::io::format_bytes(this->limit()) +
                                    ", more than the device could allocate: lower ServiceOptions::memory_cap (--memory-cap) to what the device has");
         }
-        limit = std::max<std::uint32_t>(CS_LANES, current / 2 / CS_LANES * CS_LANES);
+        if (separate) max_batch = std::max<std::uint32_t>(CS_LANES, current / 2 / CS_LANES * CS_LANES);
+        separate = true;  // first the arenas apart, then smaller batches
         ++retries;
       }
     }
@@ -405,25 +415,6 @@ struct Service::Impl {
     frame = -1;
   }
 
-  // The first joint whose pose in `p` would carry a vertex past skin::kMaxReach (or scale past
-  // kMaxScale, or is not finite), -1 if none: a check of O(joints) per instance, beside the pose.
-  static int beyond_reach(const Character& c, const cs::skin::InstancePalette& p) {
-    for (std::size_t j = 0; j < c.radius.size(); ++j) {
-      if (c.radius[j] >= 0 && !cs::skin::within_reach(p, j, c.radius[j])) return int(j);
-    }
-    return -1;
-  }
-  static std::string reach_message(const Character& c, const cs::skin::InstancePalette& p, int j, int id, double t) {
-    const auto r = cs::skin::joint_reach(p, std::size_t(j), c.radius[std::size_t(j)]);
-    char buf[400];
-    std::snprintf(buf, sizeof buf,
-                  "skin: instance %d at time %.6g s: joint '%s' (palette joint %d) would carry vertex %u %.3g from the origin (scale %.3g), "
-                  "beyond %.0e (or a scale beyond %.0e), where the kernels' float arithmetic overflows into Inf or NaN; the frame is refused: "
-                  "the model's, the clip's or the instance's transforms are out of float's range",
-                  id, t, cs::asset::joint_name(c.data, std::size_t(j)).c_str(), j, c.far_vertex[std::size_t(j)], r.distance, r.scale,
-                  cs::skin::kMaxReach, cs::skin::kMaxScale);
-    return buf;
-  }
 
   // Character `id`, or std::invalid_argument naming the call and the characters there are.
   Character& character(int id, const char* call) {
@@ -537,7 +528,7 @@ struct Service::Impl {
   }
 
   // The batch of `mesh` that holds instance slot k, and its row there.
-  BatchBuffers& batch_of(Mesh& m, std::uint32_t k, std::uint32_t* row) {
+  Batch& batch_of(Mesh& m, std::uint32_t k, std::uint32_t* row) {
     for (auto& b : m.batches)
       if (k >= b.plan.first && k < b.plan.first + b.plan.count) {
         *row = k - b.plan.first;
@@ -562,12 +553,10 @@ struct Service::Impl {
     }
     auto& m = chars[std::size_t(i.character)].meshes[std::size_t(i.last_lod)];
     std::uint32_t row = 0;
-    BatchBuffers& b = batch_of(m, i.slot, &row);
-    if (!b.mapped[s]) {
-      if (b.done[s]()) b.done[s].wait();
-      b.mapped[s] = static_cast<float*>(queue(b.dev).enqueueMapBuffer(b.out[s], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
-    }
-    return b.mapped[s] + std::size_t(row) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
+    Batch& b = batch_of(m, i.slot, &row);
+    if (b.done[s]()) b.done[s].wait();
+    const float* base = arenas[b.arena].read(rt(b.dev), s) + b.at.out_bytes / sizeof(float);
+    return base + std::size_t(row) * cs::skin::instance_stride(m.vertex_count(), stream_floats());
   }
 
   // Copies an engine pose of `floats` per joint into the instance, each joint's values checked and
@@ -600,7 +589,207 @@ struct Service::Impl {
     i.fed = pose;
     i.spec.fed = pose;
   }
+
+  // The frame's start: the output set it writes unmapped, the per-frame records cleared, and each
+  // instance's description (fades) and LOD this frame.
+  void begin_frame() {
+    repacked = false;
+    started = Clock::now();
+    ++frame;
+    for (auto& a : arenas) a.release_output(rt(a.dev), out_set(frame));
+    outputs.clear();
+    ran.clear();
+    stats = FrameStats{};
+    for (auto& c : chars)
+      for (int id : c.instances) {
+        auto& i = inst[std::size_t(id)];
+        if (i.fade.active) advance_fade(i);
+        i.lod = lod_of(c, i);
+      }
+  }
+  // A fading instance's pose description at the service time; the target alone once the fade ends.
+  void advance_fade(Instance& i) {
+    i.spec = spec_of(fading(i, t), "cross_fade");
+    i.spec.fed = i.fed;
+    if (t < i.fade.start + i.fade.duration) return;
+    i.desc.clip = i.fade.to.clip;
+    i.desc.time_offset = i.fade.to.time_offset;
+    i.desc.speed = i.fade.to.speed;
+    i.desc.loop = i.fade.to.loop;
+    i.desc.layers.clear();
+    if (i.fade.to.weight != 1 || !i.fade.to.joint_weights.empty()) i.desc.layers.push_back(i.fade.to);
+    i.spec = spec_of(i.desc, "cross_fade");
+    i.spec.fed = i.fed;
+    i.fade.active = false;
+  }
+
+  // This frame's work: per batch with lanes to skin, its palettes' job (into its arena's frame
+  // buffer, whose rows it writes now) and where its results go; every batch's output entry.
+  struct FrameWork {
+    std::vector<cs::engine::PaletteBatch> palettes;
+    std::vector<Batch*> batches;
+    std::vector<const Mesh*> meshes;
+    std::vector<int> lods;
+    std::vector<std::vector<std::uint32_t>> slots;  // each lane's instance slot
+    std::vector<std::size_t> output;                // the batch's entry in `outputs`
+  };
+  // The batch's lanes this frame: its visible instances at this LOD, and on a plan's first frame
+  // (restore) the invisible ones whose rows held this LOD, at the time they were last skinned.
+  void lanes_of(const Character& c, const Batch& b, int lod, bool restore, std::vector<std::uint32_t>& slots, std::vector<double>& when) const {
+    for (std::uint32_t k = b.plan.first; k < b.plan.first + b.plan.count; ++k) {
+      const auto& i = inst[std::size_t(c.instances[k])];
+      if (i.visible && i.lod == lod) {
+        slots.push_back(k);
+        when.push_back(t);
+      } else if (restore && !i.visible && i.last_lod == lod) {
+        slots.push_back(k);
+        when.push_back(i.last_time);
+      }
+    }
+  }
+  void add_work(FrameWork& w, Character& c, Mesh& m, Batch& b, int lod, std::vector<std::uint32_t> slots, std::vector<double> when) {
+    float* host = arenas[b.arena].begin_write(rt(b.dev), set());
+    std::vector<std::uint32_t> rows(slots.size());
+    for (std::size_t k = 0; k < slots.size(); ++k) rows[k] = slots[k] - b.plan.first;
+    std::memcpy(host + b.at.rows, rows.data(), rows.size() * sizeof(std::uint32_t));
+    cs::engine::PaletteBatch p;
+    p.character = &c.data;
+    p.bind = &c.bind;
+    p.reach = &c.reach;
+    p.method = c.method;
+    for (std::uint32_t k : slots) {
+      p.specs.push_back(&inst[std::size_t(c.instances[k])].spec);
+      p.ids.push_back(c.instances[k]);
+    }
+    p.when = std::move(when);
+    p.path = b.path;
+    p.palette = host + b.at.palette;
+    // Vertex-major output keeps every lane (set_visible refuses invisibility there); instance-major
+    // output skins the active lanes only, writing their rows.
+    p.stride = opt.layout == Layout::kVertexMajor ? b.plan.stride : cs::skin::palette_stride(std::uint32_t(slots.size()));
+    w.palettes.push_back(std::move(p));
+    w.batches.push_back(&b);
+    w.meshes.push_back(&m);
+    w.lods.push_back(lod);
+    w.slots.push_back(std::move(slots));
+  }
+  FrameWork collect(bool restore) {
+    FrameWork w;
+    const int os = out_set(frame);
+    for (std::size_t ci = 0; ci < chars.size(); ++ci) {
+      auto& c = chars[ci];
+      for (std::size_t lod = 0; lod < c.meshes.size(); ++lod)
+        for (auto& b : c.meshes[lod].batches) {
+          std::vector<std::uint32_t> slots;
+          std::vector<double> when;
+          lanes_of(c, b, int(lod), restore, slots, when);
+          BatchOutput o;
+          o.character = int(ci);
+          o.lod = int(lod);
+          o.buffer = b.out[os]();
+          // Vertex-major lanes hold the active instances in order (no row list): with instances at
+          // another LOD they are not the range's rows, so the batch names them as the lanes hold them.
+          if (opt.layout == Layout::kVertexMajor)
+            for (std::uint32_t k : slots) o.instances.push_back(c.instances[k]);
+          else
+            o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
+          if (!slots.empty()) {
+            w.output.push_back(outputs.size());
+            add_work(w, c, c.meshes[lod], b, int(lod), std::move(slots), std::move(when));
+          }
+          outputs.push_back(std::move(o));
+        }
+    }
+    return w;
+  }
+
+  // The frame's launches: each arena's batches as one work list, one launch per kernel variant.
+  std::vector<::cl::Event> dispatch(const FrameWork& w) {
+    std::vector<std::vector<cs::engine::DispatchChunk>> per(arenas.size());
+    for (std::size_t k = 0; k < w.palettes.size(); ++k) {
+      const auto& p = w.palettes[k];
+      const Batch& b = *w.batches[k];
+      const Mesh& m = *w.meshes[k];
+      Device& dev = *devs[std::size_t(b.dev)];
+      if (!dev.lanes) dev.lanes = cs::skin::kernel_lanes();
+      cs::engine::DispatchChunk c;
+      c.variant = {p.method, p.path, opt.layout, opt.format, opt.tangents, m.slots, dev.lanes, p.small};
+      c.spec.vertex_count = m.vertices;
+      c.spec.rest_base = dev.rest.base(m.rest[std::size_t(b.dev)]);
+      c.spec.instances = p.lanes();
+      c.spec.stride = p.stride;
+      c.spec.joints = cs::skin::palette_entries(p.method, p.path, std::uint32_t(p.character->joints.size()));
+      c.spec.instance_stride = std::uint32_t(cs::skin::instance_stride(m.vertices, stream_floats()));
+      c.spec.rows_base = b.at.rows;
+      c.spec.palette_base = b.at.palette;
+      c.spec.out_base = b.at.out_bytes / sizeof(float);
+      c.batch = k;
+      per[b.arena].push_back(c);
+    }
+    launches.clear();
+    launch_dev.clear();
+    std::vector<::cl::Event> done(w.palettes.size());
+    for (std::size_t a = 0; a < arenas.size(); ++a) {
+      if (per[a].empty()) continue;
+      const int d = arenas[a].dev;
+      cs::engine::DispatchJob job{&rt(d), &devs[std::size_t(d)]->kernels, &devs[std::size_t(d)]->rest, &arenas[a], set(), out_set(frame), &per[a]};
+      for (auto& l : job.run()) {
+        for (std::size_t k : l.batches) done[k] = l.done;
+        launches.push_back(std::move(l));
+        launch_dev.push_back(d);
+      }
+    }
+    stats.launches = launches.size();
+    return done;
+  }
+
+  // What a batch's launch leaves: its output's event, its instances' rows and the path it needs.
+  void record(FrameWork& w, std::size_t k, const ::cl::Event& done) {
+    const int os = out_set(frame);
+    auto& p = w.palettes[k];
+    Batch& b = *w.batches[k];
+    BatchOutput& o = outputs[w.output[k]];
+    b.done[os] = done;
+    o.done = done();
+    for (std::size_t m = 0; m < p.ids.size(); ++m) {
+      auto& i = inst[std::size_t(p.ids[m])];
+      o.skinned.push_back(p.ids[m]);
+      i.written[os] = frame;
+      i.last_lod = w.lods[k];
+      i.last_time = p.when[m];
+    }
+    ran.push_back({w.output[k], p.small ? cs::skin::small_kernel_entry(p.method, p.path)->name : cs::skin::kernel_name(p.method, p.path), p.path, p.small});
+    b.ran_frame = frame;
+    b.ran_count = p.lanes();
+    b.path = p.needed;
+    b.decided = std::move(p.decided);
+    ++stats.batches;
+  }
+
+  // Several devices: after a frame, move the split towards the measured throughputs (a few times).
+  void rebalance() {
+    if (rts.size() < 2 || rebalances >= 3) return;
+    double total = 0;
+    bool all = true;
+    for (double m : measured) {
+      total += m;
+      all &= m > 0;
+    }
+    if (!all || !(total > 0)) return;
+    double change = 0;
+    std::vector<double> w(rts.size());
+    for (std::size_t d = 0; d < w.size(); ++d) {
+      w[d] = measured[d] / total;
+      change = std::max(change, std::abs(w[d] - weight[d]));
+    }
+    if (change > 0.05) {
+      weight = w;
+      planned = false;  // the next skin() replans with the new split
+      ++rebalances;
+    }
+  }
 };
+
 
 namespace {
 std::vector<std::unique_ptr<cs::cl::Runtime>> open_devices(const ServiceOptions& o) {
@@ -655,6 +844,22 @@ std::vector<ServiceAccess::BatchKernel> ServiceAccess::batch_kernels(const Servi
   return out;
 }
 
+void ServiceAccess::read_output(Service& s, const BatchOutput& b, float* out, std::size_t floats) {
+  int dev = -1;  // the device whose batch it is
+  s.impl_->each_batch([&](Service::Impl::Character&, Service::Impl::Mesh&, Service::Impl::Batch& x) {
+    for (const auto& o : x.out)
+      if (o() && o() == b.buffer) dev = x.dev;
+  });
+  if (dev < 0) throw std::invalid_argument("read_output: the buffer is no batch's output of this Service");
+  try {
+    if (b.done) clWaitForEvents(1, &b.done);
+    const cl_int err = clEnqueueReadBuffer(s.impl_->queue(dev)(), b.buffer, CL_TRUE, 0, floats * sizeof(float), out, 0, nullptr, nullptr);
+    if (err != CL_SUCCESS) throw ::cl::Error(err, "clEnqueueReadBuffer");
+  } catch (const ::cl::Error& e) {
+    s.impl_->rts[0]->fail(e, "reading a batch's output");
+  }
+}
+
 int ServiceAccess::add_character(Service& s, cs::asset::Character c) { return add_character(s, cs::asset::split_lods(c)); }
 
 int ServiceAccess::add_character(Service& s, std::vector<cs::asset::Character> lods) {
@@ -665,21 +870,26 @@ int ServiceAccess::add_character(Service& s, std::vector<cs::asset::Character> l
     if (impl_->opt.tangents && !c.has_tangents()) throw std::invalid_argument("tangents requested but the character has none");
     Service::Impl::Mesh m;
     const auto rest = cs::skin::pack_rest(c);
-    for (auto& rt : impl_->rts) m.skinners.push_back(std::make_unique<cs::skin::Skinner>(*rt, rest));
+    m.vertices = rest.vertex_count;
+    m.slots = rest.slots;
+    for (auto& d : impl_->devs) m.rest.push_back(d->rest.add(rest));
+    m.rest_bytes = impl_->devs[0]->rest.device_bytes(m.rest[0]);
     ch.meshes.push_back(std::move(m));
   }
   ch.bind = cs::anim::two_phase_bind(lods[0]);
-  ch.radius.assign(lods[0].joints.size(), -1.0);
-  ch.far_vertex.assign(lods[0].joints.size(), 0);
+  auto& radius = ch.reach.radius;
+  auto& far_vertex = ch.reach.far_vertex;
+  radius.assign(lods[0].joints.size(), -1.0);
+  far_vertex.assign(lods[0].joints.size(), 0);
   for (const auto& c : lods) {
     const auto& mesh = c.mesh;
     for (std::size_t v = 0; v < mesh.vertex_count(); ++v) {
       const double r = glm::length(glm::dvec3(mesh.positions[v]));
       for (std::size_t k = 0; k < mesh.influence_count[v]; ++k) {
         const std::size_t j = mesh.joints[v][k];
-        if (mesh.weights[v][k] > 0 && j < ch.radius.size() && (r > ch.radius[j] || !std::isfinite(r))) {
-          if (&c == &lods[0] || ch.radius[j] < 0) ch.far_vertex[j] = std::uint32_t(v);
-          ch.radius[j] = r;
+        if (mesh.weights[v][k] > 0 && j < radius.size() && (r > radius[j] || !std::isfinite(r))) {
+          if (&c == &lods[0] || radius[j] < 0) far_vertex[j] = std::uint32_t(v);
+          radius[j] = r;
         }
       }
     }
@@ -977,196 +1187,17 @@ FrameStats Service::skin() {
     }
     I.plan();
   }
-  I.repacked = false;
-  I.started = Clock::now();
-  ++I.frame;
-  const bool restore = I.frame == 0;  // new buffers: invisible instances are skinned once at their last time
-  const int s = I.set(), os = I.out_set(I.frame);
-  I.each_batch([&](Impl::Character&, Impl::Mesh&, Impl::BatchBuffers& b) {  // the set this frame writes may still be mapped
-    if (b.mapped[os]) {
-      I.queue(b.dev).enqueueUnmapMemObject(b.out[os], b.mapped[os]);
-      b.mapped[os] = nullptr;
-    }
-  });
-  I.outputs.clear();
-  I.ran.clear();
-  I.stats = FrameStats{};
-  double pose_ms = 0;
-  // This frame's descriptions of fading instances, and each instance's LOD.
-  for (auto& c : I.chars)
-    for (int id : c.instances) {
-      auto& i = I.inst[std::size_t(id)];
-      if (i.fade.active) {
-        const InstanceDesc d = I.fading(i, I.t);
-        i.spec = I.spec_of(d, "cross_fade");
-        i.spec.fed = i.fed;
-        if (I.t >= i.fade.start + i.fade.duration) {  // done: the instance plays the target alone
-          i.desc.clip = i.fade.to.clip;
-          i.desc.time_offset = i.fade.to.time_offset;
-          i.desc.speed = i.fade.to.speed;
-          i.desc.loop = i.fade.to.loop;
-          i.desc.layers.clear();
-          if (i.fade.to.weight != 1 || !i.fade.to.joint_weights.empty()) i.desc.layers.push_back(i.fade.to);
-          i.spec = I.spec_of(i.desc, "cross_fade");
-          i.spec.fed = i.fed;
-          i.fade.active = false;
-        }
-      }
-      i.lod = I.lod_of(c, i);
-    }
-  std::vector<std::uint32_t> active;  // the batch's instances skinned this frame (slots)
-  std::vector<double> when;           // and the service time each is posed at
+  I.begin_frame();
   try {
-    for (std::size_t ci = 0; ci < I.chars.size(); ++ci) {
-      auto& c = I.chars[ci];
-      const Method method = c.method;
-      const std::uint32_t joints = std::uint32_t(c.data.joints.size());
-      for (std::size_t lod = 0; lod < c.meshes.size(); ++lod) {
-        auto& mesh = c.meshes[lod];
-        for (auto& b : mesh.batches) {
-          active.clear();
-          when.clear();
-          for (std::uint32_t k = b.plan.first; k < b.plan.first + b.plan.count; ++k) {
-            const auto& i = I.inst[std::size_t(c.instances[k])];
-            if (i.visible && i.lod == int(lod)) {
-              active.push_back(k);
-              when.push_back(I.t);
-            } else if (restore && !i.visible && i.last_lod == int(lod)) {
-              active.push_back(k);
-              when.push_back(i.last_time);
-            }
-          }
-          BatchOutput o;
-          o.character = int(ci);
-          o.lod = int(lod);
-          o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
-          o.buffer = b.out[os]();
-          const std::uint32_t n = std::uint32_t(active.size());
-          // Vertex-major lanes hold the active instances in order (no row list): with instances at
-          // another LOD they are not the range's rows, so the batch names them as the lanes hold them.
-          if (I.opt.layout == Layout::kVertexMajor) {
-            o.instances.clear();
-            for (std::uint32_t k : active) o.instances.push_back(c.instances[k]);
-          }
-          if (n == 0) {
-            I.outputs.push_back(std::move(o));
-            continue;
-          }
-          // Vertex-major output keeps every lane (set_visible refuses invisibility there); instance-major
-          // output skins the active lanes only, writing their rows.
-          const std::uint32_t stride = I.opt.layout == Layout::kVertexMajor ? b.plan.stride : cs::skin::palette_stride(n);
-          float* pal;
-          if (b.mapped_palette) {
-            // Blocking: the in-order queue first finishes what it holds, the kernel that last read this
-            // palette included (on a CPU device the pose threads and the kernels share the cores, so
-            // there is no overlap to lose). Measured: see docs/PERFORMANCE.md, "End to end".
-            pal = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.palette[s], CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, b.plan.palette_bytes));
-          } else {
-            if (b.written[s]()) b.written[s].wait();  // the copy sent from this staging area two frames ago
-            pal = b.staging[s].data();
-          }
-          const auto t0 = Clock::now();
-          // The batch's path: the one its palettes took last frame, tried first; when an instance needs
-          // a more general one (a scale appeared), the batch is evaluated again with that path.
-          using cs::skin::ScalePath;
-          ScalePath path = cs::skin::kernel_path(method, b.path);
-          bool small = false;  // the small-batch kernel: lanes over vertices (fewer instances than lanes)
-          try {
-            for (;;) {
-              small = cs::skin::takes_small_kernel(method, path, I.opt.layout, I.opt.tangents, n);
-              std::atomic<int> seen{int(ScalePath::kRigid)};
-              std::atomic<bool> singular{false};
-              std::mutex decided_lock;
-              cs::skin::InstancePalette decided;
-              std::atomic<bool> too_far{false};
-              std::string too_far_message;
-              I.pool.parallel_for(n, [&](std::size_t lo, std::size_t hi) {
-                // One tile's lanes at a time, so that each palette row is written once per tile: reused by
-                // the range's tiles.
-                std::array<cs::skin::InstancePalette, CS_LANES> p;
-                for (std::size_t k = lo; k < hi;) {
-                  const std::size_t end = std::min(hi, (k / CS_LANES + 1) * CS_LANES);
-                  ScalePath tile = ScalePath::kRigid;
-                  for (std::size_t m = k; m < end; ++m) {
-                    const auto& inst = I.inst[std::size_t(c.instances[active[m]])];
-                    cs::anim::instance_palette(c.data, inst.spec, when[m], method, &c.bind, p[m - k]);
-                    if (const int j = I.beyond_reach(c, p[m - k]); j >= 0 && !too_far.exchange(true)) {
-                      std::lock_guard<std::mutex> g(decided_lock);
-                      too_far_message = I.reach_message(c, p[m - k], j, c.instances[active[m]], when[m]);
-                    }
-                    const ScalePath q = cs::skin::kernel_path(method, p[m - k].path);
-                    if (q > tile) tile = q;
-                    const bool first_singular = p[m - k].singular_joint >= 0 && !singular.load();
-                    if (int(q) > seen.load() || first_singular) {
-                      std::lock_guard<std::mutex> g(decided_lock);
-                      if (int(q) > seen.load()) {
-                        const int keep = decided.singular_joint;
-                        decided = p[m - k];
-                        decided.path = q;
-                        if (decided.singular_joint < 0) decided.singular_joint = keep;
-                        seen = int(q);
-                      }
-                      if (p[m - k].singular_joint >= 0 && decided.singular_joint < 0) decided.singular_joint = p[m - k].singular_joint;
-                      if (decided.singular_joint >= 0) singular = true;
-                    }
-                  }
-                  if (tile <= path)
-                    (small ? cs::skin::write_small : cs::skin::write_lanes)(method, path, std::span(p.data(), end - k), std::uint32_t(k), pal);
-                  k = end;
-                }
-              });
-              if (too_far) throw std::range_error(too_far_message);
-              b.path = ScalePath(seen.load());
-              b.decided = std::move(decided);
-              if (b.path <= path) break;
-              path = b.path;
-            }
-          } catch (...) {
-            if (b.mapped_palette) I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
-            throw;
-          }
-          if (!small) cs::skin::pad_lanes(method, path, joints, n, stride, pal);
-          const auto J = cs::skin::palette_entries(method, path, joints);
-          pose_ms += ms_since(t0);
-          // Non-blocking: the host goes on to the next batch while this one is copied and skinned.
-          if (b.mapped_palette)
-            I.queue(b.dev).enqueueUnmapMemObject(b.palette[s], pal);
-          else
-            I.queue(b.dev).enqueueWriteBuffer(b.palette[s], CL_FALSE, 0, b.plan.palette_bytes, pal, nullptr, &b.written[s]);
-          // The lanes' rows, sent when they differ from what this set's buffer holds.
-          auto& rows = b.rows_sent[s];
-          bool same = rows.size() == n;
-          for (std::uint32_t m = 0; same && m < n; ++m) same = rows[m] == active[m] - b.plan.first;
-          if (!same) {
-            if (b.rows_written[s]()) b.rows_written[s].wait();
-            rows.resize(n);
-            for (std::uint32_t m = 0; m < n; ++m) rows[m] = active[m] - b.plan.first;
-            I.queue(b.dev).enqueueWriteBuffer(b.rows[s], CL_FALSE, 0, n * sizeof(std::uint32_t), rows.data(), nullptr, &b.rows_written[s]);
-          }
-          b.done[os] = mesh.skinners[std::size_t(b.dev)]->enqueue(method, I.opt.layout, b.palette[s], J, n, stride, b.out[os], I.opt.tangents,
-                                                                  nullptr, I.opt.format, path, &b.rows[s], small);
-          I.queue(b.dev).flush();
-          for (std::uint32_t m = 0; m < n; ++m) {
-            const int id = c.instances[active[m]];
-            auto& i = I.inst[std::size_t(id)];
-            o.skinned.push_back(id);
-            i.written[os] = I.frame;
-            i.last_lod = int(lod);
-            i.last_time = when[m];
-          }
-          I.ran.push_back({I.outputs.size(), small ? cs::skin::small_kernel_entry(method, path)->name : cs::skin::kernel_name(method, path), path, small});
-          o.done = b.done[os]();
-          b.ran_frame = I.frame;
-          b.ran_count = n;
-          I.outputs.push_back(std::move(o));
-          ++I.stats.batches;
-        }
-      }
-    }
+    Impl::FrameWork work = I.collect(I.frame == 0);  // new buffers: invisible instances are skinned once at their last time
+    const auto t0 = Clock::now();
+    cs::engine::PaletteJob{&work.palettes, &I.pool, I.opt.layout, I.opt.tangents}.run();
+    I.stats.pose_ms = ms_since(t0);
+    const auto done = I.dispatch(work);
+    for (std::size_t k = 0; k < done.size(); ++k) I.record(work, k, done[k]);
   } catch (const ::cl::Error& e) {
     I.rts[0]->fail(e, "skinning a frame");
   }
-  I.stats.pose_ms = pose_ms;
   return I.stats;
 }
 
@@ -1176,46 +1207,23 @@ FrameStats Service::finish() {
   const int os = I.out_set(I.frame);
   std::vector<double> dev_ms(I.rts.size(), 0.0), dev_verts(I.rts.size(), 0.0);
   double kernel = 0;
-  I.each_batch([&](Impl::Character&, Impl::Mesh& m, Impl::BatchBuffers& b) {
-    if (b.ran_frame != I.frame) return;
-    b.done[os].wait();
-    if (I.rts[std::size_t(b.dev)]->profiling()) {
-      const double ms = double(b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_END>() - b.done[os].getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
-      kernel += ms;
-      dev_ms[std::size_t(b.dev)] += ms;
-      dev_verts[std::size_t(b.dev)] += double(b.ran_count) * m.vertex_count();
-    }
-  });
-  I.each_batch([&](Impl::Character&, Impl::Mesh& m, Impl::BatchBuffers& b) {
-    if (m.user_out && !b.mapped[os])
-      b.mapped[os] = static_cast<float*>(I.queue(b.dev).enqueueMapBuffer(b.out[os], CL_TRUE, CL_MAP_READ, 0, b.plan.output_bytes));
-  });
+  for (std::size_t k = 0; k < I.launches.size(); ++k) {
+    auto& l = I.launches[k];
+    const std::size_t d = std::size_t(I.launch_dev[k]);
+    l.done.wait();
+    if (!I.rts[d]->profiling()) continue;
+    const double ms = double(l.done.getProfilingInfo<CL_PROFILING_COMMAND_END>() - l.done.getProfilingInfo<CL_PROFILING_COMMAND_START>()) * 1e-6;
+    kernel += ms;
+    dev_ms[d] += ms;
+    dev_verts[d] += l.vertices;
+  }
+  for (auto& a : I.arenas)  // caller memory: mapped, so that the caller's copy is current
+    if (a.caller_memory) a.read(I.rt(a.dev), os);
   I.stats.kernel_ms = kernel;
   I.stats.wall_ms = ms_since(I.started);
   for (std::size_t d = 0; d < I.rts.size(); ++d)
     if (dev_ms[d] > 0) I.measured[d] = dev_verts[d] / (dev_ms[d] * 1e-3);
-  // Several devices: after a frame, move the split towards the measured throughputs (a few times).
-  if (I.rts.size() > 1 && I.rebalances < 3) {
-    double total = 0;
-    bool all = true;
-    for (double m : I.measured) {
-      total += m;
-      all &= m > 0;
-    }
-    if (all && total > 0) {
-      double change = 0;
-      std::vector<double> w(I.rts.size());
-      for (std::size_t d = 0; d < w.size(); ++d) {
-        w[d] = I.measured[d] / total;
-        change = std::max(change, std::abs(w[d] - I.weight[d]));
-      }
-      if (change > 0.05) {
-        I.weight = w;
-        I.planned = false;  // the next skin() replans with the new split
-        ++I.rebalances;
-      }
-    }
-  }
+  I.rebalance();
   return I.stats;
 }
 

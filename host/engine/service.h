@@ -29,6 +29,9 @@ struct ServiceAccess {
     bool small{false};
   };
   static std::vector<BatchKernel> batch_kernels(const Service& s);
+  // Reads a batch's output buffer (outputs(): a view of its arena's output) as a renderer would, on
+  // the Service's queue; `floats` at most its size.
+  static void read_output(Service& s, const BatchOutput& b, float* out, std::size_t floats);
 };
 
 inline int add_character(Service& s, cs::asset::Character c) { return ServiceAccess::add_character(s, std::move(c)); }

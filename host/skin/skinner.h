@@ -1,19 +1,20 @@
 // Skinning one character's instances on an OpenCL device with the kernels of kernels/skin.cl.
 //
-// A Skinner uploads a character's rest data once (skin/rest.h); each enqueue skins a whole batch of
-// instances, whose palettes are packed by skin/palette.h, with one kernel launch of the variant
-// skin/variants.h names. Not thread-safe (it shares the Runtime's queue).
+// A Skinner uploads a character's rest data once (skin/rest.h, in a RestPool of one mesh); each
+// enqueue skins a whole batch of instances, whose palettes are packed by skin/palette.h, with one
+// launch of the variant skin/variants.h names over a work list of one chunk (skin/dispatch.h, as the
+// Service's whole-crowd launches). Not thread-safe (it shares the Runtime's queue).
 #pragma once
 
 #include "cl/runtime.h"
 #include "skin/contract.h"
+#include "skin/dispatch.h"
 #include "skin/rest.h"
+#include "skin/rest_pool.h"
 #include "skin/variants.h"
 
 #include <cstddef>
 #include <cstdint>
-#include <map>
-#include <tuple>
 #include <vector>
 
 namespace cs::skin {
@@ -26,7 +27,7 @@ class Skinner {
 
   std::uint32_t vertex_count() const { return rest_.vertex_count; }
   // Bytes of the rest data on the device (uploaded once; counted against a Service's memory cap).
-  std::size_t device_bytes() const { return device_bytes_; }
+  std::size_t device_bytes() const { return pool_.device_bytes(0); }
   bool has_tangents() const { return rest_.has_tangents; }
   std::uint32_t stream_floats(bool tangents, Format f = Format::kF32) const { return skin::stream_floats(f, tangents); }
   // Floats of output for a batch.
@@ -66,17 +67,17 @@ class Skinner {
  private:
   Runtime& rt_;
   RestData rest_;
-  ::cl::Buffer geom_, tangents_, joints_, weights_, relative_weights_;
-  std::map<std::tuple<int, int, int, bool, int, bool>, ::cl::Kernel> kernels_;  // by method, layout, format, tangents, path, small
+  RestPool pool_;
+  KernelCache kernels_;
   ::cl::Kernel implicit_;
   ::cl::Buffer identity_rows_;  // 0, 1, 2, ...: the rows when the caller gives none
   std::uint32_t identity_count_{0};
   const ::cl::Buffer& identity_rows(std::uint32_t n);
+  ::cl::Buffer chunk_buffer_;  // the last launch's one chunk (sent again only when it changes)
+  cs_chunk chunk_sent_{};
   std::uint32_t lanes_{0};
-  std::size_t device_bytes_{0};
-  cs_skin_params params(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
-  // The buffers, arguments 0-5; `weights` is weights_ or relative_weights_ (KernelEntry::weights).
-  void set_args(::cl::Kernel& k, const ::cl::Buffer& weights, const ::cl::Buffer& palette, const ::cl::Buffer& out);
+  KernelVariant variant(Method method, Layout layout, Format format, bool tangents, ScalePath path, bool small);
+  ChunkSpec chunk(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const;
 };
 
 }  // namespace cs::skin

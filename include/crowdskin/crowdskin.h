@@ -206,6 +206,7 @@ struct FrameStats {
   double kernel_ms{0};  // device time of the frame's kernels (profiling events)
   double wall_ms{0};    // skin() until every batch is done (set by finish())
   std::size_t batches{0};
+  std::size_t launches{0};  // kernel launches: one per device arena and kernel variant, whatever the characters
 };
 
 // One batch of a frame's results: a buffer with a row (instance_stride floats) per instance of a
