@@ -38,21 +38,42 @@ int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::Insta
   return first;
 }
 
-std::uint32_t group_size(crowdskin::Service& svc, int ch, std::uint32_t instances, bool require) {
+std::vector<std::uint32_t> group_sizes(crowdskin::Service& svc, const std::vector<int>& chs, const std::vector<std::uint32_t>& instances,
+                                       bool require) {
   svc.skin();  // plans the buffers without instances: the rest meshes
   svc.finish();
-  const std::uint64_t base = svc.memory_used(), limit = svc.memory_limit(), per = svc.instance_bytes(ch);
+  const std::uint64_t base = svc.memory_used(), limit = svc.memory_limit();
+  std::uint64_t all = 0, most = 0, sixteen = 0;  // every instance's bytes; the largest per instance; 16 of each
+  for (std::size_t k = 0; k < chs.size(); ++k) {
+    const std::uint64_t per = svc.instance_bytes(chs[k]);
+    all += per * instances[k];
+    most = std::max(most, per);
+    sixteen += CS_LANES * per;
+  }
   // Batches round their palettes up to whole tiles of 16 lanes: room is kept for that.
-  const std::uint64_t spare = std::min<std::uint64_t>(2 * CS_LANES * per, limit / 16);
-  if (base + std::uint64_t(instances) * per + spare <= limit) return instances;
-  const std::uint64_t fit = limit > base + spare ? (limit - base - spare) / per / CS_LANES * CS_LANES : 0;
-  if (fit < CS_LANES && !require) return 0;
-  if (fit < CS_LANES)
-    throw crowdskin::MemoryLimitError("the memory limit " + io::format_bytes(limit) + " does not hold " + std::to_string(CS_LANES) +
-                                          " instances of the character: they need " + io::format_bytes(base + spare + CS_LANES * per) +
-                                          " (its rest mesh " + io::format_bytes(base) + ", " + io::format_bytes(per) + " per instance)",
-                                      base + spare + CS_LANES * per, limit);
-  return std::uint32_t(std::min<std::uint64_t>(fit, instances));
+  const std::uint64_t spare = std::min<std::uint64_t>(2 * CS_LANES * most * chs.size(), limit / 16);
+  if (base + all + spare <= limit) return instances;
+  const std::uint64_t room = limit > base + spare ? limit - base - spare : 0;
+  if (room < sixteen) {
+    if (!require) return std::vector<std::uint32_t>(chs.size(), 0);
+    const std::string what = chs.size() == 1 ? "instances of the character" : "instances of each of its " + std::to_string(chs.size()) + " characters";
+    throw crowdskin::MemoryLimitError("the memory limit " + io::format_bytes(limit) + " does not hold " + std::to_string(CS_LANES) + " " + what +
+                                          ": they need " + io::format_bytes(base + spare + sixteen) + " (" +
+                                          (chs.size() == 1 ? "its rest mesh " : "the rest meshes ") + io::format_bytes(base) + ", " +
+                                          io::format_bytes(sixteen / CS_LANES) + " per instance" + (chs.size() == 1 ? "" : " of each") + ")",
+                                      base + spare + sixteen, limit);
+  }
+  // The fewest groups whose sizes (whole tiles, at most the character's instances) fit the room.
+  for (std::uint32_t groups = 2;; ++groups) {
+    std::vector<std::uint32_t> size(chs.size());
+    std::uint64_t need = 0;
+    for (std::size_t k = 0; k < chs.size(); ++k) {
+      const std::uint32_t n = (instances[k] + groups - 1) / groups;
+      size[k] = std::min(instances[k], (n + CS_LANES - 1) / CS_LANES * CS_LANES);
+      need += svc.instance_bytes(chs[k]) * size[k];
+    }
+    if (need <= room) return size;
+  }
 }
 
 GroupedCrowd::GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare)
@@ -62,6 +83,7 @@ GroupedCrowd::GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::In
 }
 
 std::uint32_t GroupedCrowd::assign(std::uint32_t g) {
+  if (g >= groups() && !hide_spare_) return current_ * size_;
   const std::uint32_t begin = g * size_, n = count(g);
   if (g != current_)
     for (std::uint32_t k = 0; k < size_; ++k) {
@@ -95,14 +117,119 @@ double median(std::vector<double> v) {
 }
 }  // namespace
 
-RunResult run_crowd(const RunOptions& opt) {
+namespace {
+// The run's characters, loaded, with their share of the instances.
+struct Cast {
+  std::vector<asset::Character> chars;
+  std::vector<std::uint32_t> counts;
+};
+Cast load_cast(const RunOptions& opt, RunResult& res) {
+  if (opt.models.empty()) throw std::invalid_argument("run: no model");
+  if (opt.instances < opt.models.size())
+    throw std::invalid_argument("run: " + std::to_string(opt.instances) + " instances for " + std::to_string(opt.models.size()) +
+                                " models: give each at least one (--instances)");
   asset::LoadOptions lo;
   lo.access = opt.access;
-  const asset::Character c = asset::load_model(opt.model, lo);
+  Cast cast;
+  for (std::size_t k = 0; k < opt.models.size(); ++k) {
+    cast.chars.push_back(asset::load_model(opt.models[k], lo));  // asset::LoadError names the file
+    const std::uint32_t n = opt.instances / std::uint32_t(opt.models.size()) + (k < opt.instances % opt.models.size() ? 1 : 0);
+    cast.counts.push_back(n);
+    const auto& c = cast.chars.back();
+    res.characters.push_back({opt.models[k], std::uint32_t(c.mesh.vertex_count()), std::uint32_t(c.joints.size()), n, {}});
+    res.vertices_per_frame += std::uint64_t(n) * c.mesh.vertex_count();
+    res.joints = std::max(res.joints, std::uint32_t(c.joints.size()));
+    res.model += (k ? ", " : "") + opt.models[k];
+  }
+  res.vertices = std::uint32_t(std::lround(double(res.vertices_per_frame) / opt.instances));
+  return cast;
+}
+
+// One Service per method with the whole cast, its crowds (one per character) and the frames' figures.
+struct PerMethod {
+  skin::Method m;
+  std::unique_ptr<crowdskin::Service> svc;
+  std::vector<std::unique_ptr<GroupedCrowd>> crowds;
+  std::vector<double> wall, kernel, pose, overlap;
+  double sum_wall{0}, sum_kernel{0};
+  std::uint32_t batches{0}, groups{1};
+  // One frame at time t: every group of every character (one group unless the crowd does not fit).
+  void frame(double t) {
+    svc->set_time(t);
+    crowdskin::FrameStats st;
+    for (std::uint32_t g = 0; g < groups; ++g) {
+      for (auto& c : crowds) c->assign(g);
+      svc->skin(m);
+      const auto gs = svc->finish();
+      st.wall_ms += gs.wall_ms;
+      st.kernel_ms += gs.kernel_ms;
+      st.pose_ms += gs.pose_ms;
+      st.batches += gs.batches;
+    }
+    wall.push_back(st.wall_ms);
+    kernel.push_back(st.kernel_ms);
+    pose.push_back(st.pose_ms);
+    overlap.push_back(std::max(0.0, st.pose_ms + st.kernel_ms - st.wall_ms));
+    sum_wall += st.wall_ms;
+    sum_kernel += st.kernel_ms;
+    batches = std::uint32_t(st.batches);
+  }
+};
+
+PerMethod make_method(skin::Method m, const RunOptions& opt, const Cast& cast, const crowdskin::ServiceOptions& so) {
+  PerMethod pm;
+  pm.m = m;
+  pm.svc = std::make_unique<crowdskin::Service>(so);
+  std::vector<int> ids;
+  for (const auto& c : cast.chars) {
+    ids.push_back(crowdskin::add_character(*pm.svc, c));
+    pm.svc->set_method(ids.back(), m);
+  }
+  const auto sizes = group_sizes(*pm.svc, ids, cast.counts);
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    auto specs = anim::varied_instances(cast.chars[k], cast.counts[k], opt.seed + k, true, m == skin::Method::kDlbScale);
+    pm.crowds.push_back(std::make_unique<GroupedCrowd>(*pm.svc, ids[k], std::move(specs), sizes[k], opt.layout == skin::Layout::kInstanceMajor));
+    pm.groups = std::max(pm.groups, pm.crowds.back()->groups());
+  }
+  pm.svc->skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
+  pm.svc->finish();
+  return pm;
+}
+
+RunReport report_of(const PerMethod& pm, const PerMethod* lbs, const RunResult& res, std::uint32_t frames) {
+  RunReport r;
+  r.method = pm.m;
+  r.batches = pm.batches;
+  r.groups = pm.groups;
+  const double verts = double(res.vertices_per_frame) * frames;
+  r.kernel_vps = pm.sum_kernel > 0 ? verts / (pm.sum_kernel * 1e-3) : 0;
+  r.end_to_end_vps = pm.sum_wall > 0 ? verts / (pm.sum_wall * 1e-3) : 0;
+  r.ms_per_frame = median(pm.wall);
+  r.kernel_ms_per_frame = median(pm.kernel);
+  r.pose_ms_per_frame = median(pm.pose);
+  r.overlap_ms_per_frame = median(pm.overlap);
+  r.devices = pm.svc->device_shares();
+  const auto paths = pm.svc->scale_paths();
+  r.scale = paths.at(0);
+  for (const auto& p : paths)  // the crowd's most general path (the roofline's arithmetic)
+    if (p.path > r.scale.path) r.scale = p;
+  if (res.roofline.flops_per_s > 0) {
+    r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, 4.0 * pm.svc->stream_floats(), skin::flops_per_vertex(pm.m, r.scale.path));
+    r.fraction_of_roofline = r.kernel_vps / r.roofline_vps;
+  }
+  if (lbs) {
+    std::vector<double> ratio;
+    for (std::size_t f = 0; f < pm.kernel.size(); ++f)
+      if (lbs->kernel[f] > 0) ratio.push_back(pm.kernel[f] / lbs->kernel[f]);
+    r.ratio_to_lbs = median(ratio);
+  }
+  return r;
+}
+}  // namespace
+
+RunResult run_crowd(const RunOptions& opt) {
   RunResult res;
-  res.model = opt.model;
-  res.vertices = std::uint32_t(c.mesh.vertex_count());
-  res.joints = std::uint32_t(c.joints.size());
+  const Cast cast = load_cast(opt, res);
   res.instances = opt.instances;
   res.frames = opt.frames;
   res.format = opt.format;
@@ -111,9 +238,6 @@ RunResult run_crowd(const RunOptions& opt) {
     cl::Runtime probe_rt(several.empty() ? opt.device : several.front());
     res.roofline = cl::measure_roofline(probe_rt, std::size_t(256) << 20, 5);
   }
-  // The Services below live side by side, so they share the memory one Service would take, in equal
-  // parts: the given cap, or (per device) the default share of its global memory.
-  const std::size_t n = std::max<std::size_t>(1, opt.methods.size());
   std::uint32_t max_batch = 0;
   if (opt.max_batch) {
     max_batch = *opt.max_batch;
@@ -124,60 +248,25 @@ RunResult run_crowd(const RunOptions& opt) {
   res.max_batch = max_batch;
   // One Service per method, all built first; then every frame skins with each method in turn, so
   // that the machine's swings hit all methods of a frame alike and the ratio to LBS can be taken per
-  // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches.
-  struct PerMethod {
-    skin::Method m;
-    std::unique_ptr<crowdskin::Service> svc;
-    std::unique_ptr<GroupedCrowd> crowd;
-    std::vector<double> wall, kernel, pose, overlap;
-    double sum_wall{0}, sum_kernel{0};
-    std::uint32_t batches{0};
-  };
+  // frame (the median of the per-frame ratios), as BM_DlbLbsRatio pairs its launches. The Services
+  // live side by side, so they share the memory one Service would take, in equal parts.
+  const std::size_t n = std::max<std::size_t>(1, opt.methods.size());
+  crowdskin::ServiceOptions so;
+  so.device = opt.device;
+  so.devices = several;
+  so.memory_cap = opt.memory_cap / n;
+  so.memory_share /= double(n);
+  so.layout = opt.layout;
+  so.format = opt.format;
+  so.max_batch = max_batch;
   std::vector<PerMethod> runs;
   for (skin::Method m : opt.methods) {
-    crowdskin::ServiceOptions so;
-    so.device = opt.device;
-    so.devices = several;
-    so.memory_cap = opt.memory_cap / n;
-    so.memory_share /= double(n);
-    so.layout = opt.layout;
-    so.format = opt.format;
-    so.max_batch = max_batch;
-    PerMethod pm;
-    pm.m = m;
-    pm.svc = std::make_unique<crowdskin::Service>(so);
-    res.device = pm.svc->device().name;
-    const int ch = crowdskin::add_character(*pm.svc, c);
-    pm.svc->set_method(ch, m);
-    pm.crowd = std::make_unique<GroupedCrowd>(*pm.svc, ch, anim::varied_instances(c, opt.instances, opt.seed, true, m == skin::Method::kDlbScale),
-                                              group_size(*pm.svc, ch, opt.instances),
-                                              opt.layout == skin::Layout::kInstanceMajor);
-    pm.svc->skin(m);  // warm-up: builds (or loads) the kernels, touches the buffers
-    pm.svc->finish();
-    runs.push_back(std::move(pm));
+    runs.push_back(make_method(m, opt, cast, so));
+    res.device = runs.back().svc->device().name;
   }
   Progress progress(opt.progress, "run", "frames", opt.frames);
   for (std::uint32_t f = 0; f < opt.frames; ++f) {
-    for (PerMethod& pm : runs) {
-      pm.svc->set_time(f / opt.fps);
-      crowdskin::FrameStats st;
-      for (std::uint32_t g = 0; g < pm.crowd->groups(); ++g) {  // one group unless the crowd does not fit
-        pm.crowd->assign(g);
-        pm.svc->skin(pm.m);
-        const auto gs = pm.svc->finish();
-        st.wall_ms += gs.wall_ms;
-        st.kernel_ms += gs.kernel_ms;
-        st.pose_ms += gs.pose_ms;
-        st.batches += gs.batches;
-      }
-      pm.wall.push_back(st.wall_ms);
-      pm.kernel.push_back(st.kernel_ms);
-      pm.pose.push_back(st.pose_ms);
-      pm.overlap.push_back(std::max(0.0, st.pose_ms + st.kernel_ms - st.wall_ms));
-      pm.sum_wall += st.wall_ms;
-      pm.sum_kernel += st.kernel_ms;
-      pm.batches = st.batches;
-    }
+    for (PerMethod& pm : runs) pm.frame(f / opt.fps);
     progress.update(f + 1, 0, 0);
   }
   progress.finish(opt.frames, 0, 0);
@@ -185,31 +274,9 @@ RunResult run_crowd(const RunOptions& opt) {
   for (const PerMethod& pm : runs)
     if (pm.m == skin::Method::kLbs) lbs = &pm;
   for (const PerMethod& pm : runs) {
-    RunReport r;
-    r.method = pm.m;
-    r.batches = pm.batches;
-    r.groups = pm.crowd->groups();
-    const double verts = double(res.vertices) * opt.instances * opt.frames;
-    r.kernel_vps = pm.sum_kernel > 0 ? verts / (pm.sum_kernel * 1e-3) : 0;
-    r.end_to_end_vps = pm.sum_wall > 0 ? verts / (pm.sum_wall * 1e-3) : 0;
-    r.ms_per_frame = median(pm.wall);
-    r.kernel_ms_per_frame = median(pm.kernel);
-    r.pose_ms_per_frame = median(pm.pose);
-    r.overlap_ms_per_frame = median(pm.overlap);
-    r.devices = pm.svc->device_shares();
-    r.scale = pm.svc->scale_paths().at(0);
-    if (res.roofline.flops_per_s > 0) {
-      const double bytes = 4.0 * pm.svc->stream_floats();
-      r.roofline_vps = cl::roofline_vertices_per_s(res.roofline, bytes, skin::flops_per_vertex(pm.m, r.scale.path));
-      r.fraction_of_roofline = r.kernel_vps / r.roofline_vps;
-    }
-    if (lbs) {
-      std::vector<double> ratio;
-      for (std::size_t f = 0; f < pm.kernel.size(); ++f)
-        if (lbs->kernel[f] > 0) ratio.push_back(pm.kernel[f] / lbs->kernel[f]);
-      r.ratio_to_lbs = median(ratio);
-    }
-    res.reports.push_back(r);
+    res.reports.push_back(report_of(pm, lbs, res, opt.frames));
+    const auto paths = pm.svc->scale_paths();
+    for (std::size_t k = 0; k < res.characters.size(); ++k) res.characters[k].scale.push_back(paths.at(k));
   }
   return res;
 }
@@ -239,17 +306,36 @@ std::string run_json(const RunResult& r) {
         << ", \"vertices_per_s\": " << m.devices[d].vertices_per_s << "}";
     o << "]}";
   }
-  o << "}}\n";
+  o << "}, \"characters\": [";
+  for (std::size_t k = 0; k < r.characters.size(); ++k) {
+    const auto& c = r.characters[k];
+    o << (k ? ", " : "") << "{\"model\": \"" << io::json_escape(c.model) << "\", \"vertices\": " << c.vertices << ", \"joints\": " << c.joints
+      << ", \"instances\": " << c.instances << ", \"vertices_per_frame\": " << std::uint64_t(c.vertices) * c.instances
+      << ", \"share_of_vertices\": " << double(c.vertices) * c.instances / double(std::max<std::uint64_t>(1, r.vertices_per_frame))
+      << ", \"scale_paths\": {";
+    for (std::size_t m = 0; m < c.scale.size() && m < r.reports.size(); ++m)
+      o << (m ? ", " : "") << "\"" << skin::method_name(r.reports[m].method) << "\": \"" << skin::scale_path_name(c.scale[m].path) << "\"";
+    o << "}}";
+  }
+  o << "]}\n";
   return o.str();
 }
 
 std::string run_table(const RunResult& r) {
   std::ostringstream o;
   char line[256];
-  o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << " vertices, " << r.joints << " joints, " << r.instances
+  o << "device " << r.device << "\nworkload " << r.model << ": " << r.vertices << (r.characters.size() > 1 ? " vertices per instance on average, " : " vertices, ")
+    << r.joints << (r.characters.size() > 1 ? " joints at most, " : " joints, ") << r.instances
     << " instances, " << r.frames << " frames (medians per frame), "
     << (r.max_batch ? "batches of up to " + std::to_string(r.max_batch) + " instances" : std::string("batches as large as memory allows"))
     << "\n";
+  if (r.characters.size() > 1) {  // one crowd of several characters: each one's part (the launches skin them together)
+    for (const auto& c : r.characters) {
+      std::snprintf(line, sizeof line, "  %-40s %7u vertices %4u joints %7u instances  %5.1f%% of the vertices\n", c.model.c_str(), c.vertices,
+                    c.joints, c.instances, 100.0 * double(c.vertices) * c.instances / double(std::max<std::uint64_t>(1, r.vertices_per_frame)));
+      o << line;
+    }
+  }
   if (r.roofline.flops_per_s > 0) {
     std::snprintf(line, sizeof line,
                   "roofline probes: write %.1f GB/s (non-temporal %.1f GB/s; in the instance-major pattern of 16 streams %.1f GB/s, "

@@ -14,7 +14,9 @@
 namespace cs::app {
 
 struct RunOptions {
-  std::string model;  // a glTF path or synthetic:V,J,K
+  // glTF paths or synthetic:V,J,K: one crowd of all of them, the instances spread over them in equal
+  // parts (the first characters take the remainder), skinned by one Service per method.
+  std::vector<std::string> models;
   asset::FileAccess access;  // which files the model may reference (--allow-outside)
   std::uint32_t instances{1000};
   std::uint32_t frames{60};
@@ -55,10 +57,20 @@ struct RunReport {
   crowdskin::Service::ScaleReport scale;
 };
 
+// One character of the crowd.
+struct RunCharacter {
+  std::string model;
+  std::uint32_t vertices{0}, joints{0}, instances{0};
+  // Per method (RunResult::reports' order): the scale path its kernels took in the last frame, and why.
+  std::vector<crowdskin::Service::ScaleReport> scale;
+};
+
 struct RunResult {
-  std::string device, model;
+  std::string device, model;  // model: the models, comma-separated
   cl::Roofline roofline;  // measured at the start of the run (roofline probes), 0 when skipped
-  std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};
+  std::uint32_t vertices{0}, joints{0}, instances{0}, frames{0};  // vertices: per instance on average; joints: the most
+  std::uint64_t vertices_per_frame{0};  // every instance's, all characters
+  std::vector<RunCharacter> characters;
   skin::Format format{skin::Format::kF32};
   std::uint32_t max_batch{0};  // instances per batch the run used (0: as large as memory allows)
   std::vector<RunReport> reports;
@@ -75,11 +87,15 @@ crowdskin::InstanceDesc desc_of(int ch, const anim::InstanceSpec& s);
 // Adds `specs` as instances of character `ch` to `svc`; returns the first instance id.
 int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs);
 
-// How many instances of `ch` the Service can hold within its memory limit (memory_limit(), less what
-// it holds without instances), at most `instances`; when not even 16 fit, throws
-// crowdskin::MemoryLimitError saying what they need (`require`) or returns 0. The Service must hold
-// no instances yet.
-std::uint32_t group_size(crowdskin::Service& svc, int ch, std::uint32_t instances, bool require = true);
+// How many instances of each character `chs[k]` the Service can hold at once within its memory limit
+// (memory_limit(), less what it holds without instances), at most `instances[k]`, in the same number
+// of groups for all; when not even 16 of each fit, throws crowdskin::MemoryLimitError saying what
+// they need (`require`) or returns zeros. The Service must hold no instances yet.
+std::vector<std::uint32_t> group_sizes(crowdskin::Service& svc, const std::vector<int>& chs, const std::vector<std::uint32_t>& instances,
+                                       bool require = true);
+inline std::uint32_t group_size(crowdskin::Service& svc, int ch, std::uint32_t instances, bool require = true) {
+  return group_sizes(svc, {ch}, {instances}, require)[0];
+}
 
 // A crowd larger than the Service can hold, skinned in groups: the Service holds the first group's
 // instances (ids first .. first + size - 1), and assign(g) sets group g's descriptions into them
@@ -90,9 +106,13 @@ class GroupedCrowd {
   // they repeat the group's last instance.
   GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare = true);
   std::uint32_t groups() const { return std::uint32_t((specs_.size() + size_ - 1) / size_); }
-  // Group g in the Service: returns its first crowd index; count() instances from there.
+  // Group g in the Service: returns its first crowd index; count() instances from there. A group past
+  // the last (another character's crowd has more groups) hides every instance (hide_spare), else keeps
+  // the last group.
   std::uint32_t assign(std::uint32_t g);
-  std::uint32_t count(std::uint32_t g) const { return std::min<std::uint32_t>(size_, std::uint32_t(specs_.size()) - g * size_); }
+  std::uint32_t count(std::uint32_t g) const {
+    return g < groups() ? std::min<std::uint32_t>(size_, std::uint32_t(specs_.size()) - g * size_) : 0;
+  }
   int id(std::uint32_t k) const { return first_ + int(k); }  // the Service's id of the group's k-th instance
 
  private:

@@ -89,6 +89,7 @@ void require_not_empty(const CLI::Option* opt, const std::string& value) {
 // The options several subcommands share, with one name and one set of values each.
 struct Common {
   std::string model, device, methods = "all", layout = "instance-major", vertex_format = "f32";
+  std::vector<std::string> models;  // run's MODEL...
   std::uint32_t instances{0}, frames{0};
   std::uint64_t seed{1};
   bool json{false};
@@ -198,7 +199,7 @@ int cmd_validate(const Common& o, double blend_limit) {
 
 int cmd_run(const Common& o, const CLI::Option* batch_opt, std::uint32_t batch) {
   cs::app::RunOptions opt;
-  opt.model = model_or_default(o);
+  opt.models = o.models.empty() ? std::vector<std::string>{cs::asset::default_model_path()} : o.models;
   if (o.instances) opt.instances = o.instances;
   if (o.frames) opt.frames = o.frames;
   opt.methods = cs::app::parse_methods(o.methods);
@@ -283,7 +284,9 @@ int main(int argc, char** argv) {
   std::uint32_t batch = 0;
   CLI::App* run = app.add_subcommand(
       "run", "the main job: animate and skin a crowd (default: the bundled character, 1000 instances, 60 frames, all methods); per method skinned vertices per second of kernel time and end to end, ms per frame, the time ratio to LBS and the fraction of the roofline measured in the run");
-  add_model(run, o, "a glTF file or synthetic:V,J,K (synthetic:5002,54,4 is the paper's size)");
+  run->add_option("MODEL", o.models, "glTF files or synthetic:V,J,K, one crowd of them all, the instances spread over them "
+                                     "(synthetic:5002,54,4 is the paper's size)");
+  add_allow_outside(run, o.access);
   add_instances(run, o, 1u << 24, "instances (default 1000)");
   run->add_option("--frames", o.frames, "frames (default 60)")->check(kWhole)->check(CLI::Range(1u, 1u << 20));
   add_methods(run, o);

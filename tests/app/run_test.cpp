@@ -33,7 +33,7 @@ std::string read(const std::string& p) { return cs::test::read_file(p); }
 TEST(RunCommand, MethodsShareTheMemoryCap) {
   CROWDSKIN_REQUIRE_OPENCL();
   cs::app::RunOptions o;
-  o.model = "synthetic:5002,54,4";
+  o.models = {"synthetic:5002,54,4"};
   o.instances = 512;  // about 64 MB of outputs and palettes per method
   o.frames = 1;
   o.max_batch = 0;
@@ -55,7 +55,7 @@ TEST(RunCommand, MethodsShareTheMemoryCap) {
 TEST(RunCommand, BatchSizeFollowsTheDeviceUnlessGiven) {
   CROWDSKIN_REQUIRE_OPENCL();
   cs::app::RunOptions o;
-  o.model = "synthetic:500,20,4";
+  o.models = {"synthetic:500,20,4"};
   o.instances = 64;
   o.frames = 1;
   o.roofline = false;
@@ -97,6 +97,44 @@ TEST(RunCommand, EndToEndOnTheBundledCharacterAndASharedModel) {
   r = run("run synthetic:5002,54,4 --instances 16 --frames 2 --method lbs --json");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(nlohmann::json::parse(r.std_out)["workload"]["vertices"], 5002);
+}
+
+// run with several models skins them as one crowd: the instances spread over the characters (the
+// first taking the remainder), per-character figures in --json and the table, one launch per kernel
+// variant whatever the characters; a bad model among good ones is named and nothing is skinned.
+TEST(RunCommand, SeveralModelsAreOneCrowd) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  auto r = run("run synthetic:3000,40,4 synthetic:1201,17,8 " + cs::asset::default_model_path() + " --instances 31 --frames 2 --method dlb,lbs --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.std_out);
+  ASSERT_EQ(j["characters"].size(), 3u);
+  EXPECT_EQ(j["characters"][0]["instances"], 11);
+  EXPECT_EQ(j["characters"][1]["instances"], 10);
+  EXPECT_EQ(j["characters"][2]["instances"], 10);
+  EXPECT_EQ(j["characters"][1]["vertices"], 1201);
+  double share = 0;
+  std::uint64_t per_frame = 0;
+  for (const auto& c : j["characters"]) {
+    share += c["share_of_vertices"].get<double>();
+    per_frame += c["vertices_per_frame"].get<std::uint64_t>();
+    EXPECT_EQ(c["scale_paths"]["lbs"], "rigid");
+  }
+  EXPECT_NEAR(share, 1.0, 1e-9);
+  EXPECT_EQ(j["workload"]["instances"], 31);
+  EXPECT_NEAR(j["workload"]["vertices"].get<double>(), double(per_frame) / 31, 1.0);
+  for (const auto& m : j["methods"]) EXPECT_GT(m["end_to_end_vertices_per_s"].get<double>(), 0.0);
+  r = run("run synthetic:3000,40,4 synthetic:1201,17,8 --instances 8 --frames 1 --method dlb");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("synthetic:1201,17,8"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("4 instances"), std::string::npos) << r.out;
+  for (const std::string bad : {"/nonexistent/b.glb", "synthetic:0,4,4"}) {
+    r = run("run synthetic:300,10,4 " + bad + " " + cs::asset::default_model_path() + " --instances 6 --frames 1");
+    EXPECT_NE(r.code, 0) << r.out;
+    EXPECT_NE(r.out.find(bad), std::string::npos) << r.out;
+  }
+  r = run("run synthetic:300,10,4 synthetic:200,10,4 --instances 1 --frames 1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("1 instances for 2 models"), std::string::npos) << r.out;
 }
 
 // Two PoCL devices of different speed (POCL_DEVICES="basic pthread"): run splits the instances by
