@@ -110,6 +110,9 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/sched/plan.cpp
   host/engine/thread_pool.cpp
   host/engine/service.cpp
+  host/engine/service_frame.cpp
+  host/engine/service_instances.cpp
+  host/engine/service_plan.cpp
   host/engine/arena.cpp
   host/engine/dispatch_job.cpp
   host/engine/memory.cpp

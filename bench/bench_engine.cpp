@@ -5,6 +5,7 @@
 //   build/crowdskin_bench --benchmark_filter='Engine' --benchmark_repetitions=5 --benchmark_report_aggregates_only
 #include "anim/pose.h"
 #include "asset/synthetic.h"
+#include "cl/runtime.h"
 #include "engine/service.h"
 
 #include <benchmark/benchmark.h>
@@ -37,16 +38,21 @@ void frames(benchmark::State& st, crowdskin::Service& svc, double vertices, cons
   svc.skin();
   svc.finish();
   int f = 0;
-  double pose_ms = 0;
+  double pose_ms = 0, kernel_ms = 0, launches = 0;
   for (auto _ : st) {
     if (before) before(f);
     svc.advance(1.0 / 30);
     svc.skin();
-    pose_ms += svc.finish().pose_ms;
+    const auto s = svc.finish();
+    pose_ms += s.pose_ms;
+    kernel_ms += s.kernel_ms;
+    launches += double(s.launches);
     ++f;
   }
   st.counters["vertices/s"] = benchmark::Counter(vertices, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["pose_ms"] = benchmark::Counter(pose_ms, benchmark::Counter::kAvgIterations);
+  st.counters["kernel_ms"] = benchmark::Counter(kernel_ms, benchmark::Counter::kAvgIterations);
+  st.counters["launches"] = benchmark::Counter(launches, benchmark::Counter::kAvgIterations);
 }
 
 // A mixed crowd against the same vertices in one character, DLB (issue 15's baseline):
@@ -102,6 +108,38 @@ void BM_EngineHero(benchmark::State& st) {
   frames(st, svc, 5002);
 }
 BENCHMARK(BM_EngineHero)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond)->UseRealTime()->MinTime(0.3);
+
+// What PoCL's commands cost a frame (issue 15's fixed cost), each round ending in a wait as a frame's
+// finish() does: 0: one launch of a kernel that writes 64 bytes; 1: a mapped 4 KiB buffer unmapped,
+// mapped again ahead (non-blocking) and the launch, as the Service's frame on a host-unified device;
+// 2: a 4 KiB non-blocking write and the launch (what a staging copy would take instead).
+void BM_DeviceCommandCost(benchmark::State& st) {
+  cs::cl::Runtime rt("");
+  ::cl::Program p = rt.program("probe", "");
+  ::cl::Kernel k(p, "probe_write");
+  ::cl::Buffer out(rt.context(), CL_MEM_WRITE_ONLY, 256 * 16 * sizeof(float));
+  ::cl::Buffer frame(rt.context(), CL_MEM_READ_ONLY | CL_MEM_ALLOC_HOST_PTR, 4096);
+  std::vector<float> staging(1024, 1.f);
+  k.setArg(0, out);
+  k.setArg(1, 1.0f);
+  auto& q = rt.queue();
+  void* mapped = q.enqueueMapBuffer(frame, CL_TRUE, CL_MAP_WRITE_INVALIDATE_REGION, 0, 4096);
+  for (auto _ : st) {
+    if (st.range(0) == 1) {
+      q.enqueueUnmapMemObject(frame, mapped);
+      mapped = q.enqueueMapBuffer(frame, CL_FALSE, CL_MAP_WRITE_INVALIDATE_REGION, 0, 4096);
+    } else if (st.range(0) == 2) {
+      q.enqueueWriteBuffer(frame, CL_FALSE, 0, 4096, staging.data());
+    }
+    ::cl::Event e;
+    q.enqueueNDRangeKernel(k, ::cl::NullRange, ::cl::NDRange(1), ::cl::NDRange(1), nullptr, &e);
+    e.wait();
+  }
+  q.enqueueUnmapMemObject(frame, mapped);
+  q.finish();
+  st.SetLabel(st.range(0) == 0 ? "one launch" : st.range(0) == 1 ? "unmap + map ahead + launch" : "write + launch");
+}
+BENCHMARK(BM_DeviceCommandCost)->DenseRange(0, 2)->Unit(benchmark::kMicrosecond)->UseRealTime()->MinTime(0.3);
 
 // 4096 instances of synthetic:5002,54,4 with 10 %, 50 % or 100 % of them visible (every k-th):
 // the invisible ones cost nothing (vertices/s counts the visible).
