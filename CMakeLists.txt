@@ -106,6 +106,7 @@ add_library(crowdskin_lib ${CROWDSKIN_LIBRARY_TYPE}
   host/anim/two_phase_palette.cpp
   host/anim/pose.cpp
   host/anim/crowd.cpp
+  host/anim/instance.cpp
   # sched, engine: batches and the Service
   host/sched/plan.cpp
   host/engine/thread_pool.cpp

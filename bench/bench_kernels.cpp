@@ -201,7 +201,7 @@ void BM_ServiceFrame(benchmark::State& st) {
   const auto& c = workload(1);
   crowdskin::Service svc;
   const int ch = crowdskin::add_character(svc, c);
-  cs::app::add_instances(svc, ch, cs::anim::varied_instances(c, n, 3, true, method == cs::skin::Method::kDlbScale));
+  cs::app::add_instances(svc, ch, cs::anim::varied_descs(c, ch, n, 3, true, method == cs::skin::Method::kDlbScale));
   svc.skin(method);
   svc.finish();
   double t = 0, kernel_ms = 0, pose_ms = 0;

@@ -25,6 +25,8 @@ ALLOWED = {
     "cli": ["app", "engine", "render", "anim", "sched", "skin", "cl", "ref", "asset", "dq", "demo"],
 }
 INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"/]+)/[^"]+"', re.M)
+# <module/...> too (<crowdskin/crowdskin.h>, <engine/...>); other angle includes are libraries.
+ANGLE = re.compile(r'^\s*#\s*include\s+<([^>/]+)/[^>]+>', re.M)
 
 
 def main():
@@ -39,7 +41,9 @@ def main():
             continue
         for name in sorted(os.listdir(folder)):
             with open(os.path.join(folder, name), encoding="utf-8") as f:
-                for dep in INCLUDE.findall(f.read()):
+                text = f.read()
+                deps = INCLUDE.findall(text) + [d for d in ANGLE.findall(text) if d in ALLOWED or d in BASE]
+                for dep in deps:
                     if dep != module and dep not in BASE and dep not in ALLOWED[module]:
                         bad.append(f"host/{module}/{name} includes {dep}/, which is not below {module}")
     for b in bad:

@@ -1,5 +1,6 @@
 #include "anim/crowd.h"
 
+#include "anim/instance.h"
 #include "anim/two_phase_palette.h"
 #include "dq/blend.h"
 
@@ -14,26 +15,9 @@ namespace cs::anim {
 
 std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint32_t n, std::uint64_t seed, bool vary,
                                            bool proportions) {
-  std::vector<InstanceSpec> out(n);
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    InstanceSpec& s = out[i];
-    s.clip = c.clips.empty() ? -1 : int(i % c.clips.size());
-    if (!vary) {
-      s.wrap = asset::Wrap::kClamp;
-      continue;
-    }
-    const double len = s.clip >= 0 ? c.clips[std::size_t(s.clip)].end : 1.0;
-    s.time_offset = u(rng) * len;
-    s.speed = 0.8 + 0.45 * u(rng);
-    if (proportions) {
-      s.proportion.assign(c.joints.size(), glm::dmat3(1.0));
-      for (auto& m : s.proportion)
-        if (u(rng) < 0.33) m = glm::dmat3(glm::dvec3(0.85 + 0.35 * u(rng), 0, 0), glm::dvec3(0, 0.85 + 0.35 * u(rng), 0),
-                                          glm::dvec3(0, 0, 0.85 + 0.35 * u(rng)));
-    }
-  }
+  std::vector<InstanceSpec> out;
+  out.reserve(n);
+  for (const auto& d : varied_descs(c, 0, n, seed, vary, proportions)) out.push_back(spec_of(c, d, "varied_instances"));
   return out;
 }
 

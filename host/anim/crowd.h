@@ -55,10 +55,7 @@ struct InstanceSpec {
 // weights sum to 0 keeps its rest transform.
 void pose_locals(const asset::Character& c, const InstanceSpec& spec, double t, std::vector<asset::Trs>& out);
 
-// `n` instances with clips cycling through the character's clips, seeded random time offsets within
-// the clip and speeds in [0.8, 1.25]; with `proportions`, about a third of the joints get a random
-// local scale in [0.85, 1.2] per axis (the crowd's proportion variety). n == 1 and vary == false
-// gives instance 0 exactly as the file animates it: clip 0, offset 0, speed 1, clamped.
+// anim/instance.h's varied_descs as the pose evaluates them (kernel-level tools and tests).
 std::vector<InstanceSpec> varied_instances(const asset::Character& c, std::uint32_t n, std::uint64_t seed, bool vary,
                                            bool proportions);
 

@@ -283,43 +283,43 @@ json write_shared(const asset::Character& c, const asset::Look& look, const fs::
 }
 
 // The crowd: the placement file's instances, else a grid of --instances (seeded variety).
-std::vector<anim::InstanceSpec> crowd_of(const asset::Character& c, const BakeOptions& opt, int clip) {
+std::vector<crowdskin::InstanceDesc> crowd_of(const asset::Character& c, const BakeOptions& opt, int clip) {
   if (!opt.placement.empty()) {
     const auto rows = load_placement(opt.placement);
     if (opt.instances_given && rows.size() != opt.instances)
       throw std::invalid_argument("--instances " + std::to_string(opt.instances) + " but " + opt.placement + " places " +
                                   std::to_string(rows.size()) + " instances: give one or the other");
-    std::vector<anim::InstanceSpec> specs(rows.size());
+    std::vector<crowdskin::InstanceDesc> descs(rows.size());
     for (std::size_t i = 0; i < rows.size(); ++i) {
-      auto& s = specs[i];
+      auto& d = descs[i];
       if (rows[i].clip.empty()) {
-        s.clip = clip;
+        d.clip = clip;
       } else {
         try {
-          s.clip = asset::find_clip(c, rows[i].clip);
+          d.clip = asset::find_clip(c, rows[i].clip);
         } catch (const std::invalid_argument& e) {
           throw std::invalid_argument(opt.placement + ": instance " + std::to_string(i) + ": " + e.what());
         }
       }
-      s.time_offset = rows[i].time_offset;
-      s.speed = rows[i].speed;
-      s.wrap = asset::Wrap::kLoop;
-      s.root = rows[i].root;
+      d.time_offset = rows[i].time_offset;
+      d.speed = rows[i].speed;
+      d.loop = true;
+      d.root = crowdskin::Mat4::from(rows[i].root);
     }
-    return specs;
+    return descs;
   }
   const bool vary = opt.instances > 1;
-  auto specs = anim::varied_instances(c, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
+  auto descs = anim::varied_descs(c, 0, opt.instances, opt.seed, vary, vary && opt.method == skin::Method::kDlbScale);
   const double spacing = 1.2 * std::max(1e-3, asset::bounds_of(c.mesh.positions).diagonal());
   const auto side = std::uint32_t(std::ceil(std::sqrt(double(opt.instances))));
   if (vary && !(spacing * side < 1e7))
     throw std::invalid_argument(opt.model + ": its rest mesh spans " + std::to_string(spacing / 1.2) + " units: a grid of " + std::to_string(opt.instances) +
                                 " instances would reach beyond 1e7, where float has no precision left; place them with --placement");
   for (std::uint32_t i = 0; i < opt.instances; ++i) {
-    specs[i].clip = clip;
-    if (vary) specs[i].root = glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing));
+    descs[i].clip = clip;
+    if (vary) descs[i].root = crowdskin::Mat4::from(glm::translate(glm::dmat4(1.0), glm::dvec3(double(i % side) * spacing, 0.0, double(i / side) * spacing)));
   }
-  return specs;
+  return descs;
 }
 
 // Throws for the first skinned float of an instance that is not finite (finite input whose transforms
@@ -486,8 +486,8 @@ BakeResult bake(const BakeOptions& opt) {
   const fs::path dir(opt.out_dir);
 
   // The crowd: instance 0 is the model exactly as its file animates it when there is one instance.
-  auto specs = crowd_of(c, opt, clip);
-  const auto n_inst = std::uint32_t(specs.size());
+  auto descs = crowd_of(c, opt, clip);
+  const auto n_inst = std::uint32_t(descs.size());
   crowdskin::ServiceOptions so;
   so.device = opt.device;
   so.devices = split_devices(opt.device);
@@ -516,13 +516,12 @@ BakeResult bake(const BakeOptions& opt) {
                                           " at a time fit): raise --memory-cap, or bake raw, usd or vat, which write such crowds in groups",
                                       std::size_t(n_inst) * svc->instance_bytes(ch), svc->memory_limit());
   json instances = json::array();
-  for (const auto& s : specs) {
+  for (const auto& d : descs) {
     json root = json::array();
-    for (int col = 0; col < 4; ++col)
-      for (int r = 0; r < 4; ++r) root.push_back(float(s.root[col][r]));
-    instances.push_back({{"clip", s.clip}, {"time_offset", s.time_offset}, {"speed", s.speed}, {"loop", s.wrap == asset::Wrap::kLoop}, {"root", root}});
+    for (double x : d.root.m) root.push_back(float(x));
+    instances.push_back({{"clip", d.clip}, {"time_offset", d.time_offset}, {"speed", d.speed}, {"loop", d.loop}, {"root", root}});
   }
-  GroupedCrowd crowd(*svc, ch, std::move(specs), group);
+  GroupedCrowd crowd(*svc, ch, std::move(descs), group);
   json parts = json::array();
   for (const auto& p : c.parts)
     parts.push_back({{"node", p.node}, {"mesh", p.mesh}, {"primitive", p.primitive}, {"vertex_offset", p.vertex_offset},

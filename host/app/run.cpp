@@ -17,22 +17,11 @@
 namespace cs::app {
 
 
-crowdskin::InstanceDesc desc_of(int ch, const anim::InstanceSpec& s) {
-  crowdskin::InstanceDesc d;
-  d.character = ch;
-  d.clip = s.clip;
-  d.time_offset = s.time_offset;
-  d.speed = s.speed;
-  d.loop = s.wrap == asset::Wrap::kLoop;
-  d.root = crowdskin::Mat4::from(s.root);
-  d.proportions = crowdskin::to_mat3s(s.proportion);
-  return d;
-}
-
-int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs) {
+int add_instances(crowdskin::Service& svc, int ch, std::vector<crowdskin::InstanceDesc> descs) {
   int first = -1;
-  for (const auto& s : specs) {
-    const int id = svc.add_instance(desc_of(ch, s));
+  for (auto& d : descs) {
+    d.character = ch;
+    const int id = svc.add_instance(d);
     if (first < 0) first = id;
   }
   return first;
@@ -76,10 +65,11 @@ std::vector<std::uint32_t> group_sizes(crowdskin::Service& svc, const std::vecto
   }
 }
 
-GroupedCrowd::GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare)
-    : svc_(svc), ch_(ch), specs_(std::move(specs)), size_(std::max<std::uint32_t>(1, std::min<std::uint32_t>(size, std::uint32_t(specs_.size())))),
+GroupedCrowd::GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<crowdskin::InstanceDesc> descs, std::uint32_t size, bool hide_spare)
+    : svc_(svc), ch_(ch), specs_(std::move(descs)), size_(std::max<std::uint32_t>(1, std::min<std::uint32_t>(size, std::uint32_t(specs_.size())))),
       hide_spare_(hide_spare) {
-  first_ = add_instances(svc, ch, std::vector<anim::InstanceSpec>(specs_.begin(), specs_.begin() + size_));
+  for (auto& d : specs_) d.character = ch;
+  first_ = add_instances(svc, ch, std::vector<crowdskin::InstanceDesc>(specs_.begin(), specs_.begin() + size_));
 }
 
 std::uint32_t GroupedCrowd::assign(std::uint32_t g) {
@@ -87,7 +77,7 @@ std::uint32_t GroupedCrowd::assign(std::uint32_t g) {
   const std::uint32_t begin = g * size_, n = count(g);
   if (g != current_)
     for (std::uint32_t k = 0; k < size_; ++k) {
-      if (k < n || !hide_spare_) svc_.set_instance(id(k), desc_of(ch_, specs_[begin + std::min(k, n - 1)]));
+      if (k < n || !hide_spare_) svc_.set_instance(id(k), specs_[begin + std::min(k, n - 1)]);
       if (hide_spare_) svc_.set_visible(id(k), k < n);
     }
   current_ = g;
@@ -187,7 +177,7 @@ PerMethod make_method(skin::Method m, const RunOptions& opt, const Cast& cast, c
   }
   const auto sizes = group_sizes(*pm.svc, ids, cast.counts);
   for (std::size_t k = 0; k < ids.size(); ++k) {
-    auto specs = anim::varied_instances(cast.chars[k], cast.counts[k], opt.seed + k, true, m == skin::Method::kDlbScale);
+    auto specs = anim::varied_descs(cast.chars[k], ids[k], cast.counts[k], opt.seed + k, true, m == skin::Method::kDlbScale);
     pm.crowds.push_back(std::make_unique<GroupedCrowd>(*pm.svc, ids[k], std::move(specs), sizes[k], opt.layout == skin::Layout::kInstanceMajor));
     pm.groups = std::max(pm.groups, pm.crowds.back()->groups());
   }

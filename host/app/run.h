@@ -82,10 +82,9 @@ RunResult run_crowd(const RunOptions& opt);
 std::string run_json(const RunResult& r);
 std::string run_table(const RunResult& r);
 
-// The Service's description of an instance of character `ch` played as `s` describes.
-crowdskin::InstanceDesc desc_of(int ch, const anim::InstanceSpec& s);
-// Adds `specs` as instances of character `ch` to `svc`; returns the first instance id.
-int add_instances(crowdskin::Service& svc, int ch, const std::vector<anim::InstanceSpec>& specs);
+// Adds `descs` as instances of character `ch` to `svc` (their `character` set to it); returns the
+// first instance id.
+int add_instances(crowdskin::Service& svc, int ch, std::vector<crowdskin::InstanceDesc> descs);
 
 // How many instances of each character `chs[k]` the Service can hold at once within its memory limit
 // (memory_limit(), less what it holds without instances), at most `instances[k]`, in the same number
@@ -104,7 +103,7 @@ class GroupedCrowd {
  public:
   // hide_spare: the last group's spare instances are made invisible (the instance-major layout), else
   // they repeat the group's last instance.
-  GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<anim::InstanceSpec> specs, std::uint32_t size, bool hide_spare = true);
+  GroupedCrowd(crowdskin::Service& svc, int ch, std::vector<crowdskin::InstanceDesc> descs, std::uint32_t size, bool hide_spare = true);
   std::uint32_t groups() const { return std::uint32_t((specs_.size() + size_ - 1) / size_); }
   // Group g in the Service: returns its first crowd index; count() instances from there. A group past
   // the last (another character's crowd has more groups) hides every instance (hide_spare), else keeps
@@ -118,7 +117,7 @@ class GroupedCrowd {
  private:
   crowdskin::Service& svc_;
   int ch_, first_{0};
-  std::vector<anim::InstanceSpec> specs_;
+  std::vector<crowdskin::InstanceDesc> specs_;  // the crowd's descriptions (character ch_)
   std::uint32_t size_, current_{0};
   bool hide_spare_;
 };

@@ -150,15 +150,16 @@ Group add_group(crowdskin::Service& svc, const Setup& s, skin::Method m, std::ui
   g.kind = kind;
   g.character = crowdskin::add_character(svc, s.lods);
   svc.set_method(g.character, m);
-  g.specs = anim::varied_instances(s.lods[0], n, seed, true, m == skin::Method::kDlbScale);
+  auto descs = anim::varied_descs(s.lods[0], g.character, n, seed, true, m == skin::Method::kDlbScale);
   if (kind == GroupKind::kFedUniform || kind == GroupKind::kFedGeneral) {  // the last joint that moves vertices (a leaf, usually)
     for (std::size_t j = 0; j < s.influencing.size(); ++j)
       if (s.influencing[j]) g.scaled_joint = int(j);
     g.scale = kind == GroupKind::kFedUniform ? glm::dvec3(1.25) : glm::dvec3(1.25, 1.0, 0.8);  // the uniform path; the general one
   }
-  for (auto& spec : g.specs) {
-    if (kind == GroupKind::kSharedRoot) spec.root = glm::dmat4(glm::dmat3(2.0));
-    g.ids.push_back(svc.add_instance(desc_of(g.character, spec)));
+  for (auto& d : descs) {  // the Service takes the description; the reference its one conversion
+    if (kind == GroupKind::kSharedRoot) d.root = crowdskin::Mat4::from(glm::dmat4(glm::dmat3(2.0)));
+    g.ids.push_back(svc.add_instance(d));
+    g.specs.push_back(anim::spec_of(s.lods[0], d, "validate"));
   }
   return g;
 }

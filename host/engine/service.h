@@ -3,6 +3,7 @@
 // memory, the full device description) and conversions between the public matrices and GLM's.
 #pragma once
 
+#include "anim/instance.h"
 #include "asset/character.h"
 #include "cl/devices.h"
 #include "skin/contract.h"
@@ -36,24 +37,5 @@ struct ServiceAccess {
 
 inline int add_character(Service& s, cs::asset::Character c) { return ServiceAccess::add_character(s, std::move(c)); }
 inline int add_character(Service& s, std::vector<cs::asset::Character> lods) { return ServiceAccess::add_character(s, std::move(lods)); }
-
-inline glm::dmat4 to_glm(const Mat4& a) {
-  glm::dmat4 r;
-  for (int c = 0; c < 4; ++c)
-    for (int k = 0; k < 4; ++k) r[c][k] = a.m[4 * c + k];
-  return r;
-}
-inline glm::dmat3 to_glm(const Mat3& a) {
-  glm::dmat3 r;
-  for (int c = 0; c < 3; ++c)
-    for (int k = 0; k < 3; ++k) r[c][k] = a.m[3 * c + k];
-  return r;
-}
-inline std::vector<Mat3> to_mat3s(const std::vector<glm::dmat3>& v) {
-  std::vector<Mat3> r;
-  r.reserve(v.size());
-  for (const auto& m : v) r.push_back(Mat3::from(m));
-  return r;
-}
 
 }  // namespace crowdskin

@@ -220,9 +220,6 @@ struct Service::Impl {
   // The instance `id`, or std::out_of_range unless it was added and not removed.
   Instance& live(int id, const char* call);
 
-  // A clip index of character c, checked; -1 (the rest pose) allowed; clip 0 of a model without
-  // animation is its rest pose (the default of InstanceDesc).
-  static int clip_of(const cs::asset::Character& c, int clip, const char* call);
 
   // Checks an instance's description against its character; its pose description. Throws
   // std::invalid_argument for an unknown character or clip, proportions of another joint count, a
