@@ -168,6 +168,7 @@ if(CROWDSKIN_BUILD_CLI OR CROWDSKIN_BUILD_TESTS OR CROWDSKIN_BUILD_BENCH)
     host/app/options.cpp
     host/app/validate.cpp
     host/app/run.cpp
+    host/app/commands.cpp
     host/app/progress.cpp
     host/app/placement.cpp
     host/app/vat.cpp
