@@ -17,6 +17,8 @@ exclude=()
 if [ "${1:-}" = "--sanitize" ]; then
   # The longest checks of the OpenCL kernels' results (minutes of PoCL-compiled kernel code, whose
   # host side the other tests run as well): in the plain pass only, so that CI stays under 30 minutes.
-  exclude=(-E '^(Validate\.EveryVertexFormatOnTheBundledCharacters|Validate\.BundledCharacters|Kernels\.EveryMethodMatchesTheReference|Kernels\.EightLanesPerWorkItemMatchSixteen|ValidateCommand\.TheTruthCheckFailsAWrongTreatmentOfScale)$')
+  # KernelTargets.* (clang compiling the kernels for other ISAs) and Consumer.* (the library built
+  # again as a package) run no host code that the sanitized suite does not run already.
+  exclude=(-E '^(Validate\.EveryVertexFormatOnTheBundledCharacters|Validate\.BundledCharacters|Kernels\.EveryMethodMatchesTheReference|Kernels\.EightLanesPerWorkItemMatchSixteen|ValidateCommand\.TheTruthCheckFailsAWrongTreatmentOfScale|KernelTargets\..*|Consumer\..*)$')
 fi
 ctest --output-on-failure -j"$(nproc)" "${exclude[@]}"
