@@ -29,39 +29,11 @@ int add_instances(crowdskin::Service& svc, int ch, std::vector<crowdskin::Instan
 
 std::vector<std::uint32_t> group_sizes(crowdskin::Service& svc, const std::vector<int>& chs, const std::vector<std::uint32_t>& instances,
                                        bool require) {
-  svc.skin();  // plans the buffers without instances: the rest meshes
-  svc.finish();
-  const std::uint64_t base = svc.memory_used(), limit = svc.memory_limit();
-  std::uint64_t all = 0, most = 0, sixteen = 0;  // every instance's bytes; the largest per instance; 16 of each
-  for (std::size_t k = 0; k < chs.size(); ++k) {
-    const std::uint64_t per = svc.instance_bytes(chs[k]);
-    all += per * instances[k];
-    most = std::max(most, per);
-    sixteen += CS_LANES * per;
-  }
-  // Batches round their palettes up to whole tiles of 16 lanes: room is kept for that.
-  const std::uint64_t spare = std::min<std::uint64_t>(2 * CS_LANES * most * chs.size(), limit / 16);
-  if (base + all + spare <= limit) return instances;
-  const std::uint64_t room = limit > base + spare ? limit - base - spare : 0;
-  if (room < sixteen) {
-    if (!require) return std::vector<std::uint32_t>(chs.size(), 0);
-    const std::string what = chs.size() == 1 ? "instances of the character" : "instances of each of its " + std::to_string(chs.size()) + " characters";
-    throw crowdskin::MemoryLimitError("the memory limit " + io::format_bytes(limit) + " does not hold " + std::to_string(CS_LANES) + " " + what +
-                                          ": they need " + io::format_bytes(base + spare + sixteen) + " (" +
-                                          (chs.size() == 1 ? "its rest mesh " : "the rest meshes ") + io::format_bytes(base) + ", " +
-                                          io::format_bytes(sixteen / CS_LANES) + " per instance" + (chs.size() == 1 ? "" : " of each") + ")",
-                                      base + spare + sixteen, limit);
-  }
-  // The fewest groups whose sizes (whole tiles, at most the character's instances) fit the room.
-  for (std::uint32_t groups = 2;; ++groups) {
-    std::vector<std::uint32_t> size(chs.size());
-    std::uint64_t need = 0;
-    for (std::size_t k = 0; k < chs.size(); ++k) {
-      const std::uint32_t n = (instances[k] + groups - 1) / groups;
-      size[k] = std::min(instances[k], (n + CS_LANES - 1) / CS_LANES * CS_LANES);
-      need += svc.instance_bytes(chs[k]) * size[k];
-    }
-    if (need <= room) return size;
+  try {
+    return svc.group_sizes(chs, instances);
+  } catch (const crowdskin::MemoryLimitError&) {
+    if (require) throw;
+    return std::vector<std::uint32_t>(chs.size(), 0);
   }
 }
 

@@ -86,10 +86,8 @@ std::string run_table(const RunResult& r);
 // first instance id.
 int add_instances(crowdskin::Service& svc, int ch, std::vector<crowdskin::InstanceDesc> descs);
 
-// How many instances of each character `chs[k]` the Service can hold at once within its memory limit
-// (memory_limit(), less what it holds without instances), at most `instances[k]`, in the same number
-// of groups for all; when not even 16 of each fit, throws crowdskin::MemoryLimitError saying what
-// they need (`require`) or returns zeros. The Service must hold no instances yet.
+// Service::group_sizes (the engine plans the groups), or zeros instead of its MemoryLimitError when
+// not `require`d.
 std::vector<std::uint32_t> group_sizes(crowdskin::Service& svc, const std::vector<int>& chs, const std::vector<std::uint32_t>& instances,
                                        bool require = true);
 inline std::uint32_t group_size(crowdskin::Service& svc, int ch, std::uint32_t instances, bool require = true) {

@@ -200,6 +200,48 @@ std::size_t Service::instance_bytes(int character) const {
   const auto n = impl_->instance_need(impl_->character(character, "instance_bytes"), 0);
   return n.outputs + n.palettes;
 }
+std::size_t Service::rest_bytes() const {
+  std::size_t n = 0;
+  for (const auto& c : impl_->chars)
+    for (const auto& m : c.meshes) n += m.rest_bytes * impl_->rts.size();
+  return n;
+}
+
+std::vector<std::uint32_t> Service::group_sizes(const std::vector<int>& chs, const std::vector<std::uint32_t>& instances) const {
+  if (chs.size() != instances.size())
+    throw std::invalid_argument("group_sizes: " + std::to_string(chs.size()) + " characters and " + std::to_string(instances.size()) + " counts");
+  const std::uint64_t base = rest_bytes(), limit = memory_limit();
+  std::uint64_t all = 0, most = 0, sixteen = 0;  // every instance's bytes; the largest per instance; 16 of each
+  for (std::size_t k = 0; k < chs.size(); ++k) {
+    const std::uint64_t per = instance_bytes(chs[k]);
+    all += per * instances[k];
+    most = std::max(most, per);
+    sixteen += CS_LANES * per;
+  }
+  // Batches round their palettes up to whole tiles of 16 lanes: room is kept for that.
+  const std::uint64_t spare = std::min<std::uint64_t>(2 * CS_LANES * most * chs.size(), limit / 16);
+  if (base + all + spare <= limit) return instances;
+  const std::uint64_t room = limit > base + spare ? limit - base - spare : 0;
+  if (room < sixteen) {
+    const bool one = chs.size() == 1;
+    throw MemoryLimitError("the memory limit " + cs::io::format_bytes(limit) + " does not hold " + std::to_string(CS_LANES) + " " +
+                               (one ? "instances of the character" : "instances of each of its " + std::to_string(chs.size()) + " characters") +
+                               ": they need " + cs::io::format_bytes(base + spare + sixteen) + " (" + (one ? "its rest mesh " : "the rest meshes ") +
+                               cs::io::format_bytes(base) + ", " + cs::io::format_bytes(sixteen / CS_LANES) + " per instance" + (one ? "" : " of each") + ")",
+                           base + spare + sixteen, limit);
+  }
+  for (std::uint32_t groups = 2;; ++groups) {  // the fewest groups whose sizes fit the room
+    std::vector<std::uint32_t> size(chs.size());
+    std::uint64_t need = 0;
+    for (std::size_t k = 0; k < chs.size(); ++k) {
+      const std::uint32_t n = (instances[k] + groups - 1) / groups;
+      size[k] = std::min(instances[k], (n + CS_LANES - 1) / CS_LANES * CS_LANES);
+      need += instance_bytes(chs[k]) * size[k];
+    }
+    if (need <= room) return size;
+  }
+}
+
 const std::vector<BatchOutput>& Service::outputs() const { return impl_->outputs; }
 
 DeviceInfo Service::device() const {

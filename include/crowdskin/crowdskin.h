@@ -363,6 +363,14 @@ class Service {
   std::size_t memory_used() const;
   std::size_t memory_limit() const;
   std::size_t instance_bytes(int character) const;
+  // The bytes the Service holds without instances: every character's rest meshes on every device.
+  std::size_t rest_bytes() const;
+  // A crowd too large for the memory limit in groups: how many instances of each character
+  // characters[k] to hold at once (at most instances[k]; whole tiles of 16), the same number of groups
+  // for all, the fewest that fit; instances[k] each when the crowd fits. Throws MemoryLimitError when
+  // not even 16 of each fit, saying what they need; std::invalid_argument for an unknown character
+  // or lists of different lengths.
+  std::vector<std::uint32_t> group_sizes(const std::vector<int>& characters, const std::vector<std::uint32_t>& instances) const;
   // How the dual quaternion methods treated each character's scale in the last frame: the most
   // general path of its batches and why (the joint that decided it), and the first joint whose
   // matrix was singular (a zero scale; "" if none). LBS: kRigid, "lbs".

@@ -335,3 +335,50 @@ TEST(OneDispatch, JobsValidateTheirInput) {
   chunk.instances = 0;
   EXPECT_NE(message([&] { chunk.validate(); }).find("at least one instance"), std::string::npos);
 }
+
+// The engine plans a crowd too large for its memory limit in groups: the same number of groups for
+// every character, whole tiles, within the limit; a limit that does not hold 16 of each is refused.
+TEST(OneDispatch, GroupSizesFitTheLimit) {
+  CROWDSKIN_REQUIRE_OPENCL();
+  const auto a_char = cs::asset::make_synthetic(2000, 20, 4), b_char = cs::asset::make_synthetic(700, 30, 4);
+  crowdskin::ServiceOptions probe_opt;
+  crowdskin::Service probe(probe_opt);
+  const int pa = crowdskin::add_character(probe, a_char), pb = crowdskin::add_character(probe, b_char);
+  EXPECT_EQ(probe.group_sizes({pa, pb}, {300, 100}), (std::vector<std::uint32_t>{300, 100}));  // fits the default limit
+  const std::size_t per_a = probe.instance_bytes(pa), per_b = probe.instance_bytes(pb);
+  crowdskin::ServiceOptions o;
+  o.memory_cap = probe.rest_bytes() + 100 * per_a + 40 * per_b;  // about a third of the crowd
+  crowdskin::Service svc(o);
+  const int a = crowdskin::add_character(svc, a_char), b = crowdskin::add_character(svc, b_char);
+  const auto sizes = svc.group_sizes({a, b}, {300, 100});
+  ASSERT_EQ(sizes.size(), 2u);
+  EXPECT_EQ(sizes[0] % 16, 0u);
+  EXPECT_EQ(sizes[1] % 16, 0u);
+  EXPECT_LT(sizes[0], 300u);
+  EXPECT_EQ((300 + sizes[0] - 1) / sizes[0], (100 + sizes[1] - 1) / sizes[1]) << sizes[0] << " " << sizes[1];  // the same groups
+  EXPECT_LE(svc.rest_bytes() + sizes[0] * per_a + sizes[1] * per_b, svc.memory_limit());
+  for (std::uint32_t k = 0; k < sizes[0]; ++k) {  // one group of each skins within the limit
+    crowdskin::InstanceDesc d = desc(int(k));
+    d.character = a;
+    svc.add_instance(d);
+  }
+  for (std::uint32_t k = 0; k < sizes[1]; ++k) {
+    crowdskin::InstanceDesc d = desc(int(k));
+    d.character = b;
+    svc.add_instance(d);
+  }
+  svc.skin();
+  svc.finish();
+  EXPECT_LE(svc.memory_used(), svc.memory_limit());
+  crowdskin::ServiceOptions tiny;
+  tiny.memory_cap = probe.rest_bytes() + 8 * per_a;
+  crowdskin::Service none(tiny);
+  const int n = crowdskin::add_character(none, a_char);
+  try {
+    none.group_sizes({n}, {100});
+    ADD_FAILURE() << "no MemoryLimitError";
+  } catch (const crowdskin::MemoryLimitError& e) {
+    EXPECT_NE(std::string(e.what()).find("does not hold 16 instances of the character"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(svc.group_sizes({a}, {1, 2}), std::invalid_argument);
+}
