@@ -211,12 +211,13 @@ std::vector<std::uint32_t> Service::group_sizes(const std::vector<int>& chs, con
   if (chs.size() != instances.size())
     throw std::invalid_argument("group_sizes: " + std::to_string(chs.size()) + " characters and " + std::to_string(instances.size()) + " counts");
   const std::uint64_t base = rest_bytes(), limit = memory_limit();
+  std::vector<std::uint64_t> per(chs.size());   // each character's bytes per instance
   std::uint64_t all = 0, most = 0, sixteen = 0;  // every instance's bytes; the largest per instance; 16 of each
   for (std::size_t k = 0; k < chs.size(); ++k) {
-    const std::uint64_t per = instance_bytes(chs[k]);
-    all += per * instances[k];
-    most = std::max(most, per);
-    sixteen += CS_LANES * per;
+    per[k] = instance_bytes(chs[k]);
+    all += per[k] * instances[k];
+    most = std::max(most, per[k]);
+    sixteen += CS_LANES * per[k];
   }
   // Batches round their palettes up to whole tiles of 16 lanes: room is kept for that.
   const std::uint64_t spare = std::min<std::uint64_t>(2 * CS_LANES * most * chs.size(), limit / 16);
@@ -236,7 +237,7 @@ std::vector<std::uint32_t> Service::group_sizes(const std::vector<int>& chs, con
     for (std::size_t k = 0; k < chs.size(); ++k) {
       const std::uint32_t n = (instances[k] + groups - 1) / groups;
       size[k] = std::min(instances[k], (n + CS_LANES - 1) / CS_LANES * CS_LANES);
-      need += instance_bytes(chs[k]) * size[k];
+      need += per[k] * size[k];
     }
     if (need <= room) return size;
   }

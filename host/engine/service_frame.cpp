@@ -79,7 +79,7 @@ void Service::Impl::lanes_of(const Character& c, const Batch& b, int lod, bool r
   }
 }
 
-void Service::Impl::add_work(FrameWork& w, Character& c, Mesh& m, Batch& b, int lod, std::vector<std::uint32_t> slots, std::vector<double> when) {
+void Service::Impl::add_work(FrameWork& w, Character& c, Mesh& m, Batch& b, int lod, const std::vector<std::uint32_t>& slots, std::vector<double> when) {
   float* host = arenas[b.arena].begin_write(rt(b.dev), set());
   std::vector<std::uint32_t> rows(slots.size());
   for (std::size_t k = 0; k < slots.size(); ++k) rows[k] = slots[k] - b.plan.first;
@@ -103,7 +103,6 @@ void Service::Impl::add_work(FrameWork& w, Character& c, Mesh& m, Batch& b, int 
   w.batches.push_back(&b);
   w.meshes.push_back(&m);
   w.lods.push_back(lod);
-  w.slots.push_back(std::move(slots));
 }
 
 auto Service::Impl::collect(bool restore) -> FrameWork {
@@ -128,7 +127,7 @@ auto Service::Impl::collect(bool restore) -> FrameWork {
           o.instances.assign(c.instances.begin() + b.plan.first, c.instances.begin() + b.plan.first + b.plan.count);
         if (!slots.empty()) {
           w.output.push_back(outputs.size());
-          add_work(w, c, c.meshes[lod], b, int(lod), std::move(slots), std::move(when));
+          add_work(w, c, c.meshes[lod], b, int(lod), slots, std::move(when));
         }
         outputs.push_back(std::move(o));
       }

@@ -284,13 +284,12 @@ struct Service::Impl {
     std::vector<Batch*> batches;
     std::vector<const Mesh*> meshes;
     std::vector<int> lods;
-    std::vector<std::vector<std::uint32_t>> slots;  // each lane's instance slot
     std::vector<std::size_t> output;                // the batch's entry in `outputs`
   };
   // The batch's lanes this frame: its visible instances at this LOD, and on a plan's first frame
   // (restore) the invisible ones whose rows held this LOD, at the time they were last skinned.
   void lanes_of(const Character& c, const Batch& b, int lod, bool restore, std::vector<std::uint32_t>& slots, std::vector<double>& when) const;
-  void add_work(FrameWork& w, Character& c, Mesh& m, Batch& b, int lod, std::vector<std::uint32_t> slots, std::vector<double> when);
+  void add_work(FrameWork& w, Character& c, Mesh& m, Batch& b, int lod, const std::vector<std::uint32_t>& slots, std::vector<double> when);
   FrameWork collect(bool restore);
 
   // The frame's launches: each arena's batches as one work list, one launch per kernel variant.

@@ -12,18 +12,18 @@ namespace cs::skin {
 using cl::ClError;
 
 
-Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), rest_(rest), pool_(rt), kernels_(rt) {
+Skinner::Skinner(Runtime& rt, const RestData& rest) : rt_(rt), pool_(rt), kernels_(rt) {
   pool_.add(rest);
   pool_.streams(rest.slots);  // uploaded now: a failure is the constructor's
 }
 
 std::size_t Skinner::output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents, Format f) const {
-  return skin::output_floats(layout, rest_.vertex_count, instances, stride, stream_floats(tangents, f));
+  return skin::output_floats(layout, rest().vertex_count, instances, stride, stream_floats(tangents, f));
 }
 
 KernelVariant Skinner::variant(Method method, Layout layout, Format format, bool tangents, ScalePath path, bool small) {
   if (!lanes_) lanes_ = kernel_lanes();
-  return {method, kernel_path(method, path), layout, format, tangents, rest_.slots, lanes_, small};
+  return {method, kernel_path(method, path), layout, format, tangents, rest().slots, lanes_, small};
 }
 
 ::cl::Kernel Skinner::kernel(Method method, Layout layout, Format format, bool tangents, ScalePath path, bool small) {
@@ -31,13 +31,13 @@ KernelVariant Skinner::variant(Method method, Layout layout, Format format, bool
 }
 
 ChunkSpec Skinner::chunk(std::uint32_t joints, std::uint32_t instances, std::uint32_t stride, bool tangents, Format format) const {
-  if (tangents && !rest_.has_tangents) throw std::invalid_argument("tangents requested but the character has none");
+  if (tangents && !rest().has_tangents) throw std::invalid_argument("tangents requested but the character has none");
   ChunkSpec c;
-  c.vertex_count = rest_.vertex_count;
+  c.vertex_count = rest().vertex_count;
   c.instances = instances;
   c.stride = stride;
   c.joints = joints;
-  c.instance_stride = std::uint32_t(instance_stride(rest_.vertex_count, stream_floats(tangents, format)));
+  c.instance_stride = std::uint32_t(instance_stride(rest().vertex_count, stream_floats(tangents, format)));
   c.validate();
   return c;
 }
@@ -75,7 +75,7 @@ const ::cl::Buffer& Skinner::identity_rows(std::uint32_t n) {
                                           const ::cl::Buffer& out) {
   const ChunkSpec prm = chunk(joints, instances, stride, false, Format::kF32);
   if (!implicit_()) {
-    ::cl::Program p = rt_.program("skin_implicit", "-DCS_MAXINF=" + std::to_string(rest_.slots));
+    ::cl::Program p = rt_.program("skin_implicit", "-DCS_MAXINF=" + std::to_string(rest().slots));
     try {
       implicit_ = ::cl::Kernel(p, "skin_dlb_implicit");
     } catch (const ::cl::Error& e) {
@@ -83,7 +83,7 @@ const ::cl::Buffer& Skinner::identity_rows(std::uint32_t n) {
     }
   }
   try {
-    const RestPool::Streams& r = pool_.streams(rest_.slots);
+    const RestPool::Streams& r = pool_.streams(rest().slots);
     implicit_.setArg(0, r.geom);
     implicit_.setArg(1, r.joints);
     implicit_.setArg(2, r.weights);
@@ -93,7 +93,7 @@ const ::cl::Buffer& Skinner::identity_rows(std::uint32_t n) {
     implicit_.setArg(6, prm.vertex_count);
     implicit_.setArg(7, prm.joints);
     ::cl::Event ev;
-    rt_.queue().enqueueNDRangeKernel(implicit_, ::cl::NullRange, ::cl::NDRange(CS_LANES, rest_.vertex_count, stride / CS_LANES),
+    rt_.queue().enqueueNDRangeKernel(implicit_, ::cl::NullRange, ::cl::NDRange(CS_LANES, rest().vertex_count, stride / CS_LANES),
                                      ::cl::NDRange(CS_LANES, 1, 1), nullptr, &ev);
     return ev;
   } catch (const ::cl::Error& e) {

@@ -25,10 +25,10 @@ class Skinner {
  public:
   Skinner(Runtime& rt, const RestData& rest);
 
-  std::uint32_t vertex_count() const { return rest_.vertex_count; }
+  std::uint32_t vertex_count() const { return rest().vertex_count; }
   // Bytes of the rest data on the device (uploaded once; counted against a Service's memory cap).
   std::size_t device_bytes() const { return pool_.device_bytes(0); }
-  bool has_tangents() const { return rest_.has_tangents; }
+  bool has_tangents() const { return rest().has_tangents; }
   std::uint32_t stream_floats(bool tangents, Format f = Format::kF32) const { return skin::stream_floats(f, tangents); }
   // Floats of output for a batch.
   std::size_t output_floats(Layout layout, std::uint32_t instances, std::uint32_t stride, bool tangents, Format f = Format::kF32) const;
@@ -66,8 +66,8 @@ class Skinner {
 
  private:
   Runtime& rt_;
-  RestData rest_;
-  RestPool pool_;
+  RestPool pool_;  // its one mesh
+  const RestData& rest() const { return pool_.rest(0); }
   KernelCache kernels_;
   ::cl::Kernel implicit_;
   ::cl::Buffer identity_rows_;  // 0, 1, 2, ...: the rows when the caller gives none

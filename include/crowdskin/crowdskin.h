@@ -217,7 +217,7 @@ struct BatchOutput {
   int lod{0};
   std::vector<int> instances;  // instance ids, one per row, in row order (vertex-major: per lane, this LOD's only)
   std::vector<int> skinned;    // the ids whose rows this frame wrote
-  cl_mem buffer{nullptr};      // the batch's output (owned by the Service)
+  cl_mem buffer{nullptr};      // the batch's output (owned by the Service; may be a sub-buffer of a larger device buffer)
   cl_event done{nullptr};      // completes when the kernel has written it (nullptr: no kernel this frame)
 };
 

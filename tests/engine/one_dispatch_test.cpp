@@ -288,6 +288,15 @@ TEST(OneDispatch, BatchOutputsAreTheirArenasRows) {
     }
   }
   EXPECT_EQ(buffers.size(), svc.outputs().size());  // each batch its own view
+  crowdskin::BatchOutput foreign = svc.outputs().front();
+  foreign.buffer = nullptr;  // no batch's output: refused, not read
+  float one = 0;
+  try {
+    crowdskin::ServiceAccess::read_output(svc, foreign, &one, 1);
+    ADD_FAILURE() << "read_output took a buffer that is no batch's";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no batch's output of this Service"), std::string::npos) << e.what();
+  }
 }
 
 // Each job refuses what it cannot run, saying what is wrong.
